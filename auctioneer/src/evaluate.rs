@@ -1,0 +1,63 @@
+use crate::{Failure, input, report};
+use rata_core::montecarlo;
+use rata_core::success::assignment_log_success;
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (.toml or .json); default: the built-in emergency-response scenario
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Robots per task and species as JSON rows, e.g. '[[6,1],[0,8]]'
+    #[arg(long)]
+    assignment: String,
+    /// Monte Carlo samples
+    #[arg(long, default_value_t = 100_000)]
+    samples: u64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Do not clamp sampled traits at 0
+    #[arg(long)]
+    no_clamp: bool,
+    /// Print one JSON document instead of the table
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let scenario = input::scenario(a.scenario.as_deref())?;
+    let x = input::assignment(&a.assignment, &scenario)?;
+    let analytic: Vec<f64> = assignment_log_success(&scenario, &x).iter().map(|l| l.exp()).collect();
+    let t = Instant::now();
+    let mc = montecarlo::simulate(&scenario, &x, a.samples, a.seed, !a.no_clamp);
+    let seconds = t.elapsed().as_secs_f64();
+    if a.json {
+        println!(
+            "{}",
+            json!({"scenario": scenario.name, "assignment": x, "task_success": analytic, "monte_carlo": mc})
+        );
+        return Ok(());
+    }
+    println!("scenario  {}", report::describe(&scenario));
+    println!(
+        "monte carlo  {} samples, seed {}, {} ({:.3} s)\n",
+        a.samples,
+        a.seed,
+        if a.no_clamp { "unclamped" } else { "traits clamped at 0" },
+        seconds
+    );
+    let ci = |c: [f64; 2]| format!("[{:.4}, {:.4}]", c[0], c[1]);
+    let extra: Vec<Vec<String>> = (0..scenario.num_tasks())
+        .map(|m| vec![report::prob(analytic[m]), report::prob(mc.task_rate[m]), ci(mc.task_ci95[m])])
+        .collect();
+    print!("{}", report::allocation_table(&scenario, &x, &["analytic", "sampled", "95% CI"], &extra));
+    println!(
+        "\nall tasks  analytic {}  sampled {} {}",
+        report::prob(analytic.iter().product()),
+        report::prob(mc.all_rate),
+        ci(mc.all_ci95)
+    );
+    Ok(())
+}

@@ -1,0 +1,53 @@
+//! `rata`: risk-adaptive task allocation for robot swarms. A thin driver over rata-core.
+
+mod evaluate;
+mod input;
+mod report;
+mod solve;
+mod suite;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "rata", version, about = "Risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar, IROS 2021)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Allocate robots to tasks with one centralized method
+    Solve(solve::Args),
+    /// Score an assignment: analytic success and Monte Carlo
+    Evaluate(evaluate::Args),
+    /// Solve every instance of a suite by several methods and summarize
+    Suite(suite::Args),
+}
+
+/// A failure: exit status 2 for bad input, 1 for anything else.
+pub enum Failure {
+    BadInput(String),
+    Runtime(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Solve(a) => solve::run(a),
+        Command::Evaluate(a) => evaluate::run(a),
+        Command::Suite(a) => suite::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::BadInput(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,75 @@
+//! Human-readable tables and the JSON shapes of solve results.
+
+use rata_core::{Assignment, Scenario, Solution};
+use serde_json::{Value, json};
+
+/// `{"scenario", "method", "assignment", "task_log_success", "task_success", "min_success",
+/// "min_log_success", "seconds"}`; a -inf log success is JSON null.
+pub fn solution_json(scenario: &Scenario, method: &str, s: &Solution, seconds: f64) -> Value {
+    json!({
+        "scenario": scenario.name,
+        "method": method,
+        "assignment": s.assignment,
+        "task_log_success": s.task_log_success,
+        "task_success": s.task_success(),
+        "min_success": s.min_success(),
+        "min_log_success": s.min_log_success(),
+        "seconds": seconds,
+    })
+}
+
+pub fn describe(scenario: &Scenario) -> String {
+    format!(
+        "{} ({} species, {} robots, {} traits, {} tasks; {} variance)",
+        scenario.name,
+        scenario.num_species(),
+        scenario.num_robots(),
+        scenario.num_traits(),
+        scenario.num_tasks(),
+        scenario.variance_model
+    )
+}
+
+/// Allocation table: a row per task with its coalition and extra columns.
+pub fn allocation_table(scenario: &Scenario, x: &Assignment, extra_heads: &[&str], extra: &[Vec<String>]) -> String {
+    let mut head = vec!["task".to_string()];
+    head.extend(scenario.species.iter().map(|s| s.name.clone()));
+    head.extend(extra_heads.iter().map(|s| s.to_string()));
+    let mut rows = vec![head];
+    for (m, task) in scenario.tasks.iter().enumerate() {
+        let mut row = vec![task.name.clone()];
+        row.extend((0..scenario.num_species()).map(|s| x.get(m, s).to_string()));
+        row.extend(extra.get(m).cloned().unwrap_or_default());
+        rows.push(row);
+    }
+    let mut unused = vec!["(unassigned)".to_string()];
+    unused.extend(scenario.species.iter().enumerate().map(|(s, sp)| (sp.count - x.used(s)).to_string()));
+    rows.push(unused);
+    table(&rows)
+}
+
+/// Left-aligned first column, right-aligned others.
+pub fn table(rows: &[Vec<String>]) -> String {
+    let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let width: Vec<usize> =
+        (0..cols).map(|c| rows.iter().filter_map(|r| r.get(c)).map(|s| s.chars().count()).max().unwrap_or(0)).collect();
+    let mut out = String::new();
+    for row in rows {
+        let cells: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(c, s)| if c == 0 { format!("{s:<w$}", w = width[c]) } else { format!("{s:>w$}", w = width[c]) })
+            .collect();
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+pub fn prob(p: f64) -> String {
+    format!("{p:.4}")
+}
+
+pub fn log(l: f64) -> String {
+    if l == f64::NEG_INFINITY { "-inf".to_string() } else { format!("{l:.4e}") }
+}

@@ -1,0 +1,16 @@
+//! rata-core: the model, math, solvers, protocol state machines and transports of rata,
+//! risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar,
+//! IROS 2021).
+
+pub mod bidding;
+pub mod coalition;
+pub mod model;
+pub mod montecarlo;
+pub mod normal;
+pub mod objective;
+pub mod scenario;
+pub mod solvers;
+pub mod success;
+
+pub use model::{Assignment, Scenario, Species, Task, VarianceModel};
+pub use solvers::{Method, Options, Solution, SolveError};

@@ -1,0 +1,154 @@
+//! The paper's model: species with Gaussian traits, tasks with trait requirements, and an
+//! assignment X (tasks x species) of robot counts.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How a coalition's trait variance grows with its members.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VarianceModel {
+    /// Each robot's traits are sampled on their own: Var = sum_s x_s var_s.
+    #[default]
+    Independent,
+    /// The paper's eq. 3, robots of a species move together: Var = sum_s x_s^2 var_s.
+    Correlated,
+}
+
+impl fmt::Display for VarianceModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            VarianceModel::Independent => "independent",
+            VarianceModel::Correlated => "correlated",
+        })
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Species {
+    pub name: String,
+    pub count: u32,
+    /// Trait means, one per trait.
+    pub mean: Vec<f64>,
+    /// Trait variances, one per trait.
+    pub variance: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    pub name: String,
+    /// Minimum aggregate per trait; `None` leaves the trait unconstrained.
+    pub requirement: Vec<Option<f64>>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub traits: Vec<String>,
+    pub variance_model: VarianceModel,
+    pub species: Vec<Species>,
+    pub tasks: Vec<Task>,
+}
+
+impl Scenario {
+    pub fn num_traits(&self) -> usize {
+        self.traits.len()
+    }
+    pub fn num_species(&self) -> usize {
+        self.species.len()
+    }
+    pub fn num_tasks(&self) -> usize {
+        self.tasks.len()
+    }
+    pub fn counts(&self) -> Vec<u32> {
+        self.species.iter().map(|s| s.count).collect()
+    }
+    pub fn num_robots(&self) -> u32 {
+        self.species.iter().map(|s| s.count).sum()
+    }
+}
+
+/// X: how many robots of each species go to each task (rows tasks, columns species).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Assignment {
+    species: usize,
+    counts: Vec<u32>,
+}
+
+impl Assignment {
+    pub fn empty(tasks: usize, species: usize) -> Self {
+        Assignment { species, counts: vec![0; tasks * species] }
+    }
+
+    /// From nested rows; every row must have the same length.
+    pub fn from_rows(rows: &[Vec<u32>]) -> Result<Self, String> {
+        let species = rows.first().map_or(0, Vec::len);
+        if let Some((m, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != species) {
+            return Err(format!("row {m} has {} entries, row 0 has {species}", r.len()));
+        }
+        Ok(Assignment { species, counts: rows.concat() })
+    }
+
+    pub fn num_tasks(&self) -> usize {
+        self.counts.len().checked_div(self.species).unwrap_or(0)
+    }
+    pub fn num_species(&self) -> usize {
+        self.species
+    }
+    pub fn get(&self, task: usize, species: usize) -> u32 {
+        self.counts[task * self.species + species]
+    }
+    pub fn set(&mut self, task: usize, species: usize, n: u32) {
+        self.counts[task * self.species + species] = n;
+    }
+    pub fn add(&mut self, task: usize, species: usize, delta: i64) {
+        let c = &mut self.counts[task * self.species + species];
+        *c = (*c as i64 + delta) as u32;
+    }
+    /// Task m's coalition: robots per species.
+    pub fn coalition(&self, task: usize) -> &[u32] {
+        &self.counts[task * self.species..(task + 1) * self.species]
+    }
+    pub fn rows(&self) -> Vec<Vec<u32>> {
+        self.counts.chunks(self.species.max(1)).map(<[u32]>::to_vec).collect()
+    }
+    /// Robots of a species used over all tasks.
+    pub fn used(&self, species: usize) -> u32 {
+        (0..self.num_tasks()).map(|m| self.get(m, species)).sum()
+    }
+
+    /// Shape matches the scenario and no species is over-used.
+    pub fn check(&self, scenario: &Scenario) -> Result<(), String> {
+        if self.num_tasks() != scenario.num_tasks() || self.species != scenario.num_species() {
+            return Err(format!(
+                "expected {} rows (tasks) of {} entries (species), got {} rows of {}",
+                scenario.num_tasks(),
+                scenario.num_species(),
+                self.num_tasks(),
+                self.species
+            ));
+        }
+        for (s, sp) in scenario.species.iter().enumerate() {
+            let used = self.used(s);
+            if used > sp.count {
+                return Err(format!(
+                    "species '{}' (column {s}) is given {used} robots, has {}",
+                    sp.name, sp.count
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for Assignment {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", serde_json::to_string(&self.rows()).map_err(|_| fmt::Error)?)
+    }
+}
+
+impl Serialize for Assignment {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.rows().serialize(s)
+    }
+}

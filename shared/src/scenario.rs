@@ -1,0 +1,311 @@
+//! Reading scenarios from TOML or JSON, with errors that name the field and the value.
+
+use crate::model::{Scenario, Species, Task, VarianceModel};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::fmt;
+use std::path::Path;
+
+/// Robots per species at most: the swarm runs one process per robot.
+pub const MAX_COUNT: u32 = 10_000;
+/// Species, traits and tasks at most each.
+pub const MAX_DIMENSION: usize = 64;
+/// Names at most this many bytes.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// The built-in default: the paper's emergency-response scenario.
+pub const EMERGENCY_RESPONSE_TOML: &str = include_str!("../../scenarios/emergency-response.toml");
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScenarioError {
+    Io { path: String, message: String },
+    /// The file is not valid TOML/JSON or not of the schema's shape (message has line and column).
+    Parse { path: String, message: String },
+    /// A field holds a value the model cannot take.
+    Invalid { field: String, message: String },
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioError::Io { path, message } => write!(f, "{path}: {message}"),
+            ScenarioError::Parse { path, message } => write!(f, "{path}: {message}"),
+            ScenarioError::Invalid { field, message } => write!(f, "{field}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid { field: field.into(), message: message.into() }
+}
+
+/// What the paper's code reported for one method on one instance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperMethod {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub assignment: Option<Vec<Vec<u32>>>,
+    pub task_success: Vec<f64>,
+}
+
+/// Paper results keyed by method (risk_adaptive, risk_averse, risk_neutral, random).
+pub type PaperResults = BTreeMap<String, PaperMethod>;
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawRequirement {
+    /// One entry per trait; every entry counts (a 0 too), as in the paper's code.
+    All(Vec<f64>),
+    /// Named traits only; the rest are unconstrained.
+    Named(BTreeMap<String, f64>),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpecies {
+    name: String,
+    count: i64,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTask {
+    name: String,
+    requirement: RawRequirement,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    traits: Vec<String>,
+    #[serde(default)]
+    variance_model: VarianceModel,
+    species: Vec<RawSpecies>,
+    tasks: Vec<RawTask>,
+    /// Results a publication reported for this scenario (the paper's data set carries them).
+    #[serde(default)]
+    paper: Option<PaperResults>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSuite {
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: Option<String>,
+    instances: Vec<serde_json::Value>,
+}
+
+/// A scenario with the results published for it, if any.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    pub scenario: Scenario,
+    pub paper: Option<PaperResults>,
+}
+
+enum Format {
+    Toml,
+    Json,
+}
+
+fn format_of(path: &Path) -> Result<Format, ScenarioError> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("toml") => Ok(Format::Toml),
+        Some("json") => Ok(Format::Json),
+        other => Err(ScenarioError::Io {
+            path: path.display().to_string(),
+            message: format!("unknown file extension {other:?}: expected .toml or .json"),
+        }),
+    }
+}
+
+fn read(path: &Path) -> Result<String, ScenarioError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| ScenarioError::Io { path: path.display().to_string(), message: e.to_string() })
+}
+
+fn parse<T: serde::de::DeserializeOwned>(text: &str, format: Format, origin: &str) -> Result<T, ScenarioError> {
+    let parse_error = |message: String| ScenarioError::Parse { path: origin.to_string(), message };
+    match format {
+        Format::Toml => toml::from_str(text).map_err(|e| parse_error(e.to_string().trim_end().to_string())),
+        Format::Json => serde_json::from_str(text).map_err(|e| parse_error(e.to_string())),
+    }
+}
+
+/// Loads one scenario (TOML or JSON, by extension).
+pub fn load(path: &Path) -> Result<Instance, ScenarioError> {
+    let format = format_of(path)?;
+    let raw: RawScenario = parse(&read(path)?, format, &path.display().to_string())?;
+    validate(raw, "")
+}
+
+/// Parses one scenario from TOML text.
+pub fn from_toml_str(text: &str, origin: &str) -> Result<Instance, ScenarioError> {
+    validate(parse(text, Format::Toml, origin)?, "")
+}
+
+/// Parses one scenario from JSON text.
+pub fn from_json_str(text: &str, origin: &str) -> Result<Instance, ScenarioError> {
+    validate(parse(text, Format::Json, origin)?, "")
+}
+
+/// The built-in emergency-response scenario.
+pub fn emergency_response() -> Scenario {
+    from_toml_str(EMERGENCY_RESPONSE_TOML, "built-in emergency-response")
+        .expect("the built-in scenario is valid")
+        .scenario
+}
+
+/// Loads a suite: a JSON file `{"instances": [scenario, ...]}`, or a single scenario file.
+pub fn load_suite(path: &Path) -> Result<Vec<Instance>, ScenarioError> {
+    let origin = path.display().to_string();
+    let text = read(path)?;
+    match format_of(path)? {
+        Format::Toml => Ok(vec![from_toml_str(&text, &origin)?]),
+        Format::Json => {
+            let value: serde_json::Value = parse(&text, Format::Json, &origin)?;
+            if value.get("instances").is_none() {
+                return Ok(vec![from_json_str(&text, &origin)?]);
+            }
+            let suite: RawSuite = serde_json::from_value(value)
+                .map_err(|e| ScenarioError::Parse { path: origin.clone(), message: e.to_string() })?;
+            suite
+                .instances
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    let prefix = format!("instances[{i}].");
+                    let raw: RawScenario = serde_json::from_value(v).map_err(|e| ScenarioError::Parse {
+                        path: origin.clone(),
+                        message: format!("instances[{i}]: {e}"),
+                    })?;
+                    validate(raw, &prefix)
+                })
+                .collect()
+        }
+    }
+}
+
+fn check_name(field: &str, name: &str, seen: &mut HashSet<String>) -> Result<(), ScenarioError> {
+    if name.trim().is_empty() {
+        return Err(invalid(field, "must not be empty"));
+    }
+    if name.len() > MAX_NAME_LEN {
+        return Err(invalid(field, format!("at most {MAX_NAME_LEN} bytes, got {}", name.len())));
+    }
+    if !seen.insert(name.to_string()) {
+        return Err(invalid(field, format!("duplicate name {name:?}")));
+    }
+    Ok(())
+}
+
+fn check_len(field: &str, what: &str, got: usize) -> Result<(), ScenarioError> {
+    if got == 0 {
+        return Err(invalid(field, format!("must list at least one {what}")));
+    }
+    if got > MAX_DIMENSION {
+        return Err(invalid(field, format!("at most {MAX_DIMENSION} {what}s, got {got}")));
+    }
+    Ok(())
+}
+
+fn check_values(field: &str, values: &[f64], expected: usize) -> Result<(), ScenarioError> {
+    if values.len() != expected {
+        return Err(invalid(
+            field,
+            format!("expected {expected} values (one per trait), got {}", values.len()),
+        ));
+    }
+    for (u, v) in values.iter().enumerate() {
+        check_number(&format!("{field}[{u}]"), *v)?;
+    }
+    Ok(())
+}
+
+fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(invalid(field, format!("must be finite and >= 0, got {v}")));
+    }
+    Ok(())
+}
+
+fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
+    let f = |s: &str| format!("{prefix}{s}");
+    if raw.name.trim().is_empty() {
+        return Err(invalid(f("name"), "must not be empty"));
+    }
+    check_len(&f("traits"), "trait", raw.traits.len())?;
+    let mut seen = HashSet::new();
+    for (u, t) in raw.traits.iter().enumerate() {
+        check_name(&f(&format!("traits[{u}]")), t, &mut seen)?;
+    }
+    let num_traits = raw.traits.len();
+
+    check_len(&f("species"), "species", raw.species.len())?;
+    let mut seen = HashSet::new();
+    let mut species = Vec::with_capacity(raw.species.len());
+    for (s, sp) in raw.species.into_iter().enumerate() {
+        let at = |k: &str| f(&format!("species[{s}].{k}"));
+        check_name(&at("name"), &sp.name, &mut seen)?;
+        if !(0..=MAX_COUNT as i64).contains(&sp.count) {
+            return Err(invalid(at("count"), format!("must be an integer in 0..={MAX_COUNT}, got {}", sp.count)));
+        }
+        check_values(&at("mean"), &sp.mean, num_traits)?;
+        check_values(&at("variance"), &sp.variance, num_traits)?;
+        species.push(Species { name: sp.name, count: sp.count as u32, mean: sp.mean, variance: sp.variance });
+    }
+
+    check_len(&f("tasks"), "task", raw.tasks.len())?;
+    let mut seen = HashSet::new();
+    let mut tasks = Vec::with_capacity(raw.tasks.len());
+    for (m, t) in raw.tasks.into_iter().enumerate() {
+        let at = |k: &str| f(&format!("tasks[{m}].{k}"));
+        check_name(&at("name"), &t.name, &mut seen)?;
+        let requirement = match t.requirement {
+            RawRequirement::All(values) => {
+                check_values(&at("requirement"), &values, num_traits)?;
+                values.into_iter().map(Some).collect()
+            }
+            RawRequirement::Named(table) => {
+                let mut req = vec![None; num_traits];
+                for (name, v) in table {
+                    let field = at(&format!("requirement.{name}"));
+                    let u = raw.traits.iter().position(|t| *t == name).ok_or_else(|| {
+                        invalid(&field, format!("unknown trait {name:?} (traits are {:?})", raw.traits))
+                    })?;
+                    check_number(&field, v)?;
+                    req[u] = Some(v);
+                }
+                req
+            }
+        };
+        tasks.push(Task { name: t.name, requirement });
+    }
+
+    if let Some(paper) = &raw.paper {
+        for (method, result) in paper {
+            if result.task_success.len() != tasks.len() {
+                return Err(invalid(
+                    f(&format!("paper.{method}.task_success")),
+                    format!("expected {} values (one per task), got {}", tasks.len(), result.task_success.len()),
+                ));
+            }
+        }
+    }
+
+    Ok(Instance {
+        scenario: Scenario {
+            name: raw.name,
+            traits: raw.traits,
+            variance_model: raw.variance_model,
+            species,
+            tasks,
+        },
+        paper: raw.paper,
+    })
+}

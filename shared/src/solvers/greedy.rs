@@ -1,0 +1,70 @@
+//! The centralized form of the swarm's auction: the same bids and award rule, computed in
+//! one process. Growth (unassigned robots join their best task), then exchange (moves and
+//! swaps) until no bid improves the leximin objective.
+
+use crate::bidding::{Bid, Phase, apply_awards, best_bid, select_awards};
+use crate::coalition::{Board, Roster, Slot};
+use crate::model::{Assignment, Scenario};
+
+pub use crate::bidding::Stages;
+
+/// Rounds at most; each strictly improves a finite objective, so this is only a guard.
+pub fn max_rounds(robots: usize) -> u32 {
+    (16 * robots as u32).max(64) + 1000
+}
+
+/// The outcome of a robot-level greedy run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotAllocation {
+    pub slots: Vec<Slot>,
+    pub rounds: u32,
+}
+
+/// Runs the auction's rule centrally over any roster (prior or measured beliefs).
+pub fn solve_roster(roster: &Roster, stages: Stages) -> RobotAllocation {
+    run_rounds(roster, vec![Slot::Out; roster.num_robots()], stages)
+}
+
+/// Same, from given slots (robots marked Gone never take part).
+pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAllocation {
+    let mut board = Board::compute(roster, slots);
+    let mut phase = Phase::Growth;
+    let mut rounds = 0;
+    while rounds < max_rounds(roster.num_robots()) {
+        rounds += 1;
+        let members = board.members(roster.num_tasks());
+        let bids: Vec<Bid> =
+            (0..roster.num_robots()).filter_map(|i| best_bid(roster, &board, &members, i, phase)).collect();
+        let awards = select_awards(&board, &bids);
+        if awards.is_empty() {
+            match stages.next(phase) {
+                Some(next) => {
+                    phase = next;
+                    continue;
+                }
+                None => break,
+            }
+        }
+        let mut slots = board.slots.clone();
+        apply_awards(&mut slots, &awards);
+        board = Board::compute(roster, slots);
+    }
+    RobotAllocation { slots: board.slots, rounds }
+}
+
+/// Counts robots per task and species.
+pub fn to_assignment(roster: &Roster, slots: &[Slot]) -> Assignment {
+    let mut x = Assignment::empty(roster.num_tasks(), roster.num_species as usize);
+    for (i, slot) in slots.iter().enumerate() {
+        if let Some(m) = slot.task() {
+            x.add(m, roster.beliefs[i].species as usize, 1);
+        }
+    }
+    x
+}
+
+/// Species-level greedy: robots know their species' prior.
+pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
+    let roster = Roster::prior(scenario);
+    to_assignment(&roster, &solve_roster(&roster, stages).slots)
+}
