@@ -29,7 +29,10 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let scenario = input::scenario(a.scenario.as_deref())?;
     let x = input::assignment(&a.assignment, &scenario)?;
-    let analytic: Vec<f64> = assignment_log_success(&scenario, &x).iter().map(|l| l.exp()).collect();
+    let analytic: Vec<f64> = assignment_log_success(&scenario, &x)
+        .iter()
+        .map(|l| l.exp())
+        .collect();
     let t = Instant::now();
     let mc = montecarlo::simulate(&scenario, &x, a.samples, a.seed, !a.no_clamp);
     let seconds = t.elapsed().as_secs_f64();
@@ -45,14 +48,27 @@ pub fn run(a: Args) -> Result<(), Failure> {
         "monte carlo  {} samples, seed {}, {} ({:.3} s)\n",
         a.samples,
         a.seed,
-        if a.no_clamp { "unclamped" } else { "traits clamped at 0" },
+        if a.no_clamp {
+            "unclamped"
+        } else {
+            "traits clamped at 0"
+        },
         seconds
     );
     let ci = |c: [f64; 2]| format!("[{:.4}, {:.4}]", c[0], c[1]);
     let extra: Vec<Vec<String>> = (0..scenario.num_tasks())
-        .map(|m| vec![report::prob(analytic[m]), report::prob(mc.task_rate[m]), ci(mc.task_ci95[m])])
+        .map(|m| {
+            vec![
+                report::prob(analytic[m]),
+                report::prob(mc.task_rate[m]),
+                ci(mc.task_ci95[m]),
+            ]
+        })
         .collect();
-    print!("{}", report::allocation_table(&scenario, &x, &["analytic", "sampled", "95% CI"], &extra));
+    print!(
+        "{}",
+        report::allocation_table(&scenario, &x, &["analytic", "sampled", "95% CI"], &extra)
+    );
     println!(
         "\nall tasks  analytic {}  sampled {} {}",
         report::prob(analytic.iter().product()),

@@ -10,7 +10,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "rata", version, about = "Risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar, IROS 2021)")]
+#[command(
+    name = "rata",
+    version,
+    about = "Risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar, IROS 2021)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

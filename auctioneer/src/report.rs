@@ -31,7 +31,12 @@ pub fn describe(scenario: &Scenario) -> String {
 }
 
 /// Allocation table: a row per task with its coalition and extra columns.
-pub fn allocation_table(scenario: &Scenario, x: &Assignment, extra_heads: &[&str], extra: &[Vec<String>]) -> String {
+pub fn allocation_table(
+    scenario: &Scenario,
+    x: &Assignment,
+    extra_heads: &[&str],
+    extra: &[Vec<String>],
+) -> String {
     let mut head = vec!["task".to_string()];
     head.extend(scenario.species.iter().map(|s| s.name.clone()));
     head.extend(extra_heads.iter().map(|s| s.to_string()));
@@ -43,7 +48,13 @@ pub fn allocation_table(scenario: &Scenario, x: &Assignment, extra_heads: &[&str
         rows.push(row);
     }
     let mut unused = vec!["(unassigned)".to_string()];
-    unused.extend(scenario.species.iter().enumerate().map(|(s, sp)| (sp.count - x.used(s)).to_string()));
+    unused.extend(
+        scenario
+            .species
+            .iter()
+            .enumerate()
+            .map(|(s, sp)| (sp.count - x.used(s)).to_string()),
+    );
     rows.push(unused);
     table(&rows)
 }
@@ -51,14 +62,27 @@ pub fn allocation_table(scenario: &Scenario, x: &Assignment, extra_heads: &[&str
 /// Left-aligned first column, right-aligned others.
 pub fn table(rows: &[Vec<String>]) -> String {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
-    let width: Vec<usize> =
-        (0..cols).map(|c| rows.iter().filter_map(|r| r.get(c)).map(|s| s.chars().count()).max().unwrap_or(0)).collect();
+    let width: Vec<usize> = (0..cols)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(|s| s.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
     let mut out = String::new();
     for row in rows {
         let cells: Vec<String> = row
             .iter()
             .enumerate()
-            .map(|(c, s)| if c == 0 { format!("{s:<w$}", w = width[c]) } else { format!("{s:>w$}", w = width[c]) })
+            .map(|(c, s)| {
+                if c == 0 {
+                    format!("{s:<w$}", w = width[c])
+                } else {
+                    format!("{s:>w$}", w = width[c])
+                }
+            })
             .collect();
         out.push_str(cells.join("  ").trim_end());
         out.push('\n');
@@ -71,5 +95,9 @@ pub fn prob(p: f64) -> String {
 }
 
 pub fn log(l: f64) -> String {
-    if l == f64::NEG_INFINITY { "-inf".to_string() } else { format!("{l:.4e}") }
+    if l == f64::NEG_INFINITY {
+        "-inf".to_string()
+    } else {
+        format!("{l:.4e}")
+    }
 }

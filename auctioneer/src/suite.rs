@@ -15,7 +15,11 @@ pub struct Args {
     #[arg(long)]
     file: PathBuf,
     /// Comma-separated methods
-    #[arg(long, value_delimiter = ',', default_value = "exact,greedy,relaxed,risk-neutral,risk-averse,random")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "exact,greedy,relaxed,risk-neutral,risk-averse,random"
+    )]
     methods: Vec<Method>,
     #[arg(long, default_value_t = DEFAULT_LAMBDA)]
     lambda: f64,
@@ -43,7 +47,12 @@ fn summary(values: &[f64]) -> [f64; 4] {
         let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
         v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
     };
-    [v.iter().sum::<f64>() / v.len() as f64, q(0.5), q(0.05), v[0]]
+    [
+        v.iter().sum::<f64>() / v.len() as f64,
+        q(0.5),
+        q(0.05),
+        v[0],
+    ]
 }
 
 fn paper_min(instance: &Instance, key: &str) -> Option<f64> {
@@ -53,20 +62,41 @@ fn paper_min(instance: &Instance, key: &str) -> Option<f64> {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     if !(a.lambda.is_finite() && a.lambda >= 0.0) {
-        return Err(Failure::BadInput(format!("--lambda: must be finite and >= 0, got {}", a.lambda)));
+        return Err(Failure::BadInput(format!(
+            "--lambda: must be finite and >= 0, got {}",
+            a.lambda
+        )));
     }
     let instances = scenario::load_suite(&a.file).map_err(|e| Failure::BadInput(e.to_string()))?;
     if instances.is_empty() {
-        return Err(Failure::BadInput(format!("{}: instances: the suite is empty", a.file.display())));
+        return Err(Failure::BadInput(format!(
+            "{}: instances: the suite is empty",
+            a.file.display()
+        )));
     }
-    let options = Options { lambda: a.lambda, seed: a.seed, starts: a.starts };
-    let bar = if a.json { ProgressBar::hidden() } else { ProgressBar::new(instances.len() as u64) };
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} {msg} [{elapsed}<{eta}]").expect("valid template"));
+    let options = Options {
+        lambda: a.lambda,
+        seed: a.seed,
+        starts: a.starts,
+    };
+    let bar = if a.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(instances.len() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} {msg} [{elapsed}<{eta}]")
+            .expect("valid template"),
+    );
 
     let mut rows = Vec::with_capacity(instances.len());
     for inst in &instances {
         bar.set_message(inst.scenario.name.clone());
-        let mut row = Row { min_success: vec![], seconds: vec![], methods: Map::new() };
+        let mut row = Row {
+            min_success: vec![],
+            seconds: vec![],
+            methods: Map::new(),
+        };
         for &method in &a.methods {
             let t = Instant::now();
             let s = solvers::solve(&inst.scenario, method, &options)
@@ -74,7 +104,10 @@ pub fn run(a: Args) -> Result<(), Failure> {
             let seconds = t.elapsed().as_secs_f64();
             row.min_success.push(s.min_success());
             row.seconds.push(seconds);
-            row.methods.insert(method.name().into(), report::solution_json(&inst.scenario, method.name(), &s, seconds));
+            row.methods.insert(
+                method.name().into(),
+                report::solution_json(&inst.scenario, method.name(), &s, seconds),
+            );
         }
         rows.push(row);
         bar.inc(1);
@@ -83,17 +116,33 @@ pub fn run(a: Args) -> Result<(), Failure> {
 
     let column = |k: usize| rows.iter().map(|r| r.min_success[k]).collect::<Vec<_>>();
     let paper_keys = ["risk_adaptive", "risk_averse", "risk_neutral", "random"];
-    let paper_column = |key: &str| instances.iter().map(|i| paper_min(i, key)).collect::<Option<Vec<f64>>>();
+    let paper_column = |key: &str| {
+        instances
+            .iter()
+            .map(|i| paper_min(i, key))
+            .collect::<Option<Vec<f64>>>()
+    };
 
     // exact against the paper's risk-adaptive result, instance by instance.
-    let versus = a.methods.iter().position(|&m| m == Method::Exact).zip(paper_column("risk_adaptive")).map(|(k, paper)| {
-        let ours = column(k);
-        let mut c = [0usize; 3];
-        for (o, p) in ours.iter().zip(&paper) {
-            c[if o - p > TIE { 0 } else if p - o > TIE { 2 } else { 1 }] += 1;
-        }
-        c
-    });
+    let versus = a
+        .methods
+        .iter()
+        .position(|&m| m == Method::Exact)
+        .zip(paper_column("risk_adaptive"))
+        .map(|(k, paper)| {
+            let ours = column(k);
+            let mut c = [0usize; 3];
+            for (o, p) in ours.iter().zip(&paper) {
+                c[if o - p > TIE {
+                    0
+                } else if p - o > TIE {
+                    2
+                } else {
+                    1
+                }] += 1;
+            }
+            c
+        });
 
     let mut summary_json = Map::new();
     for (k, m) in a.methods.iter().enumerate() {
@@ -109,7 +158,10 @@ pub fn run(a: Args) -> Result<(), Failure> {
     for key in paper_keys {
         if let Some(col) = paper_column(key) {
             let [mean, median, p5, min] = summary(&col);
-            paper_json.insert(key.into(), json!({"mean": mean, "median": median, "p5": p5, "min": min}));
+            paper_json.insert(
+                key.into(),
+                json!({"mean": mean, "median": median, "p5": p5, "min": min}),
+            );
         }
     }
 
@@ -121,9 +173,13 @@ pub fn run(a: Args) -> Result<(), Failure> {
             .collect();
         let mut summary = json!({"methods": summary_json, "paper": paper_json});
         if let Some([b, t, l]) = versus {
-            summary["exact_vs_paper_risk_adaptive"] = json!({"beats": b, "ties": t, "loses": l, "tie_tolerance": TIE});
+            summary["exact_vs_paper_risk_adaptive"] =
+                json!({"beats": b, "ties": t, "loses": l, "tie_tolerance": TIE});
         }
-        println!("{}", json!({"instances": instances_json, "summary": summary}));
+        println!(
+            "{}",
+            json!({"instances": instances_json, "summary": summary})
+        );
         return Ok(());
     }
 
@@ -146,23 +202,50 @@ pub fn run(a: Args) -> Result<(), Failure> {
     print!("{}", report::table(&table));
 
     println!("\nsummary of min_m P_m over {} instances\n", rows.len());
-    let mut table = vec![["method", "mean", "median", "p5", "min", "total s", "ms/instance"].map(String::from).to_vec()];
+    let mut table = vec![
+        [
+            "method",
+            "mean",
+            "median",
+            "p5",
+            "min",
+            "total s",
+            "ms/instance",
+        ]
+        .map(String::from)
+        .to_vec(),
+    ];
     for m in &a.methods {
         let s = &summary_json[m.name()];
         let f = |key: &str| report::prob(s[key].as_f64().unwrap_or(f64::NAN));
         let secs = s["total_seconds"].as_f64().unwrap_or(0.0);
         table.push(vec![
-            m.name().into(), f("mean"), f("median"), f("p5"), f("min"),
-            format!("{secs:.3}"), format!("{:.3}", 1e3 * secs / rows.len() as f64),
+            m.name().into(),
+            f("mean"),
+            f("median"),
+            f("p5"),
+            f("min"),
+            format!("{secs:.3}"),
+            format!("{:.3}", 1e3 * secs / rows.len() as f64),
         ]);
     }
     for (key, s) in &paper_json {
         let f = |k: &str| report::prob(s[k].as_f64().unwrap_or(f64::NAN));
-        table.push(vec![format!("paper {key}"), f("mean"), f("median"), f("p5"), f("min"), "".into(), "".into()]);
+        table.push(vec![
+            format!("paper {key}"),
+            f("mean"),
+            f("median"),
+            f("p5"),
+            f("min"),
+            "".into(),
+            "".into(),
+        ]);
     }
     print!("{}", report::table(&table));
     if let Some([b, t, l]) = versus {
-        println!("\nexact against the paper's risk-adaptive: beats {b}, ties {t}, loses {l} (tie: within {TIE:e})");
+        println!(
+            "\nexact against the paper's risk-adaptive: beats {b}, ties {t}, loses {l} (tie: within {TIE:e})"
+        );
     }
     Ok(())
 }

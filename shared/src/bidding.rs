@@ -24,14 +24,25 @@ pub struct Stages {
 }
 
 impl Stages {
-    pub const GROWTH: Stages = Stages { moves: false, swaps: false };
-    pub const MOVES: Stages = Stages { moves: true, swaps: false };
-    pub const ALL: Stages = Stages { moves: true, swaps: true };
+    pub const GROWTH: Stages = Stages {
+        moves: false,
+        swaps: false,
+    };
+    pub const MOVES: Stages = Stages {
+        moves: true,
+        swaps: false,
+    };
+    pub const ALL: Stages = Stages {
+        moves: true,
+        swaps: true,
+    };
 
     /// The phase after `phase` has stopped improving, if any.
     pub fn next(self, phase: Phase) -> Option<Phase> {
         match phase {
-            Phase::Growth if self.moves || self.swaps => Some(Phase::Exchange { swaps: self.swaps }),
+            Phase::Growth if self.moves || self.swaps => {
+                Some(Phase::Exchange { swaps: self.swaps })
+            }
             _ => None,
         }
     }
@@ -65,7 +76,11 @@ impl Bid {
 
     /// Tasks a bid changes, given the board it was made on.
     pub fn tasks(&self, board: &Board) -> Vec<usize> {
-        let mut t: Vec<usize> = self.slots_touched(board).into_iter().filter_map(Slot::task).collect();
+        let mut t: Vec<usize> = self
+            .slots_touched(board)
+            .into_iter()
+            .filter_map(Slot::task)
+            .collect();
         t.dedup();
         t
     }
@@ -82,7 +97,13 @@ impl Bid {
 /// Robot `me`'s best improving bid on `board` in `phase`, or None.
 /// Candidates in a fixed order (moves by slot, then swaps by partner id); a later candidate
 /// replaces an earlier only if strictly better, so the bid is deterministic.
-pub fn best_bid(roster: &Roster, board: &Board, members: &[Vec<usize>], me: usize, phase: Phase) -> Option<Bid> {
+pub fn best_bid(
+    roster: &Roster,
+    board: &Board,
+    members: &[Vec<usize>],
+    me: usize,
+    phase: Phase,
+) -> Option<Bid> {
     let here = board.slots[me];
     if here == Slot::Gone {
         return None;
@@ -95,8 +116,15 @@ pub fn best_bid(roster: &Roster, board: &Board, members: &[Vec<usize>], me: usiz
         if cmp_sorted(&value, &current.0) != Ordering::Greater {
             return;
         }
-        if best.as_ref().is_none_or(|b| cmp_sorted(&value, &b.value) == Ordering::Greater) {
-            best = Some(Bid { robot: me as u32, action, value });
+        if best
+            .as_ref()
+            .is_none_or(|b| cmp_sorted(&value, &b.value) == Ordering::Greater)
+        {
+            best = Some(Bid {
+                robot: me as u32,
+                action,
+                value,
+            });
         }
     };
 
@@ -111,7 +139,11 @@ pub fn best_bid(roster: &Roster, board: &Board, members: &[Vec<usize>], me: usiz
     };
     if moves {
         let targets = (0..roster.num_tasks()).map(|m| Slot::Task(m as u16));
-        let targets: Vec<Slot> = if phase == Phase::Growth { targets.collect() } else { targets.chain([Slot::Out]).collect() };
+        let targets: Vec<Slot> = if phase == Phase::Growth {
+            targets.collect()
+        } else {
+            targets.chain([Slot::Out]).collect()
+        };
         for to in targets {
             if to == here {
                 continue;
@@ -134,7 +166,10 @@ pub fn best_bid(roster: &Roster, board: &Board, members: &[Vec<usize>], me: usiz
             if j == me || there == here || there == Slot::Gone || roster.interchangeable(me, j) {
                 continue;
             }
-            if seen.iter().any(|&(s, k)| s == there && roster.interchangeable(k, j)) {
+            if seen
+                .iter()
+                .any(|&(s, k)| s == there && roster.interchangeable(k, j))
+            {
                 continue;
             }
             seen.push((there, j));
@@ -156,15 +191,19 @@ pub fn best_bid(roster: &Roster, board: &Board, members: &[Vec<usize>], me: usiz
 /// share, so every accepted bid still improves the allocation after the others are applied.
 pub fn select_awards(board: &Board, bids: &[Bid]) -> Vec<Bid> {
     let current = Leximin::new(&board.task_log_success);
-    let mut order: Vec<&Bid> =
-        bids.iter().filter(|b| cmp_sorted(&b.value, &current.0) == Ordering::Greater).collect();
+    let mut order: Vec<&Bid> = bids
+        .iter()
+        .filter(|b| cmp_sorted(&b.value, &current.0) == Ordering::Greater)
+        .collect();
     order.sort_by(|a, b| cmp_sorted(&b.value, &a.value).then(a.robot.cmp(&b.robot)));
     let mut tasks_taken: Vec<usize> = Vec::new();
     let mut robots_taken: Vec<u32> = Vec::new();
     let mut awards = Vec::new();
     for bid in order {
         let tasks = bid.tasks(board);
-        if tasks.iter().any(|t| tasks_taken.contains(t)) || bid.robots().any(|r| robots_taken.contains(&r)) {
+        if tasks.iter().any(|t| tasks_taken.contains(t))
+            || bid.robots().any(|r| robots_taken.contains(&r))
+        {
             continue;
         }
         tasks_taken.extend(tasks);

@@ -53,7 +53,11 @@ impl Roster {
         let mut beliefs = Vec::new();
         for (s, sp) in scenario.species.iter().enumerate() {
             for _ in 0..sp.count {
-                beliefs.push(Belief { species: s as u16, mean: sp.mean.clone(), variance: sp.variance.clone() });
+                beliefs.push(Belief {
+                    species: s as u16,
+                    mean: sp.mean.clone(),
+                    variance: sp.variance.clone(),
+                });
             }
         }
         Roster::new(scenario, beliefs)
@@ -63,7 +67,11 @@ impl Roster {
         Roster {
             variance_model: scenario.variance_model,
             num_species: scenario.num_species() as u16,
-            requirement: scenario.tasks.iter().map(|t| t.requirement.clone()).collect(),
+            requirement: scenario
+                .tasks
+                .iter()
+                .map(|t| t.requirement.clone())
+                .collect(),
             beliefs,
         }
     }
@@ -92,14 +100,10 @@ impl Roster {
         let mut species_variance: Vec<Option<&[f64]>> = vec![None; self.num_species as usize];
         for i in members {
             let b = &self.beliefs[i];
-            for t in 0..u {
-                mean[t] += b.mean[t];
-            }
+            mean.iter_mut().zip(&b.mean).for_each(|(a, v)| *a += v);
             match self.variance_model {
                 VarianceModel::Independent => {
-                    for t in 0..u {
-                        var[t] += b.variance[t];
-                    }
+                    var.iter_mut().zip(&b.variance).for_each(|(a, v)| *a += v);
                 }
                 VarianceModel::Correlated => {
                     per_species[b.species as usize] += 1;
@@ -111,9 +115,7 @@ impl Roster {
             for (s, &n) in per_species.iter().enumerate() {
                 if let Some(v) = species_variance[s] {
                     let w = (n as f64) * (n as f64);
-                    for t in 0..u {
-                        var[t] += w * v[t];
-                    }
+                    var.iter_mut().zip(v).for_each(|(a, v)| *a += w * v);
                 }
             }
         }
@@ -128,7 +130,11 @@ pub fn members_with<'a>(
     include: Option<usize>,
 ) -> impl Iterator<Item = usize> + 'a {
     let mut inc = include;
-    let mut it = members.iter().copied().filter(move |&i| Some(i) != exclude).peekable();
+    let mut it = members
+        .iter()
+        .copied()
+        .filter(move |&i| Some(i) != exclude)
+        .peekable();
     std::iter::from_fn(move || match (inc, it.peek().copied()) {
         (Some(a), Some(b)) if a < b => inc.take(),
         (Some(_), None) => inc.take(),
@@ -150,7 +156,11 @@ pub struct Board {
 
 impl Board {
     pub fn compute(roster: &Roster, slots: Vec<Slot>) -> Self {
-        let (m_count, u, s) = (roster.num_tasks(), roster.num_traits(), roster.num_species as usize);
+        let (m_count, u, s) = (
+            roster.num_tasks(),
+            roster.num_traits(),
+            roster.num_species as usize,
+        );
         let members = members_by_task(m_count, &slots);
         let mut mean = vec![0.0; m_count * u];
         let mut variance = vec![0.0; m_count * u];
@@ -169,7 +179,11 @@ impl Board {
             if roster.variance_model == VarianceModel::Correlated {
                 for sp in 0..s {
                     let n = species_counts[m * s + sp] as f64;
-                    if let Some(v) = list.iter().map(|&i| &roster.beliefs[i]).find(|b| b.species as usize == sp) {
+                    if let Some(v) = list
+                        .iter()
+                        .map(|&i| &roster.beliefs[i])
+                        .find(|b| b.species as usize == sp)
+                    {
                         for t in 0..u {
                             variance[m * u + t] += n * n * v.variance[t];
                         }
@@ -177,9 +191,16 @@ impl Board {
                 }
             }
         }
-        let task_log_success =
-            (0..m_count).map(|m| roster.coalition_value(m, members[m].iter().copied())).collect();
-        Board { slots, mean, variance, species_counts, task_log_success }
+        let task_log_success = (0..m_count)
+            .map(|m| roster.coalition_value(m, members[m].iter().copied()))
+            .collect();
+        Board {
+            slots,
+            mean,
+            variance,
+            species_counts,
+            task_log_success,
+        }
     }
 
     pub fn members(&self, num_tasks: usize) -> Vec<Vec<usize>> {

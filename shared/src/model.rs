@@ -77,16 +77,25 @@ pub struct Assignment {
 
 impl Assignment {
     pub fn empty(tasks: usize, species: usize) -> Self {
-        Assignment { species, counts: vec![0; tasks * species] }
+        Assignment {
+            species,
+            counts: vec![0; tasks * species],
+        }
     }
 
     /// From nested rows; every row must have the same length.
     pub fn from_rows(rows: &[Vec<u32>]) -> Result<Self, String> {
         let species = rows.first().map_or(0, Vec::len);
         if let Some((m, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != species) {
-            return Err(format!("row {m} has {} entries, row 0 has {species}", r.len()));
+            return Err(format!(
+                "row {m} has {} entries, row 0 has {species}",
+                r.len()
+            ));
         }
-        Ok(Assignment { species, counts: rows.concat() })
+        Ok(Assignment {
+            species,
+            counts: rows.concat(),
+        })
     }
 
     pub fn num_tasks(&self) -> usize {
@@ -110,7 +119,10 @@ impl Assignment {
         &self.counts[task * self.species..(task + 1) * self.species]
     }
     pub fn rows(&self) -> Vec<Vec<u32>> {
-        self.counts.chunks(self.species.max(1)).map(<[u32]>::to_vec).collect()
+        self.counts
+            .chunks(self.species.max(1))
+            .map(<[u32]>::to_vec)
+            .collect()
     }
     /// Robots of a species used over all tasks.
     pub fn used(&self, species: usize) -> u32 {
@@ -143,7 +155,11 @@ impl Assignment {
 
 impl fmt::Display for Assignment {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", serde_json::to_string(&self.rows()).map_err(|_| fmt::Error)?)
+        write!(
+            f,
+            "{}",
+            serde_json::to_string(&self.rows()).map_err(|_| fmt::Error)?
+        )
     }
 }
 

@@ -33,10 +33,20 @@ pub fn wilson95(successes: u64, n: u64) -> [f64; 2] {
     [(center - half).max(0.0), (center + half).min(1.0)]
 }
 
-pub fn simulate(scenario: &Scenario, x: &Assignment, samples: u64, seed: u64, clamp: bool) -> MonteCarlo {
+pub fn simulate(
+    scenario: &Scenario,
+    x: &Assignment,
+    samples: u64,
+    seed: u64,
+    clamp: bool,
+) -> MonteCarlo {
     let mut rng = StdRng::seed_from_u64(seed);
     let (tasks, traits) = (scenario.num_tasks(), scenario.num_traits());
-    let sd: Vec<Vec<f64>> = scenario.species.iter().map(|s| s.variance.iter().map(|v| v.sqrt()).collect()).collect();
+    let sd: Vec<Vec<f64>> = scenario
+        .species
+        .iter()
+        .map(|s| s.variance.iter().map(|v| v.sqrt()).collect())
+        .collect();
     let mut task_hits = vec![0u64; tasks];
     let mut all_hits = 0u64;
     let mut total = vec![0.0; traits];
@@ -65,7 +75,11 @@ pub fn simulate(scenario: &Scenario, x: &Assignment, samples: u64, seed: u64, cl
                     }
                 }
             }
-            let met = task.requirement.iter().zip(&total).all(|(req, t)| req.is_none_or(|r| *t >= r));
+            let met = task
+                .requirement
+                .iter()
+                .zip(&total)
+                .all(|(req, t)| req.is_none_or(|r| *t >= r));
             if met {
                 task_hits[m] += 1;
             } else {
@@ -76,7 +90,13 @@ pub fn simulate(scenario: &Scenario, x: &Assignment, samples: u64, seed: u64, cl
             all_hits += 1;
         }
     }
-    let rate = |h: u64| if samples == 0 { 0.0 } else { h as f64 / samples as f64 };
+    let rate = |h: u64| {
+        if samples == 0 {
+            0.0
+        } else {
+            h as f64 / samples as f64
+        }
+    };
     MonteCarlo {
         samples,
         seed,

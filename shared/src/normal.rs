@@ -64,7 +64,10 @@ mod tests {
         for (z, want) in REFERENCE {
             let got = log_phi(z);
             let rel = ((got - want) / want).abs();
-            assert!(rel < 1e-14, "log_phi({z}) = {got:e}, want {want:e}, rel {rel:e}");
+            assert!(
+                rel < 1e-14,
+                "log_phi({z}) = {got:e}, want {want:e}, rel {rel:e}"
+            );
         }
     }
 

@@ -49,8 +49,14 @@ mod tests {
     #[test]
     fn larger_minimum_wins_then_next_worst() {
         assert_eq!(cmp_leximin(&[-1.0, -5.0], &[-4.0, -4.5]), Ordering::Less);
-        assert_eq!(cmp_leximin(&[-1.0, -4.0, -3.0], &[-4.0, -2.0, -2.5]), Ordering::Less);
+        assert_eq!(
+            cmp_leximin(&[-1.0, -4.0, -3.0], &[-4.0, -2.0, -2.5]),
+            Ordering::Less
+        );
         assert_eq!(cmp_leximin(&[-1.0, -4.0], &[-4.0, -1.0]), Ordering::Equal);
-        assert_eq!(cmp_leximin(&[f64::NEG_INFINITY, 0.0], &[-1e9, -1e9]), Ordering::Less);
+        assert_eq!(
+            cmp_leximin(&[f64::NEG_INFINITY, 0.0], &[-1e9, -1e9]),
+            Ordering::Less
+        );
     }
 }

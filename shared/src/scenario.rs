@@ -18,11 +18,20 @@ pub const EMERGENCY_RESPONSE_TOML: &str = include_str!("../../scenarios/emergenc
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
-    Io { path: String, message: String },
+    Io {
+        path: String,
+        message: String,
+    },
     /// The file is not valid TOML/JSON or not of the schema's shape (message has line and column).
-    Parse { path: String, message: String },
+    Parse {
+        path: String,
+        message: String,
+    },
     /// A field holds a value the model cannot take.
-    Invalid { field: String, message: String },
+    Invalid {
+        field: String,
+        message: String,
+    },
 }
 
 impl fmt::Display for ScenarioError {
@@ -38,7 +47,10 @@ impl fmt::Display for ScenarioError {
 impl std::error::Error for ScenarioError {}
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid { field: field.into(), message: message.into() }
+    ScenarioError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
 }
 
 /// What the paper's code reported for one method on one instance.
@@ -125,14 +137,25 @@ fn format_of(path: &Path) -> Result<Format, ScenarioError> {
 }
 
 fn read(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path)
-        .map_err(|e| ScenarioError::Io { path: path.display().to_string(), message: e.to_string() })
+    std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
-fn parse<T: serde::de::DeserializeOwned>(text: &str, format: Format, origin: &str) -> Result<T, ScenarioError> {
-    let parse_error = |message: String| ScenarioError::Parse { path: origin.to_string(), message };
+fn parse<T: serde::de::DeserializeOwned>(
+    text: &str,
+    format: Format,
+    origin: &str,
+) -> Result<T, ScenarioError> {
+    let parse_error = |message: String| ScenarioError::Parse {
+        path: origin.to_string(),
+        message,
+    };
     match format {
-        Format::Toml => toml::from_str(text).map_err(|e| parse_error(e.to_string().trim_end().to_string())),
+        Format::Toml => {
+            toml::from_str(text).map_err(|e| parse_error(e.to_string().trim_end().to_string()))
+        }
         Format::Json => serde_json::from_str(text).map_err(|e| parse_error(e.to_string())),
     }
 }
@@ -172,18 +195,22 @@ pub fn load_suite(path: &Path) -> Result<Vec<Instance>, ScenarioError> {
             if value.get("instances").is_none() {
                 return Ok(vec![from_json_str(&text, &origin)?]);
             }
-            let suite: RawSuite = serde_json::from_value(value)
-                .map_err(|e| ScenarioError::Parse { path: origin.clone(), message: e.to_string() })?;
+            let suite: RawSuite =
+                serde_json::from_value(value).map_err(|e| ScenarioError::Parse {
+                    path: origin.clone(),
+                    message: e.to_string(),
+                })?;
             suite
                 .instances
                 .into_iter()
                 .enumerate()
                 .map(|(i, v)| {
                     let prefix = format!("instances[{i}].");
-                    let raw: RawScenario = serde_json::from_value(v).map_err(|e| ScenarioError::Parse {
-                        path: origin.clone(),
-                        message: format!("instances[{i}]: {e}"),
-                    })?;
+                    let raw: RawScenario =
+                        serde_json::from_value(v).map_err(|e| ScenarioError::Parse {
+                            path: origin.clone(),
+                            message: format!("instances[{i}]: {e}"),
+                        })?;
                     validate(raw, &prefix)
                 })
                 .collect()
@@ -196,7 +223,10 @@ fn check_name(field: &str, name: &str, seen: &mut HashSet<String>) -> Result<(),
         return Err(invalid(field, "must not be empty"));
     }
     if name.len() > MAX_NAME_LEN {
-        return Err(invalid(field, format!("at most {MAX_NAME_LEN} bytes, got {}", name.len())));
+        return Err(invalid(
+            field,
+            format!("at most {MAX_NAME_LEN} bytes, got {}", name.len()),
+        ));
     }
     if !seen.insert(name.to_string()) {
         return Err(invalid(field, format!("duplicate name {name:?}")));
@@ -209,7 +239,10 @@ fn check_len(field: &str, what: &str, got: usize) -> Result<(), ScenarioError> {
         return Err(invalid(field, format!("must list at least one {what}")));
     }
     if got > MAX_DIMENSION {
-        return Err(invalid(field, format!("at most {MAX_DIMENSION} {what}s, got {got}")));
+        return Err(invalid(
+            field,
+            format!("at most {MAX_DIMENSION} {what}s, got {got}"),
+        ));
     }
     Ok(())
 }
@@ -218,7 +251,10 @@ fn check_values(field: &str, values: &[f64], expected: usize) -> Result<(), Scen
     if values.len() != expected {
         return Err(invalid(
             field,
-            format!("expected {expected} values (one per trait), got {}", values.len()),
+            format!(
+                "expected {expected} values (one per trait), got {}",
+                values.len()
+            ),
         ));
     }
     for (u, v) in values.iter().enumerate() {
@@ -253,11 +289,19 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
         let at = |k: &str| f(&format!("species[{s}].{k}"));
         check_name(&at("name"), &sp.name, &mut seen)?;
         if !(0..=MAX_COUNT as i64).contains(&sp.count) {
-            return Err(invalid(at("count"), format!("must be an integer in 0..={MAX_COUNT}, got {}", sp.count)));
+            return Err(invalid(
+                at("count"),
+                format!("must be an integer in 0..={MAX_COUNT}, got {}", sp.count),
+            ));
         }
         check_values(&at("mean"), &sp.mean, num_traits)?;
         check_values(&at("variance"), &sp.variance, num_traits)?;
-        species.push(Species { name: sp.name, count: sp.count as u32, mean: sp.mean, variance: sp.variance });
+        species.push(Species {
+            name: sp.name,
+            count: sp.count as u32,
+            mean: sp.mean,
+            variance: sp.variance,
+        });
     }
 
     check_len(&f("tasks"), "task", raw.tasks.len())?;
@@ -276,7 +320,10 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
                 for (name, v) in table {
                     let field = at(&format!("requirement.{name}"));
                     let u = raw.traits.iter().position(|t| *t == name).ok_or_else(|| {
-                        invalid(&field, format!("unknown trait {name:?} (traits are {:?})", raw.traits))
+                        invalid(
+                            &field,
+                            format!("unknown trait {name:?} (traits are {:?})", raw.traits),
+                        )
                     })?;
                     check_number(&field, v)?;
                     req[u] = Some(v);
@@ -284,7 +331,10 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
                 req
             }
         };
-        tasks.push(Task { name: t.name, requirement });
+        tasks.push(Task {
+            name: t.name,
+            requirement,
+        });
     }
 
     if let Some(paper) = &raw.paper {
@@ -292,7 +342,11 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
             if result.task_success.len() != tasks.len() {
                 return Err(invalid(
                     f(&format!("paper.{method}.task_success")),
-                    format!("expected {} values (one per task), got {}", tasks.len(), result.task_success.len()),
+                    format!(
+                        "expected {} values (one per task), got {}",
+                        tasks.len(),
+                        result.task_success.len()
+                    ),
                 ));
             }
         }

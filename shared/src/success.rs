@@ -57,13 +57,19 @@ pub fn task_log_success(scenario: &Scenario, task: usize, coalition: &[u32]) -> 
 
 /// ln P_m of every task under X.
 pub fn assignment_log_success(scenario: &Scenario, x: &Assignment) -> Vec<f64> {
-    (0..scenario.num_tasks()).map(|m| task_log_success(scenario, m, x.coalition(m))).collect()
+    (0..scenario.num_tasks())
+        .map(|m| task_log_success(scenario, m, x.coalition(m)))
+        .collect()
 }
 
 /// Aggregate means Y = X mu and variances (X or X.*X) Var, both tasks x traits: the matrix form
 /// the paper writes, used by the baselines' Frobenius-norm objectives.
 pub fn aggregate_matrices(scenario: &Scenario, x: &Assignment) -> (DMatrix<f64>, DMatrix<f64>) {
-    let (m, s, u) = (scenario.num_tasks(), scenario.num_species(), scenario.num_traits());
+    let (m, s, u) = (
+        scenario.num_tasks(),
+        scenario.num_species(),
+        scenario.num_traits(),
+    );
     let xm = DMatrix::from_fn(m, s, |i, j| x.get(i, j) as f64);
     let mu = DMatrix::from_fn(s, u, |i, j| scenario.species[i].mean[j]);
     let var = DMatrix::from_fn(s, u, |i, j| scenario.species[i].variance[j]);

@@ -5,9 +5,9 @@ use super::SolveError;
 use super::dp::{self, SumCombine};
 use crate::model::{Assignment, Scenario};
 use crate::success::coalition_aggregate;
+use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand::RngExt;
 
 /// Task m's share of ||max(Y* - X mu, 0)||_F^2 (unconstrained traits cost nothing).
 fn shortfall(scenario: &Scenario, m: usize, mean: &[f64]) -> f64 {

@@ -3,8 +3,8 @@
 //! Exact for any combination under which a common part never changes the order of two
 //! values: sums (the baselines) and leximin (the risk-adaptive objective).
 
-use super::lattice::Lattice;
 use super::SolveError;
+use super::lattice::Lattice;
 use crate::model::Assignment;
 use std::cmp::Ordering;
 
@@ -49,7 +49,10 @@ pub fn solve<C: Combine>(
     let lattice = Lattice::new(counts, MAX_STATES).ok_or_else(too_large)?;
     let work = work_estimate(&lattice, tasks, table_cost);
     if work > MAX_WORK {
-        return Err(SolveError::TooMuchWork { work, max_work: MAX_WORK });
+        return Err(SolveError::TooMuchWork {
+            work,
+            max_work: MAX_WORK,
+        });
     }
     let (n, s) = (lattice.size, counts.len());
     let mut x = vec![0u32; s];
@@ -99,7 +102,11 @@ pub fn solve<C: Combine>(
         let f = &table[m * n..(m + 1) * n];
         let (w, w_rest) = (combine.width(tasks - m), combine.width(tasks - m - 1));
         let rest_value = &value[m + 1];
-        let targets: Vec<usize> = if m == 0 { vec![n - 1] } else { (0..n).collect() };
+        let targets: Vec<usize> = if m == 0 {
+            vec![n - 1]
+        } else {
+            (0..n).collect()
+        };
         let mut v = vec![0.0; targets.len() * w];
         let mut arg = vec![0u32; targets.len()];
         let mut cand = vec![0.0; w];
@@ -129,7 +136,11 @@ pub fn solve<C: Combine>(
     let mut assignment = Assignment::empty(tasks, s);
     let mut r = n - 1;
     for m in 0..tasks {
-        let xi = if m == 0 && tasks > 1 { choice[0][0] } else { choice[m][r] } as usize;
+        let xi = if m == 0 && tasks > 1 {
+            choice[0][0]
+        } else {
+            choice[m][r]
+        } as usize;
         lattice.decode(xi, &mut x);
         for (k, &c) in x.iter().enumerate() {
             assignment.set(m, k, c);

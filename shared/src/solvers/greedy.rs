@@ -33,8 +33,9 @@ pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAll
     while rounds < max_rounds(roster.num_robots()) {
         rounds += 1;
         let members = board.members(roster.num_tasks());
-        let bids: Vec<Bid> =
-            (0..roster.num_robots()).filter_map(|i| best_bid(roster, &board, &members, i, phase)).collect();
+        let bids: Vec<Bid> = (0..roster.num_robots())
+            .filter_map(|i| best_bid(roster, &board, &members, i, phase))
+            .collect();
         let awards = select_awards(&board, &bids);
         if awards.is_empty() {
             match stages.next(phase) {
@@ -49,7 +50,10 @@ pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAll
         apply_awards(&mut slots, &awards);
         board = Board::compute(roster, slots);
     }
-    RobotAllocation { slots: board.slots, rounds }
+    RobotAllocation {
+        slots: board.slots,
+        rounds,
+    }
 }
 
 /// Counts robots per task and species.

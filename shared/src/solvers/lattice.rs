@@ -14,13 +14,22 @@ impl Lattice {
         let mut size: usize = 1;
         for &c in counts {
             strides.push(size);
-            size = size.checked_mul(c as usize + 1).filter(|&n| n <= max_size)?;
+            size = size
+                .checked_mul(c as usize + 1)
+                .filter(|&n| n <= max_size)?;
         }
-        Some(Lattice { counts: counts.to_vec(), strides, size })
+        Some(Lattice {
+            counts: counts.to_vec(),
+            strides,
+            size,
+        })
     }
 
     pub fn index(&self, x: &[u32]) -> usize {
-        x.iter().zip(&self.strides).map(|(&v, &s)| v as usize * s).sum()
+        x.iter()
+            .zip(&self.strides)
+            .map(|(&v, &s)| v as usize * s)
+            .sum()
     }
 
     pub fn decode(&self, mut idx: usize, out: &mut [u32]) {
@@ -57,6 +66,9 @@ impl Lattice {
 
     /// Points x <= r summed over every r in the lattice: prod_s (c_s+1)(c_s+2)/2.
     pub fn pairs(&self) -> f64 {
-        self.counts.iter().map(|&c| (c as f64 + 1.0) * (c as f64 + 2.0) / 2.0).product()
+        self.counts
+            .iter()
+            .map(|&c| (c as f64 + 1.0) * (c as f64 + 2.0) / 2.0)
+            .product()
     }
 }

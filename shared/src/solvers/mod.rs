@@ -81,10 +81,13 @@ impl fmt::Display for Method {
 impl FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            let names: Vec<_> = Method::ALL.iter().map(|m| m.name()).collect();
-            format!("unknown method {s:?} (methods: {})", names.join(", "))
-        })
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!("unknown method {s:?} (methods: {})", names.join(", "))
+            })
     }
 }
 
@@ -99,7 +102,11 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { lambda: DEFAULT_LAMBDA, seed: 0, starts: 20 }
+        Options {
+            lambda: DEFAULT_LAMBDA,
+            seed: 0,
+            starts: 20,
+        }
     }
 }
 
@@ -136,10 +143,16 @@ pub struct Solution {
 impl Solution {
     pub fn new(scenario: &Scenario, assignment: Assignment) -> Self {
         let task_log_success = assignment_log_success(scenario, &assignment);
-        Solution { assignment, task_log_success }
+        Solution {
+            assignment,
+            task_log_success,
+        }
     }
     pub fn min_log_success(&self) -> f64 {
-        self.task_log_success.iter().copied().fold(f64::INFINITY, f64::min)
+        self.task_log_success
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
     }
     pub fn min_success(&self) -> f64 {
         self.min_log_success().exp()
@@ -149,7 +162,11 @@ impl Solution {
     }
 }
 
-pub fn solve(scenario: &Scenario, method: Method, options: &Options) -> Result<Solution, SolveError> {
+pub fn solve(
+    scenario: &Scenario,
+    method: Method,
+    options: &Options,
+) -> Result<Solution, SolveError> {
     let assignment = match method {
         Method::Exact => exact::solve(scenario)?,
         Method::Greedy => greedy::solve(scenario, greedy::Stages::ALL),

@@ -75,10 +75,15 @@ impl Relaxation<'_> {
 /// Best continuous point over `starts` random starting points (seeded).
 pub fn solve_continuous(scenario: &Scenario, starts: usize, seed: u64) -> Vec<f64> {
     let (tasks, species) = (scenario.num_tasks(), scenario.num_species());
-    let problem = Relaxation { scenario, tasks, species };
+    let problem = Relaxation {
+        scenario,
+        tasks,
+        species,
+    };
     let counts = scenario.counts();
-    let bounds: Vec<(f64, f64)> =
-        (0..tasks * species).map(|i| (0.0, counts[i % species] as f64)).collect();
+    let bounds: Vec<(f64, f64)> = (0..tasks * species)
+        .map(|i| (0.0, counts[i % species] as f64))
+        .collect();
     // Column sums <= counts, as g(x) <= 0.
     let columns: Vec<_> = (0..species)
         .map(|s| {
@@ -93,7 +98,8 @@ pub fn solve_continuous(scenario: &Scenario, starts: usize, seed: u64) -> Vec<f6
             }
         })
         .collect();
-    let cons: Vec<&dyn slsqp::Func<()>> = columns.iter().map(|c| c as &dyn slsqp::Func<()>).collect();
+    let cons: Vec<&dyn slsqp::Func<()>> =
+        columns.iter().map(|c| c as &dyn slsqp::Func<()>).collect();
     let mut rng = StdRng::seed_from_u64(seed);
     let mut best: Option<(f64, Vec<f64>)> = None;
     for _ in 0..starts.max(1) {
@@ -107,8 +113,20 @@ pub fn solve_continuous(scenario: &Scenario, starts: usize, seed: u64) -> Vec<f6
             }
         }
         let func = |x: &[f64], g: Option<&mut [f64]>, _: &mut ()| problem.objective(x, g);
-        let tols = slsqp::StopTols { ftol_rel: 1e-10, xtol_abs: vec![1e-8; tasks * species], ..Default::default() };
-        let (x, f) = match slsqp::minimize(func, &start, &bounds, &cons, (), MAX_EVALUATIONS, Some(tols)) {
+        let tols = slsqp::StopTols {
+            ftol_rel: 1e-10,
+            xtol_abs: vec![1e-8; tasks * species],
+            ..Default::default()
+        };
+        let (x, f) = match slsqp::minimize(
+            func,
+            &start,
+            &bounds,
+            &cons,
+            (),
+            MAX_EVALUATIONS,
+            Some(tols),
+        ) {
             Ok((_, x, f)) => (x, f),
             Err((_, x, f)) => (x, f),
         };
@@ -117,7 +135,8 @@ pub fn solve_continuous(scenario: &Scenario, starts: usize, seed: u64) -> Vec<f6
             best = Some((f, x));
         }
     }
-    best.map(|(_, x)| x).unwrap_or_else(|| vec![0.0; tasks * species])
+    best.map(|(_, x)| x)
+        .unwrap_or_else(|| vec![0.0; tasks * species])
 }
 
 /// The paper's rounding: round every entry, then while a species is over-used remove one of

@@ -1,0 +1,134 @@
+//! The `rata` command's JSON documents and human output, end to end.
+
+use rata_tests::{rata, rata_json, scenario_path};
+
+#[test]
+fn solve_json_has_the_documented_fields() {
+    let v = rata_json(&["solve", "--json"]);
+    assert_eq!(v["scenario"], "emergency-response");
+    assert_eq!(v["method"], "exact");
+    assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
+    for k in [
+        "task_log_success",
+        "task_success",
+        "min_success",
+        "min_log_success",
+        "seconds",
+    ] {
+        assert!(!v[k].is_null(), "{k}");
+    }
+    let min = v["task_success"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_f64().unwrap())
+        .fold(1.0, f64::min);
+    assert!((v["min_success"].as_f64().unwrap() - min).abs() < 1e-15);
+}
+
+#[test]
+fn impossible_tasks_show_null_log_success() {
+    let dir = std::env::temp_dir().join(format!("rata-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("short.toml");
+    std::fs::write(
+        &f,
+        "name = \"short\"\ntraits = [\"w\"]\n[[species]]\nname = \"a\"\ncount = 0\nmean = [1.0]\nvariance = [1.0]\n\
+         [[tasks]]\nname = \"x\"\nrequirement = [1.0]\n",
+    )
+    .unwrap();
+    let v = rata_json(&["solve", "--scenario", f.to_str().unwrap(), "--json"]);
+    assert!(v["min_log_success"].is_null());
+    assert_eq!(v["min_success"], 0.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn evaluate_json_has_monte_carlo_with_intervals() {
+    let sc = scenario_path("emergency-response-unit-variance.toml");
+    let v = rata_json(&[
+        "evaluate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--assignment",
+        "[[6,1],[0,8]]",
+        "--samples",
+        "20000",
+        "--seed",
+        "5",
+        "--json",
+    ]);
+    let mc = &v["monte_carlo"];
+    assert_eq!(mc["samples"], 20000);
+    assert_eq!(mc["seed"], 5);
+    assert_eq!(mc["task_rate"].as_array().unwrap().len(), 2);
+    assert_eq!(mc["task_ci95"].as_array().unwrap().len(), 2);
+    let (lo, hi) = (
+        mc["all_ci95"][0].as_f64().unwrap(),
+        mc["all_ci95"][1].as_f64().unwrap(),
+    );
+    let all = mc["all_rate"].as_f64().unwrap();
+    assert!(lo < all && all < hi);
+    // Same seed, same numbers.
+    let w = rata_json(&[
+        "evaluate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--assignment",
+        "[[6,1],[0,8]]",
+        "--samples",
+        "20000",
+        "--seed",
+        "5",
+        "--json",
+    ]);
+    assert_eq!(v, w);
+}
+
+#[test]
+fn suite_json_summarizes_methods_beside_the_paper() {
+    let v = rata_json(&[
+        "suite",
+        "--file",
+        scenario_path("iros2021-numerical.json").to_str().unwrap(),
+        "--methods",
+        "exact,risk-neutral",
+        "--json",
+    ]);
+    let instances = v["instances"].as_array().unwrap();
+    assert_eq!(instances.len(), 100);
+    assert!(instances[0]["methods"]["exact"]["assignment"].is_array());
+    assert!(instances[0]["paper"]["risk_adaptive"]["task_success"].is_array());
+    let s = &v["summary"];
+    for k in [
+        "mean",
+        "median",
+        "p5",
+        "min",
+        "total_seconds",
+        "seconds_per_instance",
+    ] {
+        assert!(s["methods"]["exact"][k].is_number(), "{k}");
+    }
+    assert!(s["paper"]["risk_adaptive"]["mean"].is_number());
+    let vs = &s["exact_vs_paper_risk_adaptive"];
+    assert_eq!(vs["loses"], 0);
+    assert_eq!(
+        vs["beats"].as_u64().unwrap() + vs["ties"].as_u64().unwrap(),
+        100
+    );
+}
+
+#[test]
+fn human_output_shows_the_allocation_table() {
+    let out = rata(&["solve", "--method", "greedy"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("method    greedy"), "{text}");
+    assert!(
+        text.lines()
+            .any(|l| l.split_whitespace().take(3).eq(["task-1", "6", "1"])),
+        "{text}"
+    );
+    assert!(text.contains("min success 0.8394"), "{text}");
+}

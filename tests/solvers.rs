@@ -1,0 +1,216 @@
+//! Solvers against brute-force enumeration on small random scenarios.
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rata_core::objective::cmp_leximin;
+use rata_core::solvers::{self, Method, Options, SolveError, baselines};
+use rata_core::success::{assignment_log_success, coalition_aggregate};
+use rata_core::{Assignment, Scenario, Species, Task, VarianceModel};
+use std::cmp::Ordering;
+
+fn random_scenario(rng: &mut StdRng, model: VarianceModel) -> Scenario {
+    let (s, u, m) = (
+        rng.random_range(1..=3),
+        rng.random_range(1..=3),
+        rng.random_range(1..=3),
+    );
+    let species = (0..s)
+        .map(|k| Species {
+            name: format!("s{k}"),
+            count: rng.random_range(0..=4),
+            mean: (0..u).map(|_| rng.random_range(0.0..3.0)).collect(),
+            // Some zero variances: degenerate aggregates must be handled exactly too.
+            variance: (0..u)
+                .map(|_| {
+                    if rng.random_bool(0.1) {
+                        0.0
+                    } else {
+                        rng.random_range(0.0..2.0)
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let tasks = (0..m)
+        .map(|k| Task {
+            name: format!("t{k}"),
+            requirement: (0..u)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => None,
+                    1 => Some(0.0),
+                    _ => Some(rng.random_range(0.0..8.0)),
+                })
+                .collect(),
+        })
+        .collect();
+    Scenario {
+        name: "random".into(),
+        traits: (0..u).map(|k| format!("u{k}")).collect(),
+        variance_model: model,
+        species,
+        tasks,
+    }
+}
+
+/// Every assignment of the scenario: each species' count split over the tasks and "unassigned".
+fn all_assignments(sc: &Scenario) -> Vec<Assignment> {
+    let (m, s) = (sc.num_tasks(), sc.num_species());
+    let mut out = vec![Assignment::empty(m, s)];
+    for k in 0..s {
+        let mut next = Vec::new();
+        for x in &out {
+            let mut split = vec![0u32; m];
+            loop {
+                if split.iter().sum::<u32>() <= sc.species[k].count {
+                    let mut y = x.clone();
+                    for (t, &n) in split.iter().enumerate() {
+                        y.set(t, k, n);
+                    }
+                    next.push(y);
+                }
+                let mut i = 0;
+                while i < m {
+                    split[i] += 1;
+                    if split[i] <= sc.species[k].count {
+                        break;
+                    }
+                    split[i] = 0;
+                    i += 1;
+                }
+                if i == m {
+                    break;
+                }
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+fn baseline_cost(sc: &Scenario, x: &Assignment, lambda: f64) -> f64 {
+    (0..sc.num_tasks())
+        .map(|m| {
+            let (mean, var) = coalition_aggregate(sc, x.coalition(m));
+            let short: f64 = sc.tasks[m]
+                .requirement
+                .iter()
+                .zip(&mean)
+                .map(|(r, y)| r.map_or(0.0, |r| (r - y).max(0.0).powi(2)))
+                .sum();
+            short + lambda * var.iter().map(|v| v * v).sum::<f64>()
+        })
+        .sum()
+}
+
+#[test]
+fn exact_and_baselines_equal_brute_force() {
+    let mut rng = StdRng::seed_from_u64(2021);
+    let mut cases = 0;
+    for model in [VarianceModel::Independent, VarianceModel::Correlated] {
+        for _ in 0..200 {
+            let sc = random_scenario(&mut rng, model);
+            let all = all_assignments(&sc);
+            let best = all
+                .iter()
+                .map(|x| assignment_log_success(&sc, x))
+                .max_by(|a, b| cmp_leximin(a, b))
+                .unwrap();
+            let exact = solvers::solve(&sc, Method::Exact, &Options::default()).unwrap();
+            exact.assignment.check(&sc).unwrap();
+            assert_eq!(
+                cmp_leximin(&exact.task_log_success, &best),
+                Ordering::Equal,
+                "{sc:?}"
+            );
+
+            for lambda in [0.0, 0.3] {
+                let brute = all
+                    .iter()
+                    .map(|x| baseline_cost(&sc, x, lambda))
+                    .fold(f64::INFINITY, f64::min);
+                let x = baselines::risk_averse(&sc, lambda).unwrap();
+                x.check(&sc).unwrap();
+                let got = baseline_cost(&sc, &x, lambda);
+                assert!(
+                    got <= brute + 1e-9 * (1.0 + brute),
+                    "lambda {lambda}: {got} > {brute} on {sc:?}"
+                );
+            }
+            cases += 1;
+        }
+    }
+    assert_eq!(cases, 400);
+}
+
+#[test]
+fn greedy_and_relaxed_give_valid_assignments_no_better_than_exact() {
+    let mut rng = StdRng::seed_from_u64(7);
+    for model in [VarianceModel::Independent, VarianceModel::Correlated] {
+        for _ in 0..60 {
+            let sc = random_scenario(&mut rng, model);
+            let exact = solvers::solve(&sc, Method::Exact, &Options::default()).unwrap();
+            for method in [
+                Method::Greedy,
+                Method::GreedyGrowth,
+                Method::GreedyMoves,
+                Method::Relaxed,
+                Method::Random,
+            ] {
+                let s = solvers::solve(
+                    &sc,
+                    method,
+                    &Options {
+                        starts: 4,
+                        ..Options::default()
+                    },
+                )
+                .unwrap();
+                s.assignment.check(&sc).unwrap();
+                assert_ne!(
+                    cmp_leximin(&s.task_log_success, &exact.task_log_success),
+                    Ordering::Greater,
+                    "{method}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn random_sends_every_robot_and_follows_its_seed() {
+    let sc = rata_core::scenario::emergency_response();
+    let a = baselines::random(&sc, 11);
+    assert_eq!(a, baselines::random(&sc, 11));
+    assert_eq!((a.used(0), a.used(1)), (6, 9));
+    let differ = (0..20).any(|s| baselines::random(&sc, s) != a);
+    assert!(differ);
+}
+
+#[test]
+fn exact_refuses_instances_beyond_its_budget() {
+    let mut sc = rata_core::scenario::emergency_response();
+    for s in &mut sc.species {
+        s.count = 10_000;
+    }
+    sc.species.push(Species {
+        name: "s3".into(),
+        count: 10_000,
+        mean: vec![1.0, 1.0],
+        variance: vec![1.0, 1.0],
+    });
+    match solvers::solve(&sc, Method::Exact, &Options::default()) {
+        Err(SolveError::TooLarge { .. }) => {}
+        other => panic!("expected TooLarge, got {other:?}"),
+    }
+    // Within the state limit but past the work limit.
+    let mut sc = rata_core::scenario::emergency_response();
+    sc.tasks.push(sc.tasks[0].clone());
+    sc.tasks[2].name = "task-3".into();
+    for s in &mut sc.species {
+        s.count = 2000;
+    }
+    assert!(matches!(
+        solvers::solve(&sc, Method::Exact, &Options::default()),
+        Err(SolveError::TooMuchWork { .. })
+    ));
+}
