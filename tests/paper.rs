@@ -179,12 +179,7 @@ fn monte_carlo_without_clamping_matches_the_analytic_success() {
         .map(|l| l.exp())
         .collect();
     let mc = simulate(&sc, &x, 200_000, 3, false);
-    for m in 0..2 {
-        assert!(
-            (mc.task_rate[m] - analytic[m]).abs() < 0.005,
-            "task {m}: {} vs {}",
-            mc.task_rate[m],
-            analytic[m]
-        );
+    for (m, (rate, p)) in mc.task_rate.iter().zip(&analytic).enumerate() {
+        assert!((rate - p).abs() < 0.005, "task {m}: {rate} vs {p}");
     }
 }
