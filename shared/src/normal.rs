@@ -44,7 +44,8 @@ pub fn phi(z: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// mpmath at 60 digits (../shared/notes/numerics.md).
+    /// mpmath at 60 digits, as printed there (more digits than an f64 holds, on purpose).
+    #[allow(clippy::excessive_precision)]
     const REFERENCE: [(f64, f64); 11] = [
         (-1000.0, -500007.82669481218),
         (-100.0, -5005.5242086942051),
