@@ -3,6 +3,7 @@
 mod evaluate;
 mod input;
 mod report;
+mod run;
 mod solve;
 mod suite;
 
@@ -28,6 +29,10 @@ enum Command {
     Evaluate(evaluate::Args),
     /// Solve every instance of a suite by several methods and summarize
     Suite(suite::Args),
+    /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
+    Run(run::Args),
+    /// Remove shared memory left by killed runs (dead nodes only)
+    Clean,
 }
 
 /// A failure: exit status 2 for bad input, 1 for anything else.
@@ -42,6 +47,12 @@ fn main() -> ExitCode {
         Command::Solve(a) => solve::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Suite(a) => suite::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Clean => {
+            let n = rata_core::transport::ipc::cleanup_stale();
+            println!("removed the resources of {n} dead nodes");
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

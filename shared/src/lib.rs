@@ -14,3 +14,7 @@ pub mod success;
 
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};
 pub use solvers::{Method, Options, Solution, SolveError};
+pub mod knowledge;
+pub mod protocol;
+pub mod swarm;
+pub mod transport;

@@ -1,0 +1,218 @@
+use crate::{Failure, input, report};
+use rata_core::bidding::Stages;
+use rata_core::knowledge::{Knowledge, KnowledgeKind};
+use rata_core::swarm::{self, Progress, SwarmConfig, SwarmError, SwarmReport, TransportKind};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (.toml or .json); default: the built-in emergency-response scenario
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// iceoryx2: one process per robot over shared memory; channels: robots as threads
+    #[arg(long, default_value = "iceoryx2")]
+    transport: TransportKind,
+    /// prior: robots believe their species distribution; measured: their posterior after a noisy self-measurement
+    #[arg(long, default_value = "prior")]
+    knowledge: KnowledgeKind,
+    /// Standard deviation of the robots' self-measurement (measured knowledge)
+    #[arg(long, default_value_t = 1.0)]
+    obs_noise: f64,
+    /// Seed of the robots' true traits and measurements
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A robot silent this long after a round's broadcast is dropped (milliseconds)
+    #[arg(long, default_value_t = 1000)]
+    bid_timeout: u64,
+    /// Robots not registered this long after start-up are left out (seconds)
+    #[arg(long, default_value_t = 30.0)]
+    register_timeout: f64,
+    /// Wait for robots started by hand (prints their commands) instead of spawning them
+    #[arg(long)]
+    attach: bool,
+    /// The run's id in hex (names its shared-memory services); default: random
+    #[arg(long)]
+    run_id: Option<String>,
+    /// Emulated delay before each robot's bid (milliseconds)
+    #[arg(long, default_value_t = 0)]
+    bid_delay_ms: u64,
+    /// Auction stages: growth, moves (growth and moves) or all (growth, moves and swaps)
+    #[arg(long, default_value = "all")]
+    stages: String,
+    /// Do not compute the exact optimum beside the result
+    #[arg(long)]
+    no_optimum: bool,
+    /// Print one JSON document instead of the summary
+    #[arg(long)]
+    json: bool,
+}
+
+fn random_run_id() -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    rata_core::knowledge::robot_seed(nanos, std::process::id())
+}
+
+fn agent_path() -> PathBuf {
+    if let Some(p) = std::env::var_os("RATA_AGENT") {
+        return p.into();
+    }
+    let exe = std::env::current_exe().unwrap_or_default();
+    exe.with_file_name("rata-agent")
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let scenario = input::scenario(a.scenario.as_deref())?;
+    let knowledge = match a.knowledge {
+        KnowledgeKind::Prior => Knowledge::Prior,
+        KnowledgeKind::Measured => Knowledge::Measured {
+            obs_noise: a.obs_noise,
+        },
+    };
+    let stages = match a.stages.as_str() {
+        "growth" => Stages::GROWTH,
+        "moves" => Stages::MOVES,
+        "all" => Stages::ALL,
+        other => {
+            return Err(Failure::BadInput(format!(
+                "--stages: expected growth, moves or all, got {other:?}"
+            )));
+        }
+    };
+    let run = match &a.run_id {
+        None => random_run_id(),
+        Some(h) => u64::from_str_radix(h, 16).map_err(|_| {
+            Failure::BadInput(format!("--run-id: expected up to 16 hex digits, got {h:?}"))
+        })?,
+    };
+    if !(a.register_timeout.is_finite() && a.register_timeout > 0.0) {
+        return Err(Failure::BadInput(format!(
+            "--register-timeout: must be finite and > 0, got {}",
+            a.register_timeout
+        )));
+    }
+    if a.bid_timeout == 0 {
+        return Err(Failure::BadInput(
+            "--bid-timeout: must be > 0, got 0".into(),
+        ));
+    }
+    let config = SwarmConfig {
+        scenario,
+        transport: a.transport,
+        knowledge,
+        seed: a.seed,
+        run,
+        bid_timeout: Duration::from_millis(a.bid_timeout),
+        register_timeout: Duration::from_secs_f64(a.register_timeout),
+        attach: a.attach,
+        agent: agent_path(),
+        bid_delay: Duration::from_millis(a.bid_delay_ms),
+        stages,
+        with_optimum: !a.no_optimum,
+    };
+    swarm::check(&config).map_err(|e| Failure::BadInput(e.to_string()))?;
+
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+            .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
+    }
+    let attach = a.attach;
+    let mut progress = |p: Progress| match p {
+        Progress::Listening { run } if attach => {
+            eprintln!("rata: run {run:016x} is listening; start its robots:");
+            for (id, &s) in swarm::species_of(&config.scenario).iter().enumerate() {
+                eprintln!(
+                    "  rata-agent {}",
+                    swarm::agent_args(&config, id as u32, s, false).join(" ")
+                );
+            }
+        }
+        Progress::AuctionStarted => eprintln!("rata: auction started"),
+        _ => {}
+    };
+    let result = swarm::run(&config, &interrupted, &mut progress).map_err(|e| match e {
+        SwarmError::Config(m) => Failure::BadInput(m),
+        SwarmError::Run(m) => Failure::Runtime(m),
+    })?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string(&result).map_err(|e| Failure::Runtime(e.to_string()))?
+        );
+    } else {
+        print_summary(&config, &result);
+    }
+    match result.stopped {
+        Some(reason) => Err(Failure::Runtime(format!("the run was stopped: {reason}"))),
+        None => Ok(()),
+    }
+}
+
+fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
+    let sc = &config.scenario;
+    println!("swarm     {}", report::describe(sc));
+    println!(
+        "          over {}, {} knowledge, seed {}, run {}",
+        r.transport, r.knowledge, r.seed, r.run
+    );
+    println!(
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds ({} messages), total {:.3} s",
+        r.timings.startup_s,
+        r.timings.auction_s * 1e3,
+        r.rounds,
+        r.messages,
+        r.timings.total_s
+    );
+    println!(
+        "latency   broadcast to bid: p50 {} us, p99 {} us, max {} us\n",
+        r.latency_us.p50, r.latency_us.p99, r.latency_us.max
+    );
+    let extra: Vec<Vec<String>> = (0..sc.num_tasks())
+        .map(|m| {
+            let met = match r.ground_truth.task_met[m] {
+                Some(true) => "met",
+                Some(false) => "not met",
+                None => "unknown",
+            };
+            vec![report::prob(r.task_success[m]), met.to_string()]
+        })
+        .collect();
+    print!(
+        "{}",
+        report::allocation_table(sc, &r.assignment, &["success", "truth"], &extra)
+    );
+    println!(
+        "\nmin success  {} (ln {})",
+        report::prob(r.min_success),
+        report::log(r.min_log_success)
+    );
+    match &r.optimum {
+        Some(o) => println!(
+            "optimum      {} {} (exact){}",
+            report::prob(o.min_success),
+            o.assignment,
+            r.ratio_to_optimum
+                .map_or(String::new(), |x| format!("; ratio {x:.4}"))
+        ),
+        None => println!("optimum      not computed"),
+    }
+    println!(
+        "greedy       {} {} (centralized, same beliefs): {}",
+        report::prob(r.greedy.min_success),
+        r.greedy.assignment,
+        if r.greedy_agrees { "agrees" } else { "differs" }
+    );
+    if r.dropped.is_empty() {
+        println!("dropped      none");
+    }
+    for d in &r.dropped {
+        println!("dropped      robot {}: {}", d.robot, d.reason);
+    }
+    println!("rejected     {} messages", r.rejected_messages.total());
+}

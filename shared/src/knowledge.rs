@@ -1,0 +1,137 @@
+//! What a robot knows of itself: its true traits, sampled from its species, and its belief.
+
+use crate::coalition::Belief;
+use crate::model::Species;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
+use std::fmt;
+use std::str::FromStr;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Knowledge {
+    /// The belief is the species distribution (the paper's setting).
+    Prior,
+    /// The robot measured itself with Gaussian noise of this standard deviation; its belief
+    /// is the posterior given the species prior and that measurement.
+    Measured { obs_noise: f64 },
+}
+
+impl Knowledge {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Knowledge::Prior => "prior",
+            Knowledge::Measured { .. } => "measured",
+        }
+    }
+}
+
+impl fmt::Display for Knowledge {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// `prior` or `measured` (the noise comes separately).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KnowledgeKind {
+    Prior,
+    Measured,
+}
+
+impl FromStr for KnowledgeKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "prior" => Ok(KnowledgeKind::Prior),
+            "measured" => Ok(KnowledgeKind::Measured),
+            _ => Err(format!("unknown knowledge {s:?} (prior or measured)")),
+        }
+    }
+}
+
+/// A robot's own stream of randomness: the run's seed mixed with its id (splitmix64), so
+/// every transport and every process scheduling gives each robot the same traits.
+pub fn robot_seed(seed: u64, robot: u32) -> u64 {
+    let mut z = seed ^ (robot as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Samples a robot's true traits (clamped at 0: no robot carries negative water) and forms
+/// its belief.
+pub fn sample_robot(
+    species: &Species,
+    species_index: u16,
+    knowledge: Knowledge,
+    seed: u64,
+) -> (Belief, Vec<f64>) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let truth: Vec<f64> = species
+        .mean
+        .iter()
+        .zip(&species.variance)
+        .map(|(m, v)| {
+            let e: f64 = StandardNormal.sample(&mut rng);
+            (m + v.sqrt() * e).max(0.0)
+        })
+        .collect();
+    let belief = match knowledge {
+        Knowledge::Prior => Belief {
+            species: species_index,
+            mean: species.mean.clone(),
+            variance: species.variance.clone(),
+        },
+        Knowledge::Measured { obs_noise } => {
+            let noise_var = obs_noise * obs_noise;
+            let (mut mean, mut variance) = (Vec::new(), Vec::new());
+            for ((&m, &v), &t) in species.mean.iter().zip(&species.variance).zip(&truth) {
+                let e: f64 = StandardNormal.sample(&mut rng);
+                let observed = t + obs_noise * e;
+                // Gaussian prior N(m, v), observation N(t, noise_var): the conjugate update.
+                let gain = v / (v + noise_var);
+                mean.push((m + gain * (observed - m)).max(0.0));
+                variance.push(v * noise_var / (v + noise_var));
+            }
+            Belief {
+                species: species_index,
+                mean,
+                variance,
+            }
+        }
+    };
+    (belief, truth)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn species() -> Species {
+        Species {
+            name: "s".into(),
+            count: 1,
+            mean: vec![2.0, 1.0],
+            variance: vec![0.5, 1.0],
+        }
+    }
+
+    #[test]
+    fn posterior_tends_to_prior_and_to_truth() {
+        let (wide, _) = sample_robot(&species(), 0, Knowledge::Measured { obs_noise: 1e4 }, 3);
+        assert!((wide.mean[0] - 2.0).abs() < 1e-3 && (wide.variance[0] - 0.5).abs() < 1e-3);
+        let (sharp, truth) =
+            sample_robot(&species(), 0, Knowledge::Measured { obs_noise: 1e-4 }, 3);
+        assert!((sharp.mean[0] - truth[0]).abs() < 1e-3 && sharp.variance[0] < 1e-6);
+        let (prior, truth2) = sample_robot(&species(), 0, Knowledge::Prior, 3);
+        assert_eq!(prior.mean, species().mean);
+        assert_eq!(truth, truth2, "the truth does not depend on the knowledge");
+    }
+
+    #[test]
+    fn seeds_differ_per_robot() {
+        assert_ne!(robot_seed(1, 0), robot_seed(1, 1));
+        assert_eq!(robot_seed(9, 4), robot_seed(9, 4));
+    }
+}

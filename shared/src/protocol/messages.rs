@@ -1,0 +1,80 @@
+//! What flows over the wire. Every message travels in an [`Envelope`] carrying the protocol
+//! version and the run id, so a message of another run or version is recognised and dropped.
+
+use crate::bidding::{Bid, Phase};
+use crate::coalition::{Belief, Board, Roster, Slot};
+use serde::{Deserialize, Serialize};
+
+/// Bumped whenever a message changes shape or meaning.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope<T> {
+    pub version: u16,
+    pub run: u64,
+    pub body: T,
+}
+
+/// Auctioneer to all robots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Announcement {
+    /// Registration is closed: the tasks and every robot's belief (robots that never
+    /// registered are Gone in the first round).
+    Start { roster: Roster },
+    /// A bidding round on the current board.
+    Round {
+        round: u32,
+        phase: Phase,
+        board: Board,
+    },
+    /// The final allocation: acknowledge it with your true traits, then exit.
+    Final { round: u32, slots: Vec<Slot> },
+    /// The auctioneer is alive (sent while it waits).
+    Heartbeat,
+    /// Exit now (the run was interrupted or failed).
+    Stop { reason: String },
+}
+
+/// A robot to the auctioneer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Report {
+    /// Here I am, of this species, believing this about my traits.
+    Register { robot: u32, belief: Belief },
+    /// My best improving bid in `round`, or None if I have none.
+    Bid {
+        robot: u32,
+        round: u32,
+        bid: Option<Bid>,
+    },
+    /// I accept the final allocation; my true traits, for ground-truth scoring only.
+    Ack {
+        robot: u32,
+        round: u32,
+        true_traits: Vec<f64>,
+    },
+}
+
+impl Report {
+    pub fn robot(&self) -> u32 {
+        match self {
+            Report::Register { robot, .. }
+            | Report::Bid { robot, .. }
+            | Report::Ack { robot, .. } => *robot,
+        }
+    }
+
+    /// Numbers a sane robot can send: trait values finite and >= 0; log-successes NaN-free
+    /// and <= 0 (-inf is a real value: certain failure).
+    pub fn numbers_are_sane(&self) -> bool {
+        let traits_ok = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x >= 0.0);
+        match self {
+            Report::Register { belief, .. } => {
+                traits_ok(&belief.mean) && traits_ok(&belief.variance)
+            }
+            Report::Bid { bid, .. } => bid
+                .as_ref()
+                .is_none_or(|b| b.value.iter().all(|x| !x.is_nan() && *x <= 0.0)),
+            Report::Ack { true_traits, .. } => traits_ok(true_traits),
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! A robot as a pure state machine (no I/O): it registers, bids in every round from the
+//! board it is shown and its roster of beliefs, acknowledges the final allocation, and exits.
+
+use super::codec;
+use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report};
+use crate::bidding::best_bid;
+use crate::coalition::{Belief, Roster, Slot};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// Silence from the auctioneer after which a robot takes it for dead and exits.
+pub const AUCTIONEER_SILENCE: Duration = Duration::from_millis(1500);
+/// How often a robot repeats its registration until the auction starts (no history in the
+/// transport: a registration sent before the auctioneer listened is lost).
+pub const REGISTER_REPEAT: Duration = Duration::from_millis(250);
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RobotExit {
+    /// Acknowledged the final allocation.
+    Finished { task: Option<usize> },
+    /// Told to stop.
+    Stopped(String),
+    /// The auctioneer dropped this robot.
+    Dropped,
+    /// Heard nothing from the auctioneer for too long (or never).
+    AuctioneerLost,
+    /// The auction started without this robot.
+    NotAdmitted,
+}
+
+pub struct Robot {
+    run: u64,
+    id: u32,
+    belief: Belief,
+    true_traits: Vec<f64>,
+    roster: Option<Roster>,
+    exit: Option<RobotExit>,
+    outbox: VecDeque<Report>,
+    started: Instant,
+    last_heard: Option<Instant>,
+    next_register: Option<Instant>,
+    /// How long to wait for the auctioneer's first word.
+    join_timeout: Duration,
+    /// Messages refused: undecodable, another run or version, inconsistent.
+    pub rejected: u64,
+}
+
+impl Robot {
+    pub fn new(
+        run: u64,
+        id: u32,
+        belief: Belief,
+        true_traits: Vec<f64>,
+        join_timeout: Duration,
+        now: Instant,
+    ) -> Self {
+        let mut r = Robot {
+            run,
+            id,
+            belief,
+            true_traits,
+            roster: None,
+            exit: None,
+            outbox: VecDeque::new(),
+            started: now,
+            last_heard: None,
+            next_register: Some(now),
+            join_timeout,
+            rejected: 0,
+        };
+        r.handle_timeout(now);
+        r
+    }
+
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+
+    pub fn exit(&self) -> Option<&RobotExit> {
+        self.exit.as_ref()
+    }
+
+    pub fn poll_transmit(&mut self) -> Option<Envelope<Report>> {
+        let body = self.outbox.pop_front()?;
+        Some(Envelope {
+            version: PROTOCOL_VERSION,
+            run: self.run,
+            body,
+        })
+    }
+
+    pub fn poll_timeout(&self) -> Option<Instant> {
+        if self.exit.is_some() {
+            return None;
+        }
+        let silence = self.silence_deadline();
+        Some(self.next_register.map_or(silence, |r| r.min(silence)))
+    }
+
+    pub fn handle_timeout(&mut self, now: Instant) {
+        if self.exit.is_some() {
+            return;
+        }
+        if now >= self.silence_deadline() {
+            self.exit = Some(RobotExit::AuctioneerLost);
+            return;
+        }
+        if let Some(at) = self.next_register
+            && now >= at
+        {
+            self.outbox.push_back(Report::Register {
+                robot: self.id,
+                belief: self.belief.clone(),
+            });
+            self.next_register = Some(now + REGISTER_REPEAT);
+        }
+    }
+
+    fn silence_deadline(&self) -> Instant {
+        match self.last_heard {
+            Some(t) => t + AUCTIONEER_SILENCE,
+            None => self.started + self.join_timeout,
+        }
+    }
+
+    pub fn handle_bytes(&mut self, now: Instant, bytes: &[u8]) {
+        if self.exit.is_some() {
+            return;
+        }
+        match codec::decode::<Announcement>(bytes) {
+            Some(e) if e.version == PROTOCOL_VERSION && e.run == self.run => {
+                self.last_heard = Some(now);
+                self.handle(e.body);
+            }
+            _ => self.rejected += 1,
+        }
+    }
+
+    fn handle(&mut self, announcement: Announcement) {
+        let me = self.id as usize;
+        match announcement {
+            Announcement::Start { roster } => {
+                if roster.beliefs.get(me) == Some(&self.belief) {
+                    self.roster = Some(roster);
+                    self.next_register = None;
+                } else {
+                    self.exit = Some(RobotExit::NotAdmitted);
+                }
+            }
+            Announcement::Round {
+                round,
+                phase,
+                board,
+            } => {
+                let Some(roster) = &self.roster else {
+                    // Bidding began without us (we missed the start).
+                    self.exit = Some(RobotExit::NotAdmitted);
+                    return;
+                };
+                let (n, m) = (roster.num_robots(), roster.num_tasks());
+                let sane = board.slots.len() == n
+                    && board.task_log_success.len() == m
+                    && board.slots.iter().all(|s| s.task().is_none_or(|t| t < m))
+                    && board
+                        .task_log_success
+                        .iter()
+                        .all(|v| !v.is_nan() && *v <= 0.0);
+                if !sane {
+                    self.rejected += 1;
+                    return;
+                }
+                if board.slots[me] == Slot::Gone {
+                    self.exit = Some(RobotExit::Dropped);
+                    return;
+                }
+                let members = board.members(m);
+                let bid = best_bid(roster, &board, &members, me, phase);
+                self.outbox.push_back(Report::Bid {
+                    robot: self.id,
+                    round,
+                    bid,
+                });
+            }
+            Announcement::Final { round, slots } => {
+                if self.roster.is_none() {
+                    self.exit = Some(RobotExit::NotAdmitted);
+                    return;
+                }
+                let task = slots.get(me).and_then(|s| s.task());
+                self.outbox.push_back(Report::Ack {
+                    robot: self.id,
+                    round,
+                    true_traits: self.true_traits.clone(),
+                });
+                self.exit = Some(RobotExit::Finished { task });
+            }
+            Announcement::Heartbeat => {}
+            Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
+        }
+    }
+}

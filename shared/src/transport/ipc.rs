@@ -1,0 +1,448 @@
+//! iceoryx2 transport: shared memory between processes. Per concern one publish-subscribe
+//! service of bincode-encoded byte slices and one event service to wake its readers:
+//!
+//! - `rata/<run>/auctioneer/announcements` (+ `.../announcements-ready`): auctioneer to robots;
+//! - `rata/<run>/robots/reports` (+ `.../reports-ready`): robots to the auctioneer.
+//!
+//! The configuration is built in code (iceoryx2 would otherwise read `config/iceoryx2.toml`
+//! from whatever directory a process starts in), with a file prefix per run so two swarms
+//! never share a file, and dead-node scans off (they make start-up quadratic in the robots):
+//! the auctioneer cleans up after dead robots itself, and `cleanup_stale` after dead runs.
+
+use super::{Link, TransportError};
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeState;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::time::Duration;
+
+/// Every rata file in shared memory starts with this, then the run id in hex and `_`.
+pub const FILE_PREFIX: &str = "rata_";
+/// Spare ports beyond the robots, for observers and tools on a run's services.
+pub const SPARE_PORTS: usize = 8;
+/// Samples a subscriber may hold per publisher before the oldest is overwritten.
+const BUFFER: usize = 16;
+/// Initial slice size; larger messages make the publisher reallocate (power of two).
+const INITIAL_SLICE: usize = 4096;
+
+type Ipc = ipc::Service;
+
+fn fail(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> TransportError + '_ {
+    move |e| TransportError(format!("iceoryx2: {what}: {e:?}"))
+}
+
+pub fn run_prefix(run: u64) -> String {
+    format!("{FILE_PREFIX}{run:016x}_")
+}
+
+/// The configuration every process of run `run` uses.
+pub fn config(run: u64) -> Config {
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(run_prefix(run).as_bytes()).expect("a valid file-name prefix");
+    c.global.node.cleanup_dead_nodes_on_creation = false;
+    c.global.node.cleanup_dead_nodes_on_destruction = false;
+    c.global.service.cleanup_dead_nodes_on_open = false;
+    c
+}
+
+fn quiet_logs() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+}
+
+pub struct ServiceNames {
+    pub announcements: String,
+    pub announcements_ready: String,
+    pub reports: String,
+    pub reports_ready: String,
+}
+
+pub fn service_names(run: u64) -> ServiceNames {
+    let base = format!("rata/{run:016x}");
+    ServiceNames {
+        announcements: format!("{base}/auctioneer/announcements"),
+        announcements_ready: format!("{base}/auctioneer/announcements-ready"),
+        reports: format!("{base}/robots/reports"),
+        reports_ready: format!("{base}/robots/reports-ready"),
+    }
+}
+
+fn service_name(s: &str) -> Result<ServiceName, TransportError> {
+    ServiceName::new(s).map_err(|e| fail("service name")(&e))
+}
+
+fn node(run: u64, name: &str) -> Result<Node<Ipc>, TransportError> {
+    quiet_logs();
+    let name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
+    NodeBuilder::new()
+        .name(&name)
+        .config(&config(run))
+        // We handle SIGINT/SIGTERM ourselves; iceoryx2's handlers would swallow them.
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| fail("create node")(&e))
+}
+
+/// A sending side: publisher plus the notifier that wakes the readers.
+struct Sender {
+    publisher: Publisher<Ipc, [u8], ()>,
+    notifier: Notifier<Ipc>,
+}
+
+/// A receiving side: subscriber plus the listener it is woken by.
+struct Receiver {
+    subscriber: Subscriber<Ipc, [u8], ()>,
+    listener: Listener<Ipc>,
+}
+
+impl Sender {
+    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+        let mut sample = self
+            .publisher
+            .loan_slice(len)
+            .map_err(|e| fail("loan")(&e))?;
+        write(sample.payload_mut());
+        sample.send().map_err(|e| fail("send")(&e))?;
+        self.notifier.notify().map_err(|e| fail("notify")(&e))?;
+        Ok(())
+    }
+}
+
+impl Receiver {
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| fail("listen")(&e))?;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| fail("receive")(&e))? {
+            on_message(sample.payload());
+        }
+        Ok(())
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        if self
+            .subscriber
+            .has_samples()
+            .map_err(|e| fail("peek")(&e))?
+        {
+            return Ok(());
+        }
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| fail("wait")(&e))?;
+        Ok(())
+    }
+}
+
+/// Limits sized for `robots` robots, with room to spare.
+fn ports(robots: usize) -> usize {
+    robots + SPARE_PORTS
+}
+
+pub struct AuctioneerLink {
+    broadcast: Sender,
+    inbox: Receiver,
+    node: Node<Ipc>,
+}
+
+impl AuctioneerLink {
+    /// Creates the run's services (they must not exist yet) for `robots` robots.
+    pub fn create(run: u64, robots: usize) -> Result<Self, TransportError> {
+        let node = node(run, "auctioneer")?;
+        let names = service_names(run);
+        let n = ports(robots);
+        let announcements = node
+            .service_builder(&service_name(&names.announcements)?)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(SPARE_PORTS)
+            .max_subscribers(n)
+            .max_nodes(n + 1)
+            .subscriber_max_buffer_size(BUFFER)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| fail("create announcements")(&e))?;
+        let announcements_ready = node
+            .service_builder(&service_name(&names.announcements_ready)?)
+            .event()
+            .max_notifiers(SPARE_PORTS)
+            .max_listeners(n)
+            .max_nodes(n + 1)
+            .create()
+            .map_err(|e| fail("create announcements-ready")(&e))?;
+        let reports = node
+            .service_builder(&service_name(&names.reports)?)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(n)
+            .max_subscribers(SPARE_PORTS)
+            .max_nodes(n + 1)
+            .subscriber_max_buffer_size(BUFFER)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| fail("create reports")(&e))?;
+        let reports_ready = node
+            .service_builder(&service_name(&names.reports_ready)?)
+            .event()
+            .max_notifiers(n)
+            .max_listeners(SPARE_PORTS)
+            .max_nodes(n + 1)
+            .create()
+            .map_err(|e| fail("create reports-ready")(&e))?;
+        let broadcast = Sender {
+            publisher: announcements
+                .publisher_builder()
+                .initial_max_slice_len(INITIAL_SLICE)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(|e| fail("announcements publisher")(&e))?,
+            notifier: announcements_ready
+                .notifier_builder()
+                .create()
+                .map_err(|e| fail("announcements notifier")(&e))?,
+        };
+        let inbox = Receiver {
+            subscriber: reports
+                .subscriber_builder()
+                .create()
+                .map_err(|e| fail("reports subscriber")(&e))?,
+            listener: reports_ready
+                .listener_builder()
+                .create()
+                .map_err(|e| fail("reports listener")(&e))?,
+        };
+        Ok(AuctioneerLink {
+            broadcast,
+            inbox,
+            node,
+        })
+    }
+
+    /// Removes what dead robots of this run left (they were killed, or crashed).
+    pub fn cleanup_dead_robots(&self) -> usize {
+        let state = self.node.try_cleanup_dead_nodes();
+        state.cleanups as usize
+    }
+}
+
+impl Link for AuctioneerLink {
+    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+        self.broadcast.send(len, write)
+    }
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        self.inbox.drain(on_message)
+    }
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.inbox.wait(timeout)
+    }
+}
+
+pub struct RobotLink {
+    reports: Sender,
+    announcements: Receiver,
+    _node: Node<Ipc>,
+}
+
+impl RobotLink {
+    /// Opens the run's services as robot `robot` (they must exist: the auctioneer made them).
+    pub fn open(run: u64, robot: u32) -> Result<Self, TransportError> {
+        let node = node(run, &format!("robot-{robot}"))?;
+        let names = service_names(run);
+        let announcements = node
+            .service_builder(&service_name(&names.announcements)?)
+            .publish_subscribe::<[u8]>()
+            .open()
+            .map_err(|e| fail("open announcements")(&e))?;
+        let announcements_ready = node
+            .service_builder(&service_name(&names.announcements_ready)?)
+            .event()
+            .open()
+            .map_err(|e| fail("open announcements-ready")(&e))?;
+        let reports = node
+            .service_builder(&service_name(&names.reports)?)
+            .publish_subscribe::<[u8]>()
+            .open()
+            .map_err(|e| fail("open reports")(&e))?;
+        let reports_ready = node
+            .service_builder(&service_name(&names.reports_ready)?)
+            .event()
+            .open()
+            .map_err(|e| fail("open reports-ready")(&e))?;
+        // Listen before speaking: announcements sent before we subscribe are lost.
+        let announcements = Receiver {
+            subscriber: announcements
+                .subscriber_builder()
+                .create()
+                .map_err(|e| fail("announcements subscriber")(&e))?,
+            listener: announcements_ready
+                .listener_builder()
+                .create()
+                .map_err(|e| fail("announcements listener")(&e))?,
+        };
+        let reports = Sender {
+            publisher: reports
+                .publisher_builder()
+                .initial_max_slice_len(1024)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(|e| fail("reports publisher")(&e))?,
+            notifier: reports_ready
+                .notifier_builder()
+                .create()
+                .map_err(|e| fail("reports notifier")(&e))?,
+        };
+        Ok(RobotLink {
+            reports,
+            announcements,
+            _node: node,
+        })
+    }
+}
+
+impl Link for RobotLink {
+    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+        self.reports.send(len, write)
+    }
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        self.announcements.drain(on_message)
+    }
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.announcements.wait(timeout)
+    }
+}
+
+/// A publisher into a run's robot reports, as a foreign or faulty robot would be: for tools
+/// and tests that put arbitrary bytes on the wire.
+pub struct ReportInjector {
+    sender: Sender,
+    _node: Node<Ipc>,
+}
+
+impl ReportInjector {
+    pub fn open(run: u64) -> Result<Self, TransportError> {
+        let node = node(run, "injector")?;
+        let names = service_names(run);
+        let reports = node
+            .service_builder(&service_name(&names.reports)?)
+            .publish_subscribe::<[u8]>()
+            .open()
+            .map_err(|e| fail("open reports")(&e))?;
+        let ready = node
+            .service_builder(&service_name(&names.reports_ready)?)
+            .event()
+            .open()
+            .map_err(|e| fail("open reports-ready")(&e))?;
+        let sender = Sender {
+            publisher: reports
+                .publisher_builder()
+                .initial_max_slice_len(1024)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(|e| fail("publisher")(&e))?,
+            notifier: ready
+                .notifier_builder()
+                .create()
+                .map_err(|e| fail("notifier")(&e))?,
+        };
+        Ok(ReportInjector {
+            sender,
+            _node: node,
+        })
+    }
+
+    pub fn send(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        self.sender
+            .send(bytes.len(), &mut |buf| buf.copy_from_slice(bytes))
+    }
+}
+
+/// Directories where iceoryx2 keeps a run's files: /dev/shm and its root directory tree.
+fn resource_dirs() -> Vec<std::path::PathBuf> {
+    let root = std::path::PathBuf::from(Config::default().global.root_path().to_string());
+    let mut dirs = vec![std::path::PathBuf::from("/dev/shm"), root.clone()];
+    if let Ok(entries) = std::fs::read_dir(&root) {
+        dirs.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+    }
+    dirs
+}
+
+/// The run a file belongs to, from its name.
+fn run_of(file_name: &str) -> Option<u64> {
+    let rest = file_name.strip_prefix(FILE_PREFIX)?;
+    if rest.len() > 17 && rest.as_bytes()[16] == b'_' {
+        u64::from_str_radix(&rest[..16], 16).ok()
+    } else {
+        None
+    }
+}
+
+/// Run ids that have files in shared memory or under iceoryx2's root directory.
+pub fn runs_on_disk() -> Vec<u64> {
+    let mut runs: Vec<u64> = resource_dirs()
+        .iter()
+        .filter_map(|d| std::fs::read_dir(d).ok())
+        .flat_map(|entries| entries.flatten())
+        .filter_map(|e| run_of(&e.file_name().to_string_lossy()))
+        .collect();
+    runs.sort_unstable();
+    runs.dedup();
+    runs
+}
+
+/// Nodes of `run`: (alive, dead ones cleaned up).
+fn clean_dead_nodes(run: u64) -> (usize, usize) {
+    let cfg = config(run);
+    let (mut alive, mut dead) = (0, Vec::new());
+    let _ = Node::<Ipc>::list(&cfg, |state| {
+        match state {
+            NodeState::Dead(view) => dead.push(view),
+            _ => alive += 1,
+        }
+        CallbackProgression::Continue
+    });
+    let cleaned = dead
+        .into_iter()
+        .filter(|v| v.clone().try_remove_stale_resources().is_ok())
+        .count();
+    (alive, cleaned)
+}
+
+/// Removes the files iceoryx2 keeps per prefix (its global management segment), once no
+/// node of the run is alive: with a prefix per run they would otherwise pile up.
+pub fn remove_run_files(run: u64) -> usize {
+    if clean_dead_nodes(run).0 > 0 {
+        return 0;
+    }
+    let mut removed = 0;
+    for dir in resource_dirs() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            if run_of(&e.file_name().to_string_lossy()) == Some(run)
+                && e.path().is_file()
+                && std::fs::remove_file(e.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
+/// Removes what dead nodes of every rata run left (killed runs or robots), and the files of
+/// runs with no node alive; returns how many dead nodes were cleaned. Alive runs keep all.
+pub fn cleanup_stale() -> usize {
+    quiet_logs();
+    let mut cleaned = 0;
+    for run in runs_on_disk() {
+        let (alive, dead) = clean_dead_nodes(run);
+        cleaned += dead;
+        if alive == 0 {
+            remove_run_files(run);
+        }
+    }
+    cleaned
+}

@@ -1,0 +1,111 @@
+//! Transports move encoded messages between the auctioneer and the robots; the drivers here
+//! run the sans-IO state machines over any of them.
+
+pub mod channels;
+pub mod ipc;
+
+use crate::protocol::codec;
+use crate::protocol::messages::Report;
+use crate::protocol::{Auctioneer, Robot};
+use std::fmt;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TransportError(pub String);
+
+impl fmt::Display for TransportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for TransportError {}
+
+/// One side's connection: the auctioneer's broadcast and inbox, or a robot's.
+pub trait Link {
+    /// Sends one message of `len` bytes that `write` puts into the transport's buffer
+    /// (for iceoryx2, a loaned shared-memory slice: no copy).
+    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError>;
+    /// Hands every message that has arrived to `on_message`, without blocking.
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError>;
+    /// Blocks until a message may have arrived or `timeout` has passed.
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError>;
+}
+
+/// Longest a driver sleeps without looking at its stop condition.
+const POLL: Duration = Duration::from_millis(50);
+
+fn until(deadline: Option<Instant>, now: Instant) -> Duration {
+    deadline
+        .map_or(POLL, |d| d.saturating_duration_since(now))
+        .min(POLL)
+}
+
+/// Runs the auctioneer until it is done. `interrupted` is polled at least every 50 ms; once
+/// it answers true the robots are told to stop. `observe` sees the state after every step.
+pub fn drive_auctioneer(
+    auctioneer: &mut Auctioneer,
+    link: &mut dyn Link,
+    interrupted: &dyn Fn() -> bool,
+    observe: &mut dyn FnMut(&Auctioneer),
+) -> Result<(), TransportError> {
+    loop {
+        let now = Instant::now();
+        auctioneer.handle_timeout(now);
+        if interrupted() {
+            auctioneer.stop(now, "interrupted");
+        }
+        while let Some(message) = auctioneer.poll_transmit(now) {
+            let len = codec::encoded_len(&message);
+            link.send(len, &mut |buf| {
+                codec::encode_into(&message, buf);
+            })?;
+        }
+        observe(auctioneer);
+        if auctioneer.is_done() {
+            return Ok(());
+        }
+        link.wait(until(auctioneer.poll_timeout(), Instant::now()))?;
+        link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
+    }
+}
+
+/// Why a robot's driver returned.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RobotEnd {
+    /// The state machine exited (see `Robot::exit`).
+    Exited,
+    /// `quit` answered true (a signal, or the parent process died).
+    Quit,
+}
+
+/// Runs a robot until it exits. `bid_delay` holds every bid back this long, emulating a
+/// robot's slower computation or link.
+pub fn drive_robot(
+    robot: &mut Robot,
+    link: &mut dyn Link,
+    quit: &dyn Fn() -> bool,
+    bid_delay: Duration,
+) -> Result<RobotEnd, TransportError> {
+    loop {
+        let now = Instant::now();
+        robot.handle_timeout(now);
+        while let Some(message) = robot.poll_transmit() {
+            if matches!(message.body, Report::Bid { .. }) && !bid_delay.is_zero() {
+                std::thread::sleep(bid_delay);
+            }
+            let len = codec::encoded_len(&message);
+            link.send(len, &mut |buf| {
+                codec::encode_into(&message, buf);
+            })?;
+        }
+        if robot.exit().is_some() {
+            return Ok(RobotEnd::Exited);
+        }
+        if quit() {
+            return Ok(RobotEnd::Quit);
+        }
+        link.wait(until(robot.poll_timeout(), Instant::now()))?;
+        link.drain(&mut |bytes| robot.handle_bytes(Instant::now(), bytes))?;
+    }
+}
