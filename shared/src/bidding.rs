@@ -2,10 +2,11 @@
 //! Shared by the robots (each computes its own bid) and the centralized `greedy` solver, so
 //! that both follow one rule.
 
-use crate::coalition::{Board, Roster, Slot, members_with};
+use crate::coalition::{Belief, Board, Roster, Slot, members_with};
 use crate::objective::{Leximin, cmp_sorted};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
+use std::collections::HashMap;
 
 /// The auction's phases.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -184,6 +185,35 @@ pub fn best_bid(
         }
     }
     best
+}
+
+/// Who bids in a round: among the robots the phase asks (unassigned ones in growth, all in
+/// exchange), the lowest id of every class of interchangeable robots (same belief, same
+/// slot). The others would offer the very same bid and lose the tie to the lower id, so
+/// they are not asked (nor woken): rounds cost what the distinct robots cost.
+pub fn bidders(roster: &Roster, board: &Board, phase: Phase) -> Vec<u32> {
+    let key = |b: &Belief| {
+        (
+            b.species,
+            b.mean
+                .iter()
+                .chain(&b.variance)
+                .map(|v| v.to_bits())
+                .collect::<Vec<u64>>(),
+        )
+    };
+    let mut seen: HashMap<(Slot, (u16, Vec<u64>)), ()> = HashMap::new();
+    let mut out = Vec::new();
+    for (i, &slot) in board.slots.iter().enumerate() {
+        let asked = match phase {
+            Phase::Growth => slot == Slot::Out,
+            Phase::Exchange { .. } => slot != Slot::Gone,
+        };
+        if asked && seen.insert((slot, key(&roster.beliefs[i])), ()).is_none() {
+            out.push(i as u32);
+        }
+    }
+    out
 }
 
 /// The awards of a round: bids best first (ties to the lower robot id), each accepted if it

@@ -9,7 +9,7 @@ use crate::model::{Assignment, Scenario, VarianceModel};
 use crate::protocol::auctioneer::{Dropped, Rejected};
 use crate::protocol::{Auctioneer, AuctioneerConfig, Outcome, Robot};
 use crate::solvers::{self, Method, Options, greedy};
-use crate::transport::{self, Link, channels, ipc};
+use crate::transport::{self, channels, ipc};
 use serde::Serialize;
 use std::fmt;
 use std::os::unix::process::CommandExt;
@@ -183,14 +183,31 @@ pub fn agent_args(config: &SwarmConfig, id: u32, species: u16, with_parent: bool
 }
 
 /// The robots' processes; killed and reaped on drop whatever happens.
-struct Children(Vec<Child>);
+struct Children(Vec<Option<Child>>);
+
+/// How often the auctioneer looks for robot processes that have exited.
+const CHILD_CHECK: Duration = Duration::from_millis(20);
 
 impl Children {
+    /// Robots whose process has exited since the last call, with how it ended.
+    fn exited(&mut self) -> Vec<(u32, std::process::ExitStatus)> {
+        let mut out = Vec::new();
+        for (id, child) in self.0.iter_mut().enumerate() {
+            if let Some(c) = child
+                && let Ok(Some(status)) = c.try_wait()
+            {
+                out.push((id as u32, status));
+                *child = None;
+            }
+        }
+        out
+    }
+
     /// Waits up to `grace` for every child, then kills the rest; returns how many were killed.
     fn reap(&mut self, grace: Duration) -> usize {
         let deadline = Instant::now() + grace;
         let mut killed = 0;
-        for child in &mut self.0 {
+        for child in self.0.iter_mut().flatten() {
             loop {
                 match child.try_wait() {
                     Ok(Some(_)) => break,
@@ -259,24 +276,37 @@ pub fn run(
                         .map_err(|e| {
                             SwarmError::Run(format!("spawn {}: {e}", config.agent.display()))
                         })?;
-                    children.0.push(child);
+                    children.0.push(Some(child));
                 }
             }
+            let mut next_check = Instant::now();
             let result = transport::drive_auctioneer(
                 &mut auctioneer,
                 &mut link,
                 &is_interrupted,
-                &mut |a| tracker.update(a),
+                &mut |a| {
+                    tracker.update(a);
+                    // A robot process that exited before the end is lost: no need to wait for
+                    // its bid timeout. (Cheap enough every 20 ms: one waitpid per robot.)
+                    if Instant::now() >= next_check {
+                        next_check = Instant::now() + CHILD_CHECK;
+                        // A clean exit follows an acknowledgement that may still be in flight.
+                        for (id, status) in
+                            children.exited().into_iter().filter(|(_, s)| !s.success())
+                        {
+                            a.robot_lost(
+                                Instant::now(),
+                                id,
+                                &format!("robot process exited ({status})"),
+                            );
+                        }
+                    }
+                },
             );
             if let Err(e) = &result {
                 // Tell the robots, then fall through to reaping and cleanup.
                 auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
-                while let Some(m) = auctioneer.poll_transmit(Instant::now()) {
-                    let len = crate::protocol::codec::encoded_len(&m);
-                    let _ = link.send(len, &mut |b| {
-                        crate::protocol::codec::encode_into(&m, b);
-                    });
-                }
+                let _ = transport::flush(&mut auctioneer, &mut link, Instant::now());
             }
             children.reap(REAP_GRACE);
             link.cleanup_dead_robots();

@@ -3,8 +3,8 @@
 //! asks to send.
 
 use super::codec;
-use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report};
-use crate::bidding::{Action, Bid, Phase, Stages, apply_awards, select_awards};
+use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, Wake};
+use crate::bidding::{Action, Bid, Phase, Stages, apply_awards, bidders, select_awards};
 use crate::coalition::{Belief, Board, Roster, Slot, members_with};
 use crate::model::Scenario;
 use crate::solvers::greedy;
@@ -111,6 +111,8 @@ enum State {
         board: Board,
         sent_at: Instant,
         deadline: Instant,
+        /// Robots asked to bid, and their answers.
+        asked: Vec<bool>,
         bids: Vec<Option<Option<Bid>>>,
     },
     Finishing {
@@ -130,8 +132,10 @@ pub struct Auctioneer {
     roster: Option<Roster>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
+    /// Robots known gone after the allocation became final.
+    lost: Vec<bool>,
     state: State,
-    outbox: VecDeque<Announcement>,
+    outbox: VecDeque<(Announcement, Wake)>,
     last_sent: Instant,
     rounds: u32,
     dropped: Vec<Dropped>,
@@ -167,6 +171,7 @@ impl Auctioneer {
             roster: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
+            lost: vec![false; n],
             state: State::Registering {
                 deadline: now + config.register_timeout,
             },
@@ -205,16 +210,19 @@ impl Auctioneer {
         self.first_round_at.is_some()
     }
 
-    /// The next message to broadcast, in its envelope.
-    pub fn poll_transmit(&mut self, now: Instant) -> Option<Envelope<Announcement>> {
-        let body = self.outbox.pop_front()?;
+    /// The next message to broadcast, in its envelope, and whom to wake for it.
+    pub fn poll_transmit(&mut self, now: Instant) -> Option<(Envelope<Announcement>, Wake)> {
+        let (body, wake) = self.outbox.pop_front()?;
         self.last_sent = now;
         self.messages_sent += 1;
-        Some(Envelope {
-            version: PROTOCOL_VERSION,
-            run: self.config.run,
-            body,
-        })
+        Some((
+            Envelope {
+                version: PROTOCOL_VERSION,
+                run: self.config.run,
+                body,
+            },
+            wake,
+        ))
     }
 
     /// When `handle_timeout` must be called next.
@@ -237,9 +245,12 @@ impl Auctioneer {
             return;
         }
         self.stopped = Some(reason.to_string());
-        self.outbox.push_back(Announcement::Stop {
-            reason: reason.to_string(),
-        });
+        self.outbox.push_back((
+            Announcement::Stop {
+                reason: reason.to_string(),
+            },
+            Wake::All,
+        ));
         self.state = State::Done;
         self.done_at = Some(now);
     }
@@ -264,13 +275,14 @@ impl Auctioneer {
             }
             State::Bidding {
                 round,
+                asked,
                 bids,
                 deadline,
                 ..
             } if now >= *deadline => {
                 let (round, ms) = (*round, self.config.bid_timeout.as_millis());
                 let silent: Vec<usize> = (0..bids.len())
-                    .filter(|&i| bids[i].is_none() && self.slots[i] != Slot::Gone)
+                    .filter(|&i| asked[i] && bids[i].is_none() && self.slots[i] != Slot::Gone)
                     .collect();
                 for i in silent {
                     self.slots[i] = Slot::Gone;
@@ -287,25 +299,27 @@ impl Auctioneer {
             }
             State::Finishing { deadline, .. } if now >= *deadline => {
                 for i in 0..self.acks.len() {
-                    if self.acks[i].is_none() && self.slots[i] != Slot::Gone {
+                    if self.acks[i].is_none() && !self.lost[i] && self.slots[i] != Slot::Gone {
                         self.dropped.push(Dropped {
                             robot: i as u32,
                             reason: "did not acknowledge the final allocation".into(),
                         });
                     }
                 }
-                self.state = State::Done;
-                self.done_at = Some(now);
+                self.dismiss(now);
             }
             State::Finishing {
                 round, resend_at, ..
             } if now >= *resend_at => {
                 *resend_at = now + FINAL_RESEND;
                 let round = *round;
-                self.outbox.push_back(Announcement::Final {
-                    round,
-                    slots: self.slots.clone(),
-                });
+                self.outbox.push_back((
+                    Announcement::Final {
+                        round,
+                        slots: self.slots.clone(),
+                    },
+                    Wake::All,
+                ));
             }
             _ => {}
         }
@@ -313,7 +327,7 @@ impl Auctioneer {
             && self.outbox.is_empty()
             && now >= self.last_sent + self.config.heartbeat
         {
-            self.outbox.push_back(Announcement::Heartbeat);
+            self.outbox.push_back((Announcement::Heartbeat, Wake::All));
         }
     }
 
@@ -368,6 +382,7 @@ impl Auctioneer {
                 Report::Bid { round, bid, .. },
                 State::Bidding {
                     round: current,
+                    asked,
                     bids,
                     sent_at,
                     board,
@@ -378,7 +393,7 @@ impl Auctioneer {
                     self.rejected.wrong_round += 1;
                 } else if self.slots[robot] == Slot::Gone {
                     self.rejected.unregistered += 1;
-                } else if bids[robot].is_some() {
+                } else if !asked[robot] || bids[robot].is_some() {
                     self.rejected.unexpected += 1;
                 } else if bid.as_ref().is_some_and(|b| {
                     !bid_is_consistent(self.roster.as_ref().expect("roster set"), board, robot, b)
@@ -388,10 +403,8 @@ impl Auctioneer {
                     let us = now.saturating_duration_since(*sent_at).as_micros() as u64;
                     self.latency_us.saturating_record(us.max(1));
                     bids[robot] = Some(bid);
-                    let all_in = bids
-                        .iter()
-                        .zip(&self.slots)
-                        .all(|(b, s)| b.is_some() || *s == Slot::Gone);
+                    let all_in = (0..bids.len())
+                        .all(|i| !asked[i] || bids[i].is_some() || self.slots[i] == Slot::Gone);
                     if all_in {
                         self.close_round(now);
                     }
@@ -411,19 +424,26 @@ impl Auctioneer {
                     self.rejected.invalid += 1;
                 } else {
                     self.acks[robot].get_or_insert(true_traits);
-                    let all_in = self
-                        .acks
-                        .iter()
-                        .zip(&self.slots)
-                        .all(|(a, s)| a.is_some() || *s == Slot::Gone);
-                    if all_in {
-                        self.state = State::Done;
-                        self.done_at = Some(now);
-                    }
+                    self.finish_if_all_answered(now);
                 }
             }
             (Report::Bid { .. } | Report::Ack { .. }, _) => self.rejected.unexpected += 1,
         }
+    }
+
+    /// Done once every robot of the allocation has acknowledged it or is known lost.
+    fn finish_if_all_answered(&mut self, now: Instant) {
+        let answered = (0..self.num_robots())
+            .all(|i| self.acks[i].is_some() || self.lost[i] || self.slots[i] == Slot::Gone);
+        if answered {
+            self.dismiss(now);
+        }
+    }
+
+    fn dismiss(&mut self, now: Instant) {
+        self.outbox.push_back((Announcement::Dismiss, Wake::All));
+        self.state = State::Done;
+        self.done_at = Some(now);
     }
 
     fn start(&mut self, now: Instant) {
@@ -445,9 +465,12 @@ impl Auctioneer {
             }
         }
         let roster = Roster::new(&self.scenario, beliefs);
-        self.outbox.push_back(Announcement::Start {
-            roster: roster.clone(),
-        });
+        self.outbox.push_back((
+            Announcement::Start {
+                roster: roster.clone(),
+            },
+            Wake::All,
+        ));
         self.roster = Some(roster);
         self.registered_at = Some(now);
         self.first_round_at = Some(now);
@@ -461,21 +484,71 @@ impl Auctioneer {
         {
             return self.finish(now);
         }
-        self.rounds += 1;
         let board = Board::compute(roster, self.slots.clone());
-        self.outbox.push_back(Announcement::Round {
-            round: self.rounds,
-            phase,
-            board: board.clone(),
-        });
+        let asked_ids = bidders(roster, &board, phase);
+        if asked_ids.is_empty() {
+            // Nobody to ask: the phase is over.
+            return match self.config.stages.next(phase) {
+                Some(next) => self.start_round(now, next),
+                None => self.finish(now),
+            };
+        }
+        self.rounds += 1;
+        let mut asked = vec![false; self.num_robots()];
+        asked_ids.iter().for_each(|&i| asked[i as usize] = true);
+        self.outbox.push_back((
+            Announcement::Round {
+                round: self.rounds,
+                phase,
+                board: board.clone(),
+                bidders: asked_ids.clone(),
+            },
+            Wake::Only(asked_ids),
+        ));
         self.state = State::Bidding {
             round: self.rounds,
             phase,
             board,
             sent_at: now,
             deadline: now + self.config.bid_timeout,
+            asked,
             bids: vec![None; self.num_robots()],
         };
+    }
+
+    /// A robot is known to be gone (its process exited): drop it now rather than at its
+    /// next timeout. Acknowledged robots have finished and are not lost.
+    pub fn robot_lost(&mut self, now: Instant, robot: u32, reason: &str) {
+        let i = robot as usize;
+        if i >= self.num_robots()
+            || self.slots[i] == Slot::Gone
+            || self.acks[i].is_some()
+            || self.is_done()
+        {
+            return;
+        }
+        self.dropped.push(Dropped {
+            robot,
+            reason: reason.to_string(),
+        });
+        match &self.state {
+            State::Registering { .. } => {
+                self.beliefs[i] = None;
+                self.slots[i] = Slot::Gone;
+            }
+            State::Bidding { phase, .. } => {
+                let phase = *phase;
+                self.slots[i] = Slot::Gone;
+                // The board changed under the bids: ask again.
+                self.start_round(now, phase);
+            }
+            State::Finishing { .. } => {
+                // The allocation is final: the robot keeps its slot, unacknowledged.
+                self.lost[i] = true;
+                self.finish_if_all_answered(now);
+            }
+            State::Done => {}
+        }
     }
 
     fn close_round(&mut self, now: Instant) {
@@ -502,10 +575,13 @@ impl Auctioneer {
     fn finish(&mut self, now: Instant) {
         self.rounds += 1;
         self.final_at = Some(now);
-        self.outbox.push_back(Announcement::Final {
-            round: self.rounds,
-            slots: self.slots.clone(),
-        });
+        self.outbox.push_back((
+            Announcement::Final {
+                round: self.rounds,
+                slots: self.slots.clone(),
+            },
+            Wake::All,
+        ));
         if self.slots.iter().all(|s| *s == Slot::Gone) {
             self.state = State::Done;
             self.done_at = Some(now);

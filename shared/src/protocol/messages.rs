@@ -26,13 +26,24 @@ pub enum Announcement {
         round: u32,
         phase: Phase,
         board: Board,
+        bidders: Vec<u32>,
     },
-    /// The final allocation: acknowledge it with your true traits, then exit.
+    /// The final allocation: acknowledge it with your true traits (again each time it
+    /// comes: an acknowledgement may be lost), then wait to be dismissed.
     Final { round: u32, slots: Vec<Slot> },
     /// The auctioneer is alive (sent while it waits).
     Heartbeat,
+    /// The run is over (every acknowledgement is in, or its time is up): exit.
+    Dismiss,
     /// Exit now (the run was interrupted or failed).
     Stop { reason: String },
+}
+
+/// Whom a transport wakes for a message (every robot receives every message).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Wake {
+    All,
+    Only(Vec<u32>),
 }
 
 /// A robot to the auctioneer.

@@ -35,6 +35,8 @@ pub struct Robot {
     true_traits: Vec<f64>,
     roster: Option<Roster>,
     exit: Option<RobotExit>,
+    /// Set once the final allocation came (acknowledged): the robot's task in it.
+    task: Option<Option<usize>>,
     outbox: VecDeque<Report>,
     started: Instant,
     last_heard: Option<Instant>,
@@ -61,6 +63,7 @@ impl Robot {
             true_traits,
             roster: None,
             exit: None,
+            task: None,
             outbox: VecDeque::new(),
             started: now,
             last_heard: None,
@@ -102,7 +105,8 @@ impl Robot {
             return;
         }
         if now >= self.silence_deadline() {
-            self.exit = Some(RobotExit::AuctioneerLost);
+            // Silence after the final allocation is the end of the run, not a failure.
+            self.exit = Some(self.finished_or(RobotExit::AuctioneerLost));
             return;
         }
         if let Some(at) = self.next_register
@@ -113,6 +117,14 @@ impl Robot {
                 belief: self.belief.clone(),
             });
             self.next_register = Some(now + REGISTER_REPEAT);
+        }
+    }
+
+    /// Finished if the final allocation was acknowledged, else `otherwise`.
+    fn finished_or(&self, otherwise: RobotExit) -> RobotExit {
+        match self.task {
+            Some(task) => RobotExit::Finished { task },
+            None => otherwise,
         }
     }
 
@@ -151,6 +163,7 @@ impl Robot {
                 round,
                 phase,
                 board,
+                bidders,
             } => {
                 let Some(roster) = &self.roster else {
                     // Bidding began without us (we missed the start).
@@ -173,6 +186,10 @@ impl Robot {
                     self.exit = Some(RobotExit::Dropped);
                     return;
                 }
+                if !bidders.contains(&self.id) {
+                    // Not asked this round (an interchangeable robot with a lower id bids).
+                    return;
+                }
                 let members = board.members(m);
                 let bid = best_bid(roster, &board, &members, me, phase);
                 self.outbox.push_back(Report::Bid {
@@ -186,14 +203,14 @@ impl Robot {
                     self.exit = Some(RobotExit::NotAdmitted);
                     return;
                 }
-                let task = slots.get(me).and_then(|s| s.task());
+                self.task = Some(slots.get(me).and_then(|s| s.task()));
                 self.outbox.push_back(Report::Ack {
                     robot: self.id,
                     round,
                     true_traits: self.true_traits.clone(),
                 });
-                self.exit = Some(RobotExit::Finished { task });
             }
+            Announcement::Dismiss => self.exit = Some(self.finished_or(RobotExit::NotAdmitted)),
             Announcement::Heartbeat => {}
             Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
         }

@@ -2,7 +2,7 @@
 //! one process. Growth (unassigned robots join their best task), then exchange (moves and
 //! swaps) until no bid improves the leximin objective.
 
-use crate::bidding::{Bid, Phase, apply_awards, best_bid, select_awards};
+use crate::bidding::{Bid, Phase, apply_awards, best_bid, bidders, select_awards};
 use crate::coalition::{Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
 
@@ -33,8 +33,9 @@ pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAll
     while rounds < max_rounds(roster.num_robots()) {
         rounds += 1;
         let members = board.members(roster.num_tasks());
-        let bids: Vec<Bid> = (0..roster.num_robots())
-            .filter_map(|i| best_bid(roster, &board, &members, i, phase))
+        let bids: Vec<Bid> = bidders(roster, &board, phase)
+            .into_iter()
+            .filter_map(|i| best_bid(roster, &board, &members, i as usize, phase))
             .collect();
         let awards = select_awards(&board, &bids);
         if awards.is_empty() {

@@ -1,14 +1,25 @@
-//! In-process transport: crossbeam channels, robots as threads. Fast and deterministic for
-//! tests, and the baseline that shows what inter-process communication costs.
+//! In-process transport: robots as threads. Like iceoryx2 here, every robot receives every
+//! announcement but only the robots named are woken (a parker each); the robots' reports
+//! share one crossbeam channel. Fast and deterministic for tests, and the baseline that
+//! shows what inter-process communication costs.
 
 use super::{Link, TransportError};
-use crossbeam::channel::{Receiver, RecvTimeoutError, Sender, TryRecvError, unbounded};
+use crate::protocol::messages::Wake;
+use crossbeam::channel::{Receiver, Sender, TryRecvError, unbounded};
+use crossbeam::sync::{Parker, Unparker};
 use std::collections::VecDeque;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+type Mailbox = Arc<Mutex<VecDeque<Arc<[u8]>>>>;
+
+/// Announcements a robot's mailbox holds before the oldest is dropped, as iceoryx2's
+/// subscriber buffer with safe overflow does: a robot that was not woken for a while reads
+/// the latest, not every round it missed.
+pub const MAILBOX: usize = 16;
+
 pub struct AuctioneerLink {
-    to_robots: Vec<Sender<Arc<[u8]>>>,
+    robots: Vec<(Mailbox, Unparker)>,
     from_robots: Receiver<Vec<u8>>,
     /// Kept so the inbox never disconnects, and handed out for injecting messages.
     inbox: Sender<Vec<u8>>,
@@ -17,27 +28,28 @@ pub struct AuctioneerLink {
 
 pub struct RobotLink {
     to_auctioneer: Sender<Vec<u8>>,
-    from_auctioneer: Receiver<Arc<[u8]>>,
-    pending: VecDeque<Arc<[u8]>>,
+    mailbox: Mailbox,
+    parker: Parker,
 }
 
 /// The auctioneer's link and one link per robot.
 pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
     let (inbox, from_robots) = unbounded();
-    let mut to_robots = Vec::with_capacity(robots);
+    let mut ends = Vec::with_capacity(robots);
     let mut links = Vec::with_capacity(robots);
     for _ in 0..robots {
-        let (tx, rx) = unbounded();
-        to_robots.push(tx);
+        let mailbox: Mailbox = Arc::default();
+        let parker = Parker::new();
+        ends.push((mailbox.clone(), parker.unparker().clone()));
         links.push(RobotLink {
             to_auctioneer: inbox.clone(),
-            from_auctioneer: rx,
-            pending: VecDeque::new(),
+            mailbox,
+            parker,
         });
     }
     (
         AuctioneerLink {
-            to_robots,
+            robots: ends,
             from_robots,
             inbox,
             pending: VecDeque::new(),
@@ -53,14 +65,35 @@ impl AuctioneerLink {
     }
 }
 
+fn lock(mailbox: &Mailbox) -> std::sync::MutexGuard<'_, VecDeque<Arc<[u8]>>> {
+    // A robot thread that panicked leaves its mailbox usable: the data is plain bytes.
+    mailbox.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 impl Link for AuctioneerLink {
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+    ) -> Result<(), TransportError> {
         let mut buf = vec![0u8; len];
         write(&mut buf);
         let message: Arc<[u8]> = buf.into();
-        for robot in &self.to_robots {
-            // A robot that has exited has dropped its receiver: nothing to deliver.
-            let _ = robot.send(message.clone());
+        for (id, (mailbox, unparker)) in self.robots.iter().enumerate() {
+            let mut queue = lock(mailbox);
+            if queue.len() == MAILBOX {
+                queue.pop_front();
+            }
+            queue.push_back(message.clone());
+            drop(queue);
+            let woken = match wake {
+                Wake::All => true,
+                Wake::Only(ids) => ids.binary_search(&(id as u32)).is_ok(),
+            };
+            if woken {
+                unparker.unpark();
+            }
         }
         Ok(())
     }
@@ -88,37 +121,31 @@ impl Link for AuctioneerLink {
 }
 
 impl Link for RobotLink {
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        _wake: &Wake,
+    ) -> Result<(), TransportError> {
         let mut buf = vec![0u8; len];
         write(&mut buf);
-        // The auctioneer holds the inbox's own sender: this only fails if it is gone.
+        // The auctioneer keeps a sender of its own inbox: this fails only once it is gone.
         self.to_auctioneer
             .send(buf)
             .map_err(|_| TransportError("the auctioneer is gone".into()))
     }
 
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
-        while let Some(m) = self.pending.pop_front() {
+        let messages: Vec<Arc<[u8]>> = lock(&self.mailbox).drain(..).collect();
+        for m in messages {
             on_message(&m);
         }
-        loop {
-            match self.from_auctioneer.try_recv() {
-                Ok(m) => on_message(&m),
-                Err(TryRecvError::Empty) => return Ok(()),
-                // The auctioneer dropped its link: it is gone. The robot's silence timeout
-                // turns that into an exit; the driver keeps polling until then.
-                Err(TryRecvError::Disconnected) => return Ok(()),
-            }
-        }
+        Ok(())
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        if self.pending.is_empty() {
-            match self.from_auctioneer.recv_timeout(timeout) {
-                Ok(m) => self.pending.push_back(m),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(timeout),
-            }
+        if lock(&self.mailbox).is_empty() {
+            self.parker.park_timeout(timeout);
         }
         Ok(())
     }

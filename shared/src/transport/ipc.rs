@@ -1,7 +1,10 @@
 //! iceoryx2 transport: shared memory between processes. Per concern one publish-subscribe
-//! service of bincode-encoded byte slices and one event service to wake its readers:
+//! service of bincode-encoded byte slices, and event services to wake their readers:
 //!
-//! - `rata/<run>/auctioneer/announcements` (+ `.../announcements-ready`): auctioneer to robots;
+//! - `rata/<run>/auctioneer/announcements`: auctioneer to robots, with one wake-up event per
+//!   robot (`rata/<run>/robots/<id>/wake`), so a round wakes only the robots asked to bid
+//!   (a wake-up costs about 20 us per woken process here; the others see the round when
+//!   they next look);
 //! - `rata/<run>/robots/reports` (+ `.../reports-ready`): robots to the auctioneer.
 //!
 //! The configuration is built in code (iceoryx2 would otherwise read `config/iceoryx2.toml`
@@ -10,6 +13,7 @@
 //! the auctioneer cleans up after dead robots itself, and `cleanup_stale` after dead runs.
 
 use super::{Link, TransportError};
+use crate::protocol::messages::Wake;
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeState;
 use iceoryx2::port::listener::Listener;
@@ -25,6 +29,8 @@ pub const FILE_PREFIX: &str = "rata_";
 pub const SPARE_PORTS: usize = 8;
 /// Samples a subscriber may hold per publisher before the oldest is overwritten.
 const BUFFER: usize = 16;
+/// Shortest wait handed to iceoryx2.
+const MIN_WAIT: Duration = Duration::from_millis(1);
 /// Initial slice size; larger messages make the publisher reallocate (power of two).
 const INITIAL_SLICE: usize = 4096;
 
@@ -54,18 +60,25 @@ fn quiet_logs() {
 
 pub struct ServiceNames {
     pub announcements: String,
-    pub announcements_ready: String,
     pub reports: String,
     pub reports_ready: String,
+    base: String,
+}
+
+impl ServiceNames {
+    /// The event that wakes robot `id`.
+    pub fn wake(&self, id: u32) -> String {
+        format!("{}/robots/{id}/wake", self.base)
+    }
 }
 
 pub fn service_names(run: u64) -> ServiceNames {
     let base = format!("rata/{run:016x}");
     ServiceNames {
         announcements: format!("{base}/auctioneer/announcements"),
-        announcements_ready: format!("{base}/auctioneer/announcements-ready"),
         reports: format!("{base}/robots/reports"),
         reports_ready: format!("{base}/robots/reports-ready"),
+        base,
     }
 }
 
@@ -85,10 +98,10 @@ fn node(run: u64, name: &str) -> Result<Node<Ipc>, TransportError> {
         .map_err(|e| fail("create node")(&e))
 }
 
-/// A sending side: publisher plus the notifier that wakes the readers.
+/// A sending side: publisher plus the notifiers that wake the readers.
 struct Sender {
     publisher: Publisher<Ipc, [u8], ()>,
-    notifier: Notifier<Ipc>,
+    notifiers: Vec<Notifier<Ipc>>,
 }
 
 /// A receiving side: subscriber plus the listener it is woken by.
@@ -98,15 +111,26 @@ struct Receiver {
 }
 
 impl Sender {
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+    ) -> Result<(), TransportError> {
         let mut sample = self
             .publisher
             .loan_slice(len)
             .map_err(|e| fail("loan")(&e))?;
         write(sample.payload_mut());
         sample.send().map_err(|e| fail("send")(&e))?;
-        self.notifier.notify().map_err(|e| fail("notify")(&e))?;
-        Ok(())
+        let notify = |n: &Notifier<Ipc>| n.notify().map(|_| ()).map_err(|e| fail("notify")(&e));
+        match wake {
+            Wake::All => self.notifiers.iter().try_for_each(notify),
+            Wake::Only(ids) => ids
+                .iter()
+                .filter_map(|&i| self.notifiers.get(i as usize))
+                .try_for_each(notify),
+        }
     }
 }
 
@@ -129,8 +153,10 @@ impl Receiver {
         {
             return Ok(());
         }
+        // iceoryx2 waits with SO_RCVTIMEO, where a zero timeout means "forever": never pass
+        // one that rounds to zero (a deadline that just passed would hang the process).
         self.listener
-            .timed_wait(|_| {}, timeout)
+            .timed_wait(|_| {}, timeout.max(MIN_WAIT))
             .map_err(|e| fail("wait")(&e))?;
         Ok(())
     }
@@ -164,14 +190,6 @@ impl AuctioneerLink {
             .enable_safe_overflow(true)
             .create()
             .map_err(|e| fail("create announcements")(&e))?;
-        let announcements_ready = node
-            .service_builder(&service_name(&names.announcements_ready)?)
-            .event()
-            .max_notifiers(SPARE_PORTS)
-            .max_listeners(n)
-            .max_nodes(n + 1)
-            .create()
-            .map_err(|e| fail("create announcements-ready")(&e))?;
         let reports = node
             .service_builder(&service_name(&names.reports)?)
             .publish_subscribe::<[u8]>()
@@ -198,10 +216,21 @@ impl AuctioneerLink {
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
                 .map_err(|e| fail("announcements publisher")(&e))?,
-            notifier: announcements_ready
-                .notifier_builder()
-                .create()
-                .map_err(|e| fail("announcements notifier")(&e))?,
+            notifiers: (0..robots as u32)
+                .map(|id| {
+                    let wake = node
+                        .service_builder(&service_name(&names.wake(id))?)
+                        .event()
+                        .max_notifiers(SPARE_PORTS)
+                        .max_listeners(SPARE_PORTS)
+                        .max_nodes(SPARE_PORTS + 2)
+                        .create()
+                        .map_err(|e| fail("create wake")(&e))?;
+                    wake.notifier_builder()
+                        .create()
+                        .map_err(|e| fail("wake notifier")(&e))
+                })
+                .collect::<Result<_, _>>()?,
         };
         let inbox = Receiver {
             subscriber: reports
@@ -228,8 +257,13 @@ impl AuctioneerLink {
 }
 
 impl Link for AuctioneerLink {
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
-        self.broadcast.send(len, write)
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+    ) -> Result<(), TransportError> {
+        self.broadcast.send(len, write, wake)
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.inbox.drain(on_message)
@@ -255,11 +289,11 @@ impl RobotLink {
             .publish_subscribe::<[u8]>()
             .open()
             .map_err(|e| fail("open announcements")(&e))?;
-        let announcements_ready = node
-            .service_builder(&service_name(&names.announcements_ready)?)
+        let wake = node
+            .service_builder(&service_name(&names.wake(robot))?)
             .event()
             .open()
-            .map_err(|e| fail("open announcements-ready")(&e))?;
+            .map_err(|e| fail("open wake")(&e))?;
         let reports = node
             .service_builder(&service_name(&names.reports)?)
             .publish_subscribe::<[u8]>()
@@ -276,10 +310,10 @@ impl RobotLink {
                 .subscriber_builder()
                 .create()
                 .map_err(|e| fail("announcements subscriber")(&e))?,
-            listener: announcements_ready
+            listener: wake
                 .listener_builder()
                 .create()
-                .map_err(|e| fail("announcements listener")(&e))?,
+                .map_err(|e| fail("wake listener")(&e))?,
         };
         let reports = Sender {
             publisher: reports
@@ -288,10 +322,12 @@ impl RobotLink {
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
                 .map_err(|e| fail("reports publisher")(&e))?,
-            notifier: reports_ready
-                .notifier_builder()
-                .create()
-                .map_err(|e| fail("reports notifier")(&e))?,
+            notifiers: vec![
+                reports_ready
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| fail("reports notifier")(&e))?,
+            ],
         };
         Ok(RobotLink {
             reports,
@@ -302,8 +338,13 @@ impl RobotLink {
 }
 
 impl Link for RobotLink {
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError> {
-        self.reports.send(len, write)
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+    ) -> Result<(), TransportError> {
+        self.reports.send(len, write, wake)
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.announcements.drain(on_message)
@@ -341,10 +382,12 @@ impl ReportInjector {
                 .allocation_strategy(AllocationStrategy::PowerOfTwo)
                 .create()
                 .map_err(|e| fail("publisher")(&e))?,
-            notifier: ready
-                .notifier_builder()
-                .create()
-                .map_err(|e| fail("notifier")(&e))?,
+            notifiers: vec![
+                ready
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| fail("notifier")(&e))?,
+            ],
         };
         Ok(ReportInjector {
             sender,
@@ -353,8 +396,11 @@ impl ReportInjector {
     }
 
     pub fn send(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.sender
-            .send(bytes.len(), &mut |buf| buf.copy_from_slice(bytes))
+        self.sender.send(
+            bytes.len(),
+            &mut |buf| buf.copy_from_slice(bytes),
+            &Wake::All,
+        )
     }
 }
 

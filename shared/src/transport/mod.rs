@@ -5,7 +5,7 @@ pub mod channels;
 pub mod ipc;
 
 use crate::protocol::codec;
-use crate::protocol::messages::Report;
+use crate::protocol::messages::{Report, Wake};
 use crate::protocol::{Auctioneer, Robot};
 use std::fmt;
 use std::time::{Duration, Instant};
@@ -24,8 +24,14 @@ impl std::error::Error for TransportError {}
 /// One side's connection: the auctioneer's broadcast and inbox, or a robot's.
 pub trait Link {
     /// Sends one message of `len` bytes that `write` puts into the transport's buffer
-    /// (for iceoryx2, a loaned shared-memory slice: no copy).
-    fn send(&mut self, len: usize, write: &mut dyn FnMut(&mut [u8])) -> Result<(), TransportError>;
+    /// (for iceoryx2, a loaned shared-memory slice: no copy). Every reader receives it;
+    /// `wake` says whom to wake for it (the others see it when they next look).
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+    ) -> Result<(), TransportError>;
     /// Hands every message that has arrived to `on_message`, without blocking.
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError>;
     /// Blocks until a message may have arrived or `timeout` has passed.
@@ -42,12 +48,13 @@ fn until(deadline: Option<Instant>, now: Instant) -> Duration {
 }
 
 /// Runs the auctioneer until it is done. `interrupted` is polled at least every 50 ms; once
-/// it answers true the robots are told to stop. `observe` sees the state after every step.
+/// it answers true the robots are told to stop. `supervise` sees the state after every step
+/// (to report progress, or to tell it of robots known dead).
 pub fn drive_auctioneer(
     auctioneer: &mut Auctioneer,
     link: &mut dyn Link,
     interrupted: &dyn Fn() -> bool,
-    observe: &mut dyn FnMut(&Auctioneer),
+    supervise: &mut dyn FnMut(&mut Auctioneer),
 ) -> Result<(), TransportError> {
     loop {
         let now = Instant::now();
@@ -55,19 +62,34 @@ pub fn drive_auctioneer(
         if interrupted() {
             auctioneer.stop(now, "interrupted");
         }
-        while let Some(message) = auctioneer.poll_transmit(now) {
-            let len = codec::encoded_len(&message);
-            link.send(len, &mut |buf| {
-                codec::encode_into(&message, buf);
-            })?;
-        }
-        observe(auctioneer);
+        flush(auctioneer, link, now)?;
+        supervise(auctioneer);
+        flush(auctioneer, link, Instant::now())?;
         if auctioneer.is_done() {
             return Ok(());
         }
         link.wait(until(auctioneer.poll_timeout(), Instant::now()))?;
         link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
     }
+}
+
+/// Sends everything the auctioneer has queued.
+pub fn flush(
+    auctioneer: &mut Auctioneer,
+    link: &mut dyn Link,
+    now: Instant,
+) -> Result<(), TransportError> {
+    while let Some((message, wake)) = auctioneer.poll_transmit(now) {
+        let len = codec::encoded_len(&message);
+        link.send(
+            len,
+            &mut |buf| {
+                codec::encode_into(&message, buf);
+            },
+            &wake,
+        )?;
+    }
+    Ok(())
 }
 
 /// Why a robot's driver returned.
@@ -95,9 +117,13 @@ pub fn drive_robot(
                 std::thread::sleep(bid_delay);
             }
             let len = codec::encoded_len(&message);
-            link.send(len, &mut |buf| {
-                codec::encode_into(&message, buf);
-            })?;
+            link.send(
+                len,
+                &mut |buf| {
+                    codec::encode_into(&message, buf);
+                },
+                &Wake::All,
+            )?;
         }
         if robot.exit().is_some() {
             return Ok(RobotEnd::Exited);
