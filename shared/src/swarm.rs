@@ -311,7 +311,16 @@ pub fn run(
             children.reap(REAP_GRACE);
             link.cleanup_dead_robots();
             drop(link);
-            ipc::remove_run_files(config.run);
+            // Robots started by hand leave when dismissed; what a straggler keeps is
+            // removed by the next run's cleanup.
+            ipc::remove_run_files_when_alone(
+                config.run,
+                if config.attach {
+                    REAP_GRACE
+                } else {
+                    Duration::ZERO
+                },
+            );
             result.map_err(|e| SwarmError::Run(e.to_string()))?;
         }
         TransportKind::Channels => {

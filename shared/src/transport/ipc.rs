@@ -395,12 +395,20 @@ impl ReportInjector {
         })
     }
 
-    pub fn send(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.sender.send(
-            bytes.len(),
-            &mut |buf| buf.copy_from_slice(bytes),
-            &Wake::All,
-        )
+    /// Publishes `bytes`; returns how many subscribers it reached (0 until the connection
+    /// to the auctioneer is up: iceoryx2 keeps no history).
+    pub fn send(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
+        let mut sample = self
+            .sender
+            .publisher
+            .loan_slice(bytes.len())
+            .map_err(|e| fail("loan")(&e))?;
+        sample.payload_mut().copy_from_slice(bytes);
+        let reached = sample.send().map_err(|e| fail("send")(&e))?;
+        for n in &self.sender.notifiers {
+            n.notify().map_err(|e| fail("notify")(&e))?;
+        }
+        Ok(reached)
     }
 }
 
@@ -476,6 +484,22 @@ pub fn remove_run_files(run: u64) -> usize {
         }
     }
     removed
+}
+
+/// Waits up to `patience` for the run's other nodes to end (robots started by hand exit
+/// when dismissed), then removes its files; returns whether it could.
+pub fn remove_run_files_when_alone(run: u64, patience: Duration) -> bool {
+    let deadline = std::time::Instant::now() + patience;
+    loop {
+        if clean_dead_nodes(run).0 == 0 {
+            remove_run_files(run);
+            return true;
+        }
+        if std::time::Instant::now() >= deadline {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// Removes what dead nodes of every rata run left (killed runs or robots), and the files of
