@@ -381,6 +381,7 @@ fn malformed_and_foreign_messages_are_dropped_and_counted() {
                 robot: 2,
                 round: 5,
                 bid: None,
+                compute_us: 0,
             },
         ),
     ];

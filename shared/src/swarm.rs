@@ -421,12 +421,62 @@ pub struct Timings {
     pub total_s: f64,
 }
 
+/// What a bidding round costs, split: the slowest robot's bid computation (the round's
+/// critical path on the robots' side) and the rest (wake-ups, IPC, scheduling, and the
+/// auctioneer's own work).
+#[derive(Debug, Clone, Serialize)]
+pub struct RoundCost {
+    pub rounds: u64,
+    pub mean_bidders: f64,
+    pub mean_us: f64,
+    pub bid_compute_us: f64,
+    pub communication_us: f64,
+}
+
+impl RoundCost {
+    fn of(rounds: &[crate::protocol::auctioneer::RoundTiming]) -> Self {
+        let n = rounds.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&crate::protocol::auctioneer::RoundTiming) -> f64| {
+            rounds.iter().map(f).sum::<f64>() / n
+        };
+        let (total, compute) = (
+            mean(&|r| r.round_us as f64),
+            mean(&|r| r.slowest_compute_us as f64),
+        );
+        RoundCost {
+            rounds: rounds.len() as u64,
+            mean_bidders: mean(&|r| r.bidders as f64),
+            mean_us: total,
+            bid_compute_us: compute,
+            communication_us: total - compute,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Latency {
     pub p50: u64,
     pub p99: u64,
     pub max: u64,
     pub samples: u64,
+}
+
+impl Latency {
+    fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
+        let q = |p| {
+            if h.is_empty() {
+                0
+            } else {
+                h.value_at_quantile(p)
+            }
+        };
+        Latency {
+            p50: q(0.5),
+            p99: q(0.99),
+            max: h.max(),
+            samples: h.len(),
+        }
+    }
 }
 
 /// The JSON document of `rata run --json`.
@@ -456,6 +506,9 @@ pub struct SwarmReport {
     pub stopped: Option<String>,
     pub timings: Timings,
     pub latency_us: Latency,
+    /// Per bid, microseconds the robot spent computing it.
+    pub bid_compute_us: Latency,
+    pub round_cost: RoundCost,
 }
 
 impl SwarmReport {
@@ -574,20 +627,9 @@ impl SwarmReport {
                 auction_s: secs(outcome.first_round_at, outcome.final_at),
                 total_s: ended.saturating_duration_since(started).as_secs_f64(),
             },
-            latency_us: Latency {
-                p50: if h.is_empty() {
-                    0
-                } else {
-                    h.value_at_quantile(0.5)
-                },
-                p99: if h.is_empty() {
-                    0
-                } else {
-                    h.value_at_quantile(0.99)
-                },
-                max: h.max(),
-                samples: h.len(),
-            },
+            latency_us: Latency::of(h),
+            bid_compute_us: Latency::of(&outcome.compute_us),
+            round_cost: RoundCost::of(&outcome.round_timings),
         }
     }
 }

@@ -72,6 +72,14 @@ impl Rejected {
     }
 }
 
+/// One completed round: broadcast to last bid, and the slowest robot's computation in it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RoundTiming {
+    pub bidders: u32,
+    pub round_us: u64,
+    pub slowest_compute_us: u64,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Dropped {
     pub robot: u32,
@@ -94,6 +102,10 @@ pub struct Outcome {
     pub messages_received: u64,
     /// Microseconds from a round's broadcast to each bid's arrival.
     pub latency_us: Histogram<u64>,
+    /// Microseconds each robot reported computing its bid.
+    pub compute_us: Histogram<u64>,
+    /// Every completed round: its duration and its slowest bid computation.
+    pub round_timings: Vec<RoundTiming>,
     pub created_at: Instant,
     pub registered_at: Option<Instant>,
     pub first_round_at: Option<Instant>,
@@ -113,6 +125,8 @@ enum State {
         deadline: Instant,
         /// Robots asked to bid, and their answers.
         asked: Vec<bool>,
+        /// The slowest bid computation reported so far this round (us).
+        slowest: u64,
         bids: Vec<Option<Option<Bid>>>,
     },
     Finishing {
@@ -144,6 +158,8 @@ pub struct Auctioneer {
     messages_sent: u64,
     messages_received: u64,
     latency_us: Histogram<u64>,
+    compute_us: Histogram<u64>,
+    rounds_timed: Vec<RoundTiming>,
     created_at: Instant,
     registered_at: Option<Instant>,
     first_round_at: Option<Instant>,
@@ -185,6 +201,9 @@ impl Auctioneer {
             messages_received: 0,
             latency_us: Histogram::new_with_bounds(1, 60_000_000, 3)
                 .expect("valid histogram bounds"),
+            compute_us: Histogram::new_with_bounds(1, 60_000_000, 3)
+                .expect("valid histogram bounds"),
+            rounds_timed: Vec::new(),
             created_at: now,
             registered_at: None,
             first_round_at: None,
@@ -379,13 +398,19 @@ impl Auctioneer {
                 if self.beliefs[robot].is_some() && self.slots[robot] != Slot::Gone => {}
             (Report::Register { .. }, _) => self.rejected.unregistered += 1,
             (
-                Report::Bid { round, bid, .. },
+                Report::Bid {
+                    round,
+                    bid,
+                    compute_us,
+                    ..
+                },
                 State::Bidding {
                     round: current,
                     asked,
                     bids,
                     sent_at,
                     board,
+                    slowest,
                     ..
                 },
             ) => {
@@ -402,6 +427,9 @@ impl Auctioneer {
                 } else {
                     let us = now.saturating_duration_since(*sent_at).as_micros() as u64;
                     self.latency_us.saturating_record(us.max(1));
+                    self.compute_us
+                        .saturating_record((compute_us as u64).max(1));
+                    *slowest = (*slowest).max(compute_us as u64);
                     bids[robot] = Some(bid);
                     let all_in = (0..bids.len())
                         .all(|i| !asked[i] || bids[i].is_some() || self.slots[i] == Slot::Gone);
@@ -512,6 +540,7 @@ impl Auctioneer {
             sent_at: now,
             deadline: now + self.config.bid_timeout,
             asked,
+            slowest: 0,
             bids: vec![None; self.num_robots()],
         };
     }
@@ -553,11 +582,22 @@ impl Auctioneer {
 
     fn close_round(&mut self, now: Instant) {
         let State::Bidding {
-            phase, board, bids, ..
+            phase,
+            board,
+            bids,
+            asked,
+            sent_at,
+            slowest,
+            ..
         } = &self.state
         else {
             return;
         };
+        self.rounds_timed.push(RoundTiming {
+            bidders: asked.iter().filter(|&&a| a).count() as u32,
+            round_us: now.saturating_duration_since(*sent_at).as_micros() as u64,
+            slowest_compute_us: *slowest,
+        });
         let offered: Vec<Bid> = bids.iter().flatten().flatten().cloned().collect();
         let awards = select_awards(board, &offered);
         let phase = *phase;
@@ -611,6 +651,8 @@ impl Auctioneer {
             messages_sent: self.messages_sent,
             messages_received: self.messages_received,
             latency_us: self.latency_us.clone(),
+            compute_us: self.compute_us.clone(),
+            round_timings: self.rounds_timed.clone(),
             created_at: self.created_at,
             registered_at: self.registered_at,
             first_round_at: self.first_round_at,

@@ -51,11 +51,13 @@ pub enum Wake {
 pub enum Report {
     /// Here I am, of this species, believing this about my traits.
     Register { robot: u32, belief: Belief },
-    /// My best improving bid in `round`, or None if I have none.
+    /// My best improving bid in `round`, or None if I have none; and how long I took to
+    /// compute it (for measuring what a round costs besides communication).
     Bid {
         robot: u32,
         round: u32,
         bid: Option<Bid>,
+        compute_us: u32,
     },
     /// I accept the final allocation; my true traits, for ground-truth scoring only.
     Ack {

@@ -190,12 +190,16 @@ impl Robot {
                     // Not asked this round (an interchangeable robot with a lower id bids).
                     return;
                 }
+                // The one clock read a state machine makes: a measurement, not a decision.
+                let computing = std::time::Instant::now();
                 let members = board.members(m);
                 let bid = best_bid(roster, &board, &members, me, phase);
+                let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
                     robot: self.id,
                     round,
                     bid,
+                    compute_us,
                 });
             }
             Announcement::Final { round, slots } => {
