@@ -2,7 +2,6 @@
 //! sans-IO split makes timeouts and faults exact and instant to test.
 
 use rata_core::coalition::Slot;
-use rata_core::knowledge::Knowledge;
 use rata_core::protocol::codec;
 use rata_core::protocol::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report};
 use rata_core::protocol::{Auctioneer, AuctioneerConfig, Robot, RobotExit};
@@ -24,18 +23,10 @@ impl Swarm {
         let sc = scenario::emergency_response();
         let now = Instant::now();
         let cfg = SwarmConfig {
-            scenario: sc.clone(),
             transport: TransportKind::Channels,
-            knowledge: Knowledge::Prior,
-            seed: 0,
-            run: 42,
             bid_timeout: Duration::from_millis(500),
             register_timeout: Duration::from_secs(5),
-            attach: false,
-            agent: Default::default(),
-            bid_delay: Duration::ZERO,
-            stages: rata_core::bidding::Stages::ALL,
-            with_optimum: false,
+            ..SwarmConfig::new(sc.clone(), 42)
         };
         let species = swarm::species_of(&sc);
         let mut acfg = AuctioneerConfig::new(42);

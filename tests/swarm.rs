@@ -1,29 +1,19 @@
 //! The swarm end to end: real robot processes over iceoryx2 (and threads over channels),
 //! checked against the centralized solvers, under faults, and for what it leaves behind.
 
-use rata_core::bidding::Stages;
 use rata_core::knowledge::Knowledge;
 use rata_core::scenario;
 use rata_core::solvers::{self, Method, Options};
 use rata_core::swarm::{self, SwarmConfig, TransportKind};
 use rata_core::transport::ipc::ReportInjector;
-use rata_tests::{bin, files_of, kill, rata, robots_of, run_id, scenario_path, spawn_rata};
+use rata_tests::{
+    bin, files_of, kill, rata, rata_json, robots_of, run_id, scenario_path, spawn_rata,
+};
 use serde_json::Value;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 const RUN_LIMIT: Duration = Duration::from_secs(60);
-
-fn run_json(args: &[&str]) -> Value {
-    let out = rata(args);
-    assert!(
-        out.status.success(),
-        "rata {args:?}: {}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON document")
-}
 
 fn assert_nothing_left(run: &str) {
     assert!(
@@ -40,25 +30,19 @@ fn assert_nothing_left(run: &str) {
 
 fn channels_config(sc: rata_core::Scenario, knowledge: Knowledge, seed: u64) -> SwarmConfig {
     SwarmConfig {
-        scenario: sc,
         transport: TransportKind::Channels,
         knowledge,
         seed,
-        run: 1,
         bid_timeout: Duration::from_secs(5),
         register_timeout: Duration::from_secs(10),
-        attach: false,
-        agent: bin("rata-agent"),
-        bid_delay: Duration::ZERO,
-        stages: Stages::ALL,
-        with_optimum: true,
+        ..SwarmConfig::new(sc, 1)
     }
 }
 
 #[test]
 fn default_swarm_over_iceoryx2_allocates_the_papers_answer_and_cleans_up() {
     let run = run_id("default");
-    let v = run_json(&["run", "--run-id", &run, "--json"]);
+    let v = rata_json(&["run", "--run-id", &run, "--json"]);
     assert_eq!(v["transport"], "iceoryx2");
     assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
     assert_eq!(
@@ -128,7 +112,7 @@ fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
         let file = dir.join(format!("instance-{k}.json"));
         std::fs::write(&file, inst.to_string()).unwrap();
         let run = run_id(&format!("sample-{k}"));
-        let v = run_json(&[
+        let v = rata_json(&[
             "run",
             "--scenario",
             file.to_str().unwrap(),
@@ -136,7 +120,7 @@ fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
             &run,
             "--json",
         ]);
-        let greedy = run_json(&[
+        let greedy = rata_json(&[
             "solve",
             "--scenario",
             file.to_str().unwrap(),
@@ -176,7 +160,7 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     for (i, t) in ["channels", "iceoryx2", "iceoryx2"].into_iter().enumerate() {
         let run = run_id(&format!("determinism-{i}"));
         let a = args(t, &run);
-        let v = run_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        let v = rata_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
         assert_eq!(v["knowledge"], "measured");
         assert_eq!(v["greedy_agrees"], true, "{t}");
         seen.push((v["robots"].clone(), v["task_success"].clone()));
@@ -187,7 +171,7 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     let run = run_id("determinism-other");
     let mut a = args("channels", &run);
     a[6] = "8".into();
-    let v = run_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let v = rata_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
     assert_ne!(v["task_success"], seen[0].1);
 }
 
@@ -275,7 +259,7 @@ fn killing_the_auctioneer_ends_every_robot_and_the_next_run_cleans_up() {
     // The killed auctioneer's files stay until someone cleans up: the next run does.
     assert!(!files_of(&run).is_empty());
     let next = run_id("after-kill");
-    let v = run_json(&["run", "--run-id", &next, "--json"]);
+    let v = rata_json(&["run", "--run-id", &next, "--json"]);
     assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
     assert_nothing_left(&run);
     assert_nothing_left(&next);
@@ -400,18 +384,9 @@ fn malformed_and_foreign_messages_are_dropped_and_counted() {
     // Now the real robots, started by hand as `--attach` asks.
     let sc = scenario::emergency_response();
     let cfg = SwarmConfig {
-        scenario: sc.clone(),
-        transport: TransportKind::Iceoryx2,
-        knowledge: Knowledge::Prior,
-        seed: 0,
-        run: run_number,
-        bid_timeout: Duration::from_secs(1),
-        register_timeout: Duration::from_secs(30),
         attach: true,
-        agent: bin("rata-agent"),
-        bid_delay: Duration::ZERO,
-        stages: Stages::ALL,
         with_optimum: false,
+        ..SwarmConfig::new(sc.clone(), run_number)
     };
     let mut robots: Vec<std::process::Child> = swarm::species_of(&sc)
         .iter()

@@ -2,6 +2,7 @@
 
 use crate::Failure;
 use rata_core::scenario::{self, Instance};
+use rata_core::solvers::{DEFAULT_LAMBDA, Options};
 use rata_core::{Assignment, Scenario};
 use std::path::Path;
 
@@ -26,4 +27,39 @@ pub fn assignment(text: &str, scenario: &Scenario) -> Result<Assignment, Failure
     let x = Assignment::from_rows(&rows).map_err(bad)?;
     x.check(scenario).map_err(bad)?;
     Ok(x)
+}
+
+/// The knobs some solvers take, shared by `solve` and `suite`.
+#[derive(clap::Args)]
+pub struct SolverArgs {
+    /// Weight of the variance term of risk-averse
+    #[arg(long, default_value_t = DEFAULT_LAMBDA)]
+    lambda: f64,
+    /// Seed of random and of relaxed's starting points
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Starting points of relaxed's multi-start search
+    #[arg(long, default_value_t = 20)]
+    starts: usize,
+}
+
+impl SolverArgs {
+    pub fn options(&self) -> Result<Options, Failure> {
+        if !(self.lambda.is_finite() && self.lambda >= 0.0) {
+            return Err(Failure::BadInput(format!(
+                "--lambda: must be finite and >= 0, got {}",
+                self.lambda
+            )));
+        }
+        if self.starts == 0 {
+            return Err(Failure::BadInput(
+                "--starts: must be at least 1, got 0".into(),
+            ));
+        }
+        Ok(Options {
+            lambda: self.lambda,
+            seed: self.seed,
+            starts: self.starts,
+        })
+    }
 }

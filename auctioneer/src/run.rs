@@ -101,11 +101,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
         ));
     }
     let config = SwarmConfig {
-        scenario,
         transport: a.transport,
         knowledge,
         seed: a.seed,
-        run,
         bid_timeout: Duration::from_millis(a.bid_timeout),
         register_timeout: Duration::from_secs_f64(a.register_timeout),
         attach: a.attach,
@@ -113,6 +111,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         bid_delay: Duration::from_millis(a.bid_delay_ms),
         stages,
         with_optimum: !a.no_optimum,
+        ..SwarmConfig::new(scenario, run)
     };
     swarm::check(&config).map_err(|e| Failure::BadInput(e.to_string()))?;
 

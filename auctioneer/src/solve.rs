@@ -1,5 +1,5 @@
 use crate::{Failure, input, report};
-use rata_core::solvers::{self, DEFAULT_LAMBDA, Method, Options};
+use rata_core::solvers::{self, Method};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -11,33 +11,16 @@ pub struct Args {
     /// exact, greedy, greedy-growth, greedy-moves, relaxed, risk-neutral, risk-averse, random
     #[arg(long, default_value = "exact")]
     method: Method,
-    /// Weight of the variance term of risk-averse
-    #[arg(long, default_value_t = DEFAULT_LAMBDA)]
-    lambda: f64,
-    /// Seed of random and of relaxed's starting points
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Starting points of relaxed's multi-start search
-    #[arg(long, default_value_t = 20)]
-    starts: usize,
+    #[command(flatten)]
+    solver: input::SolverArgs,
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    if !(a.lambda.is_finite() && a.lambda >= 0.0) {
-        return Err(Failure::BadInput(format!(
-            "--lambda: must be finite and >= 0, got {}",
-            a.lambda
-        )));
-    }
     let scenario = input::scenario(a.scenario.as_deref())?;
-    let options = Options {
-        lambda: a.lambda,
-        seed: a.seed,
-        starts: a.starts,
-    };
+    let options = a.solver.options()?;
     let t = Instant::now();
     let s = solvers::solve(&scenario, a.method, &options)
         .map_err(|e| Failure::Runtime(format!("{}: {e}", a.method)))?;

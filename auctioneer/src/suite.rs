@@ -1,7 +1,7 @@
-use crate::{Failure, report};
+use crate::{Failure, input, report};
 use indicatif::{ProgressBar, ProgressStyle};
 use rata_core::scenario::{self, Instance};
-use rata_core::solvers::{self, DEFAULT_LAMBDA, Method, Options};
+use rata_core::solvers::{self, Method};
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -21,12 +21,9 @@ pub struct Args {
         default_value = "exact,greedy,relaxed,risk-neutral,risk-averse,random"
     )]
     methods: Vec<Method>,
-    #[arg(long, default_value_t = DEFAULT_LAMBDA)]
-    lambda: f64,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    #[arg(long, default_value_t = 20)]
-    starts: usize,
+
+    #[command(flatten)]
+    solver: input::SolverArgs,
     /// Print one JSON document instead of the tables
     #[arg(long)]
     json: bool,
@@ -61,12 +58,6 @@ fn paper_min(instance: &Instance, key: &str) -> Option<f64> {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    if !(a.lambda.is_finite() && a.lambda >= 0.0) {
-        return Err(Failure::BadInput(format!(
-            "--lambda: must be finite and >= 0, got {}",
-            a.lambda
-        )));
-    }
     let instances = scenario::load_suite(&a.file).map_err(|e| Failure::BadInput(e.to_string()))?;
     if instances.is_empty() {
         return Err(Failure::BadInput(format!(
@@ -74,11 +65,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
             a.file.display()
         )));
     }
-    let options = Options {
-        lambda: a.lambda,
-        seed: a.seed,
-        starts: a.starts,
-    };
+    let options = a.solver.options()?;
     let bar = if a.json {
         ProgressBar::hidden()
     } else {

@@ -70,6 +70,27 @@ pub struct SwarmConfig {
     pub with_optimum: bool,
 }
 
+impl SwarmConfig {
+    /// The defaults of `rata run`: iceoryx2, prior knowledge, seed 0, 1 s bid timeout,
+    /// 30 s registration, robots spawned from `rata-agent`, every stage, optimum computed.
+    pub fn new(scenario: Scenario, run: u64) -> Self {
+        SwarmConfig {
+            scenario,
+            transport: TransportKind::Iceoryx2,
+            knowledge: Knowledge::Prior,
+            seed: 0,
+            run,
+            bid_timeout: Duration::from_millis(1000),
+            register_timeout: Duration::from_secs(30),
+            attach: false,
+            agent: PathBuf::from("rata-agent"),
+            bid_delay: Duration::ZERO,
+            stages: Stages::ALL,
+            with_optimum: true,
+        }
+    }
+}
+
 #[derive(Debug)]
 pub enum SwarmError {
     /// The configuration cannot run (named field, exit status 2).

@@ -111,26 +111,29 @@ struct Receiver {
 }
 
 impl Sender {
+    /// Publishes one message and wakes whom `wake` names; returns how many subscribers the
+    /// message reached.
     fn send(
         &mut self,
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
-    ) -> Result<(), TransportError> {
+    ) -> Result<usize, TransportError> {
         let mut sample = self
             .publisher
             .loan_slice(len)
             .map_err(|e| fail("loan")(&e))?;
         write(sample.payload_mut());
-        sample.send().map_err(|e| fail("send")(&e))?;
+        let reached = sample.send().map_err(|e| fail("send")(&e))?;
         let notify = |n: &Notifier<Ipc>| n.notify().map(|_| ()).map_err(|e| fail("notify")(&e));
         match wake {
-            Wake::All => self.notifiers.iter().try_for_each(notify),
+            Wake::All => self.notifiers.iter().try_for_each(notify)?,
             Wake::Only(ids) => ids
                 .iter()
                 .filter_map(|&i| self.notifiers.get(i as usize))
-                .try_for_each(notify),
+                .try_for_each(notify)?,
         }
+        Ok(reached)
     }
 }
 
@@ -263,7 +266,7 @@ impl Link for AuctioneerLink {
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
     ) -> Result<(), TransportError> {
-        self.broadcast.send(len, write, wake)
+        self.broadcast.send(len, write, wake).map(|_| ())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.inbox.drain(on_message)
@@ -271,6 +274,34 @@ impl Link for AuctioneerLink {
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.inbox.wait(timeout)
     }
+}
+
+/// A publisher on the run's robot reports, with the notifier that wakes the auctioneer.
+fn reports_sender(node: &Node<Ipc>, names: &ServiceNames) -> Result<Sender, TransportError> {
+    let reports = node
+        .service_builder(&service_name(&names.reports)?)
+        .publish_subscribe::<[u8]>()
+        .open()
+        .map_err(|e| fail("open reports")(&e))?;
+    let ready = node
+        .service_builder(&service_name(&names.reports_ready)?)
+        .event()
+        .open()
+        .map_err(|e| fail("open reports-ready")(&e))?;
+    Ok(Sender {
+        publisher: reports
+            .publisher_builder()
+            .initial_max_slice_len(1024)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| fail("reports publisher")(&e))?,
+        notifiers: vec![
+            ready
+                .notifier_builder()
+                .create()
+                .map_err(|e| fail("reports notifier")(&e))?,
+        ],
+    })
 }
 
 pub struct RobotLink {
@@ -294,16 +325,6 @@ impl RobotLink {
             .event()
             .open()
             .map_err(|e| fail("open wake")(&e))?;
-        let reports = node
-            .service_builder(&service_name(&names.reports)?)
-            .publish_subscribe::<[u8]>()
-            .open()
-            .map_err(|e| fail("open reports")(&e))?;
-        let reports_ready = node
-            .service_builder(&service_name(&names.reports_ready)?)
-            .event()
-            .open()
-            .map_err(|e| fail("open reports-ready")(&e))?;
         // Listen before speaking: announcements sent before we subscribe are lost.
         let announcements = Receiver {
             subscriber: announcements
@@ -315,20 +336,7 @@ impl RobotLink {
                 .create()
                 .map_err(|e| fail("wake listener")(&e))?,
         };
-        let reports = Sender {
-            publisher: reports
-                .publisher_builder()
-                .initial_max_slice_len(1024)
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-                .map_err(|e| fail("reports publisher")(&e))?,
-            notifiers: vec![
-                reports_ready
-                    .notifier_builder()
-                    .create()
-                    .map_err(|e| fail("reports notifier")(&e))?,
-            ],
-        };
+        let reports = reports_sender(&node, &names)?;
         Ok(RobotLink {
             reports,
             announcements,
@@ -344,7 +352,7 @@ impl Link for RobotLink {
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
     ) -> Result<(), TransportError> {
-        self.reports.send(len, write, wake)
+        self.reports.send(len, write, wake).map(|_| ())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.announcements.drain(on_message)
@@ -364,31 +372,7 @@ pub struct ReportInjector {
 impl ReportInjector {
     pub fn open(run: u64) -> Result<Self, TransportError> {
         let node = node(run, "injector")?;
-        let names = service_names(run);
-        let reports = node
-            .service_builder(&service_name(&names.reports)?)
-            .publish_subscribe::<[u8]>()
-            .open()
-            .map_err(|e| fail("open reports")(&e))?;
-        let ready = node
-            .service_builder(&service_name(&names.reports_ready)?)
-            .event()
-            .open()
-            .map_err(|e| fail("open reports-ready")(&e))?;
-        let sender = Sender {
-            publisher: reports
-                .publisher_builder()
-                .initial_max_slice_len(1024)
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-                .map_err(|e| fail("publisher")(&e))?,
-            notifiers: vec![
-                ready
-                    .notifier_builder()
-                    .create()
-                    .map_err(|e| fail("notifier")(&e))?,
-            ],
-        };
+        let sender = reports_sender(&node, &service_names(run))?;
         Ok(ReportInjector {
             sender,
             _node: node,
@@ -398,17 +382,11 @@ impl ReportInjector {
     /// Publishes `bytes`; returns how many subscribers it reached (0 until the connection
     /// to the auctioneer is up: iceoryx2 keeps no history).
     pub fn send(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
-        let mut sample = self
-            .sender
-            .publisher
-            .loan_slice(bytes.len())
-            .map_err(|e| fail("loan")(&e))?;
-        sample.payload_mut().copy_from_slice(bytes);
-        let reached = sample.send().map_err(|e| fail("send")(&e))?;
-        for n in &self.sender.notifiers {
-            n.notify().map_err(|e| fail("notify")(&e))?;
-        }
-        Ok(reached)
+        self.sender.send(
+            bytes.len(),
+            &mut |buf| buf.copy_from_slice(bytes),
+            &Wake::All,
+        )
     }
 }
 
