@@ -40,7 +40,7 @@ def main():
     cases = [("emergency-response (15 robots)", [])]
     cases += [(f"swarm-{n}x5x3 ({n} robots)", ["--scenario", str(ROOT / f"scenarios/swarm-{n}x5x3.toml"), "--no-optimum"]) for n in (25, 50, 100, 200)]
     print(f"Medians of {a.repeat} runs each (`scripts/bench-swarm.py --repeat {a.repeat}`).\n")
-    print("| scenario | transport | start-up ms | auction ms | rounds | bidders/round | round us | of it: bid compute us | of it: communication us | ratio to greedy agrees |")
+    print("| scenario | transport | start-up ms | auction ms | rounds | bidders/round | round us | of it: bid compute us | of it: communication us | greedy agrees |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, args in cases:
         for transport in ("iceoryx2", "channels"):

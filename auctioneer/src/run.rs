@@ -193,13 +193,21 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
     );
     match &r.optimum {
         Some(o) => println!(
-            "optimum      {} {} (exact){}",
+            "optimum      {} {} (exact, {}){}",
             report::prob(o.min_success),
             o.assignment,
+            if r.knowledge == "prior" {
+                "same beliefs"
+            } else {
+                "species priors"
+            },
             r.ratio_to_optimum
                 .map_or(String::new(), |x| format!("; ratio {x:.4}"))
         ),
-        None => println!("optimum      not computed"),
+        None if config.with_optimum => {
+            println!("optimum      beyond the exact method's limit (see `rata solve`)")
+        }
+        None => println!("optimum      not computed (--no-optimum)"),
     }
     println!(
         "greedy       {} {} (centralized, same beliefs): {}",
