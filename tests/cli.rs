@@ -46,7 +46,7 @@ fn impossible_tasks_show_null_log_success() {
 #[test]
 fn evaluate_json_has_monte_carlo_with_intervals() {
     let sc = scenario_path("emergency-response-unit-variance.toml");
-    let v = rata_json(&[
+    let args = [
         "evaluate",
         "--scenario",
         sc.to_str().unwrap(),
@@ -57,7 +57,8 @@ fn evaluate_json_has_monte_carlo_with_intervals() {
         "--seed",
         "5",
         "--json",
-    ]);
+    ];
+    let v = rata_json(&args);
     let mc = &v["monte_carlo"];
     assert_eq!(mc["samples"], 20000);
     assert_eq!(mc["seed"], 5);
@@ -70,18 +71,7 @@ fn evaluate_json_has_monte_carlo_with_intervals() {
     let all = mc["all_rate"].as_f64().unwrap();
     assert!(lo < all && all < hi);
     // Same seed, same numbers.
-    let w = rata_json(&[
-        "evaluate",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--assignment",
-        "[[6,1],[0,8]]",
-        "--samples",
-        "20000",
-        "--seed",
-        "5",
-        "--json",
-    ]);
+    let w = rata_json(&args);
     assert_eq!(v, w);
 }
 

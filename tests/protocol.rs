@@ -15,6 +15,8 @@ struct Swarm {
     robots: Vec<Robot>,
     /// Robots that register but never bid.
     mute: Vec<u32>,
+    /// A robot whose first Start is lost on the way (its buffer overflowed).
+    lose_start: Option<u32>,
     now: Instant,
 }
 
@@ -41,6 +43,7 @@ impl Swarm {
             auctioneer: Auctioneer::new(&sc, species, acfg, now),
             robots,
             mute,
+            lose_start: None,
             now,
         }
     }
@@ -51,7 +54,12 @@ impl Swarm {
             let mut moved = false;
             while let Some((m, _)) = self.auctioneer.poll_transmit(self.now) {
                 let bytes = codec::encode(&m);
+                let is_start = matches!(m.body, Announcement::Start { .. });
                 for r in &mut self.robots {
+                    if is_start && self.lose_start == Some(r.id()) {
+                        self.lose_start = None;
+                        continue;
+                    }
                     r.handle_bytes(self.now, &bytes);
                 }
                 moved = true;
@@ -149,6 +157,27 @@ fn a_silent_bidder_is_dropped_after_the_bid_timeout_and_the_auction_completes() 
         greedy::Stages::ALL,
     );
     assert_eq!(central.slots, out.slots);
+}
+
+#[test]
+fn a_robot_that_missed_the_start_resyncs_and_bids() {
+    // Robot 0 bids first (lowest id of species 1); it never sees the first Start.
+    let mut s = Swarm::new(vec![]);
+    s.lose_start = Some(0);
+    s.pump();
+    s.advance(Duration::from_millis(100));
+    assert!(s.auctioneer.is_done());
+    let out = s.auctioneer.outcome();
+    assert!(out.dropped.is_empty(), "{:?}", out.dropped);
+    assert_eq!(
+        greedy::to_assignment(&out.roster, &out.slots).rows(),
+        vec![vec![6, 1], vec![0, 8]]
+    );
+    assert!(
+        s.robots
+            .iter()
+            .all(|r| matches!(r.exit(), Some(RobotExit::Finished { .. })))
+    );
 }
 
 #[test]

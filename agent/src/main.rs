@@ -150,6 +150,8 @@ fn main() -> ExitCode {
     ) {
         Ok(RobotEnd::Exited) => match robot.exit() {
             Some(RobotExit::Finished { .. }) => ExitCode::SUCCESS,
+            // Told to stop: the auctioneer says why.
+            Some(RobotExit::Stopped(_)) => ExitCode::FAILURE,
             Some(other) => {
                 eprintln!("rata-agent {}: {other:?}", a.robot);
                 ExitCode::FAILURE

@@ -284,21 +284,29 @@ pub fn run(
                 .map_err(|e| SwarmError::Run(e.to_string()))?;
             (tracker.progress)(Progress::Listening { run: config.run });
             let mut children = Children(Vec::new());
+            let mut spawn_failure = None;
             if !config.attach {
                 for (id, &s) in species.iter().enumerate() {
-                    let child = Command::new(&config.agent)
+                    let spawned = Command::new(&config.agent)
                         .args(agent_args(config, id as u32, s, true))
                         .stdin(Stdio::null())
                         .stdout(Stdio::null())
                         // Own process group: a terminal's Ctrl-C reaches only the auctioneer,
                         // which stops the robots in order.
                         .process_group(0)
-                        .spawn()
-                        .map_err(|e| {
-                            SwarmError::Run(format!("spawn {}: {e}", config.agent.display()))
-                        })?;
-                    children.0.push(Some(child));
+                        .spawn();
+                    match spawned {
+                        Ok(child) => children.0.push(Some(child)),
+                        Err(e) => {
+                            spawn_failure = Some(format!("spawn {}: {e}", config.agent.display()));
+                            break;
+                        }
+                    }
                 }
+            }
+            if let Some(failure) = &spawn_failure {
+                // Stop the robots already up, then fall through to reaping and cleanup.
+                auctioneer.stop(Instant::now(), failure);
             }
             let mut next_check = Instant::now();
             let result = transport::drive_auctioneer(
@@ -334,6 +342,10 @@ pub fn run(
             drop(link);
             // Robots started by hand leave when dismissed; what a straggler keeps is
             // removed by the next run's cleanup.
+            if let Some(failure) = spawn_failure {
+                ipc::remove_run_files_when_alone(config.run, Duration::ZERO);
+                return Err(SwarmError::Run(failure));
+            }
             ipc::remove_run_files_when_alone(
                 config.run,
                 if config.attach {

@@ -393,9 +393,19 @@ impl Auctioneer {
                     self.start(now);
                 }
             }
-            // A registration repeated after the start, from a robot in the auction: harmless.
+            // A registration repeated after the start, from a robot in the auction: it missed
+            // the start (a reader's buffer overflowed while it was not scheduled). Resend it.
             (Report::Register { .. }, _)
-                if self.beliefs[robot].is_some() && self.slots[robot] != Slot::Gone => {}
+                if self.beliefs[robot].is_some() && self.slots[robot] != Slot::Gone =>
+            {
+                if let Some(roster) = &self.roster {
+                    let start = Announcement::Start {
+                        roster: roster.clone(),
+                    };
+                    self.outbox
+                        .push_back((start, Wake::Only(vec![robot as u32])));
+                }
+            }
             (Report::Register { .. }, _) => self.rejected.unregistered += 1,
             (
                 Report::Bid {

@@ -35,6 +35,8 @@ pub struct Robot {
     true_traits: Vec<f64>,
     roster: Option<Roster>,
     exit: Option<RobotExit>,
+    /// A round announced before we had the roster (we missed the start).
+    held_round: Option<Announcement>,
     /// Set once the final allocation came (acknowledged): the robot's task in it.
     task: Option<Option<usize>>,
     outbox: VecDeque<Report>,
@@ -63,6 +65,7 @@ impl Robot {
             true_traits,
             roster: None,
             exit: None,
+            held_round: None,
             task: None,
             outbox: VecDeque::new(),
             started: now,
@@ -142,19 +145,26 @@ impl Robot {
         match codec::decode::<Announcement>(bytes) {
             Some(e) if e.version == PROTOCOL_VERSION && e.run == self.run => {
                 self.last_heard = Some(now);
-                self.handle(e.body);
+                self.handle(now, e.body);
             }
             _ => self.rejected += 1,
         }
     }
 
-    fn handle(&mut self, announcement: Announcement) {
+    fn handle(&mut self, now: Instant, announcement: Announcement) {
         let me = self.id as usize;
         match announcement {
             Announcement::Start { roster } => {
+                if self.roster.is_some() {
+                    return; // a resend meant for another robot
+                }
                 if roster.beliefs.get(me) == Some(&self.belief) {
                     self.roster = Some(roster);
                     self.next_register = None;
+                    // A round that came before the start we missed: bid on it now.
+                    if let Some(round) = self.held_round.take() {
+                        self.handle(now, round);
+                    }
                 } else {
                     self.exit = Some(RobotExit::NotAdmitted);
                 }
@@ -166,8 +176,15 @@ impl Robot {
                 bidders,
             } => {
                 let Some(roster) = &self.roster else {
-                    // Bidding began without us (we missed the start).
-                    self.exit = Some(RobotExit::NotAdmitted);
+                    // Bidding began and we missed the start: keep the round, ask again.
+                    self.held_round = Some(Announcement::Round {
+                        round,
+                        phase,
+                        board,
+                        bidders,
+                    });
+                    self.next_register = Some(now);
+                    self.handle_timeout(now);
                     return;
                 };
                 let (n, m) = (roster.num_robots(), roster.num_tasks());
@@ -203,8 +220,8 @@ impl Robot {
                 });
             }
             Announcement::Final { round, slots } => {
-                if self.roster.is_none() {
-                    self.exit = Some(RobotExit::NotAdmitted);
+                if slots.get(me).is_none_or(|s| *s == Slot::Gone) {
+                    self.exit = Some(RobotExit::Dropped);
                     return;
                 }
                 self.task = Some(slots.get(me).and_then(|s| s.task()));

@@ -170,6 +170,30 @@ fn ports(robots: usize) -> usize {
     robots + SPARE_PORTS
 }
 
+/// Creates a publish-subscribe service of byte slices: no history (a ready handshake
+/// replaces it), and a slow reader loses its oldest samples rather than blocking the writer.
+fn byte_service(
+    node: &Node<Ipc>,
+    name: &str,
+    publishers: usize,
+    subscribers: usize,
+    nodes: usize,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>,
+    TransportError,
+> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(publishers)
+        .max_subscribers(subscribers)
+        .max_nodes(nodes)
+        .subscriber_max_buffer_size(BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .create()
+        .map_err(|e| fail(&format!("create {name}"))(&e))
+}
+
 pub struct AuctioneerLink {
     broadcast: Sender,
     inbox: Receiver,
@@ -182,28 +206,9 @@ impl AuctioneerLink {
         let node = node(run, "auctioneer")?;
         let names = service_names(run);
         let n = ports(robots);
-        let announcements = node
-            .service_builder(&service_name(&names.announcements)?)
-            .publish_subscribe::<[u8]>()
-            .max_publishers(SPARE_PORTS)
-            .max_subscribers(n)
-            .max_nodes(n + 1)
-            .subscriber_max_buffer_size(BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| fail("create announcements")(&e))?;
-        let reports = node
-            .service_builder(&service_name(&names.reports)?)
-            .publish_subscribe::<[u8]>()
-            .max_publishers(n)
-            .max_subscribers(SPARE_PORTS)
-            .max_nodes(n + 1)
-            .subscriber_max_buffer_size(BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| fail("create reports")(&e))?;
+        // One auctioneer speaks to n robots; n robots speak to one auctioneer.
+        let announcements = byte_service(&node, &names.announcements, SPARE_PORTS, n, n + 1)?;
+        let reports = byte_service(&node, &names.reports, n, SPARE_PORTS, n + 1)?;
         let reports_ready = node
             .service_builder(&service_name(&names.reports_ready)?)
             .event()
