@@ -92,11 +92,52 @@ fn bench_swarm_channels(c: &mut Criterion) {
     g.finish();
 }
 
+/// What bincode costs on the hot path: a round's board for 200 robots, encoded into a
+/// buffer (as into a loaned slice) and decoded, against the ~20 us a wake-up costs.
+fn bench_codec(c: &mut Criterion) {
+    use rata_core::bidding::Phase;
+    use rata_core::coalition::{Board, Roster, Slot};
+    use rata_core::protocol::codec;
+    use rata_core::protocol::messages::{Announcement, Envelope};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/swarm-200x5x3.toml");
+    let sc = scenario::load(&path).expect("benchmark scenario").scenario;
+    let roster = Roster::prior(&sc);
+    let slots = (0..roster.num_robots())
+        .map(|i| Slot::Task((i % 5) as u16))
+        .collect();
+    let board = Board::compute(&roster, slots);
+    let bidders = (0..20).collect();
+    let message = Envelope {
+        version: 1,
+        run: 7,
+        body: Announcement::Round {
+            round: 9,
+            phase: Phase::Growth,
+            board,
+            bidders,
+        },
+    };
+    let bytes = codec::encode(&message);
+    let mut buf = vec![0u8; bytes.len()];
+    let mut g = c.benchmark_group(format!("codec-round-200-robots-{}-bytes", bytes.len()));
+    g.bench_function("encode (size, then write)", |b| {
+        b.iter(|| {
+            let len = codec::encoded_len(black_box(&message));
+            codec::encode_into(&message, &mut buf[..len])
+        })
+    });
+    g.bench_function("decode", |b| {
+        b.iter(|| codec::decode::<Announcement>(black_box(&bytes)).unwrap())
+    });
+    g.finish();
+}
+
 criterion_group!(
     benches,
     bench_log_phi,
     bench_exact,
     bench_suite,
-    bench_swarm_channels
+    bench_swarm_channels,
+    bench_codec
 );
 criterion_main!(benches);
