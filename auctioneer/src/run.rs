@@ -24,7 +24,7 @@ pub struct Args {
     /// Seed of the robots' true traits and measurements
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// A robot silent this long after a round's broadcast is dropped (milliseconds)
+    /// A robot asked to bid and silent this long after the round's broadcast is dropped (milliseconds)
     #[arg(long, default_value_t = 1000)]
     bid_timeout: u64,
     /// Robots not registered this long after start-up are left out (seconds)
