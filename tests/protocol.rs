@@ -196,7 +196,9 @@ fn robots_exit_when_the_auctioneer_falls_silent_or_never_speaks() {
     let hb = codec::encode(&Envelope {
         version: PROTOCOL_VERSION,
         run: 42,
-        body: Announcement::Heartbeat,
+        body: Announcement::Heartbeat {
+            registered: Vec::new(),
+        },
     });
     r.handle_bytes(t0, &hb);
     r.handle_timeout(t0 + Duration::from_millis(1400));

@@ -3,7 +3,7 @@
 //! asks to send.
 
 use super::codec;
-use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, Wake};
+use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, Wake, id_bits};
 use crate::bidding::{Action, Bid, Phase, Stages, apply_awards, bidders, select_awards};
 use crate::coalition::{Belief, Board, Roster, Slot, members_with};
 use crate::model::Scenario;
@@ -346,7 +346,15 @@ impl Auctioneer {
             && self.outbox.is_empty()
             && now >= self.last_sent + self.config.heartbeat
         {
-            self.outbox.push_back((Announcement::Heartbeat, Wake::All));
+            let registered = match self.state {
+                State::Registering { .. } => id_bits(
+                    (0..self.num_robots()).filter(|&i| self.beliefs[i].is_some()),
+                    self.num_robots(),
+                ),
+                _ => Vec::new(),
+            };
+            self.outbox
+                .push_back((Announcement::Heartbeat { registered }, Wake::All));
         }
     }
 

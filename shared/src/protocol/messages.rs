@@ -31,12 +31,24 @@ pub enum Announcement {
     /// The final allocation: acknowledge it with your true traits (again each time it
     /// comes: an acknowledgement may be lost), then wait to be dismissed.
     Final { round: u32, slots: Vec<Slot> },
-    /// The auctioneer is alive (sent while it waits).
-    Heartbeat,
+    /// The auctioneer is alive (sent while it waits). During registration it carries the
+    /// robots registered so far (a bit per robot id), so they stop repeating themselves.
+    Heartbeat { registered: Vec<u8> },
     /// The run is over (every acknowledgement is in, or its time is up): exit.
     Dismiss,
     /// Exit now (the run was interrupted or failed).
     Stop { reason: String },
+}
+
+/// A set of robot ids as a bitmask, a bit per robot.
+pub fn id_bits(ids: impl Iterator<Item = usize>, robots: usize) -> Vec<u8> {
+    let mut bits = vec![0u8; robots.div_ceil(8)];
+    ids.for_each(|i| bits[i / 8] |= 1 << (i % 8));
+    bits
+}
+
+pub fn has_bit(bits: &[u8], id: usize) -> bool {
+    bits.get(id / 8).is_some_and(|b| b & (1 << (id % 8)) != 0)
 }
 
 /// Whom a transport wakes for a message (every robot receives every message).

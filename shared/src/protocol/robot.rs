@@ -2,7 +2,7 @@
 //! board it is shown and its roster of beliefs, acknowledges the final allocation, and exits.
 
 use super::codec;
-use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report};
+use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, has_bit};
 use crate::bidding::best_bid;
 use crate::coalition::{Belief, Roster, Slot};
 use std::collections::VecDeque;
@@ -232,7 +232,13 @@ impl Robot {
                 });
             }
             Announcement::Dismiss => self.exit = Some(self.finished_or(RobotExit::NotAdmitted)),
-            Announcement::Heartbeat => {}
+            Announcement::Heartbeat { registered } => {
+                // Our registration is in: stop repeating it (a lost start is caught by the
+                // first round we see without it).
+                if self.roster.is_none() && has_bit(&registered, me) {
+                    self.next_register = None;
+                }
+            }
             Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
         }
     }
