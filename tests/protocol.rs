@@ -255,3 +255,41 @@ fn a_registration_timeout_starts_without_the_missing_robots() {
             .all(|r| matches!(r.exit(), Some(RobotExit::Finished { .. })))
     );
 }
+
+#[test]
+fn a_robot_stops_repeating_its_registration_once_the_auctioneer_has_it() {
+    use rata_core::protocol::messages::id_bits;
+    let mut s = Swarm::new(vec![]);
+    let t0 = s.now;
+    let mut r = s.robots.remove(3);
+    assert!(matches!(
+        r.poll_transmit().map(|m| m.body),
+        Some(Report::Register { .. })
+    ));
+    // Not yet in the registered set: it repeats.
+    let others = codec::encode(&Envelope {
+        version: PROTOCOL_VERSION,
+        run: 42,
+        body: Announcement::Heartbeat {
+            registered: id_bits([0, 1].into_iter(), 15),
+        },
+    });
+    r.handle_bytes(t0, &others);
+    r.handle_timeout(t0 + Duration::from_millis(300));
+    assert!(matches!(
+        r.poll_transmit().map(|m| m.body),
+        Some(Report::Register { .. })
+    ));
+    // In it: silence.
+    let mine = codec::encode(&Envelope {
+        version: PROTOCOL_VERSION,
+        run: 42,
+        body: Announcement::Heartbeat {
+            registered: id_bits([3].into_iter(), 15),
+        },
+    });
+    r.handle_bytes(t0 + Duration::from_millis(300), &mine);
+    r.handle_timeout(t0 + Duration::from_millis(900));
+    assert!(r.poll_transmit().is_none());
+    assert!(r.exit().is_none());
+}
