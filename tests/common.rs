@@ -194,8 +194,10 @@ pub fn files_of(run: &str) -> Vec<String> {
         }
     };
     scan(Path::new("/dev/shm"));
-    for sub in ["", "nodes", "services"] {
-        scan(&Path::new("/tmp/iceoryx2").join(sub));
+    for root in ["/tmp/iceoryx2", rata_core::transport::ipc::ROOT] {
+        for sub in ["", "nodes", "services"] {
+            scan(&Path::new(root).join(sub));
+        }
     }
     out
 }

@@ -44,9 +44,18 @@ pub fn run_prefix(run: u64) -> String {
     format!("{FILE_PREFIX}{run:016x}_")
 }
 
+/// Where iceoryx2 keeps its node and service files: a tmpfs when there is one. Its default,
+/// /tmp/iceoryx2, is on disk on machines like this one, and a 200-robot run creates and
+/// removes about a thousand files there.
+pub const ROOT: &str = "/dev/shm/rata-iceoryx2/";
+
 /// The configuration every process of run `run` uses.
 pub fn config(run: u64) -> Config {
     let mut c = Config::default();
+    if std::path::Path::new("/dev/shm").is_dir() {
+        c.global
+            .set_root_path(&Path::new(ROOT.as_bytes()).expect("a valid root path"));
+    }
     c.global.prefix = FileName::new(run_prefix(run).as_bytes()).expect("a valid file-name prefix");
     c.global.node.cleanup_dead_nodes_on_creation = false;
     c.global.node.cleanup_dead_nodes_on_destruction = false;
@@ -397,7 +406,7 @@ impl ReportInjector {
 
 /// Directories where iceoryx2 keeps a run's files: /dev/shm and its root directory tree.
 fn resource_dirs() -> Vec<std::path::PathBuf> {
-    let root = std::path::PathBuf::from(Config::default().global.root_path().to_string());
+    let root = std::path::PathBuf::from(config(0).global.root_path().to_string());
     let mut dirs = vec![std::path::PathBuf::from("/dev/shm"), root.clone()];
     if let Ok(entries) = std::fs::read_dir(&root) {
         dirs.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));

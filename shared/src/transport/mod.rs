@@ -38,13 +38,18 @@ pub trait Link {
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError>;
 }
 
-/// Longest a driver sleeps without looking at its stop condition.
-const POLL: Duration = Duration::from_millis(50);
+/// Longest the auctioneer sleeps without looking at its stop condition (Ctrl-C, robots'
+/// processes).
+const AUCTIONEER_POLL: Duration = Duration::from_millis(50);
+/// Longest a robot sleeps: it is woken when asked to bid, so this only paces its checks of
+/// its own stop conditions and the board it was not woken for. Hundreds of robots polling
+/// faster would cost the two cores more than they save.
+const ROBOT_POLL: Duration = Duration::from_millis(250);
 
-fn until(deadline: Option<Instant>, now: Instant) -> Duration {
+fn until(deadline: Option<Instant>, now: Instant, poll: Duration) -> Duration {
     deadline
-        .map_or(POLL, |d| d.saturating_duration_since(now))
-        .min(POLL)
+        .map_or(poll, |d| d.saturating_duration_since(now))
+        .min(poll)
 }
 
 /// Runs the auctioneer until it is done. `interrupted` is polled at least every 50 ms; once
@@ -68,7 +73,11 @@ pub fn drive_auctioneer(
         if auctioneer.is_done() {
             return Ok(());
         }
-        link.wait(until(auctioneer.poll_timeout(), Instant::now()))?;
+        link.wait(until(
+            auctioneer.poll_timeout(),
+            Instant::now(),
+            AUCTIONEER_POLL,
+        ))?;
         link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
     }
 }
@@ -131,7 +140,7 @@ pub fn drive_robot(
         if quit() {
             return Ok(RobotEnd::Quit);
         }
-        link.wait(until(robot.poll_timeout(), Instant::now()))?;
+        link.wait(until(robot.poll_timeout(), Instant::now(), ROBOT_POLL))?;
         link.drain(&mut |bytes| robot.handle_bytes(Instant::now(), bytes))?;
     }
 }
