@@ -275,122 +275,135 @@ pub fn run(
         started: false,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
-
     match config.transport {
-        TransportKind::Iceoryx2 => {
-            // Whatever killed runs left behind must not get in the way (or stay forever).
-            ipc::cleanup_stale();
-            let mut link = ipc::AuctioneerLink::create(config.run, species.len())
-                .map_err(|e| SwarmError::Run(e.to_string()))?;
-            (tracker.progress)(Progress::Listening { run: config.run });
-            let mut children = Children(Vec::new());
-            let mut spawn_failure = None;
-            if !config.attach {
-                for (id, &s) in species.iter().enumerate() {
-                    let spawned = Command::new(&config.agent)
-                        .args(agent_args(config, id as u32, s, true))
-                        .stdin(Stdio::null())
-                        .stdout(Stdio::null())
-                        // Own process group: a terminal's Ctrl-C reaches only the auctioneer,
-                        // which stops the robots in order.
-                        .process_group(0)
-                        .spawn();
-                    match spawned {
-                        Ok(child) => children.0.push(Some(child)),
-                        Err(e) => {
-                            spawn_failure = Some(format!("spawn {}: {e}", config.agent.display()));
-                            break;
-                        }
-                    }
+        TransportKind::Iceoryx2 => run_processes(
+            config,
+            &species,
+            &mut auctioneer,
+            &mut tracker,
+            &is_interrupted,
+        )?,
+        TransportKind::Channels => run_threads(
+            config,
+            &species,
+            &mut auctioneer,
+            &mut tracker,
+            &is_interrupted,
+        )?,
+    }
+    Ok(SwarmReport::new(
+        config,
+        &auctioneer.outcome(),
+        started,
+        Instant::now(),
+    ))
+}
+
+/// Robots as processes over iceoryx2: spawn (unless attached), drive, reap, clean up.
+fn run_processes(
+    config: &SwarmConfig,
+    species: &[u16],
+    auctioneer: &mut Auctioneer,
+    tracker: &mut Tracker<'_>,
+    is_interrupted: &dyn Fn() -> bool,
+) -> Result<(), SwarmError> {
+    // Whatever killed runs left behind must not get in the way (or stay forever).
+    ipc::cleanup_stale();
+    let mut link = ipc::AuctioneerLink::create(config.run, species.len())
+        .map_err(|e| SwarmError::Run(e.to_string()))?;
+    (tracker.progress)(Progress::Listening { run: config.run });
+    let mut children = Children(Vec::new());
+    let mut failure = None;
+    if !config.attach {
+        for (id, &s) in species.iter().enumerate() {
+            let spawned = Command::new(&config.agent)
+                .args(agent_args(config, id as u32, s, true))
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                // Own process group: a terminal's Ctrl-C reaches only the auctioneer, which
+                // stops the robots in order.
+                .process_group(0)
+                .spawn();
+            match spawned {
+                Ok(child) => children.0.push(Some(child)),
+                Err(e) => {
+                    let message = format!("spawn {}: {e}", config.agent.display());
+                    // Stop the robots already up; reaping and cleanup follow below.
+                    auctioneer.stop(Instant::now(), &message);
+                    failure = Some(message);
+                    break;
                 }
             }
-            if let Some(failure) = &spawn_failure {
-                // Stop the robots already up, then fall through to reaping and cleanup.
-                auctioneer.stop(Instant::now(), failure);
-            }
-            let mut next_check = Instant::now();
-            let result = transport::drive_auctioneer(
-                &mut auctioneer,
-                &mut link,
-                &is_interrupted,
-                &mut |a| {
-                    tracker.update(a);
-                    // A robot process that exited before the end is lost: no need to wait for
-                    // its bid timeout. (Cheap enough every 20 ms: one waitpid per robot.)
-                    if Instant::now() >= next_check {
-                        next_check = Instant::now() + CHILD_CHECK;
-                        // A clean exit follows an acknowledgement that may still be in flight.
-                        for (id, status) in
-                            children.exited().into_iter().filter(|(_, s)| !s.success())
-                        {
-                            a.robot_lost(
-                                Instant::now(),
-                                id,
-                                &format!("robot process exited ({status})"),
-                            );
-                        }
-                    }
-                },
-            );
-            if let Err(e) = &result {
-                // Tell the robots, then fall through to reaping and cleanup.
-                auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
-                let _ = transport::flush(&mut auctioneer, &mut link, Instant::now());
-            }
-            children.reap(REAP_GRACE);
-            link.cleanup_dead_robots();
-            drop(link);
-            // Robots started by hand leave when dismissed; what a straggler keeps is
-            // removed by the next run's cleanup.
-            if let Some(failure) = spawn_failure {
-                ipc::remove_run_files_when_alone(config.run, Duration::ZERO);
-                return Err(SwarmError::Run(failure));
-            }
-            ipc::remove_run_files_when_alone(
-                config.run,
-                if config.attach {
-                    REAP_GRACE
-                } else {
-                    Duration::ZERO
-                },
-            );
-            result.map_err(|e| SwarmError::Run(e.to_string()))?;
-        }
-        TransportKind::Channels => {
-            let (mut link, robot_links) = channels::links(species.len());
-            (tracker.progress)(Progress::Listening { run: config.run });
-            let abort = AtomicBool::new(false);
-            let result = std::thread::scope(|scope| {
-                for (id, robot_link) in robot_links.into_iter().enumerate() {
-                    let (s, abort) = (species[id], &abort);
-                    scope.spawn(move || {
-                        let mut robot_link = robot_link;
-                        let mut robot = new_robot(config, id as u32, s, Instant::now());
-                        let _ = transport::drive_robot(
-                            &mut robot,
-                            &mut robot_link,
-                            &|| abort.load(Ordering::Relaxed),
-                            config.bid_delay,
-                        );
-                    });
-                }
-                let r = transport::drive_auctioneer(
-                    &mut auctioneer,
-                    &mut link,
-                    &is_interrupted,
-                    &mut |a| tracker.update(a),
-                );
-                if r.is_err() {
-                    abort.store(true, Ordering::Relaxed);
-                }
-                drop(link);
-                r
-            });
-            result.map_err(|e| SwarmError::Run(e.to_string()))?;
         }
     }
-    let outcome = auctioneer.outcome();
-    Ok(SwarmReport::new(config, &outcome, started, Instant::now()))
+    let mut next_check = Instant::now();
+    let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
+        tracker.update(a);
+        // A robot process that exited before the end is lost: no need to wait for its bid
+        // timeout. (Cheap enough every 20 ms: one waitpid per robot.)
+        if Instant::now() >= next_check {
+            next_check = Instant::now() + CHILD_CHECK;
+            // A clean exit follows an acknowledgement that may still be in flight.
+            for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
+                a.robot_lost(
+                    Instant::now(),
+                    id,
+                    &format!("robot process exited ({status})"),
+                );
+            }
+        }
+    });
+    if let Err(e) = &driven {
+        auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
+        let _ = transport::flush(auctioneer, &mut link, Instant::now());
+        failure.get_or_insert(e.to_string());
+    }
+    children.reap(REAP_GRACE);
+    link.cleanup_dead_robots();
+    drop(link);
+    // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
+    // next run's cleanup.
+    ipc::remove_run_files_when_alone(
+        config.run,
+        if config.attach {
+            REAP_GRACE
+        } else {
+            Duration::ZERO
+        },
+    );
+    failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+}
+
+/// Robots as threads over channels.
+fn run_threads(
+    config: &SwarmConfig,
+    species: &[u16],
+    auctioneer: &mut Auctioneer,
+    tracker: &mut Tracker<'_>,
+    is_interrupted: &dyn Fn() -> bool,
+) -> Result<(), SwarmError> {
+    let (mut link, robot_links) = channels::links(species.len());
+    (tracker.progress)(Progress::Listening { run: config.run });
+    let abort = AtomicBool::new(false);
+    let driven = std::thread::scope(|scope| {
+        for (id, mut robot_link) in robot_links.into_iter().enumerate() {
+            let (s, abort) = (species[id], &abort);
+            scope.spawn(move || {
+                let mut robot = new_robot(config, id as u32, s, Instant::now());
+                let quit = || abort.load(Ordering::Relaxed);
+                let _ =
+                    transport::drive_robot(&mut robot, &mut robot_link, &quit, config.bid_delay);
+            });
+        }
+        let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
+            tracker.update(a)
+        });
+        if driven.is_err() {
+            abort.store(true, Ordering::Relaxed);
+        }
+        driven
+    });
+    driven.map_err(|e| SwarmError::Run(e.to_string()))
 }
 
 /// Turns auctioneer state changes into progress reports.
