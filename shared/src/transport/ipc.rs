@@ -203,13 +203,20 @@ fn byte_service(
         .map_err(|e| fail(&format!("create {name}"))(&e))
 }
 
-pub struct AuctioneerLink {
-    broadcast: Sender,
+/// One side of a run: what it sends on, what it receives from, and its node (which must
+/// outlive both).
+pub struct Endpoint {
+    out: Sender,
     inbox: Receiver,
     node: Node<Ipc>,
 }
 
-impl AuctioneerLink {
+/// The auctioneer's side: announcements out, reports in.
+pub type AuctioneerLink = Endpoint;
+/// A robot's side: reports out, announcements in.
+pub type RobotLink = Endpoint;
+
+impl Endpoint {
     /// Creates the run's services (they must not exist yet) for `robots` robots.
     pub fn create(run: u64, robots: usize) -> Result<Self, TransportError> {
         let node = node(run, "auctioneer")?;
@@ -259,8 +266,8 @@ impl AuctioneerLink {
                 .create()
                 .map_err(|e| fail("reports listener")(&e))?,
         };
-        Ok(AuctioneerLink {
-            broadcast,
+        Ok(Endpoint {
+            out: broadcast,
             inbox,
             node,
         })
@@ -273,14 +280,14 @@ impl AuctioneerLink {
     }
 }
 
-impl Link for AuctioneerLink {
+impl Link for Endpoint {
     fn send(
         &mut self,
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
     ) -> Result<(), TransportError> {
-        self.broadcast.send(len, write, wake).map(|_| ())
+        self.out.send(len, write, wake).map(|_| ())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.inbox.drain(on_message)
@@ -318,13 +325,7 @@ fn reports_sender(node: &Node<Ipc>, names: &ServiceNames) -> Result<Sender, Tran
     })
 }
 
-pub struct RobotLink {
-    reports: Sender,
-    announcements: Receiver,
-    _node: Node<Ipc>,
-}
-
-impl RobotLink {
+impl Endpoint {
     /// Opens the run's services as robot `robot` (they must exist: the auctioneer made them).
     pub fn open(run: u64, robot: u32) -> Result<Self, TransportError> {
         let node = node(run, &format!("robot-{robot}"))?;
@@ -351,28 +352,11 @@ impl RobotLink {
                 .map_err(|e| fail("wake listener")(&e))?,
         };
         let reports = reports_sender(&node, &names)?;
-        Ok(RobotLink {
-            reports,
-            announcements,
-            _node: node,
+        Ok(Endpoint {
+            out: reports,
+            inbox: announcements,
+            node,
         })
-    }
-}
-
-impl Link for RobotLink {
-    fn send(
-        &mut self,
-        len: usize,
-        write: &mut dyn FnMut(&mut [u8]),
-        wake: &Wake,
-    ) -> Result<(), TransportError> {
-        self.reports.send(len, write, wake).map(|_| ())
-    }
-    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
-        self.announcements.drain(on_message)
-    }
-    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        self.announcements.wait(timeout)
     }
 }
 
