@@ -95,6 +95,31 @@ impl Bid {
     }
 }
 
+/// Into `values`: the task log-successes once `robot` takes `action` on `board` (only the
+/// one or two tasks it touches change). The robots' bids and the auctioneer's check of them
+/// both come from here, so a claimed value and its check are bit-identical.
+pub fn values_after(
+    roster: &Roster,
+    board: &Board,
+    members: &[Vec<usize>],
+    robot: usize,
+    action: Action,
+    values: &mut [f64],
+) {
+    let here = board.slots[robot];
+    let (partner, there) = match action {
+        Action::MoveTo(to) => (None, to),
+        Action::SwapWith(j) => (Some(j as usize), board.slots[j as usize]),
+    };
+    values.copy_from_slice(&board.task_log_success);
+    if let Some(m) = here.task() {
+        values[m] = roster.coalition_value(m, members_with(&members[m], Some(robot), partner));
+    }
+    if let Some(m) = there.task() {
+        values[m] = roster.coalition_value(m, members_with(&members[m], partner, Some(robot)));
+    }
+}
+
 /// Robot `me`'s best improving bid on `board` in `phase`, or None.
 /// Candidates in a fixed order (moves by slot, then swaps by partner id); a later candidate
 /// replaces an earlier only if strictly better, so the bid is deterministic.
@@ -129,11 +154,6 @@ pub fn best_bid(
         }
     };
 
-    // Value of task m once `out` leaves it and `inc` joins it.
-    let value_of = |m: usize, out: Option<usize>, inc: Option<usize>| {
-        roster.coalition_value(m, members_with(&members[m], out, inc))
-    };
-
     let (moves, swaps) = match phase {
         Phase::Growth => (here == Slot::Out, false),
         Phase::Exchange { swaps } => (true, swaps),
@@ -149,13 +169,7 @@ pub fn best_bid(
             if to == here {
                 continue;
             }
-            values.copy_from_slice(&board.task_log_success);
-            if let Some(m) = here.task() {
-                values[m] = value_of(m, Some(me), None);
-            }
-            if let Some(m) = to.task() {
-                values[m] = value_of(m, None, Some(me));
-            }
+            values_after(roster, board, members, me, Action::MoveTo(to), &mut values);
             consider(Action::MoveTo(to), &values);
         }
     }
@@ -174,13 +188,14 @@ pub fn best_bid(
                 continue;
             }
             seen.push((there, j));
-            values.copy_from_slice(&board.task_log_success);
-            if let Some(m) = here.task() {
-                values[m] = value_of(m, Some(me), Some(j));
-            }
-            if let Some(m) = there.task() {
-                values[m] = value_of(m, Some(j), Some(me));
-            }
+            values_after(
+                roster,
+                board,
+                members,
+                me,
+                Action::SwapWith(j as u32),
+                &mut values,
+            );
             consider(Action::SwapWith(j as u32), &values);
         }
     }

@@ -4,8 +4,10 @@
 
 use super::codec;
 use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, Wake, id_bits};
-use crate::bidding::{Action, Bid, Phase, Stages, apply_awards, bidders, select_awards};
-use crate::coalition::{Belief, Board, Roster, Slot, members_with};
+use crate::bidding::{
+    Action, Bid, Phase, Stages, apply_awards, bidders, select_awards, values_after,
+};
+use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::model::Scenario;
 use crate::solvers::greedy;
 use hdrhistogram::Histogram;
@@ -687,33 +689,28 @@ fn bid_is_consistent(roster: &Roster, board: &Board, robot: usize, bid: &Bid) ->
         return false;
     }
     let here = board.slots[robot];
-    let (out, inc, there) = match bid.action {
-        Action::MoveTo(Slot::Gone) => return false,
-        Action::MoveTo(to) => {
-            if to == here || to.task().is_some_and(|t| t >= m) {
-                return false;
-            }
-            (None, None, to)
-        }
+    let possible = match bid.action {
+        Action::MoveTo(Slot::Gone) => false,
+        Action::MoveTo(to) => to != here && to.task().is_none_or(|t| t < m),
         Action::SwapWith(j) => {
             let j = j as usize;
-            if j >= board.slots.len()
-                || j == robot
-                || board.slots[j] == Slot::Gone
-                || board.slots[j] == here
-            {
-                return false;
-            }
-            (Some(j), Some(j), board.slots[j])
+            j < board.slots.len()
+                && j != robot
+                && board.slots[j] != Slot::Gone
+                && board.slots[j] != here
         }
     };
-    let members = board.members(m);
-    let mut values = board.task_log_success.clone();
-    if let Some(t) = here.task() {
-        values[t] = roster.coalition_value(t, members_with(&members[t], Some(robot), inc));
+    if !possible {
+        return false;
     }
-    if let Some(t) = there.task() {
-        values[t] = roster.coalition_value(t, members_with(&members[t], out, Some(robot)));
-    }
+    let mut values = vec![0.0; m];
+    values_after(
+        roster,
+        board,
+        &board.members(m),
+        robot,
+        bid.action,
+        &mut values,
+    );
     crate::objective::Leximin::new(&values).0 == bid.value
 }
