@@ -4,7 +4,7 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rata_core::objective::cmp_leximin;
 use rata_core::solvers::{self, Method, Options, SolveError, baselines};
-use rata_core::success::{assignment_log_success, coalition_aggregate};
+use rata_core::success::assignment_log_success;
 use rata_core::{Assignment, Scenario, Species, Task, VarianceModel};
 use std::cmp::Ordering;
 
@@ -87,21 +87,6 @@ fn all_assignments(sc: &Scenario) -> Vec<Assignment> {
     out
 }
 
-fn baseline_cost(sc: &Scenario, x: &Assignment, lambda: f64) -> f64 {
-    (0..sc.num_tasks())
-        .map(|m| {
-            let (mean, var) = coalition_aggregate(sc, x.coalition(m));
-            let short: f64 = sc.tasks[m]
-                .requirement
-                .iter()
-                .zip(&mean)
-                .map(|(r, y)| r.map_or(0.0, |r| (r - y).max(0.0).powi(2)))
-                .sum();
-            short + lambda * var.iter().map(|v| v * v).sum::<f64>()
-        })
-        .sum()
-}
-
 #[test]
 fn exact_and_baselines_equal_brute_force() {
     let mut rng = StdRng::seed_from_u64(2021);
@@ -126,11 +111,11 @@ fn exact_and_baselines_equal_brute_force() {
             for lambda in [0.0, 0.3] {
                 let brute = all
                     .iter()
-                    .map(|x| baseline_cost(&sc, x, lambda))
+                    .map(|x| baselines::cost(&sc, x, lambda))
                     .fold(f64::INFINITY, f64::min);
                 let x = baselines::risk_averse(&sc, lambda).unwrap();
                 x.check(&sc).unwrap();
-                let got = baseline_cost(&sc, &x, lambda);
+                let got = baselines::cost(&sc, &x, lambda);
                 assert!(
                     got <= brute + 1e-9 * (1.0 + brute),
                     "lambda {lambda}: {got} > {brute} on {sc:?}"

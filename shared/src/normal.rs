@@ -35,11 +35,6 @@ fn log_phi_lower_tail(z: f64) -> f64 {
     -0.5 * z * z - (-z).ln() - 0.5 * (2.0 * PI).ln() + libm::log1p(sum)
 }
 
-/// Phi(z) itself, from the accurate log.
-pub fn phi(z: f64) -> f64 {
-    log_phi(z).exp()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

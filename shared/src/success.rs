@@ -63,7 +63,7 @@ pub fn assignment_log_success(scenario: &Scenario, x: &Assignment) -> Vec<f64> {
 }
 
 /// Aggregate means Y = X mu and variances (X or X.*X) Var, both tasks x traits: the matrix form
-/// the paper writes, used by the baselines' Frobenius-norm objectives.
+/// the paper writes, in which `solvers::baselines::cost` states the baselines' objectives.
 pub fn aggregate_matrices(scenario: &Scenario, x: &Assignment) -> (DMatrix<f64>, DMatrix<f64>) {
     let (m, s, u) = (
         scenario.num_tasks(),

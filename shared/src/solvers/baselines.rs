@@ -4,7 +4,8 @@
 use super::SolveError;
 use super::dp::{self, SumCombine};
 use crate::model::{Assignment, Scenario};
-use crate::success::coalition_aggregate;
+use crate::success::{aggregate_matrices, coalition_aggregate};
+use nalgebra::DMatrix;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -36,6 +37,18 @@ pub fn risk_averse(scenario: &Scenario, lambda: f64) -> Result<Assignment, Solve
             -(shortfall(scenario, m, &mean) + lambda * spread)
         },
     )
+}
+
+/// The risk-averse cost of a whole assignment in the paper's own matrix form,
+/// ||max(Y* - X mu, 0)||_F^2 + lambda ||Var_Y||_F^2 (lambda = 0: risk-neutral), with
+/// unconstrained traits costing nothing. The dynamic program scores task by task instead;
+/// this is the statement it is checked against.
+pub fn cost(scenario: &Scenario, x: &Assignment, lambda: f64) -> f64 {
+    let (mean, var) = aggregate_matrices(scenario, x);
+    let required = DMatrix::from_fn(scenario.num_tasks(), scenario.num_traits(), |m, u| {
+        scenario.tasks[m].requirement[u].unwrap_or(0.0)
+    });
+    (required - mean).map(|short| short.max(0.0)).norm_squared() + lambda * var.norm_squared()
 }
 
 /// The paper's random baseline: every robot to a uniformly random task.

@@ -59,17 +59,6 @@ impl Method {
             Method::Random => "random",
         }
     }
-
-    /// The key of this method's results in the paper's data, if the paper ran it.
-    pub fn paper_key(self) -> Option<&'static str> {
-        match self {
-            Method::Exact | Method::Relaxed => Some("risk_adaptive"),
-            Method::RiskNeutral => Some("risk_neutral"),
-            Method::RiskAverse => Some("risk_averse"),
-            Method::Random => Some("random"),
-            _ => None,
-        }
-    }
 }
 
 impl fmt::Display for Method {
