@@ -73,13 +73,19 @@ pub struct Watched {
 
 /// Starts `rata` with arguments, stdout piped, stderr watched.
 pub fn spawn_rata(args: &[&str]) -> Watched {
+    let mut cmd = Command::new(bin("rata"));
+    cmd.args(args);
+    spawn_command(cmd)
+}
+
+/// Starts a command, stdout piped, stderr watched.
+pub fn spawn_command(mut cmd: Command) -> Watched {
     use std::io::BufRead;
-    let mut child = Command::new(bin("rata"))
-        .args(args)
+    let mut child = cmd
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
-        .expect("spawn rata");
+        .expect("spawn");
     let (tx, lines) = std::sync::mpsc::channel();
     let err = child.stderr.take().expect("piped stderr");
     std::thread::spawn(move || {
@@ -120,8 +126,22 @@ impl Watched {
         }
     }
 
+    /// The next stderr line, trimmed; panics after `timeout`.
+    pub fn next_line(&mut self, timeout: std::time::Duration) -> String {
+        match self.lines.recv_timeout(timeout) {
+            Ok(line) => {
+                self.stderr.push(line.clone());
+                line.trim().to_string()
+            }
+            Err(_) => {
+                let _ = self.child.kill();
+                panic!("no stderr line within {timeout:?}; saw {:?}", self.stderr);
+            }
+        }
+    }
+
     /// Waits for the process to end (killing it after `timeout`); returns (status, stdout).
-    pub fn finish(mut self, timeout: std::time::Duration) -> (std::process::ExitStatus, String) {
+    pub fn finish(&mut self, timeout: std::time::Duration) -> (std::process::ExitStatus, String) {
         use std::io::Read;
         let deadline = std::time::Instant::now() + timeout;
         let status = loop {
@@ -145,6 +165,13 @@ impl Watched {
             .expect("piped stdout")
             .read_to_string(&mut out)
             .expect("read stdout");
+        // The rest of stderr, for the caller's assertions.
+        while let Ok(line) = self
+            .lines
+            .recv_timeout(std::time::Duration::from_millis(200))
+        {
+            self.stderr.push(line);
+        }
         (status, out)
     }
 }
@@ -171,6 +198,17 @@ pub fn processes_with(parts: &[&str]) -> Vec<u32> {
     pids
 }
 
+/// The process of robot `robot` of run `run` (hex id), if alive.
+pub fn robot_process(run: &str, robot: u32) -> Option<u32> {
+    let id = robot.to_string();
+    processes_with(&["--run", run]).into_iter().find(|&pid| {
+        let raw = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
+        args.windows(2)
+            .any(|w| w[0] == b"--robot" && w[1] == id.as_bytes())
+    })
+}
+
 /// The robot processes of run `run` (hex id) still alive.
 pub fn robots_of(run: &str) -> Vec<u32> {
     processes_with(&["--run", run])
@@ -179,24 +217,58 @@ pub fn robots_of(run: &str) -> Vec<u32> {
         .collect()
 }
 
-/// Files of run `run` (hex id) in shared memory and under iceoryx2's directory.
+/// Files of run `run` (hex id): in shared memory, under iceoryx2's part of this user's
+/// directory, and the run's lock and key files.
 pub fn files_of(run: &str) -> Vec<String> {
-    let prefix = format!("rata_{run}_");
+    let run_number = u64::from_str_radix(run, 16).expect("a hex run id");
+    let prefix = rata_core::transport::ipc::run_prefix(run_number);
     let mut out = Vec::new();
-    let mut scan = |dir: &Path| {
+    let mut scan = |dir: &Path, prefix: &str| {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
-                if name.starts_with(&prefix) {
+                if name.starts_with(prefix) {
                     out.push(e.path().display().to_string());
                 }
             }
         }
     };
-    scan(Path::new("/dev/shm"));
-    for root in ["/tmp/iceoryx2", rata_core::transport::ipc::ROOT] {
-        for sub in ["", "nodes", "services"] {
-            scan(&Path::new(root).join(sub));
+    scan(Path::new("/dev/shm"), &prefix);
+    let root = rata_core::transport::runtime::user_root().expect("this user's directory");
+    for sub in ["iceoryx2", "iceoryx2/nodes", "iceoryx2/services"] {
+        scan(&root.join(sub), &prefix);
+    }
+    scan(&root.join("runs"), run);
+    out
+}
+
+/// Files in shared memory or this user's directory that someone else may read or write.
+pub fn loose_files() -> Vec<String> {
+    use std::os::unix::fs::MetadataExt;
+    let root = rata_core::transport::runtime::user_root().expect("this user's directory");
+    let mut out = Vec::new();
+    let mut dirs = vec![std::path::PathBuf::from("/dev/shm"), root];
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let Ok(meta) = e.metadata() else { continue };
+            let name = e.file_name().to_string_lossy().into_owned();
+            let ours = name.starts_with("rata") || dir != Path::new("/dev/shm");
+            if meta.is_dir() && dir != Path::new("/dev/shm") {
+                dirs.push(e.path());
+            }
+            if ours
+                && meta.uid() == rata_core::transport::runtime::uid()
+                && meta.mode() & 0o006 != 0
+            {
+                out.push(format!(
+                    "{} ({:o})",
+                    e.path().display(),
+                    meta.mode() & 0o777
+                ));
+            }
         }
     }
     out

@@ -1,46 +1,57 @@
 //! The protocol's state machines driven by hand, with time under the test's control: the
-//! sans-IO split makes timeouts and faults exact and instant to test.
+//! sans-IO split makes timeouts, faults and forgeries exact and instant to test.
 
-use rata_core::coalition::Slot;
-use rata_core::protocol::codec;
-use rata_core::protocol::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report};
+use rata_core::bidding::{Action, Bid, Phase, Stages};
+use rata_core::coalition::{Belief, Slot};
+use rata_core::protocol::messages::{Announcement, Bidders, Report, Slots};
+use rata_core::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
 use rata_core::protocol::{Auctioneer, AuctioneerConfig, Robot, RobotExit};
 use rata_core::scenario;
 use rata_core::solvers::greedy;
 use rata_core::swarm::{self, SwarmConfig, TransportKind};
 use std::time::{Duration, Instant};
 
+const RUN: u64 = 42;
+
+fn secret() -> RunSecret {
+    RunSecret::from_bytes([9; 32])
+}
+
 struct Swarm {
     auctioneer: Auctioneer,
     robots: Vec<Robot>,
     /// Robots that register but never bid.
     mute: Vec<u32>,
-    /// A robot whose first Start is lost on the way (its buffer overflowed).
+    /// A robot whose first Start is lost on the way.
     lose_start: Option<u32>,
+    /// Starts each robot received.
+    starts: Vec<usize>,
     now: Instant,
 }
 
 impl Swarm {
-    fn new(mute: Vec<u32>) -> Self {
+    fn new(mute: Vec<u32>, stages: Stages) -> Self {
         let sc = scenario::emergency_response();
         let now = Instant::now();
         let cfg = SwarmConfig {
             transport: TransportKind::Channels,
             bid_timeout: Duration::from_millis(500),
             register_timeout: Duration::from_secs(5),
-            ..SwarmConfig::new(sc.clone(), 42)
+            ..SwarmConfig::new(sc.clone(), RUN)
         };
         let species = swarm::species_of(&sc);
-        let mut acfg = AuctioneerConfig::new(42);
+        let mut acfg = AuctioneerConfig::new(RUN, secret());
         acfg.bid_timeout = cfg.bid_timeout;
         acfg.register_timeout = cfg.register_timeout;
-        let robots = species
+        acfg.stages = stages;
+        let robots: Vec<Robot> = species
             .iter()
             .enumerate()
-            .map(|(i, &s)| swarm::new_robot(&cfg, i as u32, s, now))
+            .map(|(i, &s)| swarm::new_robot(&cfg, i as u32, s, &secret(), now))
             .collect();
         Swarm {
             auctioneer: Auctioneer::new(&sc, species, acfg, now),
+            starts: vec![0; robots.len()],
             robots,
             mute,
             lose_start: None,
@@ -52,13 +63,16 @@ impl Swarm {
     fn pump(&mut self) {
         loop {
             let mut moved = false;
-            while let Some((m, _)) = self.auctioneer.poll_transmit(self.now) {
-                let bytes = codec::encode(&m);
-                let is_start = matches!(m.body, Announcement::Start { .. });
-                for r in &mut self.robots {
-                    if is_start && self.lose_start == Some(r.id()) {
-                        self.lose_start = None;
-                        continue;
+            while let Some((m, _)) = self.auctioneer.poll_transmit() {
+                let bytes = m.to_bytes();
+                let is_start = matches!(m.message, Announcement::Start { .. });
+                for (k, r) in self.robots.iter_mut().enumerate() {
+                    if is_start {
+                        if self.lose_start == Some(r.id()) {
+                            self.lose_start = None;
+                            continue;
+                        }
+                        self.starts[k] += 1;
                     }
                     r.handle_bytes(self.now, &bytes);
                 }
@@ -67,9 +81,9 @@ impl Swarm {
             for r in &mut self.robots {
                 while let Some(m) = r.poll_transmit() {
                     let silenced =
-                        self.mute.contains(&r.id()) && matches!(m.body, Report::Bid { .. });
+                        self.mute.contains(&r.id()) && matches!(m.message, Report::Bid { .. });
                     if !silenced {
-                        self.auctioneer.handle_bytes(self.now, &codec::encode(&m));
+                        self.auctioneer.handle_bytes(self.now, &m.to_bytes());
                     }
                     moved = true;
                 }
@@ -92,11 +106,42 @@ impl Swarm {
             self.pump();
         }
     }
+
+    /// A report from robot `robot`, signed with `key_of`'s key.
+    fn report_as(&mut self, robot: u32, key_of: u32, report: Report) {
+        let header = Header {
+            version: PROTOCOL_VERSION,
+            run: RUN,
+            sender: robot,
+        };
+        let bytes = wire::encode(&report, header, &secret().robot(key_of));
+        self.auctioneer.handle_bytes(self.now, &bytes);
+    }
+}
+
+/// An announcement signed as the auctioneer.
+fn announce(a: &Announcement) -> Vec<u8> {
+    let header = Header {
+        version: PROTOCOL_VERSION,
+        run: RUN,
+        sender: AUCTIONEER,
+    };
+    wire::encode(a, header, &secret().announcements())
+}
+
+fn prior_belief(species: u16) -> Belief {
+    let sc = scenario::emergency_response();
+    let sp = &sc.species[species as usize];
+    Belief {
+        species,
+        mean: sp.mean.clone(),
+        variance: sp.variance.clone(),
+    }
 }
 
 #[test]
 fn a_full_auction_in_memory_matches_greedy() {
-    let mut s = Swarm::new(vec![]);
+    let mut s = Swarm::new(vec![], Stages::ALL);
     s.pump();
     assert!(s.auctioneer.is_done());
     let out = s.auctioneer.outcome();
@@ -107,6 +152,7 @@ fn a_full_auction_in_memory_matches_greedy() {
     );
     assert!(out.dropped.is_empty());
     assert!(out.true_traits.iter().all(Option::is_some));
+    assert_eq!(out.rejected.total(), 0);
     assert_eq!(
         greedy::solve(&sc, greedy::Stages::ALL).rows(),
         vec![vec![6, 1], vec![0, 8]]
@@ -118,17 +164,19 @@ fn a_full_auction_in_memory_matches_greedy() {
             r.exit()
         );
     }
+    // One start each: nothing is resent to robots that merely take their time.
+    assert_eq!(s.starts, vec![1; 15]);
 }
 
 #[test]
 fn a_silent_bidder_is_dropped_after_the_bid_timeout_and_the_auction_completes() {
     // Robot 0 is the first species-1 bidder of the first round; it never answers.
-    let mut s = Swarm::new(vec![0]);
+    let mut s = Swarm::new(vec![0], Stages::ALL);
     s.pump();
     assert!(!s.auctioneer.is_done(), "waits for robot 0");
-    s.advance(Duration::from_millis(499));
+    s.advance(Duration::from_millis(450));
     assert!(!s.auctioneer.is_done(), "not before the timeout");
-    s.advance(Duration::from_millis(2));
+    s.advance(Duration::from_millis(100));
     s.advance(Duration::from_millis(600));
     assert!(s.auctioneer.is_done());
     let out = s.auctioneer.outcome();
@@ -155,17 +203,24 @@ fn a_silent_bidder_is_dropped_after_the_bid_timeout_and_the_auction_completes() 
             })
             .collect(),
         greedy::Stages::ALL,
-    );
+        &rata_core::solvers::Cancel::never(),
+    )
+    .unwrap();
     assert_eq!(central.slots, out.slots);
 }
 
 #[test]
-fn a_robot_that_missed_the_start_resyncs_and_bids() {
+fn a_robot_that_missed_the_start_asks_again_and_bids() {
     // Robot 0 bids first (lowest id of species 1); it never sees the first Start.
-    let mut s = Swarm::new(vec![]);
+    let mut s = Swarm::new(vec![], Stages::ALL);
     s.lose_start = Some(0);
     s.pump();
-    s.advance(Duration::from_millis(100));
+    assert!(
+        !s.auctioneer.auction_started(),
+        "waits for robot 0's confirmation"
+    );
+    // Its registration repeats after a second; the auctioneer sends it the start again.
+    s.advance(Duration::from_millis(1100));
     assert!(s.auctioneer.is_done());
     let out = s.auctioneer.outcome();
     assert!(out.dropped.is_empty(), "{:?}", out.dropped);
@@ -181,74 +236,101 @@ fn a_robot_that_missed_the_start_resyncs_and_bids() {
 }
 
 #[test]
-fn robots_exit_when_the_auctioneer_falls_silent_or_never_speaks() {
-    let mut s = Swarm::new(vec![]);
-    // Registrations go out but the auctioneer never hears them: it is "dead".
+fn robots_never_give_up_on_a_silent_auctioneer_only_on_a_gone_one() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
     let mut r = s.robots.remove(0);
     let t0 = s.now;
-    assert!(r.poll_transmit().is_some());
-    r.handle_timeout(t0 + Duration::from_secs(4));
-    assert!(r.exit().is_none(), "waits up to the join timeout");
-    r.handle_timeout(t0 + Duration::from_secs(5));
-    assert_eq!(r.exit(), Some(&RobotExit::AuctioneerLost));
-    // After a first word, 1.5 s of silence is enough.
-    let mut r = s.robots.remove(0);
-    let hb = codec::encode(&Envelope {
-        version: PROTOCOL_VERSION,
-        run: 42,
-        body: Announcement::Heartbeat {
-            registered: Vec::new(),
-        },
-    });
-    r.handle_bytes(t0, &hb);
-    r.handle_timeout(t0 + Duration::from_millis(1400));
+    assert!(r.poll_transmit().is_some(), "registers at once");
+    // A live auctioneer may be busy (or waiting for 2000 others): a minute of silence is
+    // no reason to leave.
+    for k in 1..=60 {
+        r.handle_timeout(t0 + Duration::from_secs(k));
+    }
     assert!(r.exit().is_none());
-    r.handle_timeout(t0 + Duration::from_millis(1501));
+    // Repeats back off: after 1 s, 2, 4, then every 8 s (at 1, 3, 7, 15, ..., 55 s).
+    let mut repeats = 0;
+    while r.poll_transmit().is_some() {
+        repeats += 1;
+    }
+    assert_eq!(repeats, 9, "registrations repeated in a minute");
+    r.auctioneer_lost();
     assert_eq!(r.exit(), Some(&RobotExit::AuctioneerLost));
 }
 
 #[test]
-fn robots_count_and_ignore_malformed_and_foreign_announcements() {
-    let mut s = Swarm::new(vec![]);
+fn robots_count_and_ignore_malformed_foreign_and_forged_announcements() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
     let mut r = s.robots.remove(0);
-    let foreign = codec::encode(&Envelope {
-        version: PROTOCOL_VERSION,
-        run: 41,
-        body: Announcement::Dismiss,
-    });
-    let future = codec::encode(&Envelope {
-        version: PROTOCOL_VERSION + 1,
-        run: 42,
-        body: Announcement::Dismiss,
-    });
-    for bytes in [&[1u8, 2, 3][..], &[], &foreign, &future] {
+    let header = |version, run| Header {
+        version,
+        run,
+        sender: AUCTIONEER,
+    };
+    let stop = Announcement::Stop {
+        reason: "forged".into(),
+    };
+    let key = secret().announcements();
+    let foreign = wire::encode(&stop, header(PROTOCOL_VERSION, RUN + 1), &key);
+    let future = wire::encode(&stop, header(PROTOCOL_VERSION + 1, RUN), &key);
+    let forged = wire::encode(&stop, header(PROTOCOL_VERSION, RUN), &secret().robot(0));
+    let mut flipped = announce(&stop);
+    let last = flipped.len() - 1;
+    flipped[last] ^= 1;
+    for bytes in [&[1u8, 2, 3][..], &[], &foreign, &future, &forged, &flipped] {
         r.handle_bytes(s.now, bytes);
     }
-    assert_eq!(r.rejected, 4);
+    assert_eq!(r.rejected, 6);
     assert!(
         r.exit().is_none(),
         "garbage neither stops nor confuses a robot"
     );
+    // A signed start whose tasks have requirements of different lengths: refused by shape,
+    // not a panic.
+    let sc = scenario::emergency_response();
+    let roster = rata_core::coalition::Roster::prior(&sc);
+    let json = serde_json::to_string(&roster).unwrap();
+    assert!(json.contains("[11.0,0.0]"));
+    let ragged: Result<rata_core::coalition::Roster, _> =
+        serde_json::from_str(&json.replacen("[11.0,0.0]", "[11.0]", 1));
+    assert!(ragged.is_err());
+    // A round whose slots name a task that does not exist.
+    let good = announce(&Announcement::Start {
+        roster: roster.clone(),
+    });
+    r.handle_bytes(s.now, &good);
+    assert!(r.exit().is_none());
+    let mut bad_slots = vec![Slot::Out; 15];
+    bad_slots[3] = Slot::Task(7);
+    let round = announce(&Announcement::Round {
+        round: 1,
+        phase: Phase::Growth,
+        bidders: Bidders::new(&[0], 15),
+        slots: Slots::encode(&bad_slots),
+    });
+    r.handle_bytes(s.now, &round);
+    assert_eq!(r.rejected, 7);
+    assert!(r.exit().is_none());
+    // A signed stop is obeyed.
+    r.handle_bytes(s.now, &announce(&stop));
+    assert_eq!(r.exit(), Some(&RobotExit::Stopped("forged".into())));
 }
 
 #[test]
 fn a_registration_timeout_starts_without_the_missing_robots() {
-    let mut s = Swarm::new(vec![]);
+    let mut s = Swarm::new(vec![], Stages::ALL);
     // Robot 14 never comes up at all.
     let absent = s.robots.pop().unwrap();
     assert_eq!(absent.id(), 14);
     s.pump();
     assert!(!s.auctioneer.auction_started());
-    s.advance(Duration::from_secs(5));
+    s.advance(Duration::from_millis(4900));
+    assert!(!s.auctioneer.auction_started());
     s.advance(Duration::from_secs(1));
     assert!(s.auctioneer.is_done());
     let out = s.auctioneer.outcome();
     assert_eq!(out.slots[14], Slot::Gone);
-    assert!(
-        out.dropped[0].reason.contains("did not register"),
-        "{:?}",
-        out.dropped
-    );
+    assert_eq!(out.dropped.len(), 1);
+    assert_eq!(out.dropped[0].reason, "did not register within 5 s");
     assert!(
         s.robots
             .iter()
@@ -257,39 +339,237 @@ fn a_registration_timeout_starts_without_the_missing_robots() {
 }
 
 #[test]
-fn a_robot_stops_repeating_its_registration_once_the_auctioneer_has_it() {
-    use rata_core::protocol::messages::id_bits;
-    let mut s = Swarm::new(vec![]);
-    let t0 = s.now;
-    let mut r = s.robots.remove(3);
-    assert!(matches!(
-        r.poll_transmit().map(|m| m.body),
-        Some(Report::Register { .. })
-    ));
-    // Not yet in the registered set: it repeats.
-    let others = codec::encode(&Envelope {
-        version: PROTOCOL_VERSION,
-        run: 42,
-        body: Announcement::Heartbeat {
-            registered: id_bits([0, 1].into_iter(), 15),
+fn a_robot_lost_during_registration_is_dropped_once_and_the_auction_starts_at_once() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    let gone = s.robots.pop().unwrap();
+    s.pump();
+    assert!(!s.auctioneer.auction_started(), "waits for robot 14");
+    s.auctioneer
+        .robot_lost(s.now, gone.id(), "robot process exited (signal 9)");
+    s.pump();
+    assert!(
+        s.auctioneer.is_done(),
+        "no wait for the registration timeout"
+    );
+    s.advance(Duration::from_secs(6));
+    let out = s.auctioneer.outcome();
+    assert_eq!(out.dropped.len(), 1, "{:?}", out.dropped);
+    assert_eq!(out.dropped[0].robot, 14);
+    assert_eq!(out.registered, 14);
+}
+
+#[test]
+fn only_a_robots_own_key_registers_it_and_nobody_locks_it_out() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    let mut lying = prior_belief(0);
+    lying.mean = vec![1e6, 1e6];
+    // Another process claims robot 0 with robot 1's key, then with no key it has.
+    s.report_as(
+        0,
+        1,
+        Report::Register {
+            belief: lying.clone(),
         },
-    });
-    r.handle_bytes(t0, &others);
-    r.handle_timeout(t0 + Duration::from_millis(300));
-    assert!(matches!(
-        r.poll_transmit().map(|m| m.body),
-        Some(Report::Register { .. })
-    ));
-    // In it: silence.
-    let mine = codec::encode(&Envelope {
+    );
+    let header = Header {
         version: PROTOCOL_VERSION,
-        run: 42,
-        body: Announcement::Heartbeat {
-            registered: id_bits([3].into_iter(), 15),
+        run: RUN,
+        sender: 0,
+    };
+    let forged = wire::encode(
+        &Report::Register { belief: lying },
+        header,
+        &RunSecret::from_bytes([1; 32]).robot(0),
+    );
+    s.auctioneer.handle_bytes(s.now, &forged);
+    assert_eq!(s.auctioneer.outcome().rejected.unauthenticated, 2);
+    // The real robot 0 registers as it always would, and the auction is the usual one.
+    s.pump();
+    assert!(s.auctioneer.is_done());
+    let out = s.auctioneer.outcome();
+    assert!(out.dropped.is_empty());
+    assert_eq!(*out.roster.belief(0), prior_belief(0));
+    assert_eq!(
+        greedy::to_assignment(&out.roster, &out.slots).rows(),
+        vec![vec![6, 1], vec![0, 8]]
+    );
+}
+
+#[test]
+fn a_registration_of_the_wrong_shape_or_species_is_invalid() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    let wrong_species = prior_belief(1);
+    s.report_as(
+        0,
+        0,
+        Report::Register {
+            belief: wrong_species,
         },
-    });
-    r.handle_bytes(t0 + Duration::from_millis(300), &mine);
-    r.handle_timeout(t0 + Duration::from_millis(900));
-    assert!(r.poll_transmit().is_none());
-    assert!(r.exit().is_none());
+    );
+    let mut short = prior_belief(0);
+    short.mean.pop();
+    s.report_as(0, 0, Report::Register { belief: short });
+    let mut huge = prior_belief(0);
+    huge.variance[0] = 1e300;
+    s.report_as(0, 0, Report::Register { belief: huge });
+    let mut nan = prior_belief(0);
+    nan.mean[1] = f64::NAN;
+    s.report_as(0, 0, Report::Register { belief: nan });
+    let r = s.auctioneer.outcome().rejected;
+    assert_eq!((r.invalid, r.non_finite), (3, 1), "{r:?}");
+    assert_eq!(s.auctioneer.registered(), 0);
+}
+
+#[test]
+fn repeated_registrations_after_the_start_resend_it_at_most_every_quarter_second() {
+    let mut s = Swarm::new(vec![0], Stages::ALL);
+    s.pump();
+    assert!(s.auctioneer.auction_started());
+    let before = s.auctioneer.outcome().messages_sent;
+    for _ in 0..10 {
+        s.report_as(
+            3,
+            3,
+            Report::Register {
+                belief: prior_belief(0),
+            },
+        );
+    }
+    let mut starts = 0;
+    while let Some((m, _)) = s.auctioneer.poll_transmit() {
+        starts += usize::from(matches!(m.message, Announcement::Start { .. }));
+    }
+    assert_eq!(starts, 1, "ten repeats, one start");
+    assert_eq!(s.auctioneer.outcome().messages_sent, before + 1);
+    assert_eq!(s.auctioneer.outcome().ignored.repeats, 10);
+    s.now += Duration::from_millis(300);
+    s.report_as(
+        3,
+        3,
+        Report::Register {
+            belief: prior_belief(0),
+        },
+    );
+    assert!(matches!(
+        s.auctioneer.poll_transmit().map(|(m, _)| m.message),
+        Some(Announcement::Start { .. })
+    ));
+}
+
+#[test]
+fn bids_outside_their_phase_or_stages_are_invalid() {
+    // Growth-only auction: robot 0 is asked in round 1 (growth).
+    let mut s = Swarm::new(vec![0], Stages::GROWTH);
+    s.pump();
+    assert!(s.auctioneer.auction_started());
+    let swap = Bid {
+        robot: 0,
+        action: Action::SwapWith(7),
+        value: vec![-1.0, -1.0],
+    };
+    let leave = Bid {
+        robot: 0,
+        action: Action::MoveTo(Slot::Out),
+        value: vec![-1.0, -1.0],
+    };
+    for bid in [swap, leave] {
+        s.report_as(
+            0,
+            0,
+            Report::Bid {
+                round: 1,
+                bids: vec![bid],
+                compute_us: 1,
+            },
+        );
+    }
+    // A right action with a value the board does not give.
+    let wrong_value = Bid {
+        robot: 0,
+        action: Action::MoveTo(Slot::Task(0)),
+        value: vec![-0.5, -0.25],
+    };
+    s.report_as(
+        0,
+        0,
+        Report::Bid {
+            round: 1,
+            bids: vec![wrong_value],
+            compute_us: 1,
+        },
+    );
+    // Another round, a robot not asked, a NaN.
+    s.report_as(
+        0,
+        0,
+        Report::Bid {
+            round: 9,
+            bids: vec![],
+            compute_us: 1,
+        },
+    );
+    s.report_as(
+        10,
+        10,
+        Report::Bid {
+            round: 1,
+            bids: vec![],
+            compute_us: 1,
+        },
+    );
+    let nan = Bid {
+        robot: 0,
+        action: Action::MoveTo(Slot::Task(0)),
+        value: vec![f64::NAN, 0.0],
+    };
+    s.report_as(
+        0,
+        0,
+        Report::Bid {
+            round: 1,
+            bids: vec![nan],
+            compute_us: 1,
+        },
+    );
+    let r = s.auctioneer.outcome().rejected;
+    assert_eq!(
+        (r.invalid, r.wrong_round, r.unexpected, r.non_finite),
+        (3, 1, 1, 1),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn answers_after_the_end_are_ignored_not_rejected() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    s.pump();
+    assert!(s.auctioneer.is_done());
+    for _ in 0..3 {
+        s.report_as(
+            2,
+            2,
+            Report::Ack {
+                round: 99,
+                true_traits: vec![1.0, 1.0],
+            },
+        );
+    }
+    let out = s.auctioneer.outcome();
+    assert_eq!(out.rejected.total(), 0);
+    assert_eq!(out.ignored.after_end, 3);
+}
+
+#[test]
+fn a_stopped_auction_tells_every_robot_to_stop() {
+    let mut s = Swarm::new(vec![0], Stages::ALL);
+    s.pump();
+    s.auctioneer.stop(s.now, "interrupted");
+    s.pump();
+    let out = s.auctioneer.outcome();
+    assert_eq!(out.stopped.as_deref(), Some("interrupted"));
+    assert!(
+        s.robots
+            .iter()
+            .all(|r| r.exit() == Some(&RobotExit::Stopped("interrupted".into())))
+    );
 }

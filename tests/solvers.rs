@@ -113,7 +113,8 @@ fn exact_and_baselines_equal_brute_force() {
                     .iter()
                     .map(|x| baselines::cost(&sc, x, lambda))
                     .fold(f64::INFINITY, f64::min);
-                let x = baselines::risk_averse(&sc, lambda).unwrap();
+                let x = baselines::risk_averse(&sc, lambda, &rata_core::solvers::Cancel::never())
+                    .unwrap();
                 x.check(&sc).unwrap();
                 let got = baselines::cost(&sc, &x, lambda);
                 assert!(

@@ -1,15 +1,21 @@
 //! The swarm end to end: real robot processes over iceoryx2 (and threads over channels),
-//! checked against the centralized solvers, under faults, and for what it leaves behind.
+//! checked against the centralized solvers, under faults, at scale, and for what it leaves
+//! behind.
 
+use rata_core::coalition::{Roster, Slot};
 use rata_core::knowledge::Knowledge;
+use rata_core::protocol::messages::Report;
+use rata_core::protocol::wire::{self, Header, PROTOCOL_VERSION, RunSecret};
 use rata_core::scenario;
-use rata_core::solvers::{self, Method, Options};
-use rata_core::swarm::{self, SwarmConfig, TransportKind};
+use rata_core::solvers::{self, Cancel, Method, Options, greedy};
+use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use rata_core::transport::ipc::ReportInjector;
 use rata_tests::{
-    bin, files_of, kill, rata, rata_json, robots_of, run_id, scenario_path, spawn_rata,
+    bin, files_of, kill, loose_files, rata, rata_json, robots_of, run_id, scenario_path, spawn_rata,
 };
-use serde_json::Value;
+use serde_json::{Value, json};
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -39,42 +45,89 @@ fn channels_config(sc: rata_core::Scenario, knowledge: Knowledge, seed: u64) -> 
     }
 }
 
+/// A directory of this test process's own.
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rata-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A robot executable for `RATA_AGENT`: a shell script that runs the real `rata-agent`
+/// after `prelude` (which sees the robot's arguments as "$@").
+fn agent_wrapper(dir: &std::path::Path, name: &str, prelude: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let path = dir.join(name);
+    let script = format!(
+        "#!/bin/sh\n{prelude}\nexec {} \"$@\"\n",
+        bin("rata-agent").display()
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
+    path
+}
+
+/// `rata` with arguments and environment variables; its output.
+fn rata_env(args: &[&str], env: &[(&str, &std::ffi::OsStr)]) -> std::process::Output {
+    let mut cmd = std::process::Command::new(bin("rata"));
+    cmd.args(args);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("run rata")
+}
+
+fn assignment_total(v: &Value) -> u64 {
+    v["assignment"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap())
+        .map(|x| x.as_u64().unwrap())
+        .sum()
+}
+
 #[test]
 fn default_swarm_over_iceoryx2_allocates_the_papers_answer_and_cleans_up() {
     let run = run_id("default");
     let v = rata_json(&["run", "--run-id", &run, "--json"]);
     assert_eq!(v["transport"], "iceoryx2");
-    assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
-    assert_eq!(
-        v["optimum"]["assignment"],
-        serde_json::json!([[6, 1], [0, 8]])
-    );
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["assignment"], json!([[6, 1], [0, 8]]));
+    assert_eq!(v["optimum"]["assignment"], json!([[6, 1], [0, 8]]));
     assert_eq!(v["ratio_to_optimum"], 1.0);
     assert_eq!(v["greedy_agrees"], true);
     assert_eq!(v["robots"].as_array().unwrap().len(), 15);
-    assert!(
-        v["dropped"].as_array().unwrap().is_empty(),
-        "{}",
-        v["dropped"]
-    );
+    assert_eq!(v["dropped"], json!([]));
     assert_eq!(v["rejected_messages"]["undecodable"], 0);
+    let rejected: u64 = v["rejected_messages"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|x| x.as_u64().unwrap())
+        .sum();
+    assert_eq!(rejected, 0, "{}", v["rejected_messages"]);
     assert!(v["ground_truth"]["all_met"].is_boolean());
     assert!(v["latency_us"]["samples"].as_u64().unwrap() > 0);
     for k in ["startup_s", "auction_s", "total_s"] {
         assert!(v["timings"][k].as_f64().unwrap() > 0.0, "{k}");
     }
     assert_nothing_left(&run);
+    assert_eq!(
+        loose_files(),
+        Vec::<String>::new(),
+        "readable or writable by others"
+    );
 }
 
 #[test]
 fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
     let instances = scenario::load_suite(&scenario_path("iros2021-numerical.json")).unwrap();
-    let mut near = 0;
+    let (mut near, mut optimal) = (0, 0);
     for inst in &instances {
         let cfg = channels_config(inst.scenario.clone(), Knowledge::Prior, 0);
         let report = swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("swarm runs");
         let greedy = solvers::solve(&inst.scenario, Method::Greedy, &Options::default()).unwrap();
-        assert!(report.greedy_agrees, "{}", inst.scenario.name);
+        assert_eq!(report.greedy_agrees, Some(true), "{}", inst.scenario.name);
         assert_eq!(
             report.assignment, greedy.assignment,
             "{}",
@@ -90,13 +143,11 @@ fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
             .optimum
             .as_ref()
             .expect("exact fits the paper's instances");
-        near += (report.min_success >= 0.99 * optimum.min_success) as usize;
+        near += usize::from(report.min_success >= 0.99 * optimum.min_success);
+        optimal += usize::from(report.min_log_success == optimum.min_log_success);
     }
-    // Measured: 98 of 100.
-    assert!(
-        near >= 95,
-        "auction within 0.99 of exact on only {near} instances"
-    );
+    // A deterministic computation: the counts the README states.
+    assert_eq!((optimal, near), (95, 98));
 }
 
 #[test]
@@ -105,8 +156,7 @@ fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
         &std::fs::read_to_string(scenario_path("iros2021-numerical.json")).unwrap(),
     )
     .unwrap();
-    let dir = std::env::temp_dir().join(format!("rata-swarm-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("sample");
     for k in [0, 17, 42, 77, 99] {
         let inst = &suite["instances"][k];
         let file = dir.join(format!("instance-{k}.json"));
@@ -138,7 +188,7 @@ fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
 #[test]
 fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     // Measured knowledge: every robot's belief is its own, so robot-level order matters.
-    let args = |t: &str, run: &str| {
+    let args = |t: &str, run: &str, seed: &str| {
         [
             "run",
             "--knowledge",
@@ -146,7 +196,7 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
             "--obs-noise",
             "0.5",
             "--seed",
-            "7",
+            seed,
             "--transport",
             t,
             "--run-id",
@@ -159,7 +209,7 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     let mut seen = Vec::new();
     for (i, t) in ["channels", "iceoryx2", "iceoryx2"].into_iter().enumerate() {
         let run = run_id(&format!("determinism-{i}"));
-        let a = args(t, &run);
+        let a = args(t, &run, "7");
         let v = rata_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
         assert_eq!(v["knowledge"], "measured");
         assert_eq!(v["greedy_agrees"], true, "{t}");
@@ -169,25 +219,14 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     assert_eq!(seen[1], seen[2], "two iceoryx2 runs differ");
     // Another seed gives other beliefs, hence (here) other success values.
     let run = run_id("determinism-other");
-    let mut a = args("channels", &run);
-    a[6] = "8".into();
+    let a = args("channels", &run, "8");
     let v = rata_json(&a.iter().map(String::as_str).collect::<Vec<_>>());
     assert_ne!(v["task_success"], seen[0].1);
 }
 
 #[test]
 fn measured_knowledge_refuses_the_correlated_model() {
-    let out = rata(&[
-        "run",
-        "--scenario",
-        scenario_path("iros2021-numerical.json").to_str().unwrap(),
-        "--knowledge",
-        "measured",
-    ]);
-    // A suite file is not one scenario: the error names it; a correlated scenario file:
-    assert_eq!(out.status.code(), Some(2));
-    let dir = std::env::temp_dir().join(format!("rata-corr-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_dir("corr");
     let f = dir.join("corr.toml");
     let text = std::fs::read_to_string(scenario_path("emergency-response.toml"))
         .unwrap()
@@ -209,33 +248,116 @@ fn measured_knowledge_refuses_the_correlated_model() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The allocation greedy makes of the default scenario without robot `gone`.
+fn greedy_without(gone: usize) -> Vec<Vec<u32>> {
+    let sc = scenario::emergency_response();
+    let roster = Roster::prior(&sc);
+    let mut slots = vec![Slot::Out; roster.num_robots()];
+    slots[gone] = Slot::Gone;
+    let a = greedy::run_rounds(&roster, slots, greedy::Stages::ALL, &Cancel::never()).unwrap();
+    greedy::to_assignment(&roster, &a.slots).rows()
+}
+
 #[test]
-fn a_robot_killed_mid_auction_is_dropped_and_the_run_completes() {
+fn a_robot_killed_mid_auction_is_dropped_at_once_and_the_run_completes() {
+    // Robot 0 bids in the first round, but takes a minute to: the auction cannot get past
+    // that round until it is killed, and it cannot bid before it is.
+    let dir = temp_dir("kill-robot");
+    let slow = agent_wrapper(
+        &dir,
+        "slow-robot-0",
+        r#"case " $* " in *" --robot 0 "*) set -- "$@" --bid-delay-ms 60000;; esac"#,
+    );
     let run = run_id("kill-robot");
-    let mut w = spawn_rata(&["run", "--run-id", &run, "--bid-delay-ms", "40", "--json"]);
+    let mut cmd = std::process::Command::new(bin("rata"));
+    cmd.args(["run", "--run-id", &run, "--bid-timeout", "120000", "--json"])
+        .env("RATA_AGENT", &slow);
+    let mut w = rata_tests::spawn_command(cmd);
     w.wait_for("auction started", RUN_LIMIT);
-    std::thread::sleep(Duration::from_millis(100));
-    let victims = rata_tests::processes_with(&["--run", &run, "--robot", "3"]);
-    assert_eq!(victims.len(), 1, "robot 3 of {run}");
-    kill(victims[0], "-KILL");
+    let victim = rata_tests::robot_process(&run, 0).expect("robot 0 runs");
+    let killed_at = Instant::now();
+    kill(victim, "-KILL");
     let (status, out) = w.finish(RUN_LIMIT);
+    assert!(
+        killed_at.elapsed() < Duration::from_secs(10),
+        "dropped at once, not at the bid timeout"
+    );
     assert!(status.success(), "{status}");
     let v: Value = serde_json::from_str(&out).unwrap();
-    let dropped = v["dropped"].as_array().unwrap();
-    assert!(dropped.iter().any(|d| d["robot"] == 3), "{dropped:?}");
+    assert_eq!(
+        v["dropped"],
+        json!([{"robot": 0, "reason": "robot process exited (signal: 9 (SIGKILL))"}])
+    );
     assert!(
-        v["robots"][3]["task"].is_null(),
+        v["robots"][0]["task"].is_null(),
         "a dropped robot holds no task"
     );
-    let used: u64 = v["assignment"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .flat_map(|r| r.as_array().unwrap())
-        .map(|x| x.as_u64().unwrap())
-        .sum();
-    assert!(used <= 14);
+    assert_eq!(v["assignment"], json!(greedy_without(0)));
+    assert_eq!(v["greedy_agrees"], true);
     assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_robot_dying_during_registration_is_dropped_once_and_the_run_goes_on_at_once() {
+    let dir = temp_dir("die-registering");
+    let dying = agent_wrapper(
+        &dir,
+        "robot-5-dies",
+        r#"case " $* " in *" --robot 5 "*) exit 3;; esac"#,
+    );
+    let run = run_id("die-registering");
+    let started = Instant::now();
+    let out = rata_env(
+        &["run", "--run-id", &run, "--json"],
+        &[("RATA_AGENT", dying.as_os_str())],
+    );
+    // Far from the 30 s registration timeout.
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "{:?}",
+        started.elapsed()
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["dropped"],
+        json!([{"robot": 5, "reason": "robot process exited (exit status: 3)"}])
+    );
+    assert_eq!(v["assignment"], json!(greedy_without(5)));
+    assert_eq!(assignment_total(&v), 14);
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_run_in_which_no_robot_takes_part_exits_non_zero_and_still_reports() {
+    let dir = temp_dir("all-die");
+    let dying = agent_wrapper(&dir, "all-die", "exit 4");
+    let run = run_id("all-die");
+    let out = rata_env(
+        &["run", "--run-id", &run, "--json"],
+        &[("RATA_AGENT", dying.as_os_str())],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("error: no robot took part (none registered)"),
+        "{err}"
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("the JSON is still printed");
+    assert_eq!(v["verdict"], "no_robots");
+    assert_eq!(v["dropped"].as_array().unwrap().len(), 15);
+    assert!(
+        v["optimum"].is_null() && v["greedy"].is_null(),
+        "nothing to compare"
+    );
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -260,7 +382,7 @@ fn killing_the_auctioneer_ends_every_robot_and_the_next_run_cleans_up() {
     assert!(!files_of(&run).is_empty());
     let next = run_id("after-kill");
     let v = rata_json(&["run", "--run-id", &next, "--json"]);
-    assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
+    assert_eq!(v["assignment"], json!([[6, 1], [0, 8]]));
     assert_nothing_left(&run);
     assert_nothing_left(&next);
 }
@@ -272,11 +394,22 @@ fn sigterm_and_sigint_stop_the_whole_swarm_cleanly() {
         let mut w = spawn_rata(&["run", "--run-id", &run, "--bid-delay-ms", "50", "--json"]);
         w.wait_for("auction started", RUN_LIMIT);
         kill(w.child.id(), signal);
-        let (status, _) = w.finish(Duration::from_secs(10));
+        let (status, out) = w.finish(Duration::from_secs(10));
         assert_eq!(
             status.code(),
             Some(1),
             "{signal}: a stopped run is a failed run"
+        );
+        let v: Value = serde_json::from_str(&out).expect("the JSON is still printed");
+        assert_eq!(v["verdict"], json!({"stopped": "interrupted"}));
+        assert!(
+            v["greedy"].is_null() && v["optimum"].is_null(),
+            "a stopped run compares with nothing"
+        );
+        assert!(
+            w.stderr
+                .iter()
+                .any(|l| l.contains("the run was stopped: interrupted"))
         );
         assert_nothing_left(&run);
     }
@@ -286,8 +419,8 @@ fn sigterm_and_sigint_stop_the_whole_swarm_cleanly() {
 fn two_swarms_run_at_once_without_interference() {
     let (a, b) = (run_id("twin-a"), run_id("twin-b"));
     let unit = scenario_path("emergency-response-unit-variance.toml");
-    let wa = spawn_rata(&["run", "--run-id", &a, "--json"]);
-    let wb = spawn_rata(&[
+    let mut wa = spawn_rata(&["run", "--run-id", &a, "--json"]);
+    let mut wb = spawn_rata(&[
         "run",
         "--run-id",
         &b,
@@ -304,73 +437,65 @@ fn two_swarms_run_at_once_without_interference() {
         serde_json::from_str(&oa).unwrap(),
         serde_json::from_str(&ob).unwrap(),
     );
-    assert_eq!(va["assignment"], serde_json::json!([[6, 1], [0, 8]]));
+    assert_eq!(va["assignment"], json!([[6, 1], [0, 8]]));
     assert_eq!(va["scenario"], "emergency-response");
     assert_eq!(vb["scenario"], "emergency-response-unit-variance");
     for v in [&va, &vb] {
         assert_eq!(v["greedy_agrees"], true);
-        assert_eq!(v["rejected_messages"]["foreign_run"], 0);
-        assert!(v["dropped"].as_array().unwrap().is_empty());
+        let rejected: u64 = v["rejected_messages"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|x| x.as_u64().unwrap())
+            .sum();
+        assert_eq!(rejected, 0);
+        assert_eq!(v["dropped"], json!([]));
     }
     assert_nothing_left(&a);
     assert_nothing_left(&b);
 }
 
 #[test]
-fn malformed_and_foreign_messages_are_dropped_and_counted() {
+fn malformed_foreign_and_forged_reports_are_dropped_and_counted() {
     use rata_core::coalition::Belief;
-    use rata_core::protocol::codec;
-    use rata_core::protocol::messages::{Envelope, PROTOCOL_VERSION, Report};
     let run = run_id("inject");
     let run_number = u64::from_str_radix(&run, 16).unwrap();
     let mut w = spawn_rata(&["run", "--attach", "--run-id", &run, "--json"]);
-    w.wait_for("is listening", RUN_LIMIT);
-    let mut inj = ReportInjector::open(run_number).expect("open the run's reports");
+    let listening = w.wait_for("is listening", RUN_LIMIT);
+    assert!(listening.contains(&run));
+    let mut inj = ReportInjector::open(run_number, 0).expect("open the run's reports");
     let belief = Belief {
         species: 0,
         mean: vec![2.0, 1.0],
         variance: vec![0.5, 1.0],
     };
-    let envelope = |version, run, body| codec::encode(&Envelope { version, run, body });
-    let register = |robot, belief: Belief| Report::Register { robot, belief };
-    let garbage: [Vec<u8>; 7] = [
-        vec![0xff; 7],
-        Vec::new(),
-        envelope(
-            PROTOCOL_VERSION,
-            run_number ^ 1,
-            register(0, belief.clone()),
-        ),
-        envelope(
-            PROTOCOL_VERSION + 1,
-            run_number,
-            register(0, belief.clone()),
-        ),
-        envelope(PROTOCOL_VERSION, run_number, register(999, belief.clone())),
-        envelope(
-            PROTOCOL_VERSION,
-            run_number,
-            register(
-                1,
-                Belief {
-                    mean: vec![f64::NAN, 1.0],
-                    ..belief.clone()
-                },
-            ),
-        ),
-        envelope(
-            PROTOCOL_VERSION,
-            run_number,
-            Report::Bid {
-                robot: 2,
-                round: 5,
-                bid: None,
-                compute_us: 0,
+    let frame = |version, run, sender, key: &wire::Key| {
+        let header = Header {
+            version,
+            run,
+            sender,
+        };
+        wire::encode(
+            &Report::Register {
+                belief: belief.clone(),
             },
-        ),
+            header,
+            key,
+        )
+    };
+    let stranger = RunSecret::from_bytes([7; 32]);
+    let garbage: [Vec<u8>; 6] = [
+        vec![0xff; 40],
+        vec![b'R', b'T', 1],
+        frame(PROTOCOL_VERSION, run_number ^ 1, 0, &stranger.robot(0)),
+        frame(PROTOCOL_VERSION + 1, run_number, 0, &stranger.robot(0)),
+        frame(PROTOCOL_VERSION, run_number, 999, &stranger.robot(999)),
+        // A registration in robot 0's name with a key that is not robot 0's.
+        frame(PROTOCOL_VERSION, run_number, 0, &stranger.robot(0)),
     ];
     // The first message may go nowhere while the connection comes up: resend it until it lands.
     let deadline = Instant::now() + Duration::from_secs(5);
+    let mut first = 0;
     while inj.send(&garbage[0]).unwrap() == 0 {
         assert!(
             Instant::now() < deadline,
@@ -378,43 +503,187 @@ fn malformed_and_foreign_messages_are_dropped_and_counted() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
+    first += 1;
     for g in &garbage[1..] {
         assert_eq!(inj.send(g).unwrap(), 1);
     }
-    // Now the real robots, started by hand as `--attach` asks.
-    let sc = scenario::emergency_response();
-    let cfg = SwarmConfig {
-        attach: true,
-        with_optimum: false,
-        ..SwarmConfig::new(sc.clone(), run_number)
-    };
-    let mut robots: Vec<std::process::Child> = swarm::species_of(&sc)
+    // Now the real robots, started by hand with the commands (and key files) it printed.
+    let commands: Vec<String> = (0..15).map(|_| w.next_line(RUN_LIMIT)).collect();
+    let mut robots: Vec<std::process::Child> = commands
         .iter()
-        .enumerate()
-        .map(|(id, &s)| {
+        .map(|line| {
+            let args: Vec<&str> = line.split_whitespace().skip(1).collect();
+            assert_eq!(line.split_whitespace().next(), Some("rata-agent"), "{line}");
             std::process::Command::new(bin("rata-agent"))
-                .args(swarm::agent_args(&cfg, id as u32, s, false))
+                .args(args)
                 .spawn()
                 .unwrap()
         })
         .collect();
     let (status, out) = w.finish(RUN_LIMIT);
     drop(inj);
-    // The injector outlived the auctioneer's tidying up: tidy after it.
-    rata_core::transport::ipc::remove_run_files_when_alone(run_number, Duration::from_secs(2));
     for r in &mut robots {
         assert!(r.wait().unwrap().success());
     }
+    // The injector outlived the auctioneer's tidying up: tidy after it.
+    rata_core::transport::ipc::cleanup_stale();
     assert!(status.success(), "{status}");
     let v: Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(v["assignment"], serde_json::json!([[6, 1], [0, 8]]));
+    assert_eq!(v["assignment"], json!([[6, 1], [0, 8]]));
     let r = &v["rejected_messages"];
-    // The first garbage message may have landed more than once.
-    assert!(r["undecodable"].as_u64().unwrap() >= 2, "{r}");
-    assert_eq!(r["foreign_run"], 1, "{r}");
-    assert_eq!(r["version"], 1, "{r}");
-    assert_eq!(r["unregistered"], 1, "{r}");
-    assert_eq!(r["non_finite"], 1, "{r}");
-    assert_eq!(r["unexpected"], 1, "{r}");
+    assert_eq!(
+        (
+            r["undecodable"].as_u64(),
+            r["foreign_run"].as_u64(),
+            r["version"].as_u64()
+        ),
+        (Some(first + 1), Some(1), Some(1)),
+        "{r}"
+    );
+    assert_eq!(
+        (r["unregistered"].as_u64(), r["unauthenticated"].as_u64()),
+        (Some(1), Some(1)),
+        "{r}"
+    );
     assert_nothing_left(&run);
+}
+
+#[test]
+fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
+    let run = run_id("five-hundred");
+    let mut cmd = std::process::Command::new(bin("rata"));
+    cmd.args([
+        "run",
+        "--scenario",
+        scenario_path("swarm-500x5x3.toml").to_str().unwrap(),
+        "--run-id",
+        &run,
+        "--no-optimum",
+        "--json",
+    ]);
+    // The desktop default: soft 1024, the hard limit higher (rata raises its soft limit).
+    // SAFETY: setrlimit between fork and exec is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            let mut l = libc::rlimit {
+                rlim_cur: 0,
+                rlim_max: 0,
+            };
+            libc::getrlimit(libc::RLIMIT_NOFILE, &mut l);
+            l.rlim_cur = 1024;
+            libc::setrlimit(libc::RLIMIT_NOFILE, &l);
+            Ok(())
+        });
+    }
+    let mut w = rata_tests::spawn_command(cmd);
+    w.wait_for("auction started", RUN_LIMIT);
+    // A robot holds its own descriptors only, none of the auctioneer's (thousands).
+    if let Some(pid) = rata_tests::robot_process(&run, 499) {
+        let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count());
+        assert!(fds <= 64, "robot 499 holds {fds} descriptors");
+    }
+    let (status, out) = w.finish(Duration::from_secs(120));
+    assert!(status.success(), "{status}: {:?}", w_stderr_tail(&out));
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["dropped"], json!([]));
+    assert_eq!(v["robots"].as_array().unwrap().len(), 500);
+    let central = solvers::solve(
+        &scenario::load(&scenario_path("swarm-500x5x3.toml"))
+            .unwrap()
+            .scenario,
+        Method::Greedy,
+        &Options::default(),
+    )
+    .unwrap();
+    assert_eq!(v["assignment"], json!(central.assignment.rows()));
+    assert_nothing_left(&run);
+}
+
+fn w_stderr_tail(out: &str) -> String {
+    out.chars()
+        .rev()
+        .take(300)
+        .collect::<String>()
+        .chars()
+        .rev()
+        .collect()
+}
+
+#[test]
+fn a_hundred_runs_four_at_a_time_never_clean_up_each_other() {
+    let mut failures = Vec::new();
+    for batch in 0..25 {
+        let runs: Vec<String> = (0..4)
+            .map(|k| run_id(&format!("race-{batch}-{k}")))
+            .collect();
+        let watched: Vec<_> = runs
+            .iter()
+            .map(|r| spawn_rata(&["run", "--run-id", r, "--no-optimum", "--json"]))
+            .collect();
+        for (mut w, r) in watched.into_iter().zip(&runs) {
+            let (status, out) = w.finish(RUN_LIMIT);
+            let ok = status.success()
+                && serde_json::from_str::<Value>(&out)
+                    .is_ok_and(|v| v["assignment"] == json!([[6, 1], [0, 8]]));
+            if !ok {
+                failures.push(r.clone());
+            }
+        }
+        for r in &runs {
+            assert_nothing_left(r);
+        }
+    }
+    assert_eq!(failures, Vec::<String>::new());
+}
+
+#[test]
+fn two_users_run_swarms_on_one_machine_at_once() {
+    if rata_core::transport::runtime::uid() != 0 {
+        eprintln!("skipped: needs root to run a swarm as a second user (nobody)");
+        return;
+    }
+    let mut other = std::process::Command::new("setpriv");
+    other
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .arg(bin("rata"))
+        .args(["run", "--json"])
+        .env_remove("XDG_RUNTIME_DIR")
+        .current_dir("/");
+    let mut w_other = rata_tests::spawn_command(other);
+    let run = run_id("first-user");
+    let mine = rata_json(&["run", "--run-id", &run, "--json"]);
+    let (status, out) = w_other.finish(RUN_LIMIT);
+    assert!(status.success(), "the second user's run: {status}: {out}");
+    let theirs: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(mine["assignment"], json!([[6, 1], [0, 8]]));
+    assert_eq!(theirs["assignment"], json!([[6, 1], [0, 8]]));
+    // Each kept to its own directory, and nothing of either is open to the other.
+    assert!(std::path::Path::new("/dev/shm/rata-65534").is_dir());
+    use std::os::unix::fs::MetadataExt;
+    assert_eq!(
+        std::fs::metadata("/dev/shm/rata-65534").unwrap().mode() & 0o777,
+        0o700
+    );
+    assert_eq!(loose_files(), Vec::<String>::new());
+    assert_nothing_left(&run);
+}
+
+#[test]
+fn a_swarm_over_channels_reports_the_stopped_verdict_when_interrupted() {
+    let sc = scenario::emergency_response();
+    let cfg = SwarmConfig {
+        bid_delay: Duration::from_millis(30),
+        ..channels_config(sc, Knowledge::Prior, 0)
+    };
+    let stop = AtomicBool::new(false);
+    let report = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(Duration::from_millis(100));
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
+        swarm::run(&cfg, &stop, &mut |_| {}).unwrap()
+    });
+    assert_eq!(report.verdict, Verdict::Stopped("interrupted".into()));
+    assert!(report.greedy.is_none() && report.optimum.is_none());
 }

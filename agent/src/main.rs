@@ -1,13 +1,15 @@
 //! `rata-agent`: one robot of a rata swarm, as its own OS process. It samples its true
 //! traits, forms its belief, and takes part in the run's auction over iceoryx2 until the
-//! auction ends, it is told to stop, or the auctioneer goes silent.
+//! auction ends, it is told to stop, or its auctioneer is gone.
 
 use clap::Parser;
-use rata_core::coalition::Belief;
-use rata_core::knowledge::{Knowledge, KnowledgeKind, robot_seed, sample_robot};
+use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed, sample_robot};
+use rata_core::protocol::wire::Credentials;
 use rata_core::protocol::{Robot, RobotExit};
-use rata_core::transport::{self, RobotEnd, ipc};
+use rata_core::swarm::MAX_DURATION;
+use rata_core::transport::{self, RobotEnd, ipc, runtime};
 use rata_core::{Species, VarianceModel};
+use std::io::Read;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,7 +19,7 @@ use std::time::{Duration, Instant};
 #[command(
     name = "rata-agent",
     version,
-    about = "One robot of a rata swarm (normally started by `rata run`)"
+    about = "One robot of a rata swarm (normally started by `rata run`; `rata run --attach` prints the command for each robot)"
 )]
 struct Args {
     /// The run's id (hex), as `rata run` prints it
@@ -44,13 +46,16 @@ struct Args {
     /// Standard deviation of the self-measurement (measured knowledge)
     #[arg(long, default_value_t = 1.0)]
     obs_noise: f64,
-    /// The scenario's variance model (measured knowledge needs independent)
+    /// The scenario's variance model: independent or correlated (measured knowledge needs independent)
     #[arg(long, default_value = "independent")]
-    variance_model: String,
-    /// Hold every bid back this long (emulates a slower robot or link)
+    variance_model: VarianceModel,
+    /// This robot's keys (two lines of hex, written by `rata run --attach`); - reads them from standard input
+    #[arg(long)]
+    key_file: String,
+    /// Hold every bid back this long (milliseconds; emulates a slower robot or link)
     #[arg(long, default_value_t = 0)]
     bid_delay_ms: u64,
-    /// How long to wait for the auctioneer's services and first word
+    /// How long to wait for the run's services to appear (seconds)
     #[arg(long, default_value_t = 10.0)]
     join_timeout: f64,
     /// Exit when the parent process (the auctioneer that spawned us) dies
@@ -63,56 +68,93 @@ fn bad(message: String) -> ExitCode {
     ExitCode::from(2)
 }
 
-fn main() -> ExitCode {
-    let a = Args::parse();
-    let Ok(run) = u64::from_str_radix(&a.run, 16) else {
-        return bad(format!("--run: expected a hex run id, got {:?}", a.run));
-    };
+/// Everything the arguments must satisfy before the robot touches shared memory.
+fn validate(a: &Args) -> Result<(u64, Knowledge, Duration), String> {
+    let run = u64::from_str_radix(&a.run, 16)
+        .ok()
+        .filter(|_| !a.run.is_empty() && a.run.len() <= 16)
+        .ok_or_else(|| format!("--run: expected up to 16 hex digits, got {:?}", a.run))?;
     if a.mean.len() != a.variance.len() {
-        return bad(format!(
+        return Err(format!(
             "--variance: expected {} values (one per trait, as --mean), got {}",
             a.mean.len(),
             a.variance.len()
         ));
     }
+    let bound = rata_core::fixed::MAX_AGGREGATE;
     if let Some(v) = a
         .mean
         .iter()
         .chain(&a.variance)
-        .find(|v| !(v.is_finite() && **v >= 0.0))
+        .find(|v| !(v.is_finite() && (0.0..=bound).contains(*v)))
     {
-        return bad(format!(
-            "--mean/--variance: must be finite and >= 0, got {v}"
+        return Err(format!(
+            "--mean/--variance: must be finite in [0, {bound:e}], got {v}"
         ));
     }
     let knowledge = match a.knowledge {
         KnowledgeKind::Prior => Knowledge::Prior,
         KnowledgeKind::Measured => {
-            if a.variance_model != VarianceModel::Independent.to_string() {
-                return bad(format!(
-                    "--knowledge measured: needs --variance-model independent, got {:?}",
+            if a.variance_model != VarianceModel::Independent {
+                return Err(format!(
+                    "--knowledge measured: needs --variance-model independent, got {}",
                     a.variance_model
                 ));
             }
-            if !(a.obs_noise.is_finite() && a.obs_noise > 0.0) {
-                return bad(format!(
-                    "--obs-noise: must be finite and > 0, got {}",
-                    a.obs_noise
-                ));
-            }
+            check_obs_noise(a.obs_noise)?;
             Knowledge::Measured {
                 obs_noise: a.obs_noise,
             }
         }
     };
+    if !(a.join_timeout.is_finite()
+        && a.join_timeout > 0.0
+        && a.join_timeout <= MAX_DURATION.as_secs_f64())
+    {
+        return Err(format!(
+            "--join-timeout: must be more than 0 and at most a day (86400 s), got {}",
+            a.join_timeout
+        ));
+    }
+    if a.bid_delay_ms > MAX_DURATION.as_millis() as u64 {
+        return Err(format!(
+            "--bid-delay-ms: at most a day (86400000), got {}",
+            a.bid_delay_ms
+        ));
+    }
+    Ok((run, knowledge, Duration::from_secs_f64(a.join_timeout)))
+}
+
+fn credentials(key_file: &str) -> Result<Credentials, String> {
+    let mut text = String::new();
+    let read = if key_file == "-" {
+        std::io::stdin().take(4096).read_to_string(&mut text)
+    } else {
+        std::fs::File::open(key_file).and_then(|f| f.take(4096).read_to_string(&mut text))
+    };
+    read.map_err(|e| format!("--key-file {key_file}: {e}"))?;
+    Credentials::from_text(&text)
+        .ok_or_else(|| format!("--key-file {key_file}: expected two lines of 64 hex digits"))
+}
+
+fn main() -> ExitCode {
+    runtime::private_umask();
+    let a = Args::parse();
+    let (run, knowledge, join_timeout) = match validate(&a) {
+        Ok(v) => v,
+        Err(e) => return bad(e),
+    };
+    let keys = match credentials(&a.key_file) {
+        Ok(k) => k,
+        Err(e) => return bad(e),
+    };
     let species = Species {
         name: String::new(),
         count: 1,
-        mean: a.mean,
-        variance: a.variance,
+        mean: a.mean.clone(),
+        variance: a.variance.clone(),
     };
-    let (belief, truth): (Belief, Vec<f64>) =
-        sample_robot(&species, a.species, knowledge, robot_seed(a.seed, a.robot));
+    let (belief, truth) = sample_robot(&species, a.species, knowledge, robot_seed(a.seed, a.robot));
 
     let quit = Arc::new(AtomicBool::new(false));
     {
@@ -123,25 +165,49 @@ fn main() -> ExitCode {
         }
     }
     let parent = std::os::unix::process::parent_id();
-    let join_timeout = Duration::from_secs_f64(a.join_timeout.max(0.0));
+    if a.exit_with_parent {
+        // The kernel ends us the moment the auctioneer that spawned us dies (however it
+        // dies): no robot outlives its run, and none polls for it.
+        // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's death signal.
+        unsafe {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+        }
+    }
+    let parent_gone = || a.exit_with_parent && std::os::unix::process::parent_id() != parent;
+    if parent_gone() {
+        return ExitCode::FAILURE;
+    }
     let started = Instant::now();
 
     // The auctioneer creates the services; in attach mode it may not be up yet.
-    let mut link = loop {
-        match ipc::RobotLink::open(run, a.robot) {
-            Ok(link) => break link,
-            Err(e) if started.elapsed() >= join_timeout || quit.load(Ordering::Relaxed) => {
-                eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
-                return ExitCode::FAILURE;
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+    let mut joiner = match ipc::Joiner::new(run, a.robot, a.mean.len()) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+            ipc::remove_files_of_absent_run(run);
+            return ExitCode::FAILURE;
         }
     };
-    let mut robot = Robot::new(run, a.robot, belief, truth, join_timeout, Instant::now());
-    let should_quit = || {
-        quit.load(Ordering::Relaxed)
-            || (a.exit_with_parent && std::os::unix::process::parent_id() != parent)
+    let mut link = loop {
+        match joiner.open() {
+            Ok(link) => break link,
+            Err((j, e)) => {
+                if started.elapsed() >= join_timeout
+                    || quit.load(Ordering::Relaxed)
+                    || parent_gone()
+                {
+                    eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+                    drop(j);
+                    ipc::remove_files_of_absent_run(run);
+                    return ExitCode::FAILURE;
+                }
+                joiner = j;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
     };
+    let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
+    let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
     match transport::drive_robot(
         &mut robot,
         &mut link,

@@ -31,7 +31,7 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
-    /// Remove shared memory left by killed runs (dead nodes only)
+    /// Remove shared memory left by killed runs (runs whose auctioneer is gone; live runs are untouched)
     Clean,
 }
 
@@ -42,6 +42,7 @@ pub enum Failure {
 }
 
 fn main() -> ExitCode {
+    rata_core::transport::runtime::private_umask();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Solve(a) => solve::run(a),
@@ -49,8 +50,11 @@ fn main() -> ExitCode {
         Command::Suite(a) => suite::run(a),
         Command::Run(a) => run::run(a),
         Command::Clean => {
-            let n = rata_core::transport::ipc::cleanup_stale();
-            println!("removed the resources of {n} dead nodes");
+            let c = rata_core::transport::ipc::cleanup_stale();
+            println!(
+                "removed {} files of {} dead runs ({} dead nodes released); live runs untouched",
+                c.files, c.runs, c.dead_nodes
+            );
             Ok(())
         }
     };

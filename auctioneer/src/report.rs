@@ -18,10 +18,24 @@ pub fn solution_json(scenario: &Scenario, method: &str, s: &Solution, seconds: f
     })
 }
 
+/// A name as the terminal may show it: control characters escaped (a scenario's names are
+/// the user's input, and a raw escape sequence would reach the terminal).
+pub fn name(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 pub fn describe(scenario: &Scenario) -> String {
     format!(
         "{} ({} species, {} robots, {} traits, {} tasks; {} variance)",
-        scenario.name,
+        name(&scenario.name),
         scenario.num_species(),
         scenario.num_robots(),
         scenario.num_traits(),
@@ -38,11 +52,11 @@ pub fn allocation_table(
     extra: &[Vec<String>],
 ) -> String {
     let mut head = vec!["task".to_string()];
-    head.extend(scenario.species.iter().map(|s| s.name.clone()));
+    head.extend(scenario.species.iter().map(|s| name(&s.name)));
     head.extend(extra_heads.iter().map(|s| s.to_string()));
     let mut rows = vec![head];
     for (m, task) in scenario.tasks.iter().enumerate() {
-        let mut row = vec![task.name.clone()];
+        let mut row = vec![name(&task.name)];
         row.extend((0..scenario.num_species()).map(|s| x.get(m, s).to_string()));
         row.extend(extra.get(m).cloned().unwrap_or_default());
         rows.push(row);

@@ -1,6 +1,6 @@
 use crate::{Failure, input, report};
 use rata_core::bidding::Stages;
-use rata_core::knowledge::{Knowledge, KnowledgeKind};
+use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::swarm::{self, Progress, SwarmConfig, SwarmError, SwarmReport, TransportKind};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -8,6 +8,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 #[derive(clap::Args)]
+#[command(after_help = "\
+Environment:
+  RATA_AGENT  the robot executable to spawn (default: rata-agent beside this rata); tests and
+              fault injection point it at a wrapper
+
+Exit status: 0 when the auction ran to its end; 1 when it was stopped (Ctrl-C, SIGTERM, a
+failure), when no robot took part, or when every robot was dropped (the report is printed
+first); 2 for bad input.")]
 pub struct Args {
     /// Scenario file (.toml or .json); default: the built-in emergency-response scenario
     #[arg(long)]
@@ -24,25 +32,25 @@ pub struct Args {
     /// Seed of the robots' true traits and measurements
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// A robot asked to bid and silent this long after the round's broadcast is dropped (milliseconds)
+    /// A robot asked to bid and silent this long after the round's broadcast is dropped; also how long robots get to confirm the start and acknowledge the end (milliseconds, at most a day)
     #[arg(long, default_value_t = 1000)]
     bid_timeout: u64,
-    /// Robots not registered this long after start-up are left out (seconds)
+    /// Robots not registered this long after start-up are left out (seconds, at most a day)
     #[arg(long, default_value_t = 30.0)]
     register_timeout: f64,
-    /// Wait for robots started by hand (prints their commands) instead of spawning them
+    /// Wait for robots started by hand (prints their commands and key files) instead of spawning them
     #[arg(long)]
     attach: bool,
     /// The run's id in hex (names its shared-memory services); default: random
     #[arg(long)]
     run_id: Option<String>,
-    /// Emulated delay before each robot's bid (milliseconds)
+    /// Emulated delay before each robot's bid (milliseconds, at most a day)
     #[arg(long, default_value_t = 0)]
     bid_delay_ms: u64,
     /// Auction stages: growth, moves (growth and moves) or all (growth, moves and swaps)
     #[arg(long, default_value = "all")]
     stages: String,
-    /// Do not compute the exact optimum beside the result
+    /// Do not compute the centralized references (exact optimum, greedy) beside the result
     #[arg(long)]
     no_optimum: bool,
     /// Print one JSON document instead of the summary
@@ -51,10 +59,9 @@ pub struct Args {
 }
 
 fn random_run_id() -> u64 {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
-    rata_core::knowledge::robot_seed(nanos, std::process::id())
+    let mut bytes = [0u8; 8];
+    rand::fill(&mut bytes);
+    u64::from_le_bytes(bytes)
 }
 
 fn agent_path() -> PathBuf {
@@ -65,8 +72,10 @@ fn agent_path() -> PathBuf {
     exe.with_file_name("rata-agent")
 }
 
-pub fn run(a: Args) -> Result<(), Failure> {
+fn config(a: &Args) -> Result<SwarmConfig, Failure> {
+    let bad = |m: String| Failure::BadInput(m);
     let scenario = input::scenario(a.scenario.as_deref())?;
+    check_obs_noise(a.obs_noise).map_err(bad)?;
     let knowledge = match a.knowledge {
         KnowledgeKind::Prior => Knowledge::Prior,
         KnowledgeKind::Measured => Knowledge::Measured {
@@ -78,27 +87,35 @@ pub fn run(a: Args) -> Result<(), Failure> {
         "moves" => Stages::MOVES,
         "all" => Stages::ALL,
         other => {
-            return Err(Failure::BadInput(format!(
+            return Err(bad(format!(
                 "--stages: expected growth, moves or all, got {other:?}"
             )));
         }
     };
     let run = match &a.run_id {
         None => random_run_id(),
-        Some(h) => u64::from_str_radix(h, 16).map_err(|_| {
-            Failure::BadInput(format!("--run-id: expected up to 16 hex digits, got {h:?}"))
-        })?,
+        Some(h) => u64::from_str_radix(h, 16)
+            .ok()
+            .filter(|_| !h.is_empty() && h.len() <= 16)
+            .ok_or_else(|| bad(format!("--run-id: expected up to 16 hex digits, got {h:?}")))?,
     };
-    if !(a.register_timeout.is_finite() && a.register_timeout > 0.0) {
-        return Err(Failure::BadInput(format!(
-            "--register-timeout: must be finite and > 0, got {}",
+    let day = swarm::MAX_DURATION.as_secs_f64();
+    if !(a.register_timeout.is_finite() && a.register_timeout > 0.0 && a.register_timeout <= day) {
+        return Err(bad(format!(
+            "--register-timeout: must be more than 0 and at most a day (86400 s), got {}",
             a.register_timeout
         )));
     }
-    if a.bid_timeout == 0 {
-        return Err(Failure::BadInput(
-            "--bid-timeout: must be > 0, got 0".into(),
-        ));
+    for (flag, ms, zero_ok) in [
+        ("--bid-timeout", a.bid_timeout, false),
+        ("--bid-delay-ms", a.bid_delay_ms, true),
+    ] {
+        if (!zero_ok && ms == 0) || ms as f64 > day * 1e3 {
+            return Err(bad(format!(
+                "{flag}: must be {} and at most a day (86400000 ms), got {ms}",
+                if zero_ok { "at least 0" } else { "more than 0" }
+            )));
+        }
     }
     let config = SwarmConfig {
         transport: a.transport,
@@ -113,22 +130,26 @@ pub fn run(a: Args) -> Result<(), Failure> {
         with_optimum: !a.no_optimum,
         ..SwarmConfig::new(scenario, run)
     };
-    swarm::check(&config).map_err(|e| Failure::BadInput(e.to_string()))?;
+    swarm::check(&config).map_err(|e| bad(e.to_string()))?;
+    Ok(config)
+}
 
+pub fn run(a: Args) -> Result<(), Failure> {
+    let config = config(&a)?;
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();
         ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
             .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
     }
-    let attach = a.attach;
     let mut progress = |p: Progress| match p {
-        Progress::Listening { run } if attach => {
+        Progress::Listening { run, key_files } if config.attach => {
             eprintln!("rata: run {run:016x} is listening; start its robots:");
             for (id, &s) in swarm::species_of(&config.scenario).iter().enumerate() {
+                let key = key_files[id].display().to_string();
                 eprintln!(
                     "  rata-agent {}",
-                    swarm::agent_args(&config, id as u32, s, false).join(" ")
+                    swarm::agent_args(&config, id as u32, s, &key, false).join(" ")
                 );
             }
         }
@@ -147,8 +168,8 @@ pub fn run(a: Args) -> Result<(), Failure> {
     } else {
         print_summary(&config, &result);
     }
-    match result.stopped {
-        Some(reason) => Err(Failure::Runtime(format!("the run was stopped: {reason}"))),
+    match result.verdict.failure() {
+        Some(why) => Err(Failure::Runtime(why)),
         None => Ok(()),
     }
 }
@@ -161,11 +182,12 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         r.transport, r.knowledge, r.seed, r.run
     );
     println!(
-        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds ({} messages), total {:.3} s",
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds ({} messages), references {:.3} s, total {:.3} s",
         r.timings.startup_s,
         r.timings.auction_s * 1e3,
         r.rounds,
         r.messages,
+        r.timings.reference_s,
         r.timings.total_s
     );
     println!(
@@ -191,16 +213,37 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         report::prob(r.min_success),
         report::log(r.min_log_success)
     );
+    if let Some(reason) = &r.stopped {
+        // What it had when it stopped, compared with nothing.
+        println!("stopped      {}", report::name(reason));
+    } else {
+        print_references(config, r);
+    }
+    if r.dropped.is_empty() {
+        println!("dropped      none");
+    }
+    for d in &r.dropped {
+        println!("dropped      robot {}: {}", d.robot, d.reason);
+    }
+    println!(
+        "rejected     {} messages ({} repeats and {} after the end ignored)",
+        r.rejected_messages.total(),
+        r.ignored_messages.repeats,
+        r.ignored_messages.after_end
+    );
+}
+
+fn print_references(config: &SwarmConfig, r: &SwarmReport) {
+    let beliefs = if r.knowledge == "prior" {
+        "same beliefs"
+    } else {
+        "species priors"
+    };
     match &r.optimum {
         Some(o) => println!(
-            "optimum      {} {} (exact, {}){}",
+            "optimum      {} {} (exact, {beliefs}){}",
             report::prob(o.min_success),
             o.assignment,
-            if r.knowledge == "prior" {
-                "same beliefs"
-            } else {
-                "species priors"
-            },
             r.ratio_to_optimum
                 .map_or(String::new(), |x| format!("; ratio {x:.4}"))
         ),
@@ -209,17 +252,12 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         }
         None => println!("optimum      not computed (--no-optimum)"),
     }
-    println!(
-        "greedy       {} {} (centralized, same beliefs): {}",
-        report::prob(r.greedy.min_success),
-        r.greedy.assignment,
-        if r.greedy_agrees { "agrees" } else { "differs" }
-    );
-    if r.dropped.is_empty() {
-        println!("dropped      none");
+    if let (Some(g), Some(agrees)) = (&r.greedy, r.greedy_agrees) {
+        println!(
+            "greedy       {} {} (centralized, same beliefs): {}",
+            report::prob(g.min_success),
+            g.assignment,
+            if agrees { "agrees" } else { "differs" }
+        );
     }
-    for d in &r.dropped {
-        println!("dropped      robot {}: {}", d.robot, d.reason);
-    }
-    println!("rejected     {} messages", r.rejected_messages.total());
 }

@@ -92,44 +92,75 @@ fn bench_swarm_channels(c: &mut Criterion) {
     g.finish();
 }
 
-/// What bincode costs on the hot path: a round's board for 200 robots, encoded into a
-/// buffer (as into a loaned slice) and decoded, against the ~20 us a wake-up costs.
-fn bench_codec(c: &mut Criterion) {
-    use rata_core::bidding::Phase;
-    use rata_core::coalition::{Board, Roster, Slot};
-    use rata_core::protocol::codec;
-    use rata_core::protocol::messages::{Announcement, Envelope};
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/swarm-200x5x3.toml");
-    let sc = scenario::load(&path).expect("benchmark scenario").scenario;
-    let roster = Roster::prior(&sc);
-    let slots = (0..roster.num_robots())
-        .map(|i| Slot::Task((i % 5) as u16))
-        .collect();
-    let board = Board::compute(&roster, slots);
-    let bidders = (0..20).collect();
-    let message = Envelope {
-        version: 1,
+/// What a frame costs on the hot path: a round's announcement for 2000 robots and a bid
+/// report, signed (bincode into the buffer, then the BLAKE3 tag) and opened (tag, then
+/// decode), and what a robot that is not asked pays (the head alone), against the ~20 us a
+/// wake-up costs.
+fn bench_wire(c: &mut Criterion) {
+    use rata_core::bidding::{Action, Bid, Phase};
+    use rata_core::coalition::Slot;
+    use rata_core::protocol::messages::{Announcement, AnnouncementHead, Bidders, Report, Slots};
+    use rata_core::protocol::wire::{self, AUCTIONEER, Header, RunSecret};
+    let secret = RunSecret::from_bytes([5; 32]);
+    let key = secret.announcements();
+    let header = |sender| Header {
+        version: wire::PROTOCOL_VERSION,
         run: 7,
-        body: Announcement::Round {
-            round: 9,
-            phase: Phase::Growth,
-            board,
-            bidders,
-        },
+        sender,
     };
-    let bytes = codec::encode(&message);
-    let mut buf = vec![0u8; bytes.len()];
-    let mut g = c.benchmark_group(format!("codec-round-200-robots-{}-bytes", bytes.len()));
-    g.bench_function("encode (size, then write)", |b| {
-        b.iter(|| {
-            let len = codec::encoded_len(black_box(&message));
-            codec::encode_into(&message, &mut buf[..len])
-        })
-    });
-    g.bench_function("decode", |b| {
-        b.iter(|| codec::decode::<Announcement>(black_box(&bytes)).unwrap())
-    });
-    g.finish();
+    let slots: Vec<Slot> = (0..2000).map(|i| Slot::Task((i % 5) as u16)).collect();
+    let round = Announcement::Round {
+        round: 900,
+        phase: Phase::Exchange { swaps: true },
+        bidders: Bidders::new(&(0..20).map(|i| i * 97).collect::<Vec<u32>>(), 2000),
+        slots: Slots::encode(&slots),
+    };
+    let bid = Report::Bid {
+        round: 900,
+        bids: vec![Bid {
+            robot: 11,
+            action: Action::SwapWith(1200),
+            value: vec![-0.5, -0.4, -0.3, -0.2, -0.1],
+        }],
+        compute_us: 40,
+    };
+    for (name, bytes_of, open) in [
+        (
+            "round-2000-robots",
+            wire::encode(&round, header(AUCTIONEER), &key),
+            &(|b: &[u8], k: &wire::Key| wire::open::<Announcement>(b, k).is_ok())
+                as &dyn Fn(&[u8], &wire::Key) -> bool,
+        ),
+        (
+            "bid-report",
+            wire::encode(&bid, header(11), &key),
+            &|b: &[u8], k: &wire::Key| wire::open::<Report>(b, k).is_ok(),
+        ),
+    ] {
+        let mut g = c.benchmark_group(format!("wire-{name}-{}-bytes", bytes_of.len()));
+        let mut buf = vec![0u8; bytes_of.len()];
+        g.bench_function("sign (encode and tag)", |b| {
+            b.iter(|| {
+                if name.starts_with("round") {
+                    wire::encode_into(black_box(&round), header(AUCTIONEER), &key, &mut buf)
+                } else {
+                    wire::encode_into(black_box(&bid), header(11), &key, &mut buf)
+                }
+            })
+        });
+        g.bench_function("open (check tag and decode)", |b| {
+            b.iter(|| assert!(open(black_box(&bytes_of), &key)))
+        });
+        g.bench_function("tag alone (BLAKE3 keyed)", |b| {
+            b.iter(|| blake3::keyed_hash(&key.0, black_box(&bytes_of)))
+        });
+        if name.starts_with("round") {
+            g.bench_function("head alone (a robot not asked)", |b| {
+                b.iter(|| wire::peek_body::<AnnouncementHead>(black_box(&bytes_of)).unwrap())
+            });
+        }
+        g.finish();
+    }
 }
 
 criterion_group!(
@@ -138,6 +169,6 @@ criterion_group!(
     bench_exact,
     bench_suite,
     bench_swarm_channels,
-    bench_codec
+    bench_wire
 );
 criterion_main!(benches);

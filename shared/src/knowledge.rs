@@ -50,6 +50,20 @@ impl FromStr for KnowledgeKind {
     }
 }
 
+/// The largest self-measurement noise accepted: its square must stay finite (past it the
+/// posterior would be inf/inf).
+pub const MAX_OBS_NOISE: f64 = 1e6;
+
+/// `--obs-noise` is finite, > 0 and at most `MAX_OBS_NOISE`.
+pub fn check_obs_noise(obs_noise: f64) -> Result<(), String> {
+    if !(obs_noise.is_finite() && obs_noise > 0.0 && obs_noise <= MAX_OBS_NOISE) {
+        return Err(format!(
+            "--obs-noise: must be finite, > 0 and at most {MAX_OBS_NOISE:e}, got {obs_noise}"
+        ));
+    }
+    Ok(())
+}
+
 /// A robot's own stream of randomness: the run's seed mixed with its id (splitmix64), so
 /// every transport and every process scheduling gives each robot the same traits.
 pub fn robot_seed(seed: u64, robot: u32) -> u64 {
@@ -130,8 +144,18 @@ mod tests {
     }
 
     #[test]
-    fn seeds_differ_per_robot() {
+    fn seeds_differ_per_robot_and_are_fixed_forever() {
         assert_ne!(robot_seed(1, 0), robot_seed(1, 1));
-        assert_eq!(robot_seed(9, 4), robot_seed(9, 4));
+        assert_ne!(robot_seed(1, 0), robot_seed(2, 0));
+        // splitmix64 of the mixed seed: a change here changes every robot's traits.
+        assert_eq!(robot_seed(9, 4), 0xed86_7dfa_e92c_6993);
+    }
+
+    #[test]
+    fn obs_noise_is_bounded() {
+        assert!(check_obs_noise(0.5).is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e7] {
+            assert!(check_obs_noise(bad).is_err(), "{bad}");
+        }
     }
 }

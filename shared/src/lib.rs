@@ -4,6 +4,7 @@
 
 pub mod bidding;
 pub mod coalition;
+pub mod fixed;
 pub mod model;
 pub mod montecarlo;
 pub mod normal;

@@ -24,6 +24,19 @@ impl fmt::Display for VarianceModel {
     }
 }
 
+impl std::str::FromStr for VarianceModel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "independent" => Ok(VarianceModel::Independent),
+            "correlated" => Ok(VarianceModel::Correlated),
+            _ => Err(format!(
+                "unknown variance model {s:?} (independent or correlated)"
+            )),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Species {
     pub name: String,

@@ -8,9 +8,14 @@ use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
 /// ln Phi(z) for the standard normal Phi: about 1e-15 relative error for z <= 0,
 /// limited only by the input's rounding above; finite down to z of about -1.9e154.
+/// A NaN z (which validated inputs cannot produce) counts as certain failure, -inf: never
+/// as a success, and never as a NaN that an ordering could rank above real values.
 pub fn log_phi(z: f64) -> f64 {
-    if z.is_nan() {
-        return f64::NAN;
+    if z.is_nan() || z == f64::NEG_INFINITY {
+        return f64::NEG_INFINITY;
+    }
+    if z == f64::INFINITY {
+        return 0.0;
     }
     if z > 0.0 {
         // Phi(z) = 1 - erfc(z/sqrt2)/2; log1p keeps the tiny deficit.
@@ -78,6 +83,14 @@ mod tests {
             prev = v;
             z = if z < -100.0 { z * 0.9 } else { z + 0.01 };
         }
+    }
+
+    #[test]
+    fn non_finite_z_is_failure_or_certainty_never_nan() {
+        assert_eq!(log_phi(f64::NAN), f64::NEG_INFINITY);
+        assert_eq!(log_phi(f64::NEG_INFINITY), f64::NEG_INFINITY);
+        assert_eq!(log_phi(f64::INFINITY), 0.0);
+        assert_eq!(log_phi(-1e300), f64::NEG_INFINITY);
     }
 
     #[test]

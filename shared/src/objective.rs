@@ -8,9 +8,17 @@ use std::cmp::Ordering;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Leximin(pub Vec<f64>);
 
+/// A log-success as it is ranked: NaN (which no validated input produces: a debug build
+/// stops at it) ranks as certain failure, so it can never look best.
+#[inline]
+pub fn rank(x: f64) -> f64 {
+    debug_assert!(!x.is_nan(), "a task log-success is NaN");
+    if x.is_nan() { f64::NEG_INFINITY } else { x }
+}
+
 impl Leximin {
     pub fn new(task_log_success: &[f64]) -> Self {
-        let mut v = task_log_success.to_vec();
+        let mut v: Vec<f64> = task_log_success.iter().map(|&x| rank(x)).collect();
         v.sort_by(f64::total_cmp);
         Leximin(v)
     }
@@ -19,11 +27,16 @@ impl Leximin {
     }
 }
 
+/// The smallest log-success, NaN ranked as -inf (`f64::min` would skip a NaN).
+pub fn min_log(values: &[f64]) -> f64 {
+    values.iter().fold(f64::INFINITY, |m, &x| m.min(rank(x)))
+}
+
 /// Compares two ascending-sorted vectors: the larger minimum wins, then the next-worst.
 #[inline]
 pub fn cmp_sorted(a: &[f64], b: &[f64]) -> Ordering {
     for (x, y) in a.iter().zip(b) {
-        match x.total_cmp(y) {
+        match rank(*x).total_cmp(&rank(*y)) {
             Ordering::Equal => continue,
             o => return o,
         }
@@ -58,5 +71,13 @@ mod tests {
             cmp_leximin(&[f64::NEG_INFINITY, 0.0], &[-1e9, -1e9]),
             Ordering::Less
         );
+    }
+
+    /// In a release build a NaN ranks as certain failure; a debug build stops at it.
+    #[test]
+    #[cfg_attr(debug_assertions, should_panic(expected = "is NaN"))]
+    fn nan_never_compares_as_best() {
+        assert_eq!(cmp_leximin(&[f64::NAN, 0.0], &[-1e9, -1e9]), Ordering::Less);
+        assert_eq!(min_log(&[0.0, f64::NAN]), f64::NEG_INFINITY);
     }
 }

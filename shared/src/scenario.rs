@@ -1,17 +1,24 @@
 //! Reading scenarios from TOML or JSON, with errors that name the field and the value.
 
+use crate::fixed::MAX_AGGREGATE;
 use crate::model::{Scenario, Species, Task, VarianceModel};
+use crate::success::variance_weight;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt;
+use std::io::Read;
 use std::path::Path;
 
 /// Robots per species at most: the swarm runs one process per robot.
 pub const MAX_COUNT: u32 = 10_000;
 /// Species, traits and tasks at most each.
 pub const MAX_DIMENSION: usize = 64;
-/// Names at most this many bytes.
+/// Names (of the scenario, its traits, species and tasks) at most this many bytes.
 pub const MAX_NAME_LEN: usize = 64;
+/// Scenario and suite files larger than this are refused before they are read.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+/// An error message line longer than this is cut (a parser may quote a whole line).
+const MAX_ERROR_LINE: usize = 160;
 
 /// The built-in default: the paper's emergency-response scenario.
 pub const EMERGENCY_RESPONSE_TOML: &str = include_str!("../../scenarios/emergency-response.toml");
@@ -110,7 +117,7 @@ struct RawSuite {
     #[serde(default)]
     #[allow(dead_code)]
     description: Option<String>,
-    instances: Vec<serde_json::Value>,
+    instances: Vec<RawScenario>,
 }
 
 /// A scenario with the results published for it, if any.
@@ -136,13 +143,52 @@ fn format_of(path: &Path) -> Result<Format, ScenarioError> {
     }
 }
 
+/// Reads a file of at most `MAX_FILE_BYTES` (checked while reading, so a special file or
+/// one that grows cannot make us read more).
 fn read(path: &Path) -> Result<String, ScenarioError> {
-    std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+    let io = |message: String| ScenarioError::Io {
         path: path.display().to_string(),
-        message: e.to_string(),
-    })
+        message,
+    };
+    let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+    if let Ok(meta) = file.metadata()
+        && meta.len() > MAX_FILE_BYTES
+    {
+        return Err(io(format!(
+            "file of {} bytes, at most {MAX_FILE_BYTES} (16 MiB)",
+            meta.len()
+        )));
+    }
+    let mut text = String::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|e| io(e.to_string()))?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(io(format!(
+            "more than {MAX_FILE_BYTES} bytes (16 MiB), the most a scenario file may hold"
+        )));
+    }
+    Ok(text)
 }
 
+/// Cuts every line of an error message to `MAX_ERROR_LINE` characters.
+pub fn shorten(message: &str) -> String {
+    message
+        .trim_end()
+        .lines()
+        .map(|line| {
+            if line.chars().count() > MAX_ERROR_LINE {
+                let cut: String = line.chars().take(MAX_ERROR_LINE).collect();
+                format!("{cut}...")
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Parses TOML or JSON; JSON errors name the field path, as TOML's do.
 fn parse<T: serde::de::DeserializeOwned>(
     text: &str,
     format: Format,
@@ -150,14 +196,25 @@ fn parse<T: serde::de::DeserializeOwned>(
 ) -> Result<T, ScenarioError> {
     let parse_error = |message: String| ScenarioError::Parse {
         path: origin.to_string(),
-        message,
+        message: shorten(&message),
     };
     match format {
-        Format::Toml => {
-            toml::from_str(text).map_err(|e| parse_error(e.to_string().trim_end().to_string()))
-        }
-        Format::Json => serde_json::from_str(text).map_err(|e| parse_error(e.to_string())),
+        Format::Toml => toml::from_str(text).map_err(|e| parse_error(e.to_string())),
+        Format::Json => parse_json(text).map_err(|(path, inner)| match path {
+            None => parse_error(inner),
+            Some(path) => parse_error(format!("{path}: {inner}")),
+        }),
     }
+}
+
+/// JSON with the failing field's path (None: the document's top level).
+fn parse_json<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, (Option<String>, String)> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        ((path != "." && !path.is_empty()).then_some(path), inner)
+    })
 }
 
 /// Loads one scenario (TOML or JSON, by extension).
@@ -184,35 +241,40 @@ pub fn emergency_response() -> Scenario {
         .scenario
 }
 
-/// Loads a suite: a JSON file `{"instances": [scenario, ...]}`, or a single scenario file.
+/// Loads a suite: a JSON file `{"instances": [scenario, ...]}` (parsed once, straight into
+/// its instances), or a single scenario file.
 pub fn load_suite(path: &Path) -> Result<Vec<Instance>, ScenarioError> {
     let origin = path.display().to_string();
+    let format = format_of(path)?;
     let text = read(path)?;
-    match format_of(path)? {
+    match format {
         Format::Toml => Ok(vec![from_toml_str(&text, &origin)?]),
         Format::Json => {
-            let value: serde_json::Value = parse(&text, Format::Json, &origin)?;
-            if value.get("instances").is_none() {
-                return Ok(vec![from_json_str(&text, &origin)?]);
-            }
-            let suite: RawSuite =
-                serde_json::from_value(value).map_err(|e| ScenarioError::Parse {
-                    path: origin.clone(),
-                    message: e.to_string(),
-                })?;
+            let suite: RawSuite = match parse_json(&text) {
+                Ok(suite) => suite,
+                // Wrong at the top level: perhaps one scenario rather than a suite.
+                Err((None, suite_error)) => {
+                    return match from_json_str(&text, &origin) {
+                        Ok(one) => Ok(vec![one]),
+                        Err(_) if text.contains("\"instances\"") => Err(ScenarioError::Parse {
+                            path: origin,
+                            message: shorten(&suite_error),
+                        }),
+                        Err(e) => Err(e),
+                    };
+                }
+                Err((Some(path), inner)) => {
+                    return Err(ScenarioError::Parse {
+                        path: origin,
+                        message: shorten(&format!("{path}: {inner}")),
+                    });
+                }
+            };
             suite
                 .instances
                 .into_iter()
                 .enumerate()
-                .map(|(i, v)| {
-                    let prefix = format!("instances[{i}].");
-                    let raw: RawScenario =
-                        serde_json::from_value(v).map_err(|e| ScenarioError::Parse {
-                            path: origin.clone(),
-                            message: format!("instances[{i}]: {e}"),
-                        })?;
-                    validate(raw, &prefix)
-                })
+                .map(|(i, raw)| validate(raw, &format!("instances[{i}].")))
                 .collect()
         }
     }
@@ -239,9 +301,15 @@ fn check_len(field: &str, what: &str, got: usize) -> Result<(), ScenarioError> {
         return Err(invalid(field, format!("must list at least one {what}")));
     }
     if got > MAX_DIMENSION {
+        // "species" is its own plural.
+        let plural = if what.ends_with('s') {
+            what.to_string()
+        } else {
+            format!("{what}s")
+        };
         return Err(invalid(
             field,
-            format!("at most {MAX_DIMENSION} {what}s, got {got}"),
+            format!("at most {MAX_DIMENSION} {plural}, got {got}"),
         ));
     }
     Ok(())
@@ -267,14 +335,64 @@ fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
     if !(v.is_finite() && v >= 0.0) {
         return Err(invalid(field, format!("must be finite and >= 0, got {v}")));
     }
+    if v > MAX_AGGREGATE {
+        return Err(invalid(
+            field,
+            format!("must be at most {MAX_AGGREGATE:e}, got {v:e}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Every aggregate a coalition can reach stays within `MAX_AGGREGATE`: per species
+/// count x mean and count (or count^2, correlated) x variance, and their sums over species
+/// per trait. Past it, sums would lose their exactness and z-values their meaning.
+fn check_aggregates(
+    prefix: &str,
+    traits: &[String],
+    model: VarianceModel,
+    species: &[Species],
+) -> Result<(), ScenarioError> {
+    let weight_name = match model {
+        VarianceModel::Independent => "count",
+        VarianceModel::Correlated => "count^2",
+    };
+    for (u, name) in traits.iter().enumerate() {
+        let (mut mean_total, mut var_total) = (0.0, 0.0);
+        for (s, sp) in species.iter().enumerate() {
+            let mean = sp.count as f64 * sp.mean[u];
+            let var = variance_weight(model, sp.count) as f64 * sp.variance[u];
+            for (what, total, weight) in [("mean", mean, "count"), ("variance", var, weight_name)] {
+                if total > MAX_AGGREGATE {
+                    return Err(invalid(
+                        format!("{prefix}species[{s}].{what}[{u}]"),
+                        format!(
+                            "{weight} x {what} is {total:e} (count {}), at most {MAX_AGGREGATE:e}",
+                            sp.count
+                        ),
+                    ));
+                }
+            }
+            mean_total += mean;
+            var_total += var;
+        }
+        for (what, total) in [("mean", mean_total), ("variance", var_total)] {
+            if total > MAX_AGGREGATE {
+                return Err(invalid(
+                    format!("{prefix}traits[{u}]"),
+                    format!(
+                        "the {what} of trait {name:?} summed over all robots is {total:e}, at most {MAX_AGGREGATE:e}"
+                    ),
+                ));
+            }
+        }
+    }
     Ok(())
 }
 
 fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
     let f = |s: &str| format!("{prefix}{s}");
-    if raw.name.trim().is_empty() {
-        return Err(invalid(f("name"), "must not be empty"));
-    }
+    check_name(&f("name"), &raw.name, &mut HashSet::new())?;
     check_len(&f("traits"), "trait", raw.traits.len())?;
     let mut seen = HashSet::new();
     for (u, t) in raw.traits.iter().enumerate() {
@@ -303,6 +421,8 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
             variance: sp.variance,
         });
     }
+
+    check_aggregates(prefix, &raw.traits, raw.variance_model, &species)?;
 
     check_len(&f("tasks"), "task", raw.tasks.len())?;
     let mut seen = HashSet::new();

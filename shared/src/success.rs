@@ -1,5 +1,6 @@
 //! Task success under the Gaussian trait model: P_m = prod_u Phi((mean_u - req_u) / sd_u).
 
+use crate::fixed::Fixed;
 use crate::model::{Assignment, Scenario, VarianceModel};
 use crate::normal::log_phi;
 use nalgebra::DMatrix;
@@ -30,23 +31,35 @@ pub fn task_log_success_of(requirement: &[Option<f64>], mean: &[f64], var: &[f64
     total
 }
 
-/// Coalition aggregate of one task: (mean, variance) per trait.
+/// How many times a species' variance enters a coalition of `x` of its robots.
+#[inline]
+pub fn variance_weight(model: VarianceModel, x: u32) -> u64 {
+    match model {
+        VarianceModel::Independent => x as u64,
+        VarianceModel::Correlated => x as u64 * x as u64,
+    }
+}
+
+/// Coalition aggregate of one task: (mean, variance) per trait, summed exactly (see
+/// `fixed`), so it equals the same coalition summed robot by robot.
 pub fn coalition_aggregate(scenario: &Scenario, coalition: &[u32]) -> (Vec<f64>, Vec<f64>) {
     let u = scenario.num_traits();
-    let mut mean = vec![0.0; u];
-    let mut var = vec![0.0; u];
+    let mut mean = vec![Fixed::ZERO; u];
+    let mut var = vec![Fixed::ZERO; u];
     for (sp, &x) in scenario.species.iter().zip(coalition) {
-        let x = x as f64;
-        let w = match scenario.variance_model {
-            VarianceModel::Independent => x,
-            VarianceModel::Correlated => x * x,
-        };
+        if x == 0 {
+            continue;
+        }
+        let w = variance_weight(scenario.variance_model, x);
         for t in 0..u {
-            mean[t] += x * sp.mean[t];
-            var[t] += w * sp.variance[t];
+            mean[t] += Fixed::from_f64(sp.mean[t]).times(x as u64);
+            var[t] += Fixed::from_f64(sp.variance[t]).times(w);
         }
     }
-    (mean, var)
+    (
+        mean.iter().map(|m| m.to_f64()).collect(),
+        var.iter().map(|v| v.to_f64()).collect(),
+    )
 }
 
 /// ln P_m of task m given its coalition (robots per species).

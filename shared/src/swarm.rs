@@ -1,17 +1,23 @@
 //! A whole swarm run: robots as OS processes over iceoryx2 (or as threads over channels),
 //! the auctioneer driven here, every child reaped, shared memory cleaned up, and the
-//! outcome set beside the centralized optimum.
+//! outcome set beside the centralized references.
+
+mod report;
+mod resources;
+
+pub use report::{
+    GroundTruth, Latency, Reference, RobotLine, RoundCost, SwarmReport, Timings, Verdict,
+};
+pub use resources::Usage;
 
 use crate::bidding::Stages;
-use crate::coalition::{Board, Roster, Slot};
 use crate::knowledge::{Knowledge, robot_seed, sample_robot};
-use crate::model::{Assignment, Scenario, VarianceModel};
-use crate::protocol::auctioneer::{Dropped, Rejected};
-use crate::protocol::{Auctioneer, AuctioneerConfig, Outcome, Robot};
-use crate::solvers::{self, Method, Options, greedy};
-use crate::transport::{self, channels, ipc};
-use serde::Serialize;
+use crate::model::{Scenario, VarianceModel};
+use crate::protocol::wire::RunSecret;
+use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
+use crate::transport::{self, Link, channels, ipc, runtime};
 use std::fmt;
+use std::io::Write;
 use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -22,6 +28,8 @@ use std::time::{Duration, Instant};
 pub const MAX_ROBOTS: u32 = 2000;
 /// How long exited robots get to end before they are killed.
 const REAP_GRACE: Duration = Duration::from_secs(3);
+/// The longest any duration flag may be.
+pub const MAX_DURATION: Duration = Duration::from_secs(24 * 3600);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TransportKind {
@@ -66,7 +74,7 @@ pub struct SwarmConfig {
     /// Emulated delay before each robot's bid.
     pub bid_delay: Duration,
     pub stages: Stages,
-    /// Compute the exact optimum beside the result.
+    /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
 }
 
@@ -110,15 +118,18 @@ impl fmt::Display for SwarmError {
 /// What a user watching the run is told as it goes.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Progress {
-    /// Services are up; with `attach`, robots may be started now.
+    /// Services are up; with `attach`, robots may be started now (each with its key file).
     Listening {
         run: u64,
+        key_files: Vec<PathBuf>,
     },
     Registered {
         robots: usize,
         of: usize,
     },
     AuctionStarted,
+    /// The auction is over; the references (optimum, greedy) are being computed.
+    Referencing,
 }
 
 /// Species of each robot id: robots numbered species by species.
@@ -129,6 +140,16 @@ pub fn species_of(scenario: &Scenario) -> Vec<u16> {
         .enumerate()
         .flat_map(|(s, sp)| std::iter::repeat_n(s as u16, sp.count as usize))
         .collect()
+}
+
+/// Checks a duration flag: positive and at most a day.
+pub fn check_duration(flag: &str, d: Duration) -> Result<(), SwarmError> {
+    if d.is_zero() || d > MAX_DURATION {
+        return Err(SwarmError::Config(format!(
+            "{flag}: must be more than 0 and at most a day, got {d:?}"
+        )));
+    }
+    Ok(())
 }
 
 pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
@@ -149,11 +170,15 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
                 "--knowledge measured: needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"".into(),
             ));
         }
-        if !(obs_noise.is_finite() && obs_noise > 0.0) {
-            return Err(SwarmError::Config(format!(
-                "--obs-noise: must be finite and > 0, got {obs_noise}"
-            )));
-        }
+        crate::knowledge::check_obs_noise(obs_noise).map_err(SwarmError::Config)?;
+    }
+    check_duration("--bid-timeout", config.bid_timeout)?;
+    check_duration("--register-timeout", config.register_timeout)?;
+    if config.bid_delay > MAX_DURATION {
+        return Err(SwarmError::Config(format!(
+            "--bid-delay-ms: at most a day, got {:?}",
+            config.bid_delay
+        )));
     }
     if config.attach && config.transport == TransportKind::Channels {
         return Err(SwarmError::Config(
@@ -163,8 +188,15 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     Ok(())
 }
 
-/// The arguments of `rata-agent` for robot `id` of this run.
-pub fn agent_args(config: &SwarmConfig, id: u32, species: u16, with_parent: bool) -> Vec<String> {
+/// The arguments of `rata-agent` for robot `id` of this run; its keys come from
+/// `key_file` (`-`: standard input).
+pub fn agent_args(
+    config: &SwarmConfig,
+    id: u32,
+    species: u16,
+    key_file: &str,
+    spawned: bool,
+) -> Vec<String> {
     let sp = &config.scenario.species[species as usize];
     let list = |v: &[f64]| v.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
     let mut args = vec![
@@ -182,6 +214,8 @@ pub fn agent_args(config: &SwarmConfig, id: u32, species: u16, with_parent: bool
         config.seed.to_string(),
         "--variance-model".into(),
         config.scenario.variance_model.to_string(),
+        "--key-file".into(),
+        key_file.into(),
     ];
     if let Knowledge::Measured { obs_noise } = config.knowledge {
         args.extend([
@@ -197,38 +231,61 @@ pub fn agent_args(config: &SwarmConfig, id: u32, species: u16, with_parent: bool
             config.bid_delay.as_millis().to_string(),
         ]);
     }
-    if with_parent {
+    if spawned {
         args.push("--exit-with-parent".into());
     }
     args
 }
 
 /// The robots' processes; killed and reaped on drop whatever happens.
-struct Children(Vec<Option<Child>>);
+struct Children {
+    running: Vec<Option<Child>>,
+    /// Robot id by process id.
+    ids: std::collections::HashMap<u32, usize>,
+}
 
 /// How often the auctioneer looks for robot processes that have exited.
 const CHILD_CHECK: Duration = Duration::from_millis(20);
 
 impl Children {
-    /// Robots whose process has exited since the last call, with how it ended.
+    fn new() -> Self {
+        Children {
+            running: Vec::new(),
+            ids: std::collections::HashMap::new(),
+        }
+    }
+
+    fn push(&mut self, child: Child) {
+        self.ids.insert(child.id(), self.running.len());
+        self.running.push(Some(child));
+    }
+
+    /// Robots whose process has exited since the last call, with how it ended: one
+    /// `waitpid` per exited child (asking each of 2000 children in turn cost a tenth of
+    /// the auctioneer's time). The robots are this process's only children.
     fn exited(&mut self) -> Vec<(u32, std::process::ExitStatus)> {
+        use std::os::unix::process::ExitStatusExt;
         let mut out = Vec::new();
-        for (id, child) in self.0.iter_mut().enumerate() {
-            if let Some(c) = child
-                && let Ok(Some(status)) = c.try_wait()
-            {
-                out.push((id as u32, status));
-                *child = None;
+        loop {
+            let mut status = 0;
+            // SAFETY: waitpid on any child, not blocking.
+            let pid = unsafe { libc::waitpid(-1, &mut status, libc::WNOHANG) };
+            if pid <= 0 {
+                return out;
+            }
+            if let Some(id) = self.ids.remove(&(pid as u32)) {
+                // Reaped already: the handle must never signal or wait on that pid again.
+                self.running[id] = None;
+                out.push((id as u32, std::process::ExitStatus::from_raw(status)));
             }
         }
-        out
     }
 
     /// Waits up to `grace` for every child, then kills the rest; returns how many were killed.
     fn reap(&mut self, grace: Duration) -> usize {
         let deadline = Instant::now() + grace;
         let mut killed = 0;
-        for child in self.0.iter_mut().flatten() {
+        for child in self.running.iter_mut().flatten() {
             loop {
                 match child.try_wait() {
                     Ok(Some(_)) => break,
@@ -244,7 +301,8 @@ impl Children {
                 }
             }
         }
-        self.0.clear();
+        self.running.clear();
+        self.ids.clear();
         killed
     }
 }
@@ -255,7 +313,8 @@ impl Drop for Children {
     }
 }
 
-/// Runs one swarm to its end. `interrupted` stops it cleanly (Ctrl-C).
+/// Runs one swarm to its end. `interrupted` stops it cleanly (Ctrl-C), the references'
+/// computation included.
 pub fn run(
     config: &SwarmConfig,
     interrupted: &AtomicBool,
@@ -263,8 +322,10 @@ pub fn run(
 ) -> Result<SwarmReport, SwarmError> {
     check(config)?;
     let started = Instant::now();
+    let usage = resources::Watch::start(config.run);
     let species = species_of(&config.scenario);
-    let mut acfg = AuctioneerConfig::new(config.run);
+    let secret = RunSecret::random();
+    let mut acfg = AuctioneerConfig::new(config.run, secret.clone());
     acfg.bid_timeout = config.bid_timeout;
     acfg.register_timeout = config.register_timeout;
     acfg.stages = config.stages;
@@ -273,12 +334,14 @@ pub fn run(
         progress,
         registered: 0,
         started: false,
+        usage,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
     match config.transport {
         TransportKind::Iceoryx2 => run_processes(
             config,
             &species,
+            &secret,
             &mut auctioneer,
             &mut tracker,
             &is_interrupted,
@@ -286,16 +349,22 @@ pub fn run(
         TransportKind::Channels => run_threads(
             config,
             &species,
+            &secret,
             &mut auctioneer,
             &mut tracker,
             &is_interrupted,
         )?,
     }
+    let auction_done = Instant::now();
+    let usage = tracker.usage.finish();
+    (tracker.progress)(Progress::Referencing);
     Ok(SwarmReport::new(
         config,
         &auctioneer.outcome(),
+        usage,
         started,
-        Instant::now(),
+        auction_done,
+        &crate::solvers::Cancel::on(interrupted),
     ))
 }
 
@@ -303,29 +372,42 @@ pub fn run(
 fn run_processes(
     config: &SwarmConfig,
     species: &[u16],
+    secret: &RunSecret,
     auctioneer: &mut Auctioneer,
     tracker: &mut Tracker<'_>,
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
-    // Whatever killed runs left behind must not get in the way (or stay forever).
+    let n = species.len() as u64;
+    runtime::raise_open_files(ipc::FILES_BASE + ipc::FILES_PER_ROBOT * n)
+        .map_err(|e| SwarmError::Run(format!("{n} robots over iceoryx2: {e}")))?;
+    // Whatever dead runs left behind must not get in the way (or stay forever). Live runs,
+    // this one's included (its lock comes first), are never touched.
     ipc::cleanup_stale();
-    let mut link = ipc::AuctioneerLink::create(config.run, species.len())
+    let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
+    let dims = ipc::Dimensions {
+        robots: species.len(),
+        tasks: config.scenario.num_tasks(),
+        traits: config.scenario.num_traits(),
+    };
+    let mut link = ipc::AuctioneerLink::create(config.run, dims)
         .map_err(|e| SwarmError::Run(e.to_string()))?;
-    (tracker.progress)(Progress::Listening { run: config.run });
-    let mut children = Children(Vec::new());
+    let mut key_files = Vec::new();
+    if config.attach {
+        for id in 0..species.len() as u32 {
+            let text = secret.credentials(id).to_text();
+            key_files.push(lock.write_key_file(id, &text).map_err(SwarmError::Run)?);
+        }
+    }
+    (tracker.progress)(Progress::Listening {
+        run: config.run,
+        key_files,
+    });
+    let mut children = Children::new();
     let mut failure = None;
     if !config.attach {
         for (id, &s) in species.iter().enumerate() {
-            let spawned = Command::new(&config.agent)
-                .args(agent_args(config, id as u32, s, true))
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                // Own process group: a terminal's Ctrl-C reaches only the auctioneer, which
-                // stops the robots in order.
-                .process_group(0)
-                .spawn();
-            match spawned {
-                Ok(child) => children.0.push(Some(child)),
+            match spawn_robot(config, id as u32, s, secret) {
+                Ok(child) => children.push(child),
                 Err(e) => {
                     let message = format!("spawn {}: {e}", config.agent.display());
                     // Stop the robots already up; reaping and cleanup follow below.
@@ -355,10 +437,14 @@ fn run_processes(
     });
     if let Err(e) = &driven {
         auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
-        let _ = transport::flush(auctioneer, &mut link, Instant::now());
+        let _ = transport::flush(auctioneer, &mut link);
         failure.get_or_insert(e.to_string());
     }
     children.reap(REAP_GRACE);
+    // Answers that came after the end (late duplicates of acknowledgements) are counted
+    // as such, not as rejected.
+    let _ = link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes));
+    tracker.usage.sample();
     link.cleanup_dead_robots();
     drop(link);
     // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
@@ -371,29 +457,70 @@ fn run_processes(
             Duration::ZERO
         },
     );
+    drop(lock);
     failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+}
+
+/// Spawns robot `id`: its own process group (a terminal's Ctrl-C reaches only the
+/// auctioneer, which stops the robots in order), none of our descriptors (iceoryx2 opens
+/// them without close-on-exec), and its keys through a pipe on its standard input.
+///
+/// Our descriptors are marked close-on-exec here, in this process, rather than in the child
+/// between fork and exec: a `pre_exec` hook would make the standard library fork, copying
+/// the page tables of every segment mapped so far (spawning grew quadratic), where without
+/// one it uses posix_spawn.
+fn spawn_robot(
+    config: &SwarmConfig,
+    id: u32,
+    species: u16,
+    secret: &RunSecret,
+) -> std::io::Result<Child> {
+    runtime::cloexec_above_stderr()?;
+    let mut child = Command::new(&config.agent)
+        .args(agent_args(config, id, species, "-", true))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .process_group(0)
+        .spawn()?;
+    let mut stdin = child.stdin.take().expect("piped stdin");
+    // A robot that died already cannot take its keys (a broken pipe): its exit is noticed
+    // like any other.
+    let _ = stdin.write_all(secret.credentials(id).to_text().as_bytes());
+    Ok(child)
 }
 
 /// Robots as threads over channels.
 fn run_threads(
     config: &SwarmConfig,
     species: &[u16],
+    secret: &RunSecret,
     auctioneer: &mut Auctioneer,
     tracker: &mut Tracker<'_>,
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
     let (mut link, robot_links) = channels::links(species.len());
-    (tracker.progress)(Progress::Listening { run: config.run });
+    (tracker.progress)(Progress::Listening {
+        run: config.run,
+        key_files: Vec::new(),
+    });
     let abort = AtomicBool::new(false);
     let driven = std::thread::scope(|scope| {
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
             let (s, abort) = (species[id], &abort);
-            scope.spawn(move || {
-                let mut robot = new_robot(config, id as u32, s, Instant::now());
-                let quit = || abort.load(Ordering::Relaxed);
-                let _ =
-                    transport::drive_robot(&mut robot, &mut robot_link, &quit, config.bid_delay);
-            });
+            let secret = secret.clone();
+            std::thread::Builder::new()
+                .stack_size(256 << 10)
+                .spawn_scoped(scope, move || {
+                    let mut robot = new_robot(config, id as u32, s, &secret, Instant::now());
+                    let quit = || abort.load(Ordering::Relaxed);
+                    let _ = transport::drive_robot(
+                        &mut robot,
+                        &mut robot_link,
+                        &quit,
+                        config.bid_delay,
+                    );
+                })
+                .expect("spawn a robot thread");
         }
         let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
             tracker.update(a)
@@ -401,20 +528,25 @@ fn run_threads(
         if driven.is_err() {
             abort.store(true, Ordering::Relaxed);
         }
+        let _ = link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes));
+        // Robots still waiting (for a dismissal they missed) see their auctioneer go.
+        drop(link);
         driven
     });
     driven.map_err(|e| SwarmError::Run(e.to_string()))
 }
 
-/// Turns auctioneer state changes into progress reports.
+/// Turns auctioneer state changes into progress reports, and samples resource use.
 struct Tracker<'a> {
     progress: &'a mut dyn FnMut(Progress),
     registered: usize,
     started: bool,
+    usage: resources::Watch,
 }
 
 impl Tracker<'_> {
     fn update(&mut self, a: &Auctioneer) {
+        self.usage.sample_now_and_then();
         if a.registered() != self.registered {
             self.registered = a.registered();
             (self.progress)(Progress::Registered {
@@ -430,252 +562,14 @@ impl Tracker<'_> {
 }
 
 /// Robot `id` with its sampled traits and belief (what `rata-agent` does in its process).
-pub fn new_robot(config: &SwarmConfig, id: u32, species: u16, now: Instant) -> Robot {
+pub fn new_robot(
+    config: &SwarmConfig,
+    id: u32,
+    species: u16,
+    secret: &RunSecret,
+    now: Instant,
+) -> Robot {
     let sp = &config.scenario.species[species as usize];
     let (belief, truth) = sample_robot(sp, species, config.knowledge, robot_seed(config.seed, id));
-    Robot::new(config.run, id, belief, truth, config.register_timeout, now)
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct RobotLine {
-    pub id: u32,
-    pub species: String,
-    /// The task's name, or null when unassigned or dropped.
-    pub task: Option<String>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Reference {
-    pub method: String,
-    pub assignment: Assignment,
-    pub min_success: f64,
-    pub min_log_success: f64,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct GroundTruth {
-    /// Per task: did the members' true traits meet every requirement (null if a member's
-    /// traits are unknown: it never acknowledged).
-    pub task_met: Vec<Option<bool>>,
-    pub all_met: Option<bool>,
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Timings {
-    pub startup_s: f64,
-    pub auction_s: f64,
-    pub total_s: f64,
-}
-
-/// What a bidding round costs, split: the slowest robot's bid computation (the round's
-/// critical path on the robots' side) and the rest (wake-ups, IPC, scheduling, and the
-/// auctioneer's own work).
-#[derive(Debug, Clone, Serialize)]
-pub struct RoundCost {
-    pub rounds: u64,
-    pub mean_bidders: f64,
-    pub mean_us: f64,
-    pub bid_compute_us: f64,
-    pub communication_us: f64,
-}
-
-impl RoundCost {
-    fn of(rounds: &[crate::protocol::auctioneer::RoundTiming]) -> Self {
-        let n = rounds.len().max(1) as f64;
-        let mean = |f: &dyn Fn(&crate::protocol::auctioneer::RoundTiming) -> f64| {
-            rounds.iter().map(f).sum::<f64>() / n
-        };
-        let (total, compute) = (
-            mean(&|r| r.round_us as f64),
-            mean(&|r| r.slowest_compute_us as f64),
-        );
-        RoundCost {
-            rounds: rounds.len() as u64,
-            mean_bidders: mean(&|r| r.bidders as f64),
-            mean_us: total,
-            bid_compute_us: compute,
-            communication_us: total - compute,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct Latency {
-    pub p50: u64,
-    pub p99: u64,
-    pub max: u64,
-    pub samples: u64,
-}
-
-impl Latency {
-    fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
-        let q = |p| {
-            if h.is_empty() {
-                0
-            } else {
-                h.value_at_quantile(p)
-            }
-        };
-        Latency {
-            p50: q(0.5),
-            p99: q(0.99),
-            max: h.max(),
-            samples: h.len(),
-        }
-    }
-}
-
-/// The JSON document of `rata run --json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct SwarmReport {
-    pub scenario: String,
-    pub transport: String,
-    pub knowledge: String,
-    pub seed: u64,
-    pub run: String,
-    pub assignment: Assignment,
-    pub robots: Vec<RobotLine>,
-    pub task_success: Vec<f64>,
-    pub min_success: f64,
-    pub min_log_success: f64,
-    /// The exact species-level optimum (null if not computed or beyond the exact method).
-    pub optimum: Option<Reference>,
-    pub ratio_to_optimum: Option<f64>,
-    /// The centralized greedy over the same beliefs and the same robots.
-    pub greedy: Reference,
-    pub greedy_agrees: bool,
-    pub ground_truth: GroundTruth,
-    pub rounds: u32,
-    pub messages: u64,
-    pub dropped: Vec<Dropped>,
-    pub rejected_messages: Rejected,
-    pub stopped: Option<String>,
-    pub timings: Timings,
-    pub latency_us: Latency,
-    /// Per bid, microseconds the robot spent computing it.
-    pub bid_compute_us: Latency,
-    pub round_cost: RoundCost,
-}
-
-impl SwarmReport {
-    fn new(config: &SwarmConfig, outcome: &Outcome, started: Instant, ended: Instant) -> Self {
-        let sc = &config.scenario;
-        let roster: &Roster = &outcome.roster;
-        let board = Board::compute(roster, outcome.slots.clone());
-        let min_log = board
-            .task_log_success
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        let assignment = greedy::to_assignment(roster, &outcome.slots);
-
-        // The centralized greedy over the robots that took part.
-        let start_slots: Vec<Slot> = outcome
-            .slots
-            .iter()
-            .map(|s| {
-                if *s == Slot::Gone {
-                    Slot::Gone
-                } else {
-                    Slot::Out
-                }
-            })
-            .collect();
-        let central = greedy::run_rounds(roster, start_slots, config.stages);
-        let central_board = Board::compute(roster, central.slots.clone());
-        let central_min = central_board
-            .task_log_success
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        let greedy_ref = Reference {
-            method: "greedy".into(),
-            assignment: greedy::to_assignment(roster, &central.slots),
-            min_success: central_min.exp(),
-            min_log_success: central_min,
-        };
-
-        let optimum = config
-            .with_optimum
-            .then(|| solvers::solve(sc, Method::Exact, &Options::default()).ok())
-            .flatten()
-            .map(|s| Reference {
-                method: "exact".into(),
-                min_success: s.min_success(),
-                min_log_success: s.min_log_success(),
-                assignment: s.assignment,
-            });
-        let ratio = optimum
-            .as_ref()
-            .filter(|o| o.min_success > 0.0)
-            .map(|o| min_log.exp() / o.min_success);
-
-        let members = board.members(sc.num_tasks());
-        let task_met: Vec<Option<bool>> = (0..sc.num_tasks())
-            .map(|m| {
-                let mut total = vec![0.0; sc.num_traits()];
-                for &i in &members[m] {
-                    let traits = outcome.true_traits[i].as_ref()?;
-                    total.iter_mut().zip(traits).for_each(|(t, v)| *t += v);
-                }
-                Some(
-                    sc.tasks[m]
-                        .requirement
-                        .iter()
-                        .zip(&total)
-                        .all(|(r, t)| r.is_none_or(|r| *t >= r)),
-                )
-            })
-            .collect();
-        let all_met = task_met
-            .iter()
-            .copied()
-            .collect::<Option<Vec<bool>>>()
-            .map(|v| v.iter().all(|&b| b));
-
-        let secs = |a: Option<Instant>, b: Option<Instant>| match (a, b) {
-            (Some(a), Some(b)) => b.saturating_duration_since(a).as_secs_f64(),
-            _ => 0.0,
-        };
-        let h = &outcome.latency_us;
-        SwarmReport {
-            scenario: sc.name.clone(),
-            transport: config.transport.name().into(),
-            knowledge: config.knowledge.name().into(),
-            seed: config.seed,
-            run: format!("{:016x}", config.run),
-            robots: outcome
-                .slots
-                .iter()
-                .enumerate()
-                .map(|(i, s)| RobotLine {
-                    id: i as u32,
-                    species: sc.species[roster.beliefs[i].species as usize].name.clone(),
-                    task: s.task().map(|m| sc.tasks[m].name.clone()),
-                })
-                .collect(),
-            assignment,
-            task_success: board.task_log_success.iter().map(|l| l.exp()).collect(),
-            min_success: min_log.exp(),
-            min_log_success: min_log,
-            optimum,
-            ratio_to_optimum: ratio,
-            greedy_agrees: central.slots == outcome.slots,
-            greedy: greedy_ref,
-            ground_truth: GroundTruth { task_met, all_met },
-            rounds: outcome.rounds,
-            messages: outcome.messages_sent + outcome.messages_received,
-            dropped: outcome.dropped.clone(),
-            rejected_messages: outcome.rejected.clone(),
-            stopped: outcome.stopped.clone(),
-            timings: Timings {
-                startup_s: secs(Some(started), outcome.registered_at),
-                auction_s: secs(outcome.first_round_at, outcome.final_at),
-                total_s: ended.saturating_duration_since(started).as_secs_f64(),
-            },
-            latency_us: Latency::of(h),
-            bid_compute_us: Latency::of(&outcome.compute_us),
-            round_cost: RoundCost::of(&outcome.round_timings),
-        }
-    }
+    Robot::new(config.run, id, secret.credentials(id), belief, truth, now)
 }

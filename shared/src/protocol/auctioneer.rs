@@ -1,39 +1,42 @@
-//! The auctioneer as a pure state machine (no I/O): registration, bidding rounds, the final
-//! allocation and its acknowledgements. A driver feeds it bytes and time and sends what it
-//! asks to send.
+//! The auctioneer as a pure state machine (no I/O): registration, the start handshake,
+//! bidding rounds, the final allocation and its acknowledgements. A driver feeds it bytes,
+//! time and robots known lost, and sends what it asks to send.
 
-use super::codec;
-use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, Wake, id_bits};
+use super::messages::{Announcement, Bidders, MAX_REASON, Report, Slots, Wake};
+use super::wire::{self, AUCTIONEER, FrameError, Header, Key, PROTOCOL_VERSION, RunSecret, Signed};
 use crate::bidding::{
-    Action, Bid, Phase, Stages, apply_awards, bidders, select_awards, values_after,
+    Bid, Phase, Stages, allowed, apply_awards, bidders, bids_per_robot, change_of, possible,
+    select_awards,
 };
 use crate::coalition::{Belief, Board, Roster, Slot};
-use crate::model::Scenario;
+use crate::model::{Scenario, VarianceModel};
 use crate::solvers::greedy;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone)]
 pub struct AuctioneerConfig {
     pub run: u64,
-    /// A robot that has not bid this long after a round's broadcast is dropped.
+    /// The run's secret: the robots' keys derive from it.
+    pub secret: RunSecret,
+    /// A robot that has not bid this long after a round's broadcast is dropped; also how
+    /// long robots get to acknowledge the final allocation.
     pub bid_timeout: Duration,
-    /// Robots not registered this long after the start are left out.
+    /// Robots not registered this long after the start are left out, and robots that have
+    /// not confirmed the start this long after it went out.
     pub register_timeout: Duration,
-    /// Longest silence towards the robots (they take 1.5 s of silence as the auctioneer's death).
-    pub heartbeat: Duration,
     pub stages: Stages,
 }
 
 impl AuctioneerConfig {
-    pub fn new(run: u64) -> Self {
+    pub fn new(run: u64, secret: RunSecret) -> Self {
         AuctioneerConfig {
             run,
+            secret,
             bid_timeout: Duration::from_millis(1000),
             register_timeout: Duration::from_secs(30),
-            heartbeat: Duration::from_millis(300),
             stages: Stages::ALL,
         }
     }
@@ -42,20 +45,23 @@ impl AuctioneerConfig {
 /// Messages the auctioneer refused, by reason.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct Rejected {
-    /// Not a message of this protocol at all.
+    /// Not a frame of this protocol, or authentic but not decodable.
     pub undecodable: u64,
     /// Another protocol version.
     pub version: u64,
     /// Another run's message.
     pub foreign_run: u64,
+    /// Not signed with the key of the robot it names (forged or corrupted).
+    pub unauthenticated: u64,
     /// From a robot id this run does not have, or one not (or no longer) in the auction.
     pub unregistered: u64,
     /// A bid or acknowledgement for another round.
     pub wrong_round: u64,
     /// NaN, infinite or negative where a trait value belongs, NaN or positive log-success.
     pub non_finite: u64,
-    /// Well-formed but inconsistent: wrong species or lengths, impossible action, a claimed
-    /// value that does not match the board.
+    /// Well-formed but inconsistent: wrong species, lengths or range, an action the phase
+    /// or the stages do not allow or the board makes impossible, a claimed value that does
+    /// not match the board, a second registration with another belief.
     pub invalid: u64,
     /// A second answer in one round, or a message the current phase does not expect.
     pub unexpected: u64,
@@ -66,6 +72,7 @@ impl Rejected {
         self.undecodable
             + self.version
             + self.foreign_run
+            + self.unauthenticated
             + self.unregistered
             + self.wrong_round
             + self.non_finite
@@ -74,10 +81,21 @@ impl Rejected {
     }
 }
 
+/// Messages that were authentic and harmless but did nothing: repeats robots send on
+/// purpose (registration, start confirmation, acknowledgement) and answers that came after
+/// the run was over. Not errors, so not among the rejected.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Ignored {
+    pub repeats: u64,
+    pub after_end: u64,
+}
+
 /// One completed round: broadcast to last bid, and the slowest robot's computation in it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RoundTiming {
+    pub phase: Phase,
     pub bidders: u32,
+    pub awards: u32,
     pub round_us: u64,
     pub slowest_compute_us: u64,
 }
@@ -93,6 +111,8 @@ pub struct Dropped {
 pub struct Outcome {
     pub roster: Roster,
     pub slots: Vec<Slot>,
+    /// Robots that registered (took part).
+    pub registered: usize,
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,
     pub rounds: u32,
@@ -100,6 +120,7 @@ pub struct Outcome {
     /// Set when the run was stopped before its end.
     pub stopped: Option<String>,
     pub rejected: Rejected,
+    pub ignored: Ignored,
     pub messages_sent: u64,
     pub messages_received: u64,
     /// Microseconds from a round's broadcast to each bid's arrival.
@@ -119,17 +140,24 @@ enum State {
     Registering {
         deadline: Instant,
     },
+    /// The start is out; waiting for every robot to confirm it has the roster. (Nothing
+    /// else is sent meanwhile, so no reader's buffer can lose it; a robot that missed it
+    /// anyway asks again by registering again.)
+    Starting {
+        deadline: Instant,
+    },
     Bidding {
         round: u32,
         phase: Phase,
-        board: Board,
         sent_at: Instant,
         deadline: Instant,
-        /// Robots asked to bid, and their answers.
-        asked: Vec<bool>,
+        /// Robots asked to bid (ascending), and their answers: a round costs its bidders,
+        /// not the swarm.
+        asked: Vec<u32>,
+        bids: Vec<Option<Vec<Bid>>>,
+        waiting: usize,
         /// The slowest bid computation reported so far this round (us).
         slowest: u64,
-        bids: Vec<Option<Option<Bid>>>,
     },
     Finishing {
         round: u32,
@@ -142,21 +170,27 @@ enum State {
 pub struct Auctioneer {
     config: AuctioneerConfig,
     scenario: Scenario,
+    announcements: Key,
+    robot_keys: Vec<Key>,
     /// Species of each robot id.
     species_of: Vec<u16>,
     beliefs: Vec<Option<Belief>>,
+    ready: Vec<bool>,
     roster: Option<Roster>,
+    board: Option<Board>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
     /// Robots known gone after the allocation became final.
     lost: Vec<bool>,
+    /// When each robot's repeated registration last made us resend the start.
+    start_resent: Vec<Option<Instant>>,
     state: State,
     outbox: VecDeque<(Announcement, Wake)>,
-    last_sent: Instant,
     rounds: u32,
     dropped: Vec<Dropped>,
     stopped: Option<String>,
     rejected: Rejected,
+    ignored: Ignored,
     messages_sent: u64,
     messages_received: u64,
     latency_us: Histogram<u64>,
@@ -169,8 +203,17 @@ pub struct Auctioneer {
     done_at: Option<Instant>,
 }
 
-/// Resends of the final allocation to robots that have not acknowledged it yet.
-const FINAL_RESEND: Duration = Duration::from_millis(200);
+/// Resends of the final allocation to robots that have not acknowledged it yet (a safety
+/// net: nothing follows the final allocation that could push it out of a reader's buffer,
+/// and a resend to thousands of robots that are merely slow to answer is a storm).
+const RESEND: Duration = Duration::from_secs(1);
+/// A robot's repeated registration after the start makes us resend the start at most this
+/// often (the repeat means it missed the start; more repeats add nothing).
+const START_RESEND_LIMIT: Duration = Duration::from_millis(250);
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid histogram bounds")
+}
 
 impl Auctioneer {
     /// An auction over robots 0..n, robot i of species `species_of[i]`.
@@ -182,29 +225,32 @@ impl Auctioneer {
     ) -> Self {
         let n = species_of.len();
         Auctioneer {
+            announcements: config.secret.announcements(),
+            robot_keys: (0..n as u32).map(|i| config.secret.robot(i)).collect(),
+            state: State::Registering {
+                deadline: now + config.register_timeout,
+            },
             config,
             scenario: scenario.clone(),
             species_of,
             beliefs: vec![None; n],
+            ready: vec![false; n],
             roster: None,
+            board: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
             lost: vec![false; n],
-            state: State::Registering {
-                deadline: now + config.register_timeout,
-            },
+            start_resent: vec![None; n],
             outbox: VecDeque::new(),
-            last_sent: now,
             rounds: 0,
             dropped: Vec::new(),
             stopped: None,
             rejected: Rejected::default(),
+            ignored: Ignored::default(),
             messages_sent: 0,
             messages_received: 0,
-            latency_us: Histogram::new_with_bounds(1, 60_000_000, 3)
-                .expect("valid histogram bounds"),
-            compute_us: Histogram::new_with_bounds(1, 60_000_000, 3)
-                .expect("valid histogram bounds"),
+            latency_us: histogram(),
+            compute_us: histogram(),
             rounds_timed: Vec::new(),
             created_at: now,
             registered_at: None,
@@ -226,21 +272,26 @@ impl Auctioneer {
         matches!(self.state, State::Done)
     }
 
-    /// True once bidding has begun (registration closed).
+    /// True once bidding has begun (registration closed, every robot has the roster).
     pub fn auction_started(&self) -> bool {
         self.first_round_at.is_some()
     }
 
-    /// The next message to broadcast, in its envelope, and whom to wake for it.
-    pub fn poll_transmit(&mut self, now: Instant) -> Option<(Envelope<Announcement>, Wake)> {
-        let (body, wake) = self.outbox.pop_front()?;
-        self.last_sent = now;
+    /// The next message to broadcast, signed, and whom to wake for it.
+    pub fn poll_transmit(&mut self) -> Option<(Signed<Announcement>, Wake)> {
+        let (message, wake) = self.outbox.pop_front()?;
         self.messages_sent += 1;
+        let header = Header {
+            version: PROTOCOL_VERSION,
+            run: self.config.run,
+            sender: AUCTIONEER,
+        };
+        let key = self.announcements.clone();
         Some((
-            Envelope {
-                version: PROTOCOL_VERSION,
-                run: self.config.run,
-                body,
+            Signed {
+                message,
+                header,
+                key,
             },
             wake,
         ))
@@ -248,16 +299,17 @@ impl Auctioneer {
 
     /// When `handle_timeout` must be called next.
     pub fn poll_timeout(&self) -> Option<Instant> {
-        let state = match &self.state {
-            State::Registering { deadline } | State::Bidding { deadline, .. } => *deadline,
+        match &self.state {
+            State::Registering { deadline }
+            | State::Starting { deadline }
+            | State::Bidding { deadline, .. } => Some(*deadline),
             State::Finishing {
                 deadline,
                 resend_at,
                 ..
-            } => (*deadline).min(*resend_at),
-            State::Done => return None,
-        };
-        Some(state.min(self.last_sent + self.config.heartbeat))
+            } => Some((*deadline).min(*resend_at)),
+            State::Done => None,
+        }
     }
 
     /// Stops the run: robots are told to exit.
@@ -266,9 +318,13 @@ impl Auctioneer {
             return;
         }
         self.stopped = Some(reason.to_string());
+        let mut cut = reason.len().min(MAX_REASON);
+        while !reason.is_char_boundary(cut) {
+            cut -= 1;
+        }
         self.outbox.push_back((
             Announcement::Stop {
-                reason: reason.to_string(),
+                reason: reason[..cut].to_string(),
             },
             Wake::All,
         ));
@@ -276,50 +332,72 @@ impl Auctioneer {
         self.done_at = Some(now);
     }
 
+    fn drop_robot(&mut self, robot: usize, reason: String) {
+        if self.slots[robot] == Slot::Gone {
+            return;
+        }
+        self.dropped.push(Dropped {
+            robot: robot as u32,
+            reason,
+        });
+        if let Some(board) = &mut self.board {
+            board.move_robot(
+                self.roster.as_ref().expect("roster with board"),
+                robot,
+                Slot::Gone,
+            );
+        }
+        self.slots[robot] = Slot::Gone;
+        if self.roster.is_none() {
+            // Gone before the start: it takes no part, registered or not.
+            self.beliefs[robot] = None;
+        }
+    }
+
     pub fn handle_timeout(&mut self, now: Instant) {
         match &mut self.state {
             State::Registering { deadline } if now >= *deadline => {
                 let secs = self.config.register_timeout.as_secs_f64();
-                for (i, b) in self.beliefs.iter().enumerate() {
-                    if b.is_none() {
-                        self.dropped.push(Dropped {
-                            robot: i as u32,
-                            reason: format!("did not register within {secs} s"),
-                        });
+                for i in 0..self.num_robots() {
+                    if self.beliefs[i].is_none() {
+                        self.drop_robot(i, format!("did not register within {secs} s"));
                     }
                 }
-                if self.registered() == 0 {
-                    self.stop(now, "no robot registered");
-                } else {
-                    self.start(now);
+                self.start(now);
+            }
+            State::Starting { deadline } if now >= *deadline => {
+                let secs = self.config.register_timeout.as_secs_f64();
+                for i in 0..self.num_robots() {
+                    if !self.ready[i] {
+                        self.drop_robot(i, format!("did not confirm the start within {secs} s"));
+                    }
                 }
+                self.begin_bidding(now);
             }
             State::Bidding {
+                deadline,
                 round,
                 asked,
                 bids,
-                deadline,
+                phase,
                 ..
             } if now >= *deadline => {
-                let (round, ms) = (*round, self.config.bid_timeout.as_millis());
-                let silent: Vec<usize> = (0..bids.len())
-                    .filter(|&i| asked[i] && bids[i].is_none() && self.slots[i] != Slot::Gone)
+                let (round, phase) = (*round, *phase);
+                let silent: Vec<usize> = asked
+                    .iter()
+                    .zip(bids.iter())
+                    .filter(|(_, b)| b.is_none())
+                    .map(|(&i, _)| i as usize)
                     .collect();
+                let ms = self.config.bid_timeout.as_millis();
                 for i in silent {
-                    self.slots[i] = Slot::Gone;
-                    self.dropped.push(Dropped {
-                        robot: i as u32,
-                        reason: format!("no bid within {ms} ms in round {round}"),
-                    });
+                    self.drop_robot(i, format!("no bid within {ms} ms in round {round}"));
                 }
                 // Bids were made on a board that still had the dropped robots: ask again.
-                let State::Bidding { phase, .. } = self.state else {
-                    unreachable!()
-                };
                 self.start_round(now, phase);
             }
             State::Finishing { deadline, .. } if now >= *deadline => {
-                for i in 0..self.acks.len() {
+                for i in 0..self.num_robots() {
                     if self.acks[i].is_none() && !self.lost[i] && self.slots[i] != Slot::Gone {
                         self.dropped.push(Dropped {
                             robot: i as u32,
@@ -332,150 +410,194 @@ impl Auctioneer {
             State::Finishing {
                 round, resend_at, ..
             } if now >= *resend_at => {
-                *resend_at = now + FINAL_RESEND;
+                *resend_at = now + RESEND;
                 let round = *round;
+                let late: Vec<u32> = (0..self.num_robots())
+                    .filter(|&i| {
+                        self.acks[i].is_none() && !self.lost[i] && self.slots[i] != Slot::Gone
+                    })
+                    .map(|i| i as u32)
+                    .collect();
                 self.outbox.push_back((
                     Announcement::Final {
                         round,
-                        slots: self.slots.clone(),
+                        slots: Slots::encode(&self.slots),
                     },
-                    Wake::All,
+                    Wake::Only(late),
                 ));
             }
             _ => {}
-        }
-        if !self.is_done()
-            && self.outbox.is_empty()
-            && now >= self.last_sent + self.config.heartbeat
-        {
-            let registered = match self.state {
-                State::Registering { .. } => id_bits(
-                    (0..self.num_robots()).filter(|&i| self.beliefs[i].is_some()),
-                    self.num_robots(),
-                ),
-                _ => Vec::new(),
-            };
-            self.outbox
-                .push_back((Announcement::Heartbeat { registered }, Wake::All));
         }
     }
 
     /// One message from the robots' service, as received.
     pub fn handle_bytes(&mut self, now: Instant, bytes: &[u8]) {
         self.messages_received += 1;
-        let Some(envelope) = codec::decode::<Report>(bytes) else {
-            // A message of another version may not decode at all; peek at its version field.
-            if codec::peek_version(bytes).is_some_and(|v| v != PROTOCOL_VERSION) {
-                self.rejected.version += 1;
-            } else {
-                self.rejected.undecodable += 1;
-            }
-            return;
+        let header = match wire::header_for(bytes, self.config.run) {
+            Ok(h) => h,
+            Err(FrameError::Version(_)) => return self.rejected.version += 1,
+            Err(FrameError::ForeignRun) => return self.rejected.foreign_run += 1,
+            Err(_) => return self.rejected.undecodable += 1,
         };
-        if envelope.version != PROTOCOL_VERSION {
-            self.rejected.version += 1;
-        } else if envelope.run != self.config.run {
-            self.rejected.foreign_run += 1;
-        } else if envelope.body.robot() as usize >= self.num_robots() {
-            self.rejected.unregistered += 1;
-        } else if !envelope.body.numbers_are_sane() {
+        let robot = header.sender as usize;
+        let Some(key) = self.robot_keys.get(robot) else {
+            return self.rejected.unregistered += 1;
+        };
+        let report: Report = match wire::open(bytes, key) {
+            Ok(r) => r,
+            Err(FrameError::Unauthenticated) => return self.rejected.unauthenticated += 1,
+            Err(_) => return self.rejected.undecodable += 1,
+        };
+        if self.is_done() {
+            self.ignored.after_end += 1;
+        } else if !report.numbers_are_sane() {
             self.rejected.non_finite += 1;
         } else {
-            self.handle_report(now, envelope.body);
+            self.handle_report(now, robot, report);
         }
     }
 
-    fn handle_report(&mut self, now: Instant, report: Report) {
-        let robot = report.robot() as usize;
-        match (report, &mut self.state) {
-            (Report::Register { belief, .. }, State::Registering { .. }) => {
-                let u = self.scenario.num_traits();
-                if belief.species != self.species_of[robot]
-                    || belief.mean.len() != u
-                    || belief.variance.len() != u
-                {
-                    self.rejected.invalid += 1;
-                    return;
-                }
-                // Robots repeat their registration until the auction starts; the first counts.
-                self.beliefs[robot].get_or_insert(belief);
-                if self.registered() == self.num_robots() {
-                    self.start(now);
-                }
-            }
-            // A registration repeated after the start, from a robot in the auction: it missed
-            // the start (a reader's buffer overflowed while it was not scheduled). Resend it.
-            (Report::Register { .. }, _)
-                if self.beliefs[robot].is_some() && self.slots[robot] != Slot::Gone =>
-            {
-                if let Some(roster) = &self.roster {
-                    let start = Announcement::Start {
-                        roster: roster.clone(),
-                    };
-                    self.outbox
-                        .push_back((start, Wake::Only(vec![robot as u32])));
-                }
-            }
-            (Report::Register { .. }, _) => self.rejected.unregistered += 1,
-            (
-                Report::Bid {
-                    round,
-                    bid,
-                    compute_us,
-                    ..
-                },
-                State::Bidding {
-                    round: current,
-                    asked,
-                    bids,
-                    sent_at,
-                    board,
-                    slowest,
-                    ..
-                },
-            ) => {
-                if round != *current {
-                    self.rejected.wrong_round += 1;
-                } else if self.slots[robot] == Slot::Gone {
-                    self.rejected.unregistered += 1;
-                } else if !asked[robot] || bids[robot].is_some() {
-                    self.rejected.unexpected += 1;
-                } else if bid.as_ref().is_some_and(|b| {
-                    !bid_is_consistent(self.roster.as_ref().expect("roster set"), board, robot, b)
-                }) {
-                    self.rejected.invalid += 1;
-                } else {
-                    let us = now.saturating_duration_since(*sent_at).as_micros() as u64;
-                    self.latency_us.saturating_record(us.max(1));
-                    self.compute_us
-                        .saturating_record((compute_us as u64).max(1));
-                    *slowest = (*slowest).max(compute_us as u64);
-                    bids[robot] = Some(bid);
-                    let all_in = (0..bids.len())
-                        .all(|i| !asked[i] || bids[i].is_some() || self.slots[i] == Slot::Gone);
-                    if all_in {
-                        self.close_round(now);
+    fn handle_report(&mut self, now: Instant, robot: usize, report: Report) {
+        match report {
+            Report::Register { belief } => self.handle_register(now, robot, belief),
+            Report::Ready => match self.state {
+                State::Starting { .. } if self.slots[robot] != Slot::Gone => {
+                    if std::mem::replace(&mut self.ready[robot], true) {
+                        self.ignored.repeats += 1;
+                    } else {
+                        self.begin_if_all_ready(now);
                     }
                 }
+                _ if self.slots[robot] == Slot::Gone => self.rejected.unregistered += 1,
+                // A confirmation of a start resent to a robot that missed it.
+                _ => self.ignored.repeats += 1,
+            },
+            Report::Bid {
+                round,
+                bids,
+                compute_us,
+            } => self.handle_bid(now, robot, round, bids, compute_us),
+            Report::Ack { round, true_traits } => match self.state {
+                State::Finishing { round: current, .. } => {
+                    if round != current {
+                        self.rejected.wrong_round += 1;
+                    } else if self.slots[robot] == Slot::Gone {
+                        self.rejected.unregistered += 1;
+                    } else if true_traits.len() != self.scenario.num_traits() {
+                        self.rejected.invalid += 1;
+                    } else if self.acks[robot].is_some() {
+                        self.ignored.repeats += 1;
+                    } else {
+                        self.acks[robot] = Some(true_traits);
+                        self.finish_if_all_answered(now);
+                    }
+                }
+                _ => self.rejected.unexpected += 1,
+            },
+        }
+    }
+
+    fn handle_register(&mut self, now: Instant, robot: usize, belief: Belief) {
+        if self.slots[robot] == Slot::Gone {
+            return self.rejected.unregistered += 1;
+        }
+        if !self.belief_fits(robot, &belief) {
+            return self.rejected.invalid += 1;
+        }
+        match (&self.state, &self.beliefs[robot]) {
+            (_, Some(known)) if *known != belief => self.rejected.invalid += 1,
+            (State::Registering { .. }, Some(_)) => self.ignored.repeats += 1,
+            (State::Registering { .. }, None) => {
+                self.beliefs[robot] = Some(belief);
+                self.start_if_all_registered(now);
             }
-            (
-                Report::Ack {
-                    round, true_traits, ..
-                },
-                State::Finishing { round: current, .. },
-            ) => {
-                if round != *current {
-                    self.rejected.wrong_round += 1;
-                } else if self.slots[robot] == Slot::Gone
-                    || true_traits.len() != self.scenario.num_traits()
-                {
-                    self.rejected.invalid += 1;
-                } else {
-                    self.acks[robot].get_or_insert(true_traits);
-                    self.finish_if_all_answered(now);
+            // Registered, and repeating after the start: it missed the start. Resend it,
+            // at most every START_RESEND_LIMIT per robot.
+            (_, Some(_)) => {
+                self.ignored.repeats += 1;
+                let due = self.start_resent[robot]
+                    .is_none_or(|t| now.saturating_duration_since(t) >= START_RESEND_LIMIT);
+                if due && self.roster.is_some() {
+                    self.start_resent[robot] = Some(now);
+                    self.send_start(Wake::Only(vec![robot as u32]));
                 }
             }
-            (Report::Bid { .. } | Report::Ack { .. }, _) => self.rejected.unexpected += 1,
+            // Registration closed before this robot came.
+            (_, None) => self.rejected.unregistered += 1,
+        }
+    }
+
+    /// A registration's belief is of the robot's species and of the scenario's shape, in
+    /// range, and, under the correlated model (robots of a species move together), the
+    /// species' own distribution.
+    fn belief_fits(&self, robot: usize, belief: &Belief) -> bool {
+        let sc = &self.scenario;
+        if belief.species != self.species_of[robot]
+            || belief
+                .check(sc.num_traits(), sc.num_species() as u16)
+                .is_err()
+        {
+            return false;
+        }
+        let sp = &sc.species[belief.species as usize];
+        sc.variance_model != VarianceModel::Correlated
+            || (belief.mean == sp.mean && belief.variance == sp.variance)
+    }
+
+    fn handle_bid(
+        &mut self,
+        now: Instant,
+        robot: usize,
+        round: u32,
+        offered: Vec<Bid>,
+        compute_us: u32,
+    ) {
+        let stages = self.config.stages;
+        let (roster, board) = match (&self.roster, &self.board) {
+            (Some(r), Some(b)) => (r, b),
+            _ => return self.rejected.unexpected += 1,
+        };
+        let State::Bidding {
+            round: current,
+            phase,
+            asked,
+            bids,
+            sent_at,
+            slowest,
+            waiting,
+            ..
+        } = &mut self.state
+        else {
+            return self.rejected.unexpected += 1;
+        };
+        if round != *current {
+            return self.rejected.wrong_round += 1;
+        }
+        if self.slots[robot] == Slot::Gone {
+            return self.rejected.unregistered += 1;
+        }
+        let Ok(k) = asked.binary_search(&(robot as u32)) else {
+            return self.rejected.unexpected += 1;
+        };
+        if bids[k].is_some() {
+            return self.rejected.unexpected += 1;
+        }
+        if offered.len() > bids_per_robot(*phase)
+            || offered
+                .iter()
+                .any(|b| !bid_is_consistent(roster, board, *phase, stages, robot, b))
+        {
+            return self.rejected.invalid += 1;
+        }
+        let us = now.saturating_duration_since(*sent_at).as_micros() as u64;
+        self.latency_us.saturating_record(us.max(1));
+        self.compute_us
+            .saturating_record((compute_us as u64).max(1));
+        *slowest = (*slowest).max(compute_us as u64);
+        bids[k] = Some(offered);
+        *waiting -= 1;
+        if *waiting == 0 {
+            self.close_round(now);
         }
     }
 
@@ -494,6 +616,15 @@ impl Auctioneer {
         self.done_at = Some(now);
     }
 
+    fn start_if_all_registered(&mut self, now: Instant) {
+        let all = (0..self.num_robots())
+            .all(|i| self.beliefs[i].is_some() || self.slots[i] == Slot::Gone);
+        if all {
+            self.start(now);
+        }
+    }
+
+    /// Registration closes: the roster goes out, and robots confirm they have it.
     fn start(&mut self, now: Instant) {
         let beliefs: Vec<Belief> = (0..self.num_robots())
             .map(|i| {
@@ -507,33 +638,50 @@ impl Auctioneer {
                 })
             })
             .collect();
-        for (i, b) in self.beliefs.iter().enumerate() {
-            if b.is_none() {
-                self.slots[i] = Slot::Gone;
-            }
-        }
         let roster = Roster::new(&self.scenario, beliefs);
-        self.outbox.push_back((
-            Announcement::Start {
-                roster: roster.clone(),
-            },
-            Wake::All,
-        ));
+        self.board = Some(Board::compute(&roster, self.slots.clone()));
         self.roster = Some(roster);
         self.registered_at = Some(now);
+        if self.slots.iter().all(|s| *s == Slot::Gone) {
+            return self.finish(now);
+        }
+        self.send_start(Wake::All);
+        self.state = State::Starting {
+            deadline: now + self.config.register_timeout,
+        };
+    }
+
+    fn send_start(&mut self, wake: Wake) {
+        if let Some(roster) = &self.roster {
+            let start = Announcement::Start {
+                roster: roster.clone(),
+            };
+            self.outbox.push_back((start, wake));
+        }
+    }
+
+    fn begin_if_all_ready(&mut self, now: Instant) {
+        if (0..self.num_robots()).all(|i| self.ready[i] || self.slots[i] == Slot::Gone) {
+            self.begin_bidding(now);
+        }
+    }
+
+    fn begin_bidding(&mut self, now: Instant) {
         self.first_round_at = Some(now);
         self.start_round(now, Phase::Growth);
     }
 
     fn start_round(&mut self, now: Instant, phase: Phase) {
-        let roster = self.roster.as_ref().expect("roster set at start");
+        let (roster, board) = match (&self.roster, &self.board) {
+            (Some(r), Some(b)) => (r, b),
+            _ => unreachable!("rounds start after the roster"),
+        };
         if self.slots.iter().all(|s| *s == Slot::Gone)
             || self.rounds >= greedy::max_rounds(self.num_robots())
         {
             return self.finish(now);
         }
-        let board = Board::compute(roster, self.slots.clone());
-        let asked_ids = bidders(roster, &board, phase);
+        let asked_ids = bidders(roster, board, phase);
         if asked_ids.is_empty() {
             // Nobody to ask: the phase is over.
             return match self.config.stages.next(phase) {
@@ -542,26 +690,24 @@ impl Auctioneer {
             };
         }
         self.rounds += 1;
-        let mut asked = vec![false; self.num_robots()];
-        asked_ids.iter().for_each(|&i| asked[i as usize] = true);
         self.outbox.push_back((
             Announcement::Round {
                 round: self.rounds,
                 phase,
-                board: board.clone(),
-                bidders: asked_ids.clone(),
+                bidders: Bidders::new(&asked_ids, self.num_robots()),
+                slots: Slots::encode(&self.slots),
             },
-            Wake::Only(asked_ids),
+            Wake::Only(asked_ids.clone()),
         ));
         self.state = State::Bidding {
             round: self.rounds,
             phase,
-            board,
             sent_at: now,
             deadline: now + self.config.bid_timeout,
-            asked,
+            waiting: asked_ids.len(),
+            bids: vec![None; asked_ids.len()],
+            asked: asked_ids,
             slowest: 0,
-            bids: vec![None; self.num_robots()],
         };
     }
 
@@ -576,36 +722,33 @@ impl Auctioneer {
         {
             return;
         }
-        self.dropped.push(Dropped {
-            robot,
-            reason: reason.to_string(),
-        });
+        if let State::Finishing { .. } = self.state {
+            // The allocation is final: the robot keeps its slot, unacknowledged.
+            self.dropped.push(Dropped {
+                robot,
+                reason: reason.to_string(),
+            });
+            self.lost[i] = true;
+            return self.finish_if_all_answered(now);
+        }
+        self.drop_robot(i, reason.to_string());
         match &self.state {
-            State::Registering { .. } => {
-                self.beliefs[i] = None;
-                self.slots[i] = Slot::Gone;
-            }
+            State::Registering { .. } => self.start_if_all_registered(now),
+            State::Starting { .. } => self.begin_if_all_ready(now),
             State::Bidding { phase, .. } => {
-                let phase = *phase;
-                self.slots[i] = Slot::Gone;
                 // The board changed under the bids: ask again.
+                let phase = *phase;
                 self.start_round(now, phase);
             }
-            State::Finishing { .. } => {
-                // The allocation is final: the robot keeps its slot, unacknowledged.
-                self.lost[i] = true;
-                self.finish_if_all_answered(now);
-            }
-            State::Done => {}
+            State::Finishing { .. } | State::Done => {}
         }
     }
 
     fn close_round(&mut self, now: Instant) {
         let State::Bidding {
             phase,
-            board,
             bids,
-            asked,
+            waiting,
             sent_at,
             slowest,
             ..
@@ -613,13 +756,19 @@ impl Auctioneer {
         else {
             return;
         };
+        let (roster, board) = match (&self.roster, &mut self.board) {
+            (Some(r), Some(b)) => (r, b),
+            _ => unreachable!("rounds run after the roster"),
+        };
+        let offered: Vec<Bid> = bids.iter().flatten().flatten().cloned().collect();
+        let awards = select_awards(roster, board, *phase, &offered);
         self.rounds_timed.push(RoundTiming {
-            bidders: asked.iter().filter(|&&a| a).count() as u32,
+            phase: *phase,
+            bidders: (bids.iter().filter(|b| b.is_some()).count() + waiting) as u32,
+            awards: awards.len() as u32,
             round_us: now.saturating_duration_since(*sent_at).as_micros() as u64,
             slowest_compute_us: *slowest,
         });
-        let offered: Vec<Bid> = bids.iter().flatten().flatten().cloned().collect();
-        let awards = select_awards(board, &offered);
         let phase = *phase;
         if awards.is_empty() {
             match self.config.stages.next(phase) {
@@ -627,7 +776,8 @@ impl Auctioneer {
                 None => self.finish(now),
             }
         } else {
-            apply_awards(&mut self.slots, &awards);
+            apply_awards(roster, board, &awards);
+            self.slots.clone_from(&board.slots);
             self.start_round(now, phase);
         }
     }
@@ -635,23 +785,25 @@ impl Auctioneer {
     fn finish(&mut self, now: Instant) {
         self.rounds += 1;
         self.final_at = Some(now);
+        if self.slots.iter().all(|s| *s == Slot::Gone) {
+            // Nobody is left to tell: the run is over.
+            self.state = State::Done;
+            self.done_at = Some(now);
+            self.outbox.push_back((Announcement::Dismiss, Wake::All));
+            return;
+        }
         self.outbox.push_back((
             Announcement::Final {
                 round: self.rounds,
-                slots: self.slots.clone(),
+                slots: Slots::encode(&self.slots),
             },
             Wake::All,
         ));
-        if self.slots.iter().all(|s| *s == Slot::Gone) {
-            self.state = State::Done;
-            self.done_at = Some(now);
-        } else {
-            self.state = State::Finishing {
-                round: self.rounds,
-                deadline: now + self.config.bid_timeout,
-                resend_at: now + FINAL_RESEND,
-            };
-        }
+        self.state = State::Finishing {
+            round: self.rounds,
+            deadline: now + self.config.bid_timeout,
+            resend_at: now + RESEND,
+        };
     }
 
     /// The run's outcome; call once done.
@@ -663,11 +815,13 @@ impl Auctioneer {
         Outcome {
             roster,
             slots: self.slots.clone(),
+            registered: self.registered(),
             true_traits: self.acks.clone(),
             rounds: self.rounds,
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),
             rejected: self.rejected.clone(),
+            ignored: self.ignored.clone(),
             messages_sent: self.messages_sent,
             messages_received: self.messages_received,
             latency_us: self.latency_us.clone(),
@@ -682,35 +836,30 @@ impl Auctioneer {
     }
 }
 
-/// A bid names a possible action and claims the value the board gives it.
-fn bid_is_consistent(roster: &Roster, board: &Board, robot: usize, bid: &Bid) -> bool {
-    let m = roster.num_tasks();
-    if bid.robot as usize != robot || bid.value.len() != m {
-        return false;
+/// A bid names an action the phase and stages allow and the board makes possible, and
+/// claims the value the board gives it.
+fn bid_is_consistent(
+    roster: &Roster,
+    board: &Board,
+    phase: Phase,
+    stages: Stages,
+    robot: usize,
+    bid: &Bid,
+) -> bool {
+    bid.robot as usize == robot
+        && bid.value.len() == roster.num_tasks()
+        && stages.runs(phase)
+        && allowed(phase, board.slots[robot], bid.action)
+        && possible(board, robot, bid.action)
+        && change_of(roster, board, robot, bid.action).leximin(board) == bid.value
+}
+
+impl std::fmt::Debug for Auctioneer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Auctioneer")
+            .field("run", &self.config.run)
+            .field("robots", &self.num_robots())
+            .field("rounds", &self.rounds)
+            .finish()
     }
-    let here = board.slots[robot];
-    let possible = match bid.action {
-        Action::MoveTo(Slot::Gone) => false,
-        Action::MoveTo(to) => to != here && to.task().is_none_or(|t| t < m),
-        Action::SwapWith(j) => {
-            let j = j as usize;
-            j < board.slots.len()
-                && j != robot
-                && board.slots[j] != Slot::Gone
-                && board.slots[j] != here
-        }
-    };
-    if !possible {
-        return false;
-    }
-    let mut values = vec![0.0; m];
-    values_after(
-        roster,
-        board,
-        &board.members(m),
-        robot,
-        bid.action,
-        &mut values,
-    );
-    crate::objective::Leximin::new(&values).0 == bid.value
 }

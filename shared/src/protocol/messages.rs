@@ -1,105 +1,361 @@
-//! What flows over the wire. Every message travels in an [`Envelope`] carrying the protocol
-//! version and the run id, so a message of another run or version is recognised and dropped.
+//! What flows over the wire, inside the frames of `wire`.
+//!
+//! A round's announcement leads with what a reader needs to tell whether it is asked (kind,
+//! round, phase, bidders), so a robot that is not asked reads a few bytes and stops: it
+//! never decodes, authenticates or computes anything for a round it has no part in.
 
 use crate::bidding::{Bid, Phase};
-use crate::coalition::{Belief, Board, Roster, Slot};
+use crate::coalition::{Belief, Roster, Slot};
 use serde::{Deserialize, Serialize};
 
-/// Bumped whenever a message changes shape or meaning.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// Every robot's slot, a byte each (see `Slot::to_byte`): what a round's board is on the
+/// wire (the rest follows from it and the roster). Decoded with a copy, not per robot.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Slots(#[serde(with = "serde_bytes")] pub Vec<u8>);
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Envelope<T> {
-    pub version: u16,
-    pub run: u64,
-    pub body: T,
+impl Slots {
+    pub fn encode(slots: &[Slot]) -> Self {
+        Slots(slots.iter().map(|s| s.to_byte()).collect())
+    }
+
+    /// The slots, if there are `robots` of them and each names a task below `tasks`, Out
+    /// or Gone.
+    pub fn decode(&self, robots: usize, tasks: usize) -> Option<Vec<Slot>> {
+        if !self.fits(robots, tasks) {
+            return None;
+        }
+        Some(
+            self.0
+                .iter()
+                .map(|&b| Slot::from_byte(b, tasks).expect("checked"))
+                .collect(),
+        )
+    }
+
+    /// Whether there are `robots` slots, each naming a task below `tasks`, Out or Gone.
+    pub fn fits(&self, robots: usize, tasks: usize) -> bool {
+        self.0.len() == robots && self.0.iter().all(|&b| (b as usize) < tasks || b >= 254)
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+/// The robots asked to bid: a list while short, a bitmap (a bit per robot) once that is
+/// smaller. Either way at most an eighth of a byte per robot in the swarm.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Bidders {
+    List(Vec<u32>),
+    Bits(Vec<u8>),
+}
+
+impl Bidders {
+    /// `ids` ascending, out of `robots`.
+    pub fn new(ids: &[u32], robots: usize) -> Self {
+        if ids.len() * 4 <= robots.div_ceil(8) {
+            Bidders::List(ids.to_vec())
+        } else {
+            let mut bits = vec![0u8; robots.div_ceil(8)];
+            ids.iter()
+                .for_each(|&i| bits[i as usize / 8] |= 1 << (i % 8));
+            Bidders::Bits(bits)
+        }
+    }
+
+    /// The ids, ascending.
+    pub fn ids(&self) -> Vec<u32> {
+        match self {
+            Bidders::List(ids) => ids.clone(),
+            Bidders::Bits(bits) => bits
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| **b != 0)
+                .flat_map(|(k, &b)| {
+                    (0..8)
+                        .filter(move |i| b & (1 << i) != 0)
+                        .map(move |i| (8 * k + i) as u32)
+                })
+                .collect(),
+        }
+    }
+
+    pub fn contains(&self, id: u32) -> bool {
+        match self {
+            Bidders::List(ids) => ids.binary_search(&id).is_ok(),
+            Bidders::Bits(bits) => bits
+                .get(id as usize / 8)
+                .is_some_and(|b| b & (1 << (id % 8)) != 0),
+        }
+    }
+}
+
+/// The longest `Stop` reason sent (a longer one is cut): announcements have a fixed
+/// capacity.
+pub const MAX_REASON: usize = 200;
+
+const FRAME: usize = super::wire::HEADER_LEN + super::wire::TAG_LEN + 16;
+
+/// Bytes the start of a run with these dimensions takes at most, framed: the bound a
+/// transport sizes its buffers by (bincode's varints at their widest, every robot a class
+/// of its own). Tested against the widest messages.
+pub fn start_capacity(robots: usize, tasks: usize, traits: usize) -> usize {
+    let (n, m, u) = (robots, tasks, traits);
+    let belief = 3 + 2 * (9 + 8 * u);
+    FRAME + 1 + 1 + 3 + 9 + m * (9 + 9 * u) + 9 + n * belief + 9 + 5 * n
+}
+
+/// Bytes any other announcement of a run of `robots` robots takes at most, framed.
+pub fn control_capacity(robots: usize) -> usize {
+    let n = robots;
+    let round = 1 + 5 + 2 + 1 + 9 + 2 * (n / 8 + 1) + 9 + n;
+    let stop = 1 + 9 + MAX_REASON;
+    FRAME + round.max(stop)
+}
+
+/// Bytes any report of a run with these dimensions takes at most, framed.
+pub fn report_capacity(tasks: usize, traits: usize) -> usize {
+    let (m, u) = (tasks, traits);
+    let register = 1 + 3 + 2 * (9 + 8 * u);
+    let bid = 1 + 5 + 9 + crate::bidding::EXCHANGE_BIDS * (5 + 6 + 9 + 8 * m) + 5;
+    let ack = 1 + 5 + 9 + 8 * u;
+    FRAME + register.max(bid).max(ack)
 }
 
 /// Auctioneer to all robots.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Announcement {
     /// Registration is closed: the tasks and every robot's belief (robots that never
-    /// registered are Gone in the first round).
+    /// registered are Gone in the first round). Answer with Ready.
     Start { roster: Roster },
-    /// A bidding round on the current board.
+    /// A bidding round on the board of `slots`; `bidders` are asked to bid.
     Round {
         round: u32,
         phase: Phase,
-        board: Board,
-        bidders: Vec<u32>,
+        bidders: Bidders,
+        slots: Slots,
     },
     /// The final allocation: acknowledge it with your true traits (again each time it
     /// comes: an acknowledgement may be lost), then wait to be dismissed.
-    Final { round: u32, slots: Vec<Slot> },
-    /// The auctioneer is alive (sent while it waits). During registration it carries the
-    /// robots registered so far (a bit per robot id), so they stop repeating themselves.
-    Heartbeat { registered: Vec<u8> },
+    Final { round: u32, slots: Slots },
     /// The run is over (every acknowledgement is in, or its time is up): exit.
     Dismiss,
     /// Exit now (the run was interrupted or failed).
     Stop { reason: String },
 }
 
-/// A set of robot ids as a bitmask, a bit per robot.
-pub fn id_bits(ids: impl Iterator<Item = usize>, robots: usize) -> Vec<u8> {
-    let mut bits = vec![0u8; robots.div_ceil(8)];
-    ids.for_each(|i| bits[i / 8] |= 1 << (i % 8));
-    bits
+impl Announcement {
+    /// Large and rare (the roster): a transport may carry it apart from the rest.
+    pub fn is_bulk(&self) -> bool {
+        matches!(self, Announcement::Start { .. })
+    }
 }
 
-pub fn has_bit(bits: &[u8], id: usize) -> bool {
-    bits.get(id / 8).is_some_and(|b| b & (1 << (id % 8)) != 0)
+/// The leading fields of an announcement, decodable from the same bytes (bincode writes a
+/// variant's index, then its fields in order): the same variants in the same order.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub enum AnnouncementHead {
+    Start,
+    Round {
+        round: u32,
+        phase: Phase,
+        bidders: Bidders,
+    },
+    Final,
+    Dismiss,
+    Stop,
 }
 
-/// Whom a transport wakes for a message (every robot receives every message).
+/// Whom a transport wakes for a message (every robot may receive every message).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Wake {
     All,
     Only(Vec<u32>),
 }
 
-/// A robot to the auctioneer.
+/// A robot to the auctioneer (the frame's authenticated sender says which robot).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Report {
     /// Here I am, of this species, believing this about my traits.
-    Register { robot: u32, belief: Belief },
-    /// My best improving bid in `round`, or None if I have none; and how long I took to
-    /// compute it (for measuring what a round costs besides communication).
+    Register { belief: Belief },
+    /// I have the roster; ready to bid.
+    Ready,
+    /// My best improving bids in `round`, best first (none if I have none; at most
+    /// `bids_per_robot` of the round's phase); and how long I took to compute them (for
+    /// measuring what a round costs besides communication).
     Bid {
-        robot: u32,
         round: u32,
-        bid: Option<Bid>,
+        bids: Vec<Bid>,
         compute_us: u32,
     },
     /// I accept the final allocation; my true traits, for ground-truth scoring only.
-    Ack {
-        robot: u32,
-        round: u32,
-        true_traits: Vec<f64>,
-    },
+    Ack { round: u32, true_traits: Vec<f64> },
 }
 
 impl Report {
-    pub fn robot(&self) -> u32 {
-        match self {
-            Report::Register { robot, .. }
-            | Report::Bid { robot, .. }
-            | Report::Ack { robot, .. } => *robot,
-        }
-    }
-
     /// Numbers a sane robot can send: trait values finite and >= 0; log-successes NaN-free
     /// and <= 0 (-inf is a real value: certain failure).
     pub fn numbers_are_sane(&self) -> bool {
         let traits_ok = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x >= 0.0);
         match self {
-            Report::Register { belief, .. } => {
-                traits_ok(&belief.mean) && traits_ok(&belief.variance)
-            }
-            Report::Bid { bid, .. } => bid
-                .as_ref()
-                .is_none_or(|b| b.value.iter().all(|x| !x.is_nan() && *x <= 0.0)),
+            Report::Register { belief } => traits_ok(&belief.mean) && traits_ok(&belief.variance),
+            Report::Ready => true,
+            Report::Bid { bids, .. } => bids
+                .iter()
+                .all(|b| b.value.iter().all(|x| !x.is_nan() && *x <= 0.0)),
             Report::Ack { true_traits, .. } => traits_ok(true_traits),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::wire::{self, Header, RunSecret};
+
+    #[test]
+    fn bidders_take_the_smaller_form_and_answer_membership() {
+        let few = Bidders::new(&[3, 900], 2000);
+        assert!(matches!(few, Bidders::List(_)));
+        let many: Vec<u32> = (0..2000).step_by(3).collect();
+        let b = Bidders::new(&many, 2000);
+        assert!(matches!(&b, Bidders::Bits(bits) if bits.len() == 250));
+        for id in 0..2000 {
+            assert_eq!(b.contains(id), id % 3 == 0);
+        }
+        assert_eq!(b.ids(), many);
+        assert_eq!(few.ids(), vec![3, 900]);
+        assert!(few.contains(900) && !few.contains(4) && !b.contains(5000));
+    }
+
+    #[test]
+    fn the_widest_messages_fit_the_capacities() {
+        use crate::bidding::{Action, Bid};
+        use crate::coalition::Belief;
+        use crate::model::{Scenario, Species, Task, VarianceModel};
+        let (n, m, u) = (300, 64, 64);
+        let wide = |i: usize| f64::MAX * (1.0 - i as f64 * 1e-9);
+        let scenario = Scenario {
+            name: "wide".into(),
+            traits: (0..u).map(|t| format!("t{t}")).collect(),
+            variance_model: VarianceModel::Independent,
+            species: (0..64)
+                .map(|s| Species {
+                    name: format!("s{s}"),
+                    count: 1,
+                    mean: vec![1.0; u],
+                    variance: vec![1.0; u],
+                })
+                .collect(),
+            tasks: (0..m)
+                .map(|t| Task {
+                    name: format!("m{t}"),
+                    requirement: vec![Some(wide(t)); u],
+                })
+                .collect(),
+        };
+        // Every robot its own class, of the widest species number.
+        let beliefs = (0..n)
+            .map(|i| Belief {
+                species: 63,
+                mean: vec![wide(i); u],
+                variance: vec![wide(i); u],
+            })
+            .collect();
+        let roster = Roster::new(&scenario, beliefs);
+        let ann = |a: &Announcement| wire::frame_len(a);
+        let all: Vec<u32> = (0..n as u32).collect();
+        let widest_slots = Slots::encode(&vec![Slot::Gone; n]);
+        let start = Announcement::Start { roster };
+        assert!(ann(&start) <= start_capacity(n, m, u), "{}", ann(&start));
+        for a in [
+            Announcement::Round {
+                round: u32::MAX,
+                phase: Phase::Exchange { swaps: true },
+                bidders: Bidders::new(&all, n),
+                slots: widest_slots.clone(),
+            },
+            Announcement::Round {
+                round: u32::MAX,
+                phase: Phase::Growth,
+                bidders: Bidders::new(&all[..n / 32], n),
+                slots: widest_slots.clone(),
+            },
+            Announcement::Final {
+                round: u32::MAX,
+                slots: widest_slots,
+            },
+            Announcement::Stop {
+                reason: "x".repeat(MAX_REASON),
+            },
+        ] {
+            assert!(ann(&a) <= control_capacity(n), "{}", ann(&a));
+        }
+        let reports = [
+            Report::Register {
+                belief: Belief {
+                    species: u16::MAX,
+                    mean: vec![f64::MAX; u],
+                    variance: vec![f64::MAX; u],
+                },
+            },
+            Report::Bid {
+                round: u32::MAX,
+                bids: vec![
+                    Bid {
+                        robot: u32::MAX,
+                        action: Action::SwapWith(u32::MAX),
+                        value: vec![f64::MIN; m],
+                    };
+                    crate::bidding::EXCHANGE_BIDS
+                ],
+                compute_us: u32::MAX,
+            },
+            Report::Ack {
+                round: u32::MAX,
+                true_traits: vec![f64::MAX; u],
+            },
+        ];
+        for r in reports {
+            assert!(wire::frame_len(&r) <= report_capacity(m, u));
+        }
+    }
+
+    #[test]
+    fn a_rounds_head_decodes_from_the_whole_announcement() {
+        let round = Announcement::Round {
+            round: 7,
+            phase: Phase::Exchange { swaps: true },
+            bidders: Bidders::new(&[1, 4], 10),
+            slots: Slots::encode(&[Slot::Out; 10]),
+        };
+        let secret = RunSecret::from_bytes([1; 32]);
+        let header = Header {
+            version: wire::PROTOCOL_VERSION,
+            run: 1,
+            sender: wire::AUCTIONEER,
+        };
+        let bytes = wire::encode(&round, header, &secret.announcements());
+        assert_eq!(
+            wire::peek_body::<AnnouncementHead>(&bytes),
+            Some(AnnouncementHead::Round {
+                round: 7,
+                phase: Phase::Exchange { swaps: true },
+                bidders: Bidders::new(&[1, 4], 10),
+            })
+        );
+        let stop = wire::encode(
+            &Announcement::Stop { reason: "x".into() },
+            header,
+            &secret.announcements(),
+        );
+        assert_eq!(
+            wire::peek_body::<AnnouncementHead>(&stop),
+            Some(AnnouncementHead::Stop)
+        );
     }
 }

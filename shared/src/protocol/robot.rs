@@ -1,18 +1,27 @@
-//! A robot as a pure state machine (no I/O): it registers, bids in every round from the
-//! board it is shown and its roster of beliefs, acknowledges the final allocation, and exits.
+//! A robot as a pure state machine (no I/O): it registers, confirms the start, bids in
+//! every round it is asked in (from the board it is shown and its roster of beliefs),
+//! acknowledges the final allocation, and exits.
+//!
+//! A robot gives up on the auctioneer only when its driver says the auctioneer is gone
+//! (its process ended, its link closed): never for silence, since a live auctioneer may be
+//! busy, and a swarm of thousands takes seconds to register.
 
-use super::codec;
-use super::messages::{Announcement, Envelope, PROTOCOL_VERSION, Report, has_bit};
-use crate::bidding::best_bid;
-use crate::coalition::{Belief, Roster, Slot};
+use super::messages::{Announcement, AnnouncementHead, Report, Slots};
+use super::wire::{self, AUCTIONEER, Credentials, Header, PROTOCOL_VERSION, Signed};
+use crate::bidding::{Phase, best_bid, best_bids, bids_per_robot};
+use crate::coalition::{Belief, Board, Roster, Slot};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// Silence from the auctioneer after which a robot takes it for dead and exits.
-pub const AUCTIONEER_SILENCE: Duration = Duration::from_millis(1500);
-/// How often a robot repeats its registration until the auction starts (no history in the
-/// transport: a registration sent before the auctioneer listened is lost).
-pub const REGISTER_REPEAT: Duration = Duration::from_millis(250);
+/// First repeat of a registration (the transport keeps no history: one sent before the
+/// auctioneer listened is lost, which only a robot started by hand can do); each further
+/// repeat waits twice as long, up to the most. Rare: thousands of robots repeating fast
+/// would keep the auctioneer from the registrations that count.
+pub const REGISTER_REPEAT: Duration = Duration::from_secs(1);
+pub const REGISTER_REPEAT_MAX: Duration = Duration::from_secs(8);
+/// After acknowledging the final allocation, how long to wait for the dismissal (it may be
+/// lost) before leaving anyway: the allocation is final either way.
+pub const DISMISS_GRACE: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RobotExit {
@@ -22,7 +31,7 @@ pub enum RobotExit {
     Stopped(String),
     /// The auctioneer dropped this robot.
     Dropped,
-    /// Heard nothing from the auctioneer for too long (or never).
+    /// The auctioneer is gone (its process ended, or its link closed).
     AuctioneerLost,
     /// The auction started without this robot.
     NotAdmitted,
@@ -31,21 +40,23 @@ pub enum RobotExit {
 pub struct Robot {
     run: u64,
     id: u32,
+    keys: Credentials,
     belief: Belief,
     true_traits: Vec<f64>,
     roster: Option<Roster>,
+    /// The board of the last round we bid in, and its slots' wire bytes, kept so the next
+    /// round costs only its changes (found by comparing bytes).
+    board: Option<(Board, Vec<u8>)>,
     exit: Option<RobotExit>,
-    /// A round announced before we had the roster (we missed the start).
+    /// A round we were asked in before we had the roster (we missed the start).
     held_round: Option<Announcement>,
-    /// Set once the final allocation came (acknowledged): the robot's task in it.
-    task: Option<Option<usize>>,
+    /// Set once the final allocation came (acknowledged): the robot's task in it, and when.
+    task: Option<(Option<usize>, Instant)>,
     outbox: VecDeque<Report>,
-    started: Instant,
-    last_heard: Option<Instant>,
     next_register: Option<Instant>,
-    /// How long to wait for the auctioneer's first word.
-    join_timeout: Duration,
-    /// Messages refused: undecodable, another run or version, inconsistent.
+    register_every: Duration,
+    /// Messages refused: not ours, another run or version, forged, undecodable, of the
+    /// wrong shape. (Rounds we are not asked in are ignored, not refused.)
     pub rejected: u64,
 }
 
@@ -53,25 +64,25 @@ impl Robot {
     pub fn new(
         run: u64,
         id: u32,
+        keys: Credentials,
         belief: Belief,
         true_traits: Vec<f64>,
-        join_timeout: Duration,
         now: Instant,
     ) -> Self {
         let mut r = Robot {
             run,
             id,
+            keys,
             belief,
             true_traits,
             roster: None,
+            board: None,
             exit: None,
             held_round: None,
             task: None,
             outbox: VecDeque::new(),
-            started: now,
-            last_heard: None,
             next_register: Some(now),
-            join_timeout,
+            register_every: REGISTER_REPEAT,
             rejected: 0,
         };
         r.handle_timeout(now);
@@ -86,55 +97,71 @@ impl Robot {
         self.exit.as_ref()
     }
 
-    pub fn poll_transmit(&mut self) -> Option<Envelope<Report>> {
-        let body = self.outbox.pop_front()?;
-        Some(Envelope {
+    /// The next report, signed with this robot's key.
+    pub fn poll_transmit(&mut self) -> Option<Signed<Report>> {
+        let message = self.outbox.pop_front()?;
+        let header = Header {
             version: PROTOCOL_VERSION,
             run: self.run,
-            body,
+            sender: self.id,
+        };
+        let key = self.keys.robot.clone();
+        Some(Signed {
+            message,
+            header,
+            key,
         })
+    }
+
+    /// Whether the next report is a bid (drivers may hold bids back to emulate slow robots).
+    pub fn next_is_bid(&self) -> bool {
+        matches!(self.outbox.front(), Some(Report::Bid { .. }))
     }
 
     pub fn poll_timeout(&self) -> Option<Instant> {
         if self.exit.is_some() {
             return None;
         }
-        let silence = self.silence_deadline();
-        Some(self.next_register.map_or(silence, |r| r.min(silence)))
+        let dismissal = self.task.map(|(_, at)| at + DISMISS_GRACE);
+        match (self.next_register, dismissal) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 
     pub fn handle_timeout(&mut self, now: Instant) {
         if self.exit.is_some() {
             return;
         }
-        if now >= self.silence_deadline() {
-            // Silence after the final allocation is the end of the run, not a failure.
-            self.exit = Some(self.finished_or(RobotExit::AuctioneerLost));
+        if let Some((task, at)) = self.task
+            && now >= at + DISMISS_GRACE
+        {
+            self.exit = Some(RobotExit::Finished { task });
             return;
         }
         if let Some(at) = self.next_register
             && now >= at
         {
             self.outbox.push_back(Report::Register {
-                robot: self.id,
                 belief: self.belief.clone(),
             });
-            self.next_register = Some(now + REGISTER_REPEAT);
+            self.next_register = Some(now + self.register_every);
+            self.register_every = (self.register_every * 2).min(REGISTER_REPEAT_MAX);
+        }
+    }
+
+    /// The driver found the auctioneer gone.
+    pub fn auctioneer_lost(&mut self) {
+        if self.exit.is_none() {
+            self.exit = Some(self.finished_or(RobotExit::AuctioneerLost));
         }
     }
 
     /// Finished if the final allocation was acknowledged, else `otherwise`.
     fn finished_or(&self, otherwise: RobotExit) -> RobotExit {
         match self.task {
-            Some(task) => RobotExit::Finished { task },
+            Some((task, _)) => RobotExit::Finished { task },
             None => otherwise,
-        }
-    }
-
-    fn silence_deadline(&self) -> Instant {
-        match self.last_heard {
-            Some(t) => t + AUCTIONEER_SILENCE,
-            None => self.started + self.join_timeout,
         }
     }
 
@@ -142,13 +169,71 @@ impl Robot {
         if self.exit.is_some() {
             return;
         }
-        match codec::decode::<Announcement>(bytes) {
-            Some(e) if e.version == PROTOCOL_VERSION && e.run == self.run => {
-                self.last_heard = Some(now);
-                self.handle(now, e.body);
-            }
-            _ => self.rejected += 1,
+        match wire::header_for(bytes, self.run) {
+            Ok(h) if h.sender == AUCTIONEER => {}
+            _ => return self.rejected += 1,
         }
+        // A round we are not asked in is none of our business: skip it unread.
+        if let Some(AnnouncementHead::Round { bidders, .. }) =
+            wire::peek_body::<AnnouncementHead>(bytes)
+            && !bidders.contains(self.id)
+        {
+            return;
+        }
+        match wire::open::<Announcement>(bytes, &self.keys.announcements) {
+            Ok(a) => self.handle(now, a),
+            Err(_) => self.rejected += 1,
+        }
+    }
+
+    /// The slots of a round or the final allocation, if they fit our roster (every index
+    /// into them is checked here, once).
+    fn decode(&self, slots: &Slots) -> Option<Vec<Slot>> {
+        let r = self.roster.as_ref()?;
+        slots.decode(r.num_robots(), r.num_tasks())
+    }
+
+    /// Builds the first board (every robot out) and bids on it once, unasked and unsent:
+    /// the first bid of a robot asleep since the start pays for its board and for its
+    /// memory's first touches, and that should happen now, not on a round's critical path.
+    fn warm_up(&mut self) {
+        let roster = self.roster.as_ref().expect("called with a roster");
+        let out = Slots::encode(&vec![Slot::Out; roster.num_robots()]);
+        let me = self.id as usize;
+        self.board_for(&out);
+        if let (Some(roster), Some((board, _))) = (&self.roster, &self.board) {
+            let _ = best_bid(roster, board, me, Phase::Growth, &[]);
+        }
+    }
+
+    /// The board of a round's `slots` (which must fit the roster): the last one, brought up
+    /// to date where they differ.
+    fn board_for(&mut self, slots: &Slots) -> &Board {
+        let roster = self.roster.as_ref().expect("a roster before any board");
+        match &mut self.board {
+            Some((board, last)) => {
+                let tasks = roster.num_tasks();
+                let moved = last
+                    .iter()
+                    .zip(&slots.0)
+                    .enumerate()
+                    .filter(|(_, (a, b))| a != b);
+                let changes: Vec<(usize, Slot)> = moved
+                    .map(|(i, (_, &b))| {
+                        (i, Slot::from_byte(b, tasks).expect("checked by the caller"))
+                    })
+                    .collect();
+                board.set_changes(roster, &changes);
+                last.copy_from_slice(&slots.0);
+            }
+            none => {
+                let decoded = slots
+                    .decode(roster.num_robots(), roster.num_tasks())
+                    .expect("checked by the caller");
+                *none = Some((Board::compute(roster, decoded), slots.0.clone()));
+            }
+        }
+        &self.board.as_ref().expect("just set").0
     }
 
     fn handle(&mut self, now: Instant, announcement: Announcement) {
@@ -156,89 +241,93 @@ impl Robot {
         match announcement {
             Announcement::Start { roster } => {
                 if self.roster.is_some() {
-                    return; // a resend meant for another robot
+                    // Resent (our confirmation may have been lost): confirm again.
+                    self.outbox.push_back(Report::Ready);
+                    return;
                 }
-                if roster.beliefs.get(me) == Some(&self.belief) {
-                    self.roster = Some(roster);
-                    self.next_register = None;
-                    // A round that came before the start we missed: bid on it now.
-                    if let Some(round) = self.held_round.take() {
-                        self.handle(now, round);
-                    }
-                } else {
+                let admitted = me < roster.num_robots() && *roster.belief(me) == self.belief;
+                if !admitted {
                     self.exit = Some(RobotExit::NotAdmitted);
+                    return;
+                }
+                self.roster = Some(roster);
+                self.next_register = None;
+                self.outbox.push_back(Report::Ready);
+                self.warm_up();
+                // A round that came before the start we missed: bid on it now.
+                if let Some(round) = self.held_round.take() {
+                    self.handle(now, round);
                 }
             }
             Announcement::Round {
                 round,
                 phase,
-                board,
+                slots,
                 bidders,
             } => {
-                let Some(roster) = &self.roster else {
-                    // Bidding began and we missed the start: keep the round, ask again.
+                if self.roster.is_none() {
+                    // Asked to bid but we missed the start: keep the round, ask again.
                     self.held_round = Some(Announcement::Round {
                         round,
                         phase,
-                        board,
                         bidders,
+                        slots,
                     });
                     self.next_register = Some(now);
+                    self.register_every = REGISTER_REPEAT;
                     self.handle_timeout(now);
-                    return;
-                };
-                let (n, m) = (roster.num_robots(), roster.num_tasks());
-                let sane = board.slots.len() == n
-                    && board.task_log_success.len() == m
-                    && board.slots.iter().all(|s| s.task().is_none_or(|t| t < m))
-                    && board
-                        .task_log_success
-                        .iter()
-                        .all(|v| !v.is_nan() && *v <= 0.0);
-                if !sane {
-                    self.rejected += 1;
-                    return;
-                }
-                if board.slots[me] == Slot::Gone {
-                    self.exit = Some(RobotExit::Dropped);
-                    return;
-                }
-                if !bidders.contains(&self.id) {
-                    // Not asked this round (an interchangeable robot with a lower id bids).
                     return;
                 }
                 // The one clock read a state machine makes: a measurement, not a decision.
                 let computing = std::time::Instant::now();
-                let members = board.members(m);
-                let bid = best_bid(roster, &board, &members, me, phase);
+                let roster = self.roster.as_ref().expect("checked above");
+                if !slots.fits(roster.num_robots(), roster.num_tasks()) {
+                    return self.rejected += 1;
+                }
+                if slots.0[me] == Slot::Gone.to_byte() {
+                    self.exit = Some(RobotExit::Dropped);
+                    return;
+                }
+                self.board_for(&slots);
+                let (roster, board) = (
+                    self.roster.as_ref().expect("checked above"),
+                    &self.board.as_ref().expect("just made").0,
+                );
+                // In an exchange round the bidders are the swap partners (same rule).
+                let partners = match phase {
+                    Phase::Exchange { swaps: true } => bidders.ids(),
+                    _ => Vec::new(),
+                };
+                let bids = best_bids(roster, board, me, phase, &partners, bids_per_robot(phase));
                 let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
-                    robot: self.id,
                     round,
-                    bid,
+                    bids,
                     compute_us,
                 });
             }
             Announcement::Final { round, slots } => {
-                if slots.get(me).is_none_or(|s| *s == Slot::Gone) {
+                if self.roster.is_none() {
+                    // We never had the roster: we took no part.
+                    self.exit = Some(RobotExit::NotAdmitted);
+                    return;
+                }
+                let Some(slots) = self.decode(&slots) else {
+                    return self.rejected += 1;
+                };
+                if slots[me] == Slot::Gone {
                     self.exit = Some(RobotExit::Dropped);
                     return;
                 }
-                self.task = Some(slots.get(me).and_then(|s| s.task()));
+                let at = self.task.map_or(now, |(_, at)| at);
+                self.task = Some((slots[me].task(), at));
+                self.next_register = None;
                 self.outbox.push_back(Report::Ack {
-                    robot: self.id,
                     round,
                     true_traits: self.true_traits.clone(),
                 });
             }
             Announcement::Dismiss => self.exit = Some(self.finished_or(RobotExit::NotAdmitted)),
-            Announcement::Heartbeat { registered } => {
-                // Our registration is in: stop repeating it (a lost start is caught by the
-                // first round we see without it).
-                if self.roster.is_none() && has_bit(&registered, me) {
-                    self.next_register = None;
-                }
-            }
             Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
         }
     }

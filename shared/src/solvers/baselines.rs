@@ -1,8 +1,8 @@
 //! The paper's baselines: risk-neutral and risk-averse (minimized exactly over integers by
 //! the same dynamic program as `exact`, since their costs are sums over tasks), and random.
 
-use super::SolveError;
 use super::dp::{self, SumCombine};
+use super::{Cancel, SolveError};
 use crate::model::{Assignment, Scenario};
 use crate::success::{aggregate_matrices, coalition_aggregate};
 use nalgebra::DMatrix;
@@ -21,11 +21,15 @@ fn shortfall(scenario: &Scenario, m: usize, mean: &[f64]) -> f64 {
 }
 
 pub fn risk_neutral(scenario: &Scenario) -> Result<Assignment, SolveError> {
-    risk_averse(scenario, 0.0)
+    risk_averse(scenario, 0.0, &Cancel::never())
 }
 
 /// min ||max(Y* - X mu, 0)||_F^2 + lambda ||Var_Y||_F^2 over integer X.
-pub fn risk_averse(scenario: &Scenario, lambda: f64) -> Result<Assignment, SolveError> {
+pub fn risk_averse(
+    scenario: &Scenario,
+    lambda: f64,
+    cancel: &Cancel,
+) -> Result<Assignment, SolveError> {
     dp::solve(
         &scenario.counts(),
         scenario.num_tasks(),
@@ -36,6 +40,7 @@ pub fn risk_averse(scenario: &Scenario, lambda: f64) -> Result<Assignment, Solve
             let spread: f64 = var.iter().map(|v| v * v).sum();
             -(shortfall(scenario, m, &mean) + lambda * spread)
         },
+        cancel,
     )
 }
 

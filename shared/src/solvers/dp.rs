@@ -3,8 +3,8 @@
 //! Exact for any combination under which a common part never changes the order of two
 //! values: sums (the baselines) and leximin (the risk-adaptive objective).
 
-use super::SolveError;
 use super::lattice::Lattice;
+use super::{Cancel, SolveError};
 use crate::model::Assignment;
 use std::cmp::Ordering;
 
@@ -41,6 +41,7 @@ pub fn solve<C: Combine>(
     table_cost: f64,
     combine: &C,
     score: impl Fn(usize, &[u32]) -> f64,
+    cancel: &Cancel,
 ) -> Result<Assignment, SolveError> {
     let too_large = || SolveError::TooLarge {
         states: counts.iter().map(|&c| c as f64 + 1.0).product(),
@@ -112,6 +113,9 @@ pub fn solve<C: Combine>(
         let mut cand = vec![0.0; w];
         let mut best = vec![0.0; w];
         for (slot, &r) in targets.iter().enumerate() {
+            if slot % 1024 == 0 && cancel.is_set() {
+                return Err(SolveError::Cancelled);
+            }
             lattice.decode(r, &mut x);
             let mut best_x = usize::MAX;
             lattice.for_each_below(&x, &mut digits, |xi| {

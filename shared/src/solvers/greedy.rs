@@ -1,8 +1,9 @@
-//! The centralized form of the swarm's auction: the same bids and award rule, computed in
-//! one process. Growth (unassigned robots join their best task), then exchange (moves and
-//! swaps) until no bid improves the leximin objective.
+//! The centralized form of the swarm's auction: the same bidders, bids and award rule,
+//! computed in one process. Growth (unassigned robots join their best task), then exchange
+//! (moves and swaps) until no bid improves the leximin objective.
 
-use crate::bidding::{Bid, Phase, apply_awards, best_bid, bidders, select_awards};
+use super::Cancel;
+use crate::bidding::{Bid, Phase, apply_awards, best_bids, bidders, bids_per_robot, select_awards};
 use crate::coalition::{Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
 
@@ -22,22 +23,41 @@ pub struct RobotAllocation {
 
 /// Runs the auction's rule centrally over any roster (prior or measured beliefs).
 pub fn solve_roster(roster: &Roster, stages: Stages) -> RobotAllocation {
-    run_rounds(roster, vec![Slot::Out; roster.num_robots()], stages)
+    run_rounds(
+        roster,
+        vec![Slot::Out; roster.num_robots()],
+        stages,
+        &Cancel::never(),
+    )
+    .expect("never cancelled")
 }
 
-/// Same, from given slots (robots marked Gone never take part).
-pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAllocation {
+/// Same, from given slots (robots marked Gone never take part); None once `cancel` is set.
+pub fn run_rounds(
+    roster: &Roster,
+    slots: Vec<Slot>,
+    stages: Stages,
+    cancel: &Cancel,
+) -> Option<RobotAllocation> {
     let mut board = Board::compute(roster, slots);
     let mut phase = Phase::Growth;
     let mut rounds = 0;
     while rounds < max_rounds(roster.num_robots()) {
-        rounds += 1;
-        let members = board.members(roster.num_tasks());
-        let bids: Vec<Bid> = bidders(roster, &board, phase)
-            .into_iter()
-            .filter_map(|i| best_bid(roster, &board, &members, i as usize, phase))
-            .collect();
-        let awards = select_awards(&board, &bids);
+        if cancel.is_set() {
+            return None;
+        }
+        let asked = bidders(roster, &board, phase);
+        let awards = if asked.is_empty() {
+            Vec::new()
+        } else {
+            rounds += 1;
+            let k = bids_per_robot(phase);
+            let bids: Vec<Bid> = asked
+                .iter()
+                .flat_map(|&i| best_bids(roster, &board, i as usize, phase, &asked, k))
+                .collect();
+            select_awards(roster, &board, phase, &bids)
+        };
         if awards.is_empty() {
             match stages.next(phase) {
                 Some(next) => {
@@ -47,14 +67,12 @@ pub fn run_rounds(roster: &Roster, slots: Vec<Slot>, stages: Stages) -> RobotAll
                 None => break,
             }
         }
-        let mut slots = board.slots.clone();
-        apply_awards(&mut slots, &awards);
-        board = Board::compute(roster, slots);
+        apply_awards(roster, &mut board, &awards);
     }
-    RobotAllocation {
+    Some(RobotAllocation {
         slots: board.slots,
         rounds,
-    }
+    })
 }
 
 /// Counts robots per task and species.
@@ -62,7 +80,7 @@ pub fn to_assignment(roster: &Roster, slots: &[Slot]) -> Assignment {
     let mut x = Assignment::empty(roster.num_tasks(), roster.num_species as usize);
     for (i, slot) in slots.iter().enumerate() {
         if let Some(m) = slot.task() {
-            x.add(m, roster.beliefs[i].species as usize, 1);
+            x.add(m, roster.species(i) as usize, 1);
         }
     }
     x

@@ -11,6 +11,23 @@ use crate::model::{Assignment, Scenario};
 use crate::success::assignment_log_success;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Stops a long computation from outside (Ctrl-C): solvers look at it between steps.
+#[derive(Clone, Copy)]
+pub struct Cancel<'a>(Option<&'a AtomicBool>);
+
+impl<'a> Cancel<'a> {
+    pub fn never() -> Cancel<'static> {
+        Cancel(None)
+    }
+    pub fn on(flag: &'a AtomicBool) -> Self {
+        Cancel(Some(flag))
+    }
+    pub fn is_set(&self) -> bool {
+        self.0.is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+}
 
 /// The paper's code's weight of the variance term in its risk-averse baseline.
 pub const DEFAULT_LAMBDA: f64 = 1e-11;
@@ -101,8 +118,16 @@ impl Default for Options {
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum SolveError {
-    TooLarge { states: f64, max_states: usize },
-    TooMuchWork { work: f64, max_work: f64 },
+    TooLarge {
+        states: f64,
+        max_states: usize,
+    },
+    TooMuchWork {
+        work: f64,
+        max_work: f64,
+    },
+    /// Stopped from outside before it finished.
+    Cancelled,
 }
 
 impl fmt::Display for SolveError {
@@ -117,6 +142,7 @@ impl fmt::Display for SolveError {
                 f,
                 "instance too large for the exact dynamic program: about {work:.3e} steps, limit {max_work:.1e}"
             ),
+            SolveError::Cancelled => write!(f, "cancelled"),
         }
     }
 }
@@ -138,10 +164,7 @@ impl Solution {
         }
     }
     pub fn min_log_success(&self) -> f64 {
-        self.task_log_success
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
+        crate::objective::min_log(&self.task_log_success)
     }
     pub fn min_success(&self) -> f64 {
         self.min_log_success().exp()
@@ -156,14 +179,36 @@ pub fn solve(
     method: Method,
     options: &Options,
 ) -> Result<Solution, SolveError> {
+    solve_with(scenario, method, options, &Cancel::never())
+}
+
+/// `solve`, stopping with `SolveError::Cancelled` once `cancel` is set.
+pub fn solve_with(
+    scenario: &Scenario,
+    method: Method,
+    options: &Options,
+    cancel: &Cancel,
+) -> Result<Solution, SolveError> {
+    let greedy = |stages| {
+        let roster = crate::coalition::Roster::prior(scenario);
+        let n = roster.num_robots();
+        greedy::run_rounds(
+            &roster,
+            vec![crate::coalition::Slot::Out; n],
+            stages,
+            cancel,
+        )
+        .map(|a| greedy::to_assignment(&roster, &a.slots))
+        .ok_or(SolveError::Cancelled)
+    };
     let assignment = match method {
-        Method::Exact => exact::solve(scenario)?,
-        Method::Greedy => greedy::solve(scenario, greedy::Stages::ALL),
-        Method::GreedyGrowth => greedy::solve(scenario, greedy::Stages::GROWTH),
-        Method::GreedyMoves => greedy::solve(scenario, greedy::Stages::MOVES),
+        Method::Exact => exact::solve(scenario, cancel)?,
+        Method::Greedy => greedy(greedy::Stages::ALL)?,
+        Method::GreedyGrowth => greedy(greedy::Stages::GROWTH)?,
+        Method::GreedyMoves => greedy(greedy::Stages::MOVES)?,
         Method::Relaxed => relaxed::solve(scenario, options.starts, options.seed),
-        Method::RiskNeutral => baselines::risk_neutral(scenario)?,
-        Method::RiskAverse => baselines::risk_averse(scenario, options.lambda)?,
+        Method::RiskNeutral => baselines::risk_averse(scenario, 0.0, cancel)?,
+        Method::RiskAverse => baselines::risk_averse(scenario, options.lambda, cancel)?,
         Method::Random => baselines::random(scenario, options.seed),
     };
     Ok(Solution::new(scenario, assignment))

@@ -1,13 +1,15 @@
-//! In-process transport: robots as threads. Like iceoryx2 here, every robot receives every
-//! announcement but only the robots named are woken (a parker each); the robots' reports
-//! share one crossbeam channel. Fast and deterministic for tests, and the baseline that
-//! shows what inter-process communication costs.
+//! In-process transport: robots as threads. An announcement for some robots (a round's
+//! bidders) goes to their mailboxes alone and wakes them (a parker each); one for all goes
+//! to every mailbox. The robots' reports share one crossbeam channel. Fast and
+//! deterministic for tests, and the baseline that shows what inter-process communication
+//! costs.
 
 use super::{Link, TransportError};
 use crate::protocol::messages::Wake;
 use crossbeam::channel::{Receiver, Sender, TryRecvError, unbounded};
 use crossbeam::sync::{Parker, Unparker};
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -24,17 +26,30 @@ pub struct AuctioneerLink {
     /// Kept so the inbox never disconnects, and handed out for injecting messages.
     inbox: Sender<Vec<u8>>,
     pending: VecDeque<Vec<u8>>,
+    /// Cleared when this side goes: the robots' `peer_alive`.
+    alive: Arc<AtomicBool>,
+}
+
+impl Drop for AuctioneerLink {
+    fn drop(&mut self) {
+        self.alive.store(false, Ordering::Relaxed);
+        for (_, unparker) in &self.robots {
+            unparker.unpark();
+        }
+    }
 }
 
 pub struct RobotLink {
     to_auctioneer: Sender<Vec<u8>>,
     mailbox: Mailbox,
     parker: Parker,
+    auctioneer_alive: Arc<AtomicBool>,
 }
 
 /// The auctioneer's link and one link per robot.
 pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
     let (inbox, from_robots) = unbounded();
+    let alive = Arc::new(AtomicBool::new(true));
     let mut ends = Vec::with_capacity(robots);
     let mut links = Vec::with_capacity(robots);
     for _ in 0..robots {
@@ -45,6 +60,7 @@ pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
             to_auctioneer: inbox.clone(),
             mailbox,
             parker,
+            auctioneer_alive: alive.clone(),
         });
     }
     (
@@ -53,6 +69,7 @@ pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
             from_robots,
             inbox,
             pending: VecDeque::new(),
+            alive,
         },
         links,
     )
@@ -76,24 +93,27 @@ impl Link for AuctioneerLink {
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
+        _bulk: bool,
     ) -> Result<(), TransportError> {
         let mut buf = vec![0u8; len];
         write(&mut buf);
         let message: Arc<[u8]> = buf.into();
-        for (id, (mailbox, unparker)) in self.robots.iter().enumerate() {
+        let deliver = |(mailbox, unparker): &(Mailbox, Unparker)| {
             let mut queue = lock(mailbox);
             if queue.len() == MAILBOX {
                 queue.pop_front();
             }
             queue.push_back(message.clone());
             drop(queue);
-            let woken = match wake {
-                Wake::All => true,
-                Wake::Only(ids) => ids.binary_search(&(id as u32)).is_ok(),
-            };
-            if woken {
-                unparker.unpark();
-            }
+            unparker.unpark();
+        };
+        // A message for some robots goes to them alone: the others would only skip it.
+        match wake {
+            Wake::All => self.robots.iter().for_each(deliver),
+            Wake::Only(ids) => ids
+                .iter()
+                .filter_map(|&i| self.robots.get(i as usize))
+                .for_each(deliver),
         }
         Ok(())
     }
@@ -126,6 +146,7 @@ impl Link for RobotLink {
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         _wake: &Wake,
+        _bulk: bool,
     ) -> Result<(), TransportError> {
         let mut buf = vec![0u8; len];
         write(&mut buf);
@@ -148,5 +169,9 @@ impl Link for RobotLink {
             self.parker.park_timeout(timeout);
         }
         Ok(())
+    }
+
+    fn peer_alive(&mut self) -> bool {
+        self.auctioneer_alive.load(Ordering::Relaxed)
     }
 }

@@ -1,38 +1,78 @@
 //! iceoryx2 transport: shared memory between processes. Per concern one publish-subscribe
-//! service of bincode-encoded byte slices, and event services to wake their readers:
+//! service of framed byte slices, and event services to wake their readers:
 //!
-//! - `rata/<run>/auctioneer/announcements`: auctioneer to robots, with one wake-up event per
-//!   robot (`rata/<run>/robots/<id>/wake`), so a round wakes only the robots asked to bid
-//!   (a wake-up costs about 20 us per woken process here; the others see the round when
-//!   they next look);
-//! - `rata/<run>/robots/reports` (+ `.../reports-ready`): robots to the auctioneer.
+//! - `rata/<run>/auctioneer/announcements/<g>`: auctioneer to robots, in groups of
+//!   `ANNOUNCEMENT_GROUP` robots (one publisher each, and no room for a second), with one
+//!   wake-up event per robot (`rata/<run>/robots/<id>/wake`), so a round goes to the groups
+//!   of the robots asked to bid and wakes only them (a wake-up costs about 20 us per woken
+//!   process here; the others of their group see the round when they next look, and skip
+//!   it unread). A publisher hands every sample to each of its subscribers: one service
+//!   for all robots made every round cost the whole swarm;
+//! - `rata/<run>/auctioneer/roster`: the start, large and sent once, to every robot;
+//! - `rata/<run>/robots/reports/<g>` (+ `.../reports-ready`): robots to the auctioneer, in
+//!   groups of `REPORT_GROUP` robots. A subscriber looks for samples by scanning every
+//!   publisher connected to it, so one service for all robots made each receive cost the
+//!   whole swarm (a quarter of the auctioneer's time at 2000 robots); a robot's wake-up of
+//!   the auctioneer names its group, and the auctioneer reads that group alone.
+//!
+//! Memory grows linearly with the robots. iceoryx2 sizes a publisher's segment for the
+//! worst case, every subscriber holding a full buffer of distinct samples: for the
+//! announcements that is (robots x 18) samples, zero-filled, and every subscriber's
+//! connection tracks them all (quadratic in time and memory: 47 s to start 1000 robots
+//! before this). But all subscribers hold the same few recent samples, so the publisher
+//! preallocates `ANNOUNCEMENT_SAMPLES` and waits briefly in the rare case all are in use.
+//! Segments are static, sized by the largest message the run can send (`messages`'
+//! capacities): a resizable one costs every reader of it a table of 255 segment views
+//! (100 KB of zeroed heap per robot, 27% of the auctioneer's time at 2000 robots).
 //!
 //! The configuration is built in code (iceoryx2 would otherwise read `config/iceoryx2.toml`
-//! from whatever directory a process starts in), with a file prefix per run so two swarms
-//! never share a file, and dead-node scans off (they make start-up quadratic in the robots):
-//! the auctioneer cleans up after dead robots itself, and `cleanup_stale` after dead runs.
+//! from whatever directory a process starts in), with a file prefix per user and run, its
+//! files under the user's private directory (see `runtime`), and dead-node scans off (they
+//! make start-up quadratic in the robots): the auctioneer cleans up after dead robots
+//! itself, and `cleanup_stale` after dead runs.
 
+use super::runtime::{self, RunWatch};
 use super::{Link, TransportError};
-use crate::protocol::messages::Wake;
+use crate::protocol::messages::{Wake, control_capacity, report_capacity, start_capacity};
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeState;
+use iceoryx2::port::LoanError;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use std::time::Duration;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
-/// Every rata file in shared memory starts with this, then the run id in hex and `_`.
-pub const FILE_PREFIX: &str = "rata_";
 /// Spare ports beyond the robots, for observers and tools on a run's services.
 pub const SPARE_PORTS: usize = 8;
-/// Samples a subscriber may hold per publisher before the oldest is overwritten.
-const BUFFER: usize = 16;
+/// Announcements a robot's buffer holds before the oldest is overwritten: nothing a robot
+/// needs can be pushed out (the auctioneer sends the next round only once every bidder of
+/// this one answered; nothing follows the start or the final allocation but resends).
+const ANNOUNCEMENT_BUFFER: usize = 4;
+/// Samples each announcements publisher preallocates, whatever the number of robots.
+const ANNOUNCEMENT_SAMPLES: usize = 2 * ANNOUNCEMENT_BUFFER + 16;
+/// Robots per announcements service.
+pub const ANNOUNCEMENT_GROUP: usize = 16;
+/// Starts a robot's buffer holds, and samples the roster publisher preallocates (the start
+/// goes out once, and again to a robot that asks).
+const ROSTER_BUFFER: usize = 2;
+const ROSTER_SAMPLES: usize = 2 * ROSTER_BUFFER + 4;
+/// Reports the auctioneer's buffer holds per robot.
+const REPORT_BUFFER: usize = 8;
+/// Samples a robot's reports publisher preallocates (one subscriber: the auctioneer).
+const REPORT_SAMPLES: usize = REPORT_BUFFER + 4;
+/// Robots per reports service.
+pub const REPORT_GROUP: usize = 32;
+/// How long a send waits for a free sample before it fails.
+const LOAN_PATIENCE: Duration = Duration::from_secs(2);
 /// Shortest wait handed to iceoryx2.
 const MIN_WAIT: Duration = Duration::from_millis(1);
-/// Initial slice size; larger messages make the publisher reallocate (power of two).
-const INITIAL_SLICE: usize = 4096;
+/// Descriptors the auctioneer holds per robot (its connections, the robot's data segment,
+/// its wake service and notifier: measured 8 at 200 and at 2000 robots), and besides them.
+pub const FILES_PER_ROBOT: u64 = 9;
+pub const FILES_BASE: u64 = 256;
 
 type Ipc = ipc::Service;
 
@@ -40,27 +80,32 @@ fn fail(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> TransportError + '_ {
     move |e| TransportError(format!("iceoryx2: {what}: {e:?}"))
 }
 
+/// Every file of run `run` in shared memory starts with this.
 pub fn run_prefix(run: u64) -> String {
-    format!("{FILE_PREFIX}{run:016x}_")
+    format!("rata{}_{run:016x}_", runtime::uid())
 }
 
-/// Where iceoryx2 keeps its node and service files: a tmpfs when there is one. Its default,
-/// /tmp/iceoryx2, is on disk on machines like this one, and a 200-robot run creates and
-/// removes about a thousand files there.
-pub const ROOT: &str = "/dev/shm/rata-iceoryx2/";
+/// iceoryx2's node and service files: the user's directory, `iceoryx2/`.
+fn root_dir() -> Result<PathBuf, TransportError> {
+    let dir = runtime::user_root()
+        .map_err(TransportError)?
+        .join("iceoryx2");
+    runtime::ensure_private_dir(&dir).map_err(TransportError)?;
+    Ok(dir)
+}
 
 /// The configuration every process of run `run` uses.
-pub fn config(run: u64) -> Config {
+pub fn config(run: u64) -> Result<Config, TransportError> {
     let mut c = Config::default();
-    if std::path::Path::new("/dev/shm").is_dir() {
-        c.global
-            .set_root_path(&Path::new(ROOT.as_bytes()).expect("a valid root path"));
-    }
-    c.global.prefix = FileName::new(run_prefix(run).as_bytes()).expect("a valid file-name prefix");
+    let root = format!("{}/", root_dir()?.display());
+    c.global
+        .set_root_path(&Path::new(root.as_bytes()).map_err(|e| fail("root path")(&e))?);
+    c.global.prefix =
+        FileName::new(run_prefix(run).as_bytes()).map_err(|e| fail("file prefix")(&e))?;
     c.global.node.cleanup_dead_nodes_on_creation = false;
     c.global.node.cleanup_dead_nodes_on_destruction = false;
     c.global.service.cleanup_dead_nodes_on_open = false;
-    c
+    Ok(c)
 }
 
 fn quiet_logs() {
@@ -68,26 +113,54 @@ fn quiet_logs() {
 }
 
 pub struct ServiceNames {
-    pub announcements: String,
-    pub reports: String,
+    pub roster: String,
     pub reports_ready: String,
     base: String,
 }
 
 impl ServiceNames {
+    /// The announcements of robot group `g`.
+    pub fn announcements(&self, g: usize) -> String {
+        format!("{}/auctioneer/announcements/{g}", self.base)
+    }
     /// The event that wakes robot `id`.
     pub fn wake(&self, id: u32) -> String {
         format!("{}/robots/{id}/wake", self.base)
+    }
+    /// The reports of robot group `g`.
+    pub fn reports(&self, g: usize) -> String {
+        format!("{}/robots/reports/{g}", self.base)
     }
 }
 
 pub fn service_names(run: u64) -> ServiceNames {
     let base = format!("rata/{run:016x}");
     ServiceNames {
-        announcements: format!("{base}/auctioneer/announcements"),
-        reports: format!("{base}/robots/reports"),
+        roster: format!("{base}/auctioneer/roster"),
         reports_ready: format!("{base}/robots/reports-ready"),
         base,
+    }
+}
+
+/// Reports groups of a run of `robots` robots, and robot `id`'s group.
+pub fn report_groups(robots: usize) -> usize {
+    robots.div_ceil(REPORT_GROUP).max(1)
+}
+fn group_of(id: u32) -> usize {
+    id as usize / REPORT_GROUP
+}
+
+/// The message sizes of a run: robots, tasks and traits.
+#[derive(Debug, Clone, Copy)]
+pub struct Dimensions {
+    pub robots: usize,
+    pub tasks: usize,
+    pub traits: usize,
+}
+
+impl Dimensions {
+    fn start_bytes(self) -> usize {
+        start_capacity(self.robots, self.tasks, self.traits)
     }
 }
 
@@ -95,46 +168,147 @@ fn service_name(s: &str) -> Result<ServiceName, TransportError> {
     ServiceName::new(s).map_err(|e| fail("service name")(&e))
 }
 
-fn node(run: u64, name: &str) -> Result<Node<Ipc>, TransportError> {
+/// Makes the run's management segment in /dev/shm private. iceoryx2 creates it open to
+/// every user (it serves every user of a domain); rata's domains are per user and run, so
+/// whoever creates it restricts it at once, before the run id is known to anyone: the
+/// auctioneer, or a robot started by hand before its auctioneer. (Its name carries a hash
+/// of the root path, hence the search.)
+fn make_run_segment_private(run: u64) {
+    let prefix = run_prefix(run);
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            runtime::make_private(&e.path());
+        }
+    }
+}
+
+fn node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
     quiet_logs();
     let name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&name)
-        .config(&config(run))
+        .config(&config(run)?)
         // We handle SIGINT/SIGTERM ourselves; iceoryx2's handlers would swallow them.
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| fail("create node")(&e))
+        .map_err(|e| fail("create node")(&e));
+    if may_create {
+        make_run_segment_private(run);
+    }
+    node
 }
 
-/// A sending side: publisher plus the notifiers that wake the readers.
+/// A sending side: publishers plus the notifiers that wake the readers (with the event id
+/// they are woken with: a robot's reports name its group). A robot has one publisher, its
+/// group's reports; the auctioneer one per robot group of announcements, then the roster's.
 struct Sender {
-    publisher: Publisher<Ipc, [u8], ()>,
+    publishers: Vec<Publisher<Ipc, [u8], ()>>,
     notifiers: Vec<Notifier<Ipc>>,
+    event: Option<EventId>,
+    /// The auctioneer's robots per announcement group (None for a robot).
+    group: Option<usize>,
 }
 
-/// A receiving side: subscriber plus the listener it is woken by.
+/// A receiving side: subscribers (the reports of each group, or the announcements) and the
+/// listener it is woken by, whose event ids say which subscribers have news.
 struct Receiver {
-    subscriber: Subscriber<Ipc, [u8], ()>,
+    subscribers: Vec<Subscriber<Ipc, [u8], ()>>,
     listener: Listener<Ipc>,
+    /// Whether wake-ups name the subscriber to read (the auctioneer's, by reports group).
+    by_group: bool,
+    /// Subscribers named by a wake-up not yet drained.
+    dirty: Vec<bool>,
+    any_dirty: bool,
+}
+
+impl Receiver {
+    fn new(
+        subscribers: Vec<Subscriber<Ipc, [u8], ()>>,
+        listener: Listener<Ipc>,
+        by_group: bool,
+    ) -> Self {
+        let n = subscribers.len();
+        Receiver {
+            subscribers,
+            listener,
+            by_group,
+            dirty: vec![true; n],
+            any_dirty: true,
+        }
+    }
+
+    /// A wake-up with event `id`: the reports group it names, or (a robot's: its wake
+    /// events carry no group) every subscriber.
+    fn mark(&mut self, id: EventId, by_group: bool) {
+        match self.dirty.get_mut(id.as_value()) {
+            Some(d) if by_group => *d = true,
+            _ => self.dirty.iter_mut().for_each(|d| *d = true),
+        }
+        self.any_dirty = true;
+    }
 }
 
 impl Sender {
-    /// Publishes one message and wakes whom `wake` names; returns how many subscribers the
-    /// message reached.
+    /// Publishers a message goes through: a robot's one; for the auctioneer, the roster's for
+    /// bulk, else the groups of the robots it wakes (all groups for all robots).
+    fn targets(&self, wake: &Wake, bulk: bool) -> Vec<usize> {
+        let Some(size) = self.group else {
+            return vec![0];
+        };
+        let groups = self.publishers.len() - 1;
+        match (bulk, wake) {
+            (true, _) => vec![groups],
+            (false, Wake::All) => (0..groups).collect(),
+            (false, Wake::Only(ids)) => {
+                let mut g: Vec<usize> = ids
+                    .iter()
+                    .map(|&i| i as usize / size)
+                    .filter(|&g| g < groups)
+                    .collect();
+                g.dedup();
+                g
+            }
+        }
+    }
+
+    /// Publishes one message (written once, copied to further publishers) and wakes whom
+    /// `wake` names; returns how many subscribers it reached.
     fn send(
         &mut self,
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
+        bulk: bool,
     ) -> Result<usize, TransportError> {
-        let mut sample = self
-            .publisher
-            .loan_slice(len)
-            .map_err(|e| fail("loan")(&e))?;
-        write(sample.payload_mut());
-        let reached = sample.send().map_err(|e| fail("send")(&e))?;
-        let notify = |n: &Notifier<Ipc>| n.notify().map(|_| ()).map_err(|e| fail("notify")(&e));
+        let targets = self.targets(wake, bulk);
+        let mut written: Option<Vec<u8>> = None;
+        let mut reached = 0;
+        for (k, &t) in targets.iter().enumerate() {
+            let mut sample = loan(&self.publishers[t], len)?;
+            match &written {
+                Some(bytes) => sample.payload_mut().copy_from_slice(bytes),
+                None => {
+                    write(sample.payload_mut());
+                    if k + 1 < targets.len() {
+                        written = Some(sample.payload().to_vec());
+                    }
+                }
+            }
+            reached += sample.send().map_err(|e| fail("send")(&e))?;
+        }
+        let event = self.event;
+        let notify = |n: &Notifier<Ipc>| {
+            match event {
+                Some(id) => n.notify_with_custom_event_id(id),
+                None => n.notify(),
+            }
+            .map(|_| ())
+            .map_err(|e| fail("notify")(&e))
+        };
         match wake {
             Wake::All => self.notifiers.iter().try_for_each(notify)?,
             Wake::Only(ids) => ids
@@ -146,38 +320,78 @@ impl Sender {
     }
 }
 
+/// A sample of `len` bytes. All preallocated samples in use means readers still hold old
+/// ones (they are reading): wait for one, a while.
+fn loan(
+    publisher: &Publisher<Ipc, [u8], ()>,
+    len: usize,
+) -> Result<iceoryx2::sample_mut::SampleMut<Ipc, [u8], ()>, TransportError> {
+    let deadline = Instant::now() + LOAN_PATIENCE;
+    loop {
+        match publisher.loan_slice(len) {
+            Ok(sample) => return Ok(sample),
+            Err(LoanError::OutOfMemory | LoanError::ExceedsMaxLoans)
+                if Instant::now() < deadline =>
+            {
+                std::thread::sleep(Duration::from_micros(200))
+            }
+            Err(e) => return Err(fail("loan")(&e)),
+        }
+    }
+}
+
 impl Receiver {
+    /// Reads every subscriber a wake-up named (all of them after a wait that timed out: a
+    /// wake-up may come before its sample is visible, or a notification may fail).
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| fail("listen")(&e))?;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| fail("receive")(&e))? {
-            on_message(sample.payload());
+        let mut ids = Vec::new();
+        match self.listener.try_wait(|a| ids.push(a.id)) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(fail("listen")(&e)),
+        }
+        ids.into_iter().for_each(|id| self.mark(id, self.by_group));
+        if !self.any_dirty {
+            return Ok(());
+        }
+        self.any_dirty = false;
+        for (g, subscriber) in self.subscribers.iter().enumerate() {
+            if !std::mem::take(&mut self.dirty[g]) {
+                continue;
+            }
+            while let Some(sample) = subscriber.receive().map_err(|e| fail("receive")(&e))? {
+                on_message(sample.payload());
+            }
         }
         Ok(())
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        if self
-            .subscriber
-            .has_samples()
-            .map_err(|e| fail("peek")(&e))?
-        {
+        if self.any_dirty {
             return Ok(());
         }
         // iceoryx2 waits with SO_RCVTIMEO, where a zero timeout means "forever": never pass
         // one that rounds to zero (a deadline that just passed would hang the process).
-        self.listener
-            .timed_wait(|_| {}, timeout.max(MIN_WAIT))
-            .map_err(|e| fail("wait")(&e))?;
+        let mut ids = Vec::new();
+        let woken = match self
+            .listener
+            .timed_wait(|a| ids.push(a.id), timeout.max(MIN_WAIT))
+        {
+            Ok(n) => n,
+            // A signal (Ctrl-C, SIGTERM) cut the wait short: the caller looks at its flags.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => return Ok(()),
+            Err(e) => return Err(fail("wait")(&e)),
+        };
+        ids.into_iter().for_each(|id| self.mark(id, self.by_group));
+        if woken == 0 {
+            // Quiet for a whole wait: look everywhere once.
+            self.dirty.iter_mut().for_each(|d| *d = true);
+            self.any_dirty = true;
+        }
         Ok(())
     }
 }
 
-/// Limits sized for `robots` robots, with room to spare.
-fn ports(robots: usize) -> usize {
-    robots + SPARE_PORTS
-}
+type ByteService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>;
 
 /// Creates a publish-subscribe service of byte slices: no history (a ready handshake
 /// replaces it), and a slow reader loses its oldest samples rather than blocking the writer.
@@ -186,28 +400,42 @@ fn byte_service(
     name: &str,
     publishers: usize,
     subscribers: usize,
-    nodes: usize,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>,
-    TransportError,
-> {
+    buffer: usize,
+) -> Result<ByteService, TransportError> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<[u8]>()
         .max_publishers(publishers)
         .max_subscribers(subscribers)
-        .max_nodes(nodes)
-        .subscriber_max_buffer_size(BUFFER)
+        .max_nodes(publishers + subscribers)
+        .subscriber_max_buffer_size(buffer)
+        .subscriber_max_borrowed_samples(2)
         .history_size(0)
         .enable_safe_overflow(true)
         .create()
         .map_err(|e| fail(&format!("create {name}"))(&e))
 }
 
+/// A publisher of slices up to `capacity` bytes in a static segment of `samples` samples.
+fn publisher(
+    service: &ByteService,
+    capacity: usize,
+    samples: usize,
+    what: &str,
+) -> Result<Publisher<Ipc, [u8], ()>, TransportError> {
+    service
+        .publisher_builder()
+        .initial_max_slice_len(capacity)
+        .override_sample_preallocation(move |_| samples)
+        .create()
+        .map_err(|e| fail(what)(&e))
+}
+
 /// One side of a run: what it sends on, what it receives from, and its node (which must
-/// outlive both).
+/// outlive both). A robot's side also watches the run's lock.
 pub struct Endpoint {
     out: Sender,
     inbox: Receiver,
+    watch: Option<RunWatch>,
     node: Node<Ipc>,
 }
 
@@ -217,37 +445,65 @@ pub type AuctioneerLink = Endpoint;
 pub type RobotLink = Endpoint;
 
 impl Endpoint {
-    /// Creates the run's services (they must not exist yet) for `robots` robots.
-    pub fn create(run: u64, robots: usize) -> Result<Self, TransportError> {
-        let node = node(run, "auctioneer")?;
+    /// Creates the run's services (they must not exist yet) for a run of these dimensions.
+    pub fn create(run: u64, dims: Dimensions) -> Result<Self, TransportError> {
+        let node = node(run, "auctioneer", true)?;
         let names = service_names(run);
-        let n = ports(robots);
-        // One auctioneer speaks to n robots; n robots speak to one auctioneer.
-        let announcements = byte_service(&node, &names.announcements, SPARE_PORTS, n, n + 1)?;
-        let reports = byte_service(&node, &names.reports, n, SPARE_PORTS, n + 1)?;
+        let robots = dims.robots;
+        let n = robots + SPARE_PORTS;
+        let groups = report_groups(robots);
+        // One auctioneer speaks to each group of robots, and each group to the auctioneer.
+        let per = ANNOUNCEMENT_GROUP + SPARE_PORTS;
+        let mut publishers = (0..robots.div_ceil(ANNOUNCEMENT_GROUP).max(1))
+            .map(|g| {
+                let service =
+                    byte_service(&node, &names.announcements(g), 1, per, ANNOUNCEMENT_BUFFER)?;
+                publisher(
+                    &service,
+                    control_capacity(robots),
+                    ANNOUNCEMENT_SAMPLES,
+                    "announcements publisher",
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let roster = byte_service(&node, &names.roster, 1, n, ROSTER_BUFFER)?;
+        publishers.push(publisher(
+            &roster,
+            dims.start_bytes(),
+            ROSTER_SAMPLES,
+            "roster publisher",
+        )?);
+        let reports: Vec<ByteService> = (0..groups)
+            .map(|g| {
+                byte_service(
+                    &node,
+                    &names.reports(g),
+                    REPORT_GROUP + SPARE_PORTS,
+                    2,
+                    REPORT_BUFFER,
+                )
+            })
+            .collect::<Result<_, _>>()?;
         let reports_ready = node
             .service_builder(&service_name(&names.reports_ready)?)
             .event()
             .max_notifiers(n)
-            .max_listeners(SPARE_PORTS)
+            .max_listeners(2)
             .max_nodes(n + 1)
+            .event_id_max_value(groups.max(2))
             .create()
             .map_err(|e| fail("create reports-ready")(&e))?;
         let broadcast = Sender {
-            publisher: announcements
-                .publisher_builder()
-                .initial_max_slice_len(INITIAL_SLICE)
-                .allocation_strategy(AllocationStrategy::PowerOfTwo)
-                .create()
-                .map_err(|e| fail("announcements publisher")(&e))?,
+            publishers,
+            group: Some(ANNOUNCEMENT_GROUP),
             notifiers: (0..robots as u32)
                 .map(|id| {
                     let wake = node
                         .service_builder(&service_name(&names.wake(id))?)
                         .event()
-                        .max_notifiers(SPARE_PORTS)
-                        .max_listeners(SPARE_PORTS)
-                        .max_nodes(SPARE_PORTS + 2)
+                        .max_notifiers(2)
+                        .max_listeners(2)
+                        .max_nodes(4)
                         .create()
                         .map_err(|e| fail("create wake")(&e))?;
                     wake.notifier_builder()
@@ -255,20 +511,24 @@ impl Endpoint {
                         .map_err(|e| fail("wake notifier")(&e))
                 })
                 .collect::<Result<_, _>>()?,
+            event: None,
         };
-        let inbox = Receiver {
-            subscriber: reports
-                .subscriber_builder()
-                .create()
-                .map_err(|e| fail("reports subscriber")(&e))?,
-            listener: reports_ready
-                .listener_builder()
-                .create()
-                .map_err(|e| fail("reports listener")(&e))?,
-        };
+        let subscribers = reports
+            .iter()
+            .map(|r| {
+                r.subscriber_builder()
+                    .create()
+                    .map_err(|e| fail("reports subscriber")(&e))
+            })
+            .collect::<Result<_, _>>()?;
+        let listener = reports_ready
+            .listener_builder()
+            .create()
+            .map_err(|e| fail("reports listener")(&e))?;
         Ok(Endpoint {
             out: broadcast,
-            inbox,
+            inbox: Receiver::new(subscribers, listener, true),
+            watch: None,
             node,
         })
     }
@@ -286,8 +546,9 @@ impl Link for Endpoint {
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
+        bulk: bool,
     ) -> Result<(), TransportError> {
-        self.out.send(len, write, wake).map(|_| ())
+        self.out.send(len, write, wake, bulk).map(|_| ())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.inbox.drain(on_message)
@@ -295,12 +556,24 @@ impl Link for Endpoint {
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.inbox.wait(timeout)
     }
+    fn peer_alive(&mut self) -> bool {
+        self.watch.as_ref().is_none_or(RunWatch::alive)
+    }
 }
 
-/// A publisher on the run's robot reports, with the notifier that wakes the auctioneer.
-fn reports_sender(node: &Node<Ipc>, names: &ServiceNames) -> Result<Sender, TransportError> {
+/// A publisher on robot `id`'s group of the run's reports, with the notifier that wakes the
+/// auctioneer (naming the group). A report's size depends on the traits, which the robot
+/// knows, and the tasks, which it does not yet: it sizes for the most tasks a scenario may
+/// have (a few hundred bytes either way).
+fn reports_sender(
+    node: &Node<Ipc>,
+    names: &ServiceNames,
+    id: u32,
+    traits: usize,
+) -> Result<Sender, TransportError> {
+    let g = group_of(id);
     let reports = node
-        .service_builder(&service_name(&names.reports)?)
+        .service_builder(&service_name(&names.reports(g))?)
         .publish_subscribe::<[u8]>()
         .open()
         .map_err(|e| fail("open reports")(&e))?;
@@ -309,54 +582,100 @@ fn reports_sender(node: &Node<Ipc>, names: &ServiceNames) -> Result<Sender, Tran
         .event()
         .open()
         .map_err(|e| fail("open reports-ready")(&e))?;
+    let capacity = report_capacity(crate::scenario::MAX_DIMENSION, traits);
     Ok(Sender {
-        publisher: reports
-            .publisher_builder()
-            .initial_max_slice_len(1024)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| fail("reports publisher")(&e))?,
+        publishers: vec![publisher(
+            &reports,
+            capacity,
+            REPORT_SAMPLES,
+            "reports publisher",
+        )?],
+        group: None,
         notifiers: vec![
             ready
                 .notifier_builder()
                 .create()
                 .map_err(|e| fail("reports notifier")(&e))?,
         ],
+        event: Some(EventId::new(g)),
     })
 }
 
-impl Endpoint {
-    /// Opens the run's services as robot `robot` (they must exist: the auctioneer made them).
-    pub fn open(run: u64, robot: u32) -> Result<Self, TransportError> {
-        let node = node(run, &format!("robot-{robot}"))?;
-        let names = service_names(run);
-        let announcements = node
-            .service_builder(&service_name(&names.announcements)?)
-            .publish_subscribe::<[u8]>()
-            .open()
-            .map_err(|e| fail("open announcements")(&e))?;
-        let wake = node
-            .service_builder(&service_name(&names.wake(robot))?)
+/// A robot's way into a run: its node, made once, and its services, opened once they exist
+/// (a robot started by hand may come before its auctioneer).
+pub struct Joiner {
+    run: u64,
+    robot: u32,
+    traits: usize,
+    node: Node<Ipc>,
+}
+
+impl Joiner {
+    /// Robot `robot` of run `run`, with `traits` traits.
+    pub fn new(run: u64, robot: u32, traits: usize) -> Result<Self, TransportError> {
+        Ok(Joiner {
+            run,
+            robot,
+            traits,
+            // A robot spawned by its auctioneer finds the run there; one started by hand
+            // may come first and make the run's segment itself.
+            node: node(run, &format!("robot-{robot}"), !runtime::has_lock(run))?,
+        })
+    }
+
+    /// Opens the run's services as robot `robot` (they must exist: the auctioneer made
+    /// them) and the run's lock; hands the node back if they are not there yet.
+    pub fn open(self) -> Result<Endpoint, (Self, TransportError)> {
+        match self.try_open() {
+            Ok((out, inbox)) => {
+                let watch = RunWatch::open(self.run);
+                Ok(Endpoint {
+                    out,
+                    inbox,
+                    watch,
+                    node: self.node,
+                })
+            }
+            Err(e) => Err((self, e)),
+        }
+    }
+
+    fn try_open(&self) -> Result<(Sender, Receiver), TransportError> {
+        let names = service_names(self.run);
+        let open = |name: &str| {
+            self.node
+                .service_builder(&service_name(name)?)
+                .publish_subscribe::<[u8]>()
+                .open()
+                .map_err(|e| fail(&format!("open {name}"))(&e))
+        };
+        let group = self.robot as usize / ANNOUNCEMENT_GROUP;
+        let (roster, announcements) = (open(&names.roster)?, open(&names.announcements(group))?);
+        let wake = self
+            .node
+            .service_builder(&service_name(&names.wake(self.robot))?)
             .event()
             .open()
             .map_err(|e| fail("open wake")(&e))?;
         // Listen before speaking: announcements sent before we subscribe are lost.
-        let announcements = Receiver {
-            subscriber: announcements
-                .subscriber_builder()
-                .create()
-                .map_err(|e| fail("announcements subscriber")(&e))?,
-            listener: wake
-                .listener_builder()
-                .create()
-                .map_err(|e| fail("wake listener")(&e))?,
-        };
-        let reports = reports_sender(&node, &names)?;
-        Ok(Endpoint {
-            out: reports,
-            inbox: announcements,
-            node,
-        })
+        let subscribers = [roster, announcements]
+            .iter()
+            .map(|service| {
+                service
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| fail("announcements subscriber")(&e))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let listener = wake
+            .listener_builder()
+            .create()
+            .map_err(|e| fail("wake listener")(&e))?;
+        let inbox = Receiver::new(subscribers, listener, false);
+        Ok((
+            reports_sender(&self.node, &names, self.robot, self.traits)?,
+            inbox,
+        ))
     }
 }
 
@@ -368,9 +687,15 @@ pub struct ReportInjector {
 }
 
 impl ReportInjector {
-    pub fn open(run: u64) -> Result<Self, TransportError> {
-        let node = node(run, "injector")?;
-        let sender = reports_sender(&node, &service_names(run))?;
+    /// Publishes into the reports group of robot `as_robot`.
+    pub fn open(run: u64, as_robot: u32) -> Result<Self, TransportError> {
+        let node = node(run, "injector", false)?;
+        let sender = reports_sender(
+            &node,
+            &service_names(run),
+            as_robot,
+            crate::scenario::MAX_DIMENSION,
+        )?;
         Ok(ReportInjector {
             sender,
             _node: node,
@@ -384,23 +709,26 @@ impl ReportInjector {
             bytes.len(),
             &mut |buf| buf.copy_from_slice(bytes),
             &Wake::All,
+            false,
         )
     }
 }
 
 /// Directories where iceoryx2 keeps a run's files: /dev/shm and its root directory tree.
-fn resource_dirs() -> Vec<std::path::PathBuf> {
-    let root = std::path::PathBuf::from(config(0).global.root_path().to_string());
-    let mut dirs = vec![std::path::PathBuf::from("/dev/shm"), root.clone()];
-    if let Ok(entries) = std::fs::read_dir(&root) {
-        dirs.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+fn resource_dirs() -> Vec<PathBuf> {
+    let mut dirs = vec![PathBuf::from("/dev/shm")];
+    if let Ok(root) = root_dir() {
+        if let Ok(entries) = std::fs::read_dir(&root) {
+            dirs.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+        }
+        dirs.push(root);
     }
     dirs
 }
 
-/// The run a file belongs to, from its name.
-fn run_of(file_name: &str) -> Option<u64> {
-    let rest = file_name.strip_prefix(FILE_PREFIX)?;
+/// The run a file of this user belongs to, from its name.
+fn run_of(file_name: &str, user_prefix: &str) -> Option<u64> {
+    let rest = file_name.strip_prefix(user_prefix)?;
     if rest.len() > 17 && rest.as_bytes()[16] == b'_' {
         u64::from_str_radix(&rest[..16], 16).ok()
     } else {
@@ -408,13 +736,18 @@ fn run_of(file_name: &str) -> Option<u64> {
     }
 }
 
-/// Run ids that have files in shared memory or under iceoryx2's root directory.
+fn user_prefix() -> String {
+    format!("rata{}_", runtime::uid())
+}
+
+/// Run ids of this user that have files in shared memory or under iceoryx2's root.
 pub fn runs_on_disk() -> Vec<u64> {
+    let prefix = user_prefix();
     let mut runs: Vec<u64> = resource_dirs()
         .iter()
         .filter_map(|d| std::fs::read_dir(d).ok())
         .flat_map(|entries| entries.flatten())
-        .filter_map(|e| run_of(&e.file_name().to_string_lossy()))
+        .filter_map(|e| run_of(&e.file_name().to_string_lossy(), &prefix))
         .collect();
     runs.sort_unstable();
     runs.dedup();
@@ -423,7 +756,9 @@ pub fn runs_on_disk() -> Vec<u64> {
 
 /// Nodes of `run`: (alive, dead ones cleaned up).
 fn clean_dead_nodes(run: u64) -> (usize, usize) {
-    let cfg = config(run);
+    let Ok(cfg) = config(run) else {
+        return (0, 0);
+    };
     let (mut alive, mut dead) = (0, Vec::new());
     let _ = Node::<Ipc>::list(&cfg, |state| {
         match state {
@@ -439,19 +774,17 @@ fn clean_dead_nodes(run: u64) -> (usize, usize) {
     (alive, cleaned)
 }
 
-/// Removes the files iceoryx2 keeps per prefix (its global management segment), once no
-/// node of the run is alive: with a prefix per run they would otherwise pile up.
-pub fn remove_run_files(run: u64) -> usize {
-    if clean_dead_nodes(run).0 > 0 {
-        return 0;
-    }
+/// Removes the files of `run` from shared memory and iceoryx2's root; returns how many.
+/// Only for a run known dead (its lock taken) or never started (no lock and no live node).
+fn remove_files_of(run: u64) -> usize {
+    let prefix = user_prefix();
     let mut removed = 0;
     for dir in resource_dirs() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
         for e in entries.flatten() {
-            if run_of(&e.file_name().to_string_lossy()) == Some(run)
+            if run_of(&e.file_name().to_string_lossy(), &prefix) == Some(run)
                 && e.path().is_file()
                 && std::fs::remove_file(e.path()).is_ok()
             {
@@ -463,31 +796,63 @@ pub fn remove_run_files(run: u64) -> usize {
 }
 
 /// Waits up to `patience` for the run's other nodes to end (robots started by hand exit
-/// when dismissed), then removes its files; returns whether it could.
+/// when dismissed), then removes its files; returns whether it could. The run's own
+/// auctioneer calls this, holding the run's lock.
 pub fn remove_run_files_when_alone(run: u64, patience: Duration) -> bool {
-    let deadline = std::time::Instant::now() + patience;
+    let deadline = Instant::now() + patience;
     loop {
+        // The caller's own node may still be listed while it goes: count only others.
         if clean_dead_nodes(run).0 == 0 {
-            remove_run_files(run);
+            remove_files_of(run);
             return true;
         }
-        if std::time::Instant::now() >= deadline {
+        if Instant::now() >= deadline {
             return false;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
 }
 
-/// Removes what dead nodes of every rata run left (killed runs or robots), and the files of
-/// runs with no node alive; returns how many dead nodes were cleaned. Alive runs keep all.
-pub fn cleanup_stale() -> usize {
+/// A robot that could not join removes what it made, unless the run is there after all.
+pub fn remove_files_of_absent_run(run: u64) {
+    if !runtime::has_lock(run) && clean_dead_nodes(run).0 == 0 {
+        remove_files_of(run);
+    }
+}
+
+/// What a cleanup removed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Cleaned {
+    /// Dead runs (auctioneer gone) whose files went.
+    pub runs: usize,
+    /// Dead nodes (killed robots or auctioneers) whose resources iceoryx2 released.
+    pub dead_nodes: usize,
+    /// Files removed.
+    pub files: usize,
+}
+
+/// Removes what dead runs of this user left: runs whose lock is free, and files of runs
+/// with no lock and no live node (a robot started by hand for a run that never came).
+/// Live runs, and runs starting right now, keep everything.
+pub fn cleanup_stale() -> Cleaned {
     quiet_logs();
-    let mut cleaned = 0;
+    let mut cleaned = Cleaned::default();
+    for dead in runtime::dead_runs() {
+        cleaned.dead_nodes += clean_dead_nodes(dead.run).1;
+        cleaned.files += remove_files_of(dead.run);
+        cleaned.files += dead.finish();
+        cleaned.runs += 1;
+    }
     for run in runs_on_disk() {
+        if runtime::has_lock(run) {
+            continue;
+        }
         let (alive, dead) = clean_dead_nodes(run);
-        cleaned += dead;
+        cleaned.dead_nodes += dead;
         if alive == 0 {
-            remove_run_files(run);
+            let files = remove_files_of(run);
+            cleaned.files += files;
+            cleaned.runs += usize::from(files > 0);
         }
     }
     cleaned

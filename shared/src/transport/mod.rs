@@ -1,12 +1,14 @@
-//! Transports move encoded messages between the auctioneer and the robots; the drivers here
+//! Transports move framed messages between the auctioneer and the robots; the drivers here
 //! run the sans-IO state machines over any of them.
 
 pub mod channels;
 pub mod ipc;
+pub mod runtime;
 
-use crate::protocol::codec;
-use crate::protocol::messages::{Report, Wake};
+use crate::protocol::messages::Wake;
+use crate::protocol::wire::Signed;
 use crate::protocol::{Auctioneer, Robot};
+use serde::Serialize;
 use std::fmt;
 use std::time::{Duration, Instant};
 
@@ -24,27 +26,51 @@ impl std::error::Error for TransportError {}
 /// One side's connection: the auctioneer's broadcast and inbox, or a robot's.
 pub trait Link {
     /// Sends one message of `len` bytes that `write` puts into the transport's buffer
-    /// (for iceoryx2, a loaned shared-memory slice: no copy). Every reader receives it;
-    /// `wake` says whom to wake for it (the others see it when they next look).
+    /// (for iceoryx2, a loaned shared-memory slice: no copy). `wake` says whom to wake for
+    /// it; others may receive it too, and see it when they next look. `bulk` marks a large,
+    /// rare message (the roster), which a transport may carry apart.
     fn send(
         &mut self,
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
         wake: &Wake,
+        bulk: bool,
     ) -> Result<(), TransportError>;
     /// Hands every message that has arrived to `on_message`, without blocking.
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError>;
     /// Blocks until a message may have arrived or `timeout` has passed.
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError>;
+    /// A robot's view: whether the auctioneer is still there (its process holds the run's
+    /// lock, its end of the link is open). The auctioneer's side always answers true.
+    fn peer_alive(&mut self) -> bool {
+        true
+    }
+}
+
+/// Sends one signed message.
+pub fn send_signed<T: Serialize>(
+    link: &mut dyn Link,
+    signed: &Signed<T>,
+    wake: &Wake,
+    bulk: bool,
+) -> Result<(), TransportError> {
+    link.send(signed.len(), &mut |buf| signed.write(buf), wake, bulk)
 }
 
 /// Longest the auctioneer sleeps without looking at its stop condition (Ctrl-C, robots'
 /// processes).
 const AUCTIONEER_POLL: Duration = Duration::from_millis(50);
 /// Longest a robot sleeps: it is woken when asked to bid, so this only paces its checks of
-/// its own stop conditions and the board it was not woken for. Hundreds of robots polling
-/// faster would cost the two cores more than they save.
-const ROBOT_POLL: Duration = Duration::from_millis(250);
+/// its own stop conditions and of its auctioneer's life (a spawned robot is ended by the
+/// kernel when its auctioneer dies; this is for robots started by hand). Each robot's
+/// period is spread over +-25% by its id: thousands of robots started together and polling
+/// in step would stall the auction once a period.
+const ROBOT_POLL: Duration = Duration::from_millis(2000);
+
+fn robot_poll(id: u32) -> Duration {
+    let spread = crate::knowledge::robot_seed(0x9011, id) % 501; // 0..=500 per mille
+    ROBOT_POLL.mul_f64(0.75 + spread as f64 / 1000.0)
+}
 
 fn until(deadline: Option<Instant>, now: Instant, poll: Duration) -> Duration {
     deadline
@@ -67,9 +93,9 @@ pub fn drive_auctioneer(
         if interrupted() {
             auctioneer.stop(now, "interrupted");
         }
-        flush(auctioneer, link, now)?;
+        flush(auctioneer, link)?;
         supervise(auctioneer);
-        flush(auctioneer, link, Instant::now())?;
+        flush(auctioneer, link)?;
         if auctioneer.is_done() {
             return Ok(());
         }
@@ -83,20 +109,9 @@ pub fn drive_auctioneer(
 }
 
 /// Sends everything the auctioneer has queued.
-pub fn flush(
-    auctioneer: &mut Auctioneer,
-    link: &mut dyn Link,
-    now: Instant,
-) -> Result<(), TransportError> {
-    while let Some((message, wake)) = auctioneer.poll_transmit(now) {
-        let len = codec::encoded_len(&message);
-        link.send(
-            len,
-            &mut |buf| {
-                codec::encode_into(&message, buf);
-            },
-            &wake,
-        )?;
+pub fn flush(auctioneer: &mut Auctioneer, link: &mut dyn Link) -> Result<(), TransportError> {
+    while let Some((signed, wake)) = auctioneer.poll_transmit() {
+        send_signed(link, &signed, &wake, signed.message.is_bulk())?;
     }
     Ok(())
 }
@@ -118,21 +133,25 @@ pub fn drive_robot(
     quit: &dyn Fn() -> bool,
     bid_delay: Duration,
 ) -> Result<RobotEnd, TransportError> {
+    let poll = robot_poll(robot.id());
+    let mut next_life_check = Instant::now();
     loop {
         let now = Instant::now();
         robot.handle_timeout(now);
-        while let Some(message) = robot.poll_transmit() {
-            if matches!(message.body, Report::Bid { .. }) && !bid_delay.is_zero() {
+        if now >= next_life_check {
+            next_life_check = now + poll;
+            if !link.peer_alive() {
+                robot.auctioneer_lost();
+            }
+        }
+        loop {
+            if robot.next_is_bid() && !bid_delay.is_zero() {
                 std::thread::sleep(bid_delay);
             }
-            let len = codec::encoded_len(&message);
-            link.send(
-                len,
-                &mut |buf| {
-                    codec::encode_into(&message, buf);
-                },
-                &Wake::All,
-            )?;
+            let Some(signed) = robot.poll_transmit() else {
+                break;
+            };
+            send_signed(link, &signed, &Wake::All, false)?;
         }
         if robot.exit().is_some() {
             return Ok(RobotEnd::Exited);
@@ -140,7 +159,7 @@ pub fn drive_robot(
         if quit() {
             return Ok(RobotEnd::Quit);
         }
-        link.wait(until(robot.poll_timeout(), Instant::now(), ROBOT_POLL))?;
+        link.wait(until(robot.poll_timeout(), Instant::now(), poll))?;
         link.drain(&mut |bytes| robot.handle_bytes(Instant::now(), bytes))?;
     }
 }

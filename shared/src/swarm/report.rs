@@ -1,0 +1,368 @@
+//! The outcome of a run as `rata run` reports it: the allocation, its success, the
+//! centralized references beside it, ground truth, faults, and what the run cost.
+
+use super::resources::Usage;
+use super::{SwarmConfig, TransportKind};
+use crate::coalition::{Board, Roster, Slot};
+use crate::model::{Assignment, Scenario};
+use crate::objective::min_log;
+use crate::protocol::Outcome;
+use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
+use crate::solvers::{self, Cancel, Method, Options, greedy};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotLine {
+    pub id: u32,
+    pub species: String,
+    /// The task's name, or null when unassigned or dropped.
+    pub task: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Reference {
+    pub method: String,
+    pub assignment: Assignment,
+    pub min_success: f64,
+    pub min_log_success: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct GroundTruth {
+    /// Per task: did the members' true traits meet every requirement (null if a member's
+    /// traits are unknown: it never acknowledged).
+    pub task_met: Vec<Option<bool>>,
+    pub all_met: Option<bool>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Timings {
+    /// Spawn to every robot registered.
+    pub startup_s: f64,
+    /// First round's broadcast to the final allocation.
+    pub auction_s: f64,
+    /// The centralized references computed for the report (optimum, greedy).
+    pub reference_s: f64,
+    /// Everything the run did, start to report.
+    pub total_s: f64,
+}
+
+/// What a bidding round costs, split: the slowest robot's bid computation (the round's
+/// critical path on the robots' side) and the rest (wake-ups, IPC, scheduling, and the
+/// auctioneer's own work).
+#[derive(Debug, Clone, Serialize)]
+pub struct RoundCost {
+    pub rounds: u64,
+    pub mean_bidders: f64,
+    pub mean_awards: f64,
+    pub mean_us: f64,
+    /// Round durations' median and 99th percentile (a few slow rounds, a robot's first
+    /// bid or a descheduled process, weigh on the mean).
+    pub p50_us: u64,
+    pub p99_us: u64,
+    pub bid_compute_us: f64,
+    pub communication_us: f64,
+    /// The same, for the growth rounds and the exchange rounds apart (null if none).
+    pub growth: Option<Box<RoundCost>>,
+    pub exchange: Option<Box<RoundCost>>,
+}
+
+impl RoundCost {
+    fn of(rounds: &[RoundTiming]) -> Self {
+        let part = |growth: bool| {
+            let some: Vec<RoundTiming> = rounds
+                .iter()
+                .filter(|r| (r.phase == crate::bidding::Phase::Growth) == growth)
+                .copied()
+                .collect();
+            (!some.is_empty() && some.len() < rounds.len()).then(|| Box::new(Self::flat(&some)))
+        };
+        RoundCost {
+            growth: part(true),
+            exchange: part(false),
+            ..Self::flat(rounds)
+        }
+    }
+
+    fn flat(rounds: &[RoundTiming]) -> Self {
+        let n = rounds.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&RoundTiming) -> f64| rounds.iter().map(f).sum::<f64>() / n;
+        let (total, compute) = (
+            mean(&|r| r.round_us as f64),
+            mean(&|r| r.slowest_compute_us as f64),
+        );
+        let mut durations: Vec<u64> = rounds.iter().map(|r| r.round_us).collect();
+        durations.sort_unstable();
+        let q = |p: f64| {
+            durations
+                .get(((durations.len() as f64 - 1.0) * p).round() as usize)
+                .copied()
+                .unwrap_or(0)
+        };
+        RoundCost {
+            rounds: rounds.len() as u64,
+            mean_bidders: mean(&|r| r.bidders as f64),
+            mean_awards: mean(&|r| r.awards as f64),
+            mean_us: total,
+            p50_us: q(0.5),
+            p99_us: q(0.99),
+            bid_compute_us: compute,
+            communication_us: total - compute,
+            growth: None,
+            exchange: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Latency {
+    pub p50: u64,
+    pub p99: u64,
+    pub max: u64,
+    pub samples: u64,
+}
+
+impl Latency {
+    fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
+        let q = |p| {
+            if h.is_empty() {
+                0
+            } else {
+                h.value_at_quantile(p)
+            }
+        };
+        Latency {
+            p50: q(0.5),
+            p99: q(0.99),
+            max: h.max(),
+            samples: h.len(),
+        }
+    }
+}
+
+/// How the run ended, for its exit status.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// The auction ran to its final allocation with robots in it.
+    Complete,
+    /// Stopped before its end (the reason).
+    Stopped(String),
+    /// No robot registered.
+    NoRobots,
+    /// Every robot that registered was dropped.
+    AllDropped,
+}
+
+impl Verdict {
+    /// Why the run failed, for stderr (None: it did not).
+    pub fn failure(&self) -> Option<String> {
+        match self {
+            Verdict::Complete => None,
+            Verdict::Stopped(reason) => Some(format!("the run was stopped: {reason}")),
+            Verdict::NoRobots => Some("no robot took part (none registered)".into()),
+            Verdict::AllDropped => Some("every robot was dropped".into()),
+        }
+    }
+}
+
+/// The JSON document of `rata run --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwarmReport {
+    pub scenario: String,
+    pub transport: String,
+    pub knowledge: String,
+    pub seed: u64,
+    pub run: String,
+    pub verdict: Verdict,
+    pub assignment: Assignment,
+    pub robots: Vec<RobotLine>,
+    pub task_success: Vec<f64>,
+    pub min_success: f64,
+    pub min_log_success: f64,
+    /// The exact species-level optimum (null if not computed, stopped, or beyond reach).
+    pub optimum: Option<Reference>,
+    pub ratio_to_optimum: Option<f64>,
+    /// The centralized greedy over the same beliefs and robots (null if not computed).
+    pub greedy: Option<Reference>,
+    pub greedy_agrees: Option<bool>,
+    pub ground_truth: GroundTruth,
+    pub rounds: u32,
+    pub messages: u64,
+    pub dropped: Vec<Dropped>,
+    pub rejected_messages: Rejected,
+    pub ignored_messages: Ignored,
+    pub stopped: Option<String>,
+    pub timings: Timings,
+    pub latency_us: Latency,
+    /// Per bid, microseconds the robot spent computing it.
+    pub bid_compute_us: Latency,
+    pub round_cost: RoundCost,
+    pub usage: Usage,
+}
+
+fn secs(a: Option<Instant>, b: Option<Instant>) -> f64 {
+    match (a, b) {
+        (Some(a), Some(b)) => b.saturating_duration_since(a).as_secs_f64(),
+        _ => 0.0,
+    }
+}
+
+impl SwarmReport {
+    pub(super) fn new(
+        config: &SwarmConfig,
+        outcome: &Outcome,
+        usage: Usage,
+        started: Instant,
+        auction_done: Instant,
+        cancel: &Cancel,
+    ) -> Self {
+        let sc = &config.scenario;
+        let roster: &Roster = &outcome.roster;
+        let board = Board::compute(roster, outcome.slots.clone());
+        let min_log = min_log(&board.task_log_success);
+        let took_part = outcome.registered;
+        let left = outcome.slots.iter().filter(|s| **s != Slot::Gone).count();
+        let verdict = match &outcome.stopped {
+            Some(reason) => Verdict::Stopped(reason.clone()),
+            None if took_part == 0 => Verdict::NoRobots,
+            None if left == 0 => Verdict::AllDropped,
+            None => Verdict::Complete,
+        };
+        // References only for an auction that ran: a stopped run is compared with nothing.
+        let compare = config.with_optimum && verdict == Verdict::Complete;
+        let greedy = compare
+            .then(|| central_greedy(roster, &outcome.slots, config, cancel))
+            .flatten();
+        let optimum = compare.then(|| optimum(sc, cancel)).flatten();
+        let reference_done = Instant::now();
+        let ratio = optimum
+            .as_ref()
+            .filter(|o| o.min_success > 0.0)
+            .map(|o| min_log.exp() / o.min_success);
+        SwarmReport {
+            scenario: sc.name.clone(),
+            transport: config.transport.name().into(),
+            knowledge: config.knowledge.name().into(),
+            seed: config.seed,
+            run: format!("{:016x}", config.run),
+            verdict,
+            robots: robot_lines(sc, roster, &outcome.slots),
+            assignment: greedy::to_assignment(roster, &outcome.slots),
+            task_success: board.task_log_success.iter().map(|l| l.exp()).collect(),
+            min_success: min_log.exp(),
+            min_log_success: min_log,
+            ratio_to_optimum: ratio,
+            optimum,
+            greedy_agrees: greedy.as_ref().map(|(_, slots)| *slots == outcome.slots),
+            greedy: greedy.map(|(r, _)| r),
+            ground_truth: ground_truth(sc, &board, outcome),
+            rounds: outcome.rounds,
+            messages: outcome.messages_sent + outcome.messages_received,
+            dropped: outcome.dropped.clone(),
+            rejected_messages: outcome.rejected.clone(),
+            ignored_messages: outcome.ignored.clone(),
+            stopped: outcome.stopped.clone(),
+            timings: Timings {
+                startup_s: secs(Some(started), outcome.registered_at),
+                auction_s: secs(outcome.first_round_at, outcome.final_at),
+                reference_s: reference_done
+                    .saturating_duration_since(auction_done)
+                    .as_secs_f64(),
+                total_s: reference_done
+                    .saturating_duration_since(started)
+                    .as_secs_f64(),
+            },
+            latency_us: Latency::of(&outcome.latency_us),
+            bid_compute_us: Latency::of(&outcome.compute_us),
+            round_cost: RoundCost::of(&outcome.round_timings),
+            usage,
+        }
+    }
+}
+
+/// The centralized greedy over the robots that took part, and its slots.
+fn central_greedy(
+    roster: &Roster,
+    slots: &[Slot],
+    config: &SwarmConfig,
+    cancel: &Cancel,
+) -> Option<(Reference, Vec<Slot>)> {
+    let start: Vec<Slot> = slots
+        .iter()
+        .map(|s| {
+            if *s == Slot::Gone {
+                Slot::Gone
+            } else {
+                Slot::Out
+            }
+        })
+        .collect();
+    let central = greedy::run_rounds(roster, start, config.stages, cancel)?;
+    let board = Board::compute(roster, central.slots.clone());
+    let min = min_log(&board.task_log_success);
+    let reference = Reference {
+        method: "greedy".into(),
+        assignment: greedy::to_assignment(roster, &central.slots),
+        min_success: min.exp(),
+        min_log_success: min,
+    };
+    Some((reference, central.slots))
+}
+
+/// The exact species-level optimum, if within the exact method's reach.
+fn optimum(sc: &Scenario, cancel: &Cancel) -> Option<Reference> {
+    let s = solvers::solve_with(sc, Method::Exact, &Options::default(), cancel).ok()?;
+    Some(Reference {
+        method: "exact".into(),
+        min_success: s.min_success(),
+        min_log_success: s.min_log_success(),
+        assignment: s.assignment,
+    })
+}
+
+fn robot_lines(sc: &Scenario, roster: &Roster, slots: &[Slot]) -> Vec<RobotLine> {
+    slots
+        .iter()
+        .enumerate()
+        .map(|(i, s)| RobotLine {
+            id: i as u32,
+            species: sc.species[roster.species(i) as usize].name.clone(),
+            task: s.task().map(|m| sc.tasks[m].name.clone()),
+        })
+        .collect()
+}
+
+fn ground_truth(sc: &Scenario, board: &Board, outcome: &Outcome) -> GroundTruth {
+    let members = board.members(sc.num_tasks());
+    let task_met: Vec<Option<bool>> = (0..sc.num_tasks())
+        .map(|m| {
+            let mut total = vec![0.0; sc.num_traits()];
+            for &i in &members[m] {
+                let traits = outcome.true_traits[i].as_ref()?;
+                total.iter_mut().zip(traits).for_each(|(t, v)| *t += v);
+            }
+            Some(
+                sc.tasks[m]
+                    .requirement
+                    .iter()
+                    .zip(&total)
+                    .all(|(r, t)| r.is_none_or(|r| *t >= r)),
+            )
+        })
+        .collect();
+    let all_met = task_met
+        .iter()
+        .copied()
+        .collect::<Option<Vec<bool>>>()
+        .map(|v| v.iter().all(|&b| b));
+    GroundTruth { task_met, all_met }
+}
+
+impl TransportKind {
+    /// Whether robots of this transport are processes (their resources show as children).
+    pub fn processes(self) -> bool {
+        self == TransportKind::Iceoryx2
+    }
+}

@@ -1,0 +1,380 @@
+//! Where a user's runs keep their files, and how a run's processes know each other alive.
+//!
+//! The trust boundary is the user account. Everything a run makes lives in a per-user
+//! directory: `$XDG_RUNTIME_DIR/rata` when the session has one, else `/dev/shm/rata-<uid>`
+//! (tmpfs: a run creates and removes thousands of files). It is created 0700 and refused
+//! unless it is a real directory owned by this user that nobody else can write to. Every
+//! process of rata runs with umask 077, so nothing it creates is readable or writable by
+//! another user.
+//!
+//! Each run holds a lock, `runs/<run>.lock` (flock, exclusive), for as long as it lives:
+//! robots test it to know their auctioneer alive, and cleanup touches only runs whose lock
+//! it can take, so a cleanup never removes a run that is live or just starting.
+
+use std::fs::{DirBuilder, File, OpenOptions};
+use std::io::Write;
+use std::os::fd::AsRawFd;
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+use std::path::{Path, PathBuf};
+
+/// Restricts what this process creates to its own user (umask 077). Called first thing by
+/// `rata` and `rata-agent`.
+pub fn private_umask() {
+    // SAFETY: umask only sets the process's file-creation mask.
+    unsafe {
+        libc::umask(0o077);
+    }
+}
+
+pub fn uid() -> u32 {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() }
+}
+
+/// The directory this user's runs live in, made if missing, checked always.
+pub fn user_root() -> Result<PathBuf, String> {
+    let candidate = match std::env::var_os("XDG_RUNTIME_DIR") {
+        Some(dir) if Path::new(&dir).is_absolute() && owned_private_dir(Path::new(&dir)) => {
+            Path::new(&dir).join("rata")
+        }
+        _ if Path::new("/dev/shm").is_dir() => PathBuf::from(format!("/dev/shm/rata-{}", uid())),
+        _ => std::env::temp_dir().join(format!("rata-{}", uid())),
+    };
+    ensure_private_dir(&candidate)?;
+    Ok(candidate)
+}
+
+/// A directory owned by this user that nobody else can write to.
+fn owned_private_dir(path: &Path) -> bool {
+    std::fs::symlink_metadata(path)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid() && m.mode() & 0o022 == 0)
+}
+
+/// Makes `path` (0700) if missing; refuses it unless it is a directory (not a link) owned by
+/// this user with no write access for anyone else.
+pub fn ensure_private_dir(path: &Path) -> Result<(), String> {
+    match DirBuilder::new().mode(0o700).create(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(format!("{}: cannot create: {e}", path.display())),
+    }
+    let meta = std::fs::symlink_metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if !meta.is_dir() {
+        return Err(format!("{}: not a directory (refusing it)", path.display()));
+    }
+    if meta.uid() != uid() {
+        return Err(format!(
+            "{}: owned by uid {}, not by this user (uid {}): refusing it",
+            path.display(),
+            meta.uid(),
+            uid()
+        ));
+    }
+    if meta.mode() & 0o022 != 0 {
+        return Err(format!(
+            "{}: others can write to it (mode {:o}): refusing it",
+            path.display(),
+            meta.mode() & 0o777
+        ));
+    }
+    Ok(())
+}
+
+fn runs_dir(root: &Path) -> Result<PathBuf, String> {
+    let dir = root.join("runs");
+    ensure_private_dir(&dir)?;
+    Ok(dir)
+}
+
+pub fn lock_path(root: &Path, run: u64) -> PathBuf {
+    root.join("runs").join(format!("{run:016x}.lock"))
+}
+
+/// The key file of robot `robot` of run `run` (for robots started by hand).
+pub fn key_path(root: &Path, run: u64, robot: u32) -> PathBuf {
+    root.join("runs")
+        .join(format!("{run:016x}-robot-{robot}.key"))
+}
+
+fn flock(file: &File, op: libc::c_int) -> bool {
+    // SAFETY: flock on a descriptor we own.
+    unsafe { libc::flock(file.as_raw_fd(), op) == 0 }
+}
+
+/// A run's lock, held by its auctioneer from before its first file to after its last.
+pub struct RunLock {
+    file: File,
+    path: PathBuf,
+    root: PathBuf,
+    run: u64,
+}
+
+impl RunLock {
+    /// Takes the lock of run `run`; fails if that run exists (live or not yet cleaned).
+    pub fn acquire(run: u64) -> Result<Self, String> {
+        let root = user_root()?;
+        let dir = runs_dir(&root)?;
+        let path = lock_path(&root, run);
+        // Locked under a temporary name, then renamed into place: nobody ever sees the
+        // lock file of a live run unlocked.
+        let temp = dir.join(format!(".{run:016x}.{}.lock", std::process::id()));
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&temp)
+            .map_err(|e| format!("{}: {e}", temp.display()))?;
+        if !flock(&file, libc::LOCK_EX | libc::LOCK_NB) {
+            let _ = std::fs::remove_file(&temp);
+            return Err(format!("{}: cannot lock", temp.display()));
+        }
+        if path.exists() {
+            let _ = std::fs::remove_file(&temp);
+            return Err(format!(
+                "run {run:016x} exists already ({}); pick another --run-id",
+                path.display()
+            ));
+        }
+        std::fs::rename(&temp, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(RunLock {
+            file,
+            path,
+            root,
+            run,
+        })
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Writes robot `robot`'s credentials to its key file (0600) for a robot started by hand.
+    pub fn write_key_file(&self, robot: u32, text: &str) -> Result<PathBuf, String> {
+        let path = key_path(&self.root, self.run, robot);
+        let mut f = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .mode(0o600)
+            .open(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        f.write_all(text.as_bytes())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(path)
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        remove_key_files(&self.root, self.run);
+        // Unlinked while still held: a cleaner never finds it unlocked and live.
+        let _ = std::fs::remove_file(&self.path);
+        flock(&self.file, libc::LOCK_UN);
+    }
+}
+
+fn remove_key_files(root: &Path, run: u64) -> usize {
+    let prefix = format!("{run:016x}-robot-");
+    let Ok(entries) = std::fs::read_dir(root.join("runs")) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
+/// What robots hold to tell whether their auctioneer still lives.
+pub struct RunWatch {
+    file: File,
+}
+
+impl RunWatch {
+    /// Opens the lock of run `run` (None if there is none: the run never existed or ended).
+    pub fn open(run: u64) -> Option<Self> {
+        let root = user_root().ok()?;
+        let file = File::open(lock_path(&root, run)).ok()?;
+        Some(RunWatch { file })
+    }
+
+    /// False once the auctioneer's lock is free: it ended, however it ended.
+    pub fn alive(&self) -> bool {
+        if flock(&self.file, libc::LOCK_SH | libc::LOCK_NB) {
+            flock(&self.file, libc::LOCK_UN);
+            false
+        } else {
+            true
+        }
+    }
+}
+
+/// A run found dead by `dead_runs`: its lock is held here until dropped, so nobody
+/// starts or cleans it meanwhile.
+pub struct DeadRun {
+    pub run: u64,
+    file: File,
+    path: PathBuf,
+    root: PathBuf,
+}
+
+impl DeadRun {
+    /// Removes the lock and key files (call after the run's other files are gone);
+    /// returns how many files went.
+    pub fn finish(self) -> usize {
+        let keys = remove_key_files(&self.root, self.run);
+        let lock = usize::from(std::fs::remove_file(&self.path).is_ok());
+        flock(&self.file, libc::LOCK_UN);
+        keys + lock
+    }
+}
+
+/// Runs whose lock exists and is free (their auctioneer is gone), each held locked.
+pub fn dead_runs() -> Vec<DeadRun> {
+    let Ok(root) = user_root() else {
+        return Vec::new();
+    };
+    let Ok(entries) = std::fs::read_dir(root.join("runs")) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(hex) = name.strip_suffix(".lock").filter(|h| h.len() == 16) else {
+            continue;
+        };
+        let Ok(run) = u64::from_str_radix(hex, 16) else {
+            continue;
+        };
+        let Ok(file) = File::open(e.path()) else {
+            continue;
+        };
+        if flock(&file, libc::LOCK_EX | libc::LOCK_NB) {
+            out.push(DeadRun {
+                run,
+                file,
+                path: e.path(),
+                root: root.clone(),
+            });
+        }
+    }
+    out
+}
+
+/// Whether run `run` has a lock file (live or dead).
+pub fn has_lock(run: u64) -> bool {
+    user_root().is_ok_and(|root| lock_path(&root, run).exists())
+}
+
+/// Raises this process's soft limit on open files towards the hard limit so that it holds
+/// at least `needed`; says how many it has, or why that is too few.
+pub fn raise_open_files(needed: u64) -> Result<u64, String> {
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit with a valid rlimit struct.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) != 0 {
+            return Err("cannot read the open-file limit".into());
+        }
+        if limit.rlim_cur < needed && limit.rlim_cur < limit.rlim_max {
+            let raised = libc::rlimit {
+                rlim_cur: limit.rlim_max.min(needed.max(limit.rlim_cur)),
+                rlim_max: limit.rlim_max,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) == 0 {
+                limit.rlim_cur = raised.rlim_cur;
+            }
+        }
+    }
+    if limit.rlim_cur < needed {
+        return Err(format!(
+            "needs about {needed} open files, and the hard limit is {} (raise it: ulimit -Hn, \
+             or /etc/security/limits.conf)",
+            limit.rlim_max
+        ));
+    }
+    Ok(limit.rlim_cur)
+}
+
+/// Makes every descriptor of this process above stderr close on exec, so a process it
+/// spawns next inherits none of them (iceoryx2 opens its files without close-on-exec).
+/// This process keeps them all open. Async-signal-safe (system calls only).
+pub fn cloexec_above_stderr() -> std::io::Result<()> {
+    // SAFETY: close_range only changes descriptor flags.
+    let rc = unsafe {
+        libc::syscall(
+            libc::SYS_close_range,
+            3 as libc::c_uint,
+            libc::c_uint::MAX,
+            libc::CLOSE_RANGE_CLOEXEC as libc::c_uint,
+        )
+    };
+    if rc == 0 {
+        return Ok(());
+    }
+    // Kernels before 5.11: one fcntl per descriptor up to the limit.
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: as above; fcntl on a descriptor that may not exist just fails.
+    unsafe {
+        libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit);
+        for fd in 3..limit.rlim_cur.min(1 << 20) as libc::c_int {
+            libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC);
+        }
+    }
+    Ok(())
+}
+
+/// Restricts an existing file to its owner (0600), if it is ours.
+pub fn make_private(path: &Path) {
+    if let Ok(meta) = std::fs::symlink_metadata(path)
+        && meta.is_file()
+        && meta.uid() == uid()
+        && meta.mode() & 0o077 != 0
+    {
+        let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_private_dir_is_refused_once_others_can_write_it() {
+        let dir = std::env::temp_dir().join(format!("rata-private-{}", std::process::id()));
+        let _ = std::fs::remove_dir(&dir);
+        ensure_private_dir(&dir).unwrap();
+        let mode = std::fs::metadata(&dir).unwrap().mode() & 0o777;
+        assert_eq!(mode, 0o700);
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+        let err = ensure_private_dir(&dir).unwrap_err();
+        assert!(err.contains("others can write to it (mode 777)"), "{err}");
+        std::fs::remove_dir(&dir).unwrap();
+        let link = std::env::temp_dir().join(format!("rata-link-{}", std::process::id()));
+        std::os::unix::fs::symlink("/tmp", &link).unwrap();
+        assert!(
+            ensure_private_dir(&link)
+                .unwrap_err()
+                .contains("not a directory")
+        );
+        std::fs::remove_file(&link).unwrap();
+    }
+
+    #[test]
+    fn a_live_run_is_never_dead_and_its_lock_goes_with_it() {
+        let run = 0xfeed_0000_0000_0000 | std::process::id() as u64;
+        let lock = RunLock::acquire(run).unwrap();
+        assert!(RunLock::acquire(run).is_err(), "one run per id");
+        let watch = RunWatch::open(run).unwrap();
+        assert!(watch.alive());
+        assert!(dead_runs().iter().all(|d| d.run != run));
+        drop(lock);
+        assert!(!watch.alive());
+        assert!(!has_lock(run));
+    }
+}
