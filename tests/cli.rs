@@ -122,3 +122,85 @@ fn human_output_shows_the_allocation_table() {
     );
     assert!(text.contains("min success 0.8394"), "{text}");
 }
+
+#[test]
+fn clean_says_what_it_removed_and_leaves_live_runs_alone() {
+    let dead = rata_tests::run_id("clean-dead");
+    let live = rata_tests::run_id("clean-live");
+    // A live run (waiting for its robots), then a run killed while waiting for its robots:
+    // it leaves its files behind (every run cleans up dead ones as it starts: this one came
+    // after the live run's start).
+    let mut waiting = rata_tests::spawn_rata(&["run", "--attach", "--run-id", &live, "--json"]);
+    waiting.wait_for("is listening", std::time::Duration::from_secs(30));
+    let mut killed = rata_tests::spawn_rata(&["run", "--attach", "--run-id", &dead, "--json"]);
+    killed.wait_for("is listening", std::time::Duration::from_secs(30));
+    rata_tests::kill(killed.child.id(), "-KILL");
+    let _ = killed.child.wait();
+    assert!(!rata_tests::files_of(&dead).is_empty());
+    let before = rata_tests::files_of(&live);
+    let out = rata(&["clean"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let files = rata_tests::files_of(&dead);
+    assert!(files.is_empty(), "left: {files:?}");
+    assert!(
+        text.starts_with("removed ") && text.contains(" of 1 dead run ("),
+        "{text}"
+    );
+    assert!(text.trim_end().ends_with("live runs untouched"), "{text}");
+    assert_eq!(
+        rata_tests::files_of(&live),
+        before,
+        "a live run was touched"
+    );
+    rata_tests::kill(waiting.child.id(), "-TERM");
+    let (status, _) = waiting.finish(std::time::Duration::from_secs(10));
+    assert_eq!(status.code(), Some(1));
+    assert!(rata_tests::files_of(&live).is_empty());
+}
+
+#[test]
+fn run_help_documents_the_robot_override_and_the_exit_status() {
+    let out = rata(&["run", "--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("RATA_AGENT"), "{text}");
+    assert!(
+        text.contains("Exit status: 0 when the auction ran to its end"),
+        "{text}"
+    );
+}
+
+#[test]
+fn ctrl_c_while_the_references_are_computed_stops_at_once() {
+    // A thousand robots of their own beliefs: the centralized greedy takes seconds.
+    let mut w = rata_tests::spawn_rata(&[
+        "run",
+        "--scenario",
+        scenario_path("swarm-1000x5x3.toml").to_str().unwrap(),
+        "--knowledge",
+        "measured",
+        "--transport",
+        "channels",
+        "--json",
+    ]);
+    w.wait_for(
+        "computing the references",
+        std::time::Duration::from_secs(120),
+    );
+    let signalled = std::time::Instant::now();
+    rata_tests::kill(w.child.id(), "-INT");
+    let (status, out) = w.finish(std::time::Duration::from_secs(30));
+    assert!(
+        signalled.elapsed() < std::time::Duration::from_secs(2),
+        "{:?}",
+        signalled.elapsed()
+    );
+    assert_eq!(status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["verdict"]["stopped"],
+        "interrupted while computing the references"
+    );
+    assert!(v["greedy"].is_null() && v["optimum"].is_null());
+    assert_eq!(v["robots"].as_array().unwrap().len(), 1000);
+}

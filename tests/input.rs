@@ -264,3 +264,240 @@ fn the_cli_exits_2_with_the_error_and_prints_nothing_on_stdout() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn aggregates_that_could_overflow_are_refused_with_the_field_named() {
+    assert_eq!(
+        toml_error("mean = [2.0, 1.0]", "mean = [2e14, 1.0]"),
+        "species[0].mean[0]: count x mean is 1.2e15 (count 6), at most 1e15"
+    );
+    assert_eq!(
+        toml_error("mean = [2.0, 1.0]", "mean = [1e308, 1.0]"),
+        "species[0].mean[0]: must be at most 1e15, got 1e308"
+    );
+    // Each species within the bound, their sum over it.
+    let both = GOOD
+        .replacen("mean = [2.0, 1.0]", "mean = [1e14, 1.0]", 1)
+        .replacen("mean = [1.0, 2.0]", "mean = [1e14, 2.0]", 1);
+    assert_eq!(
+        from_toml_str(&both, "t").unwrap_err().to_string(),
+        "traits[0]: the mean of trait \"water\" summed over all robots is 1.5e15, at most 1e15"
+    );
+    // Correlated: count^2 x variance.
+    let corr = GOOD
+        .replacen("\"independent\"", "\"correlated\"", 1)
+        .replacen("variance = [1.0, 0.5]", "variance = [2e13, 0.5]", 1);
+    assert_eq!(
+        from_toml_str(&corr, "t").unwrap_err().to_string(),
+        "species[1].variance[0]: count^2 x variance is 1.62e15 (count 9), at most 1e15"
+    );
+    assert_eq!(
+        toml_error("requirement = [11.0, 0.0]", "requirement = [2e15, 0.0]"),
+        "tasks[0].requirement[0]: must be at most 1e15, got 2e15"
+    );
+}
+
+#[test]
+fn json_errors_name_the_field_path() {
+    let json = r#"{"name": "j", "traits": ["w"], "variance_model": "sideways",
+        "species": [{"name": "a", "count": 1, "mean": [1.0], "variance": [1.0]}],
+        "tasks": [{"name": "t", "requirement": [1.0]}]}"#;
+    let e = from_json_str(json, "j.json").unwrap_err().to_string();
+    assert_has(
+        &e,
+        &["j.json", "variance_model: unknown variant `sideways`"],
+    );
+    let deep = json
+        .replace("\"sideways\"", "\"independent\"")
+        .replace("\"count\": 1", "\"count\": \"many\"");
+    let e = from_json_str(&deep, "j.json").unwrap_err().to_string();
+    assert_has(&e, &["species[0].count: invalid type: string \"many\""]);
+}
+
+#[test]
+fn error_lines_are_short_even_when_the_parser_quotes_a_huge_line() {
+    let huge = format!("name = \"t\"\ntraits = [{}]]\n", "\"w\", ".repeat(40_000));
+    let e = from_toml_str(&huge, "huge.toml").unwrap_err().to_string();
+    assert!(e.len() < 2000, "{} bytes", e.len());
+    assert!(e.lines().all(|l| l.chars().count() <= 200), "{e}");
+}
+
+#[test]
+fn every_stated_limit_is_enforced() {
+    let long = "n".repeat(65);
+    assert_eq!(
+        toml_error("name = \"t\"", &format!("name = \"{long}\"")),
+        "name: at most 64 bytes, got 65"
+    );
+    let many: Vec<String> = (0..65)
+        .map(|k| {
+            format!("[[species]]\nname = \"s{k}\"\ncount = 1\nmean = [1.0]\nvariance = [1.0]\n")
+        })
+        .collect();
+    let text = format!(
+        "name = \"t\"\ntraits = [\"w\"]\n{}[[tasks]]\nname = \"x\"\nrequirement = [1.0]\n",
+        many.concat()
+    );
+    assert_eq!(
+        from_toml_str(&text, "t").unwrap_err().to_string(),
+        "species: at most 64 species, got 65"
+    );
+    let tasks: Vec<String> = (0..65)
+        .map(|k| format!("[[tasks]]\nname = \"t{k}\"\nrequirement = [1.0]\n"))
+        .collect();
+    let text = format!(
+        "name = \"t\"\ntraits = [\"w\"]\n[[species]]\nname = \"a\"\ncount = 1\nmean = [1.0]\nvariance = [1.0]\n{}",
+        tasks.concat()
+    );
+    assert_eq!(
+        from_toml_str(&text, "t").unwrap_err().to_string(),
+        "tasks: at most 64 tasks, got 65"
+    );
+    // Robots in a swarm: 2001 over two species.
+    let dir = std::env::temp_dir().join(format!("rata-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("big.toml");
+    std::fs::write(&f, GOOD.replacen("count = 6", "count = 1992", 1)).unwrap();
+    let out = rata(&["run", "--scenario", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("species[*].count: at most 2000 robots in a swarm, got 2001")
+    );
+    // Files over 16 MiB are refused before they are read (a sparse file: nothing to read).
+    let big = dir.join("huge.toml");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(17 << 20)
+        .unwrap();
+    let started = std::time::Instant::now();
+    let out = rata(&["solve", "--scenario", big.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("huge.toml: file of 17825792 bytes, at most 16777216 (16 MiB)")
+    );
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn names_with_control_characters_reach_the_terminal_escaped() {
+    let dir = std::env::temp_dir().join(format!("rata-escape-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("esc.toml");
+    std::fs::write(
+        &f,
+        GOOD.replacen("name = \"t1\"", "name = \"t1\\u001b[31mred\"", 1),
+    )
+    .unwrap();
+    let out = rata(&["solve", "--scenario", f.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !out.stdout.contains(&0x1b),
+        "a raw escape reached the terminal"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("t1\\u{1b}[31mred"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn every_flag_is_checked_with_exit_2() {
+    let cases: [(&[&str], &str); 9] = [
+        (
+            &["run", "--register-timeout", "1e300"],
+            "--register-timeout: must be more than 0 and at most a day (86400 s), got 1e300",
+        ),
+        (
+            &["run", "--register-timeout", "nan"],
+            "--register-timeout: must be more than 0 and at most a day (86400 s), got NaN",
+        ),
+        (
+            &["run", "--bid-timeout", "0"],
+            "--bid-timeout: must be more than 0 and at most a day (86400000 ms), got 0",
+        ),
+        (
+            &["run", "--bid-timeout", "86400001"],
+            "--bid-timeout: must be more than 0 and at most a day (86400000 ms), got 86400001",
+        ),
+        (
+            &["run", "--bid-delay-ms", "100000000"],
+            "--bid-delay-ms: must be at least 0 and at most a day (86400000 ms), got 100000000",
+        ),
+        (
+            &["run", "--obs-noise", "inf"],
+            "--obs-noise: must be finite, > 0 and at most 1e6, got inf",
+        ),
+        (
+            &["run", "--run-id", "12345678901234567"],
+            "--run-id: expected up to 16 hex digits, got \"12345678901234567\"",
+        ),
+        (
+            &["run", "--stages", "some"],
+            "--stages: expected growth, moves or all, got \"some\"",
+        ),
+        (
+            &["solve", "--starts", "0"],
+            "--starts: must be at least 1 and at most 10000, got 0",
+        ),
+    ];
+    for (args, want) in cases {
+        let out = rata(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(out.stdout.is_empty());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{args:?}: {err:?} lacks {want:?}");
+    }
+}
+
+#[test]
+fn the_robot_binary_checks_its_flags_with_exit_2() {
+    let agent = rata_tests::bin("rata-agent");
+    let base = [
+        "--run",
+        "ab",
+        "--robot",
+        "0",
+        "--species",
+        "0",
+        "--mean",
+        "1",
+        "--variance",
+        "1",
+        "--key-file",
+        "/nonexistent",
+    ];
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["--join-timeout", "inf"],
+            "--join-timeout: must be more than 0 and at most a day (86400 s), got inf",
+        ),
+        (
+            &["--join-timeout", "nan"],
+            "--join-timeout: must be more than 0 and at most a day (86400 s), got NaN",
+        ),
+        (
+            &["--variance-model", "sideways"],
+            "unknown variance model \"sideways\" (independent or correlated)",
+        ),
+        (
+            &["--knowledge", "measured", "--obs-noise", "0"],
+            "--obs-noise: must be finite, > 0 and at most 1e6, got 0",
+        ),
+        (&[], "--key-file /nonexistent: No such file or directory"),
+    ];
+    for (extra, want) in cases {
+        let out = std::process::Command::new(&agent)
+            .args(base)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{extra:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{extra:?}: {err:?} lacks {want:?}");
+    }
+}

@@ -75,11 +75,8 @@ fn exact_is_at_least_the_papers_risk_adaptive_on_every_instance() {
             strictly_better += 1;
         }
     }
-    // Measured: 82 of 100 (the rest tie).
-    assert!(
-        strictly_better >= 80,
-        "exact beat the paper on only {strictly_better} instances"
-    );
+    // A deterministic computation: 82 of 100 strictly better, the rest tie.
+    assert_eq!(strictly_better, 82);
 }
 
 /// Instances 35, 58 and 78 have a task with no positive requirement: an empty coalition
@@ -103,18 +100,17 @@ fn tasks_without_positive_requirement_can_stay_empty() {
 #[test]
 fn greedy_is_near_the_optimum_on_the_papers_instances() {
     let all = instances();
-    let mut near = 0;
-    let mut optimal = 0;
+    let (mut near, mut min_optimal, mut optimal) = (0, 0, 0);
     for inst in &all {
         let (e, g) = (solve(inst, Method::Exact), solve(inst, Method::Greedy));
-        assert!(g.min_success() <= e.min_success() + 1e-12);
-        near += (g.min_success() >= 0.99 * e.min_success()) as usize;
+        assert!(g.min_success() <= e.min_success());
+        near += usize::from(g.min_success() >= 0.99 * e.min_success());
+        min_optimal += usize::from(g.min_log_success() == e.min_log_success());
         optimal +=
-            (cmp_leximin(&g.task_log_success, &e.task_log_success) == Ordering::Equal) as usize;
+            usize::from(cmp_leximin(&g.task_log_success, &e.task_log_success) == Ordering::Equal);
     }
-    // Measured: 98 within 0.99, 95 optimal.
-    assert!(near >= 95, "greedy within 0.99 of exact on only {near}");
-    assert!(optimal >= 90, "greedy optimal on only {optimal}");
+    // Deterministic: the counts the README states.
+    assert_eq!((near, min_optimal, optimal), (98, 95, 94));
 }
 
 #[test]

@@ -573,3 +573,36 @@ fn a_stopped_auction_tells_every_robot_to_stop() {
             .all(|r| r.exit() == Some(&RobotExit::Stopped("interrupted".into())))
     );
 }
+
+/// Found by AFL++: a round naming a bidder past the swarm made a robot index out of bounds
+/// (its swap partners are the round's bidders).
+#[test]
+fn a_round_whose_bidders_are_not_robots_of_the_swarm_is_refused() {
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    let mut r = s.robots.remove(0);
+    let sc = scenario::emergency_response();
+    let roster = rata_core::coalition::Roster::prior(&sc);
+    r.handle_bytes(s.now, &announce(&Announcement::Start { roster }));
+    while r.poll_transmit().is_some() {}
+    let mut slots = vec![Slot::Task(0); 15];
+    slots[14] = Slot::Out;
+    for bidders in [
+        Bidders::List(vec![0, 15]),
+        Bidders::List(vec![0, 69]),
+        Bidders::List(vec![3, 0]),
+        Bidders::Bits(vec![0b1, 0b1000_0000]),
+    ] {
+        r.handle_bytes(
+            s.now,
+            &announce(&Announcement::Round {
+                round: 1,
+                phase: Phase::Exchange { swaps: true },
+                bidders,
+                slots: Slots::encode(&slots),
+            }),
+        );
+    }
+    assert_eq!(r.rejected, 4);
+    assert!(r.poll_transmit().is_none(), "no bid on a round refused");
+    assert!(r.exit().is_none());
+}

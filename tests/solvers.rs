@@ -173,30 +173,61 @@ fn random_sends_every_robot_and_follows_its_seed() {
 }
 
 #[test]
-fn exact_refuses_instances_beyond_its_budget() {
+fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
+    use rata_core::solvers::cost::Budget;
     let mut sc = rata_core::scenario::emergency_response();
     for s in &mut sc.species {
         s.count = 10_000;
     }
-    sc.species.push(Species {
-        name: "s3".into(),
-        count: 10_000,
-        mean: vec![1.0, 1.0],
-        variance: vec![1.0, 1.0],
-    });
+    // 1e8 robot-count vectors: 5.6 GB of tables for the exact dynamic program.
     match solvers::solve(&sc, Method::Exact, &Options::default()) {
-        Err(SolveError::TooLarge { .. }) => {}
-        other => panic!("expected TooLarge, got {other:?}"),
+        Err(SolveError::OverBudget { method, cost, .. }) => {
+            assert_eq!(method, Method::Exact);
+            assert!(cost.bytes > Budget::default().bytes, "{cost:?}");
+        }
+        other => panic!("expected OverBudget, got {other:?}"),
     }
-    // Within the state limit but past the work limit.
-    let mut sc = rata_core::scenario::emergency_response();
-    sc.tasks.push(sc.tasks[0].clone());
-    sc.tasks[2].name = "task-3".into();
-    for s in &mut sc.species {
-        s.count = 2000;
+    // Every method, with a budget too small for any of them.
+    let tight = Options {
+        budget: Budget {
+            seconds: 1e-9,
+            bytes: 1.0,
+        },
+        ..Options::default()
+    };
+    for method in Method::ALL {
+        let e =
+            solvers::solve(&rata_core::scenario::emergency_response(), method, &tight).unwrap_err();
+        assert!(
+            matches!(e, SolveError::OverBudget { .. }),
+            "{method}: {e:?}"
+        );
+        assert!(e.to_string().contains("beyond the budget of"), "{e}");
     }
-    assert!(matches!(
-        solvers::solve(&sc, Method::Exact, &Options::default()),
-        Err(SolveError::TooMuchWork { .. })
-    ));
+    // The command: exit 1 and the estimate.
+    let path = rata_tests::scenario_path("swarm-100x5x3.toml");
+    let out = rata_tests::rata(&[
+        "solve",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--method",
+        "exact",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("exact is estimated to take"), "{err}");
+    assert!(
+        err.contains("beyond the budget of 60.0 s and 4.3 GB (--max-seconds, --max-memory-gb)"),
+        "{err}"
+    );
+    let est = rata_tests::rata_json(&[
+        "solve",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--method",
+        "exact",
+        "--estimate",
+        "--json",
+    ]);
+    assert!(est["seconds"].as_f64().unwrap() > 60.0);
 }

@@ -113,7 +113,7 @@ fn validate(a: &Args) -> Result<(u64, Knowledge, Duration), String> {
     {
         return Err(format!(
             "--join-timeout: must be more than 0 and at most a day (86400 s), got {}",
-            a.join_timeout
+            rata_core::scenario::show(a.join_timeout)
         ));
     }
     if a.bid_delay_ms > MAX_DURATION.as_millis() as u64 {

@@ -21,6 +21,8 @@ pub struct Args {
     /// Do not clamp sampled traits at 0
     #[arg(long)]
     no_clamp: bool,
+    #[command(flatten)]
+    budget: input::BudgetArgs,
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
@@ -29,6 +31,20 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let scenario = input::scenario(a.scenario.as_deref())?;
     let x = input::assignment(&a.assignment, &scenario)?;
+    if a.samples == 0 {
+        return Err(Failure::BadInput(
+            "--samples: must be at least 1, got 0".into(),
+        ));
+    }
+    let cost = rata_core::solvers::cost::monte_carlo(&scenario, a.samples);
+    let budget = a.budget.budget()?;
+    if !cost.fits(&budget) {
+        return Err(Failure::Runtime(format!(
+            "monte carlo of {} samples is estimated to take {cost}, beyond the budget of {} (--max-seconds)",
+            a.samples,
+            rata_core::solvers::cost::show_seconds(budget.seconds)
+        )));
+    }
     let analytic: Vec<f64> = assignment_log_success(&scenario, &x)
         .iter()
         .map(|l| l.exp())

@@ -2,6 +2,7 @@
 
 use crate::Failure;
 use rata_core::scenario::{self, Instance};
+use rata_core::solvers::cost::Budget;
 use rata_core::solvers::{DEFAULT_LAMBDA, Options};
 use rata_core::{Assignment, Scenario};
 use std::path::Path;
@@ -38,9 +39,44 @@ pub struct SolverArgs {
     /// Seed of random and of relaxed's starting points
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Starting points of relaxed's multi-start search
+    /// Starting points of relaxed's multi-start search (at most 10000)
     #[arg(long, default_value_t = 20)]
     starts: usize,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+}
+
+/// How much a computation may be estimated to take before it is refused.
+#[derive(clap::Args)]
+pub struct BudgetArgs {
+    /// Refuse a computation estimated to take longer (seconds)
+    #[arg(long, default_value_t = 60.0)]
+    max_seconds: f64,
+    /// Refuse a computation estimated to need more memory (GiB)
+    #[arg(long, default_value_t = 4.0)]
+    max_memory_gb: f64,
+}
+
+impl BudgetArgs {
+    pub fn budget(&self) -> Result<Budget, Failure> {
+        let ok = |v: f64, most: f64| v.is_finite() && v > 0.0 && v <= most;
+        if !ok(self.max_seconds, 1e9) {
+            return Err(Failure::BadInput(format!(
+                "--max-seconds: must be more than 0 and at most 1e9, got {}",
+                rata_core::scenario::show(self.max_seconds)
+            )));
+        }
+        if !ok(self.max_memory_gb, 1e6) {
+            return Err(Failure::BadInput(format!(
+                "--max-memory-gb: must be more than 0 and at most 1e6, got {}",
+                rata_core::scenario::show(self.max_memory_gb)
+            )));
+        }
+        Ok(Budget {
+            seconds: self.max_seconds,
+            bytes: self.max_memory_gb * (1u64 << 30) as f64,
+        })
+    }
 }
 
 impl SolverArgs {
@@ -51,15 +87,17 @@ impl SolverArgs {
                 self.lambda
             )));
         }
-        if self.starts == 0 {
-            return Err(Failure::BadInput(
-                "--starts: must be at least 1, got 0".into(),
-            ));
+        if !(1..=10_000).contains(&self.starts) {
+            return Err(Failure::BadInput(format!(
+                "--starts: must be at least 1 and at most 10000, got {}",
+                self.starts
+            )));
         }
         Ok(Options {
             lambda: self.lambda,
             seed: self.seed,
             starts: self.starts,
+            budget: self.budget.budget()?,
         })
     }
 }

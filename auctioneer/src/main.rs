@@ -51,9 +51,13 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Clean => {
             let c = rata_core::transport::ipc::cleanup_stale();
+            let plural =
+                |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
             println!(
-                "removed {} files of {} dead runs ({} dead nodes released); live runs untouched",
-                c.files, c.runs, c.dead_nodes
+                "removed {} of {} ({} released); live runs untouched",
+                plural(c.files, "file"),
+                plural(c.runs, "dead run"),
+                plural(c.dead_nodes, "dead node")
             );
             Ok(())
         }

@@ -103,7 +103,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
     if !(a.register_timeout.is_finite() && a.register_timeout > 0.0 && a.register_timeout <= day) {
         return Err(bad(format!(
             "--register-timeout: must be more than 0 and at most a day (86400 s), got {}",
-            a.register_timeout
+            rata_core::scenario::show(a.register_timeout)
         )));
     }
     for (flag, ms, zero_ok) in [
@@ -154,6 +154,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
             }
         }
         Progress::AuctionStarted => eprintln!("rata: auction started"),
+        Progress::Referencing if config.with_optimum => {
+            eprintln!("rata: computing the references (Ctrl-C skips them)")
+        }
         _ => {}
     };
     let result = swarm::run(&config, &interrupted, &mut progress).map_err(|e| match e {

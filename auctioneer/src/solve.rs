@@ -13,6 +13,9 @@ pub struct Args {
     method: Method,
     #[command(flatten)]
     solver: input::SolverArgs,
+    /// Print the method's estimated time and memory (what the budget is checked against) and stop
+    #[arg(long)]
+    estimate: bool,
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
@@ -21,6 +24,18 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let scenario = input::scenario(a.scenario.as_deref())?;
     let options = a.solver.options()?;
+    if a.estimate {
+        let c = rata_core::solvers::cost::estimate(&scenario, a.method, &options);
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({"method": a.method.name(), "seconds": c.seconds, "bytes": c.bytes})
+            );
+        } else {
+            println!("{}: estimated {c}", a.method);
+        }
+        return Ok(());
+    }
     let t = Instant::now();
     let s = solvers::solve(&scenario, a.method, &options)
         .map_err(|e| Failure::Runtime(format!("{}: {e}", a.method)))?;

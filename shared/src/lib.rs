@@ -5,6 +5,7 @@
 pub mod bidding;
 pub mod coalition;
 pub mod fixed;
+pub mod fuzzing;
 pub mod model;
 pub mod montecarlo;
 pub mod normal;

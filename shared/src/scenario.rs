@@ -171,6 +171,16 @@ fn read(path: &Path) -> Result<String, ScenarioError> {
     Ok(text)
 }
 
+/// A number as an error message shows it: as written for ordinary magnitudes, in e
+/// notation for huge or tiny ones (1e300 rather than 301 digits).
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 /// Cuts every line of an error message to `MAX_ERROR_LINE` characters.
 pub fn shorten(message: &str) -> String {
     message
@@ -333,7 +343,10 @@ fn check_values(field: &str, values: &[f64], expected: usize) -> Result<(), Scen
 
 fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
     if !(v.is_finite() && v >= 0.0) {
-        return Err(invalid(field, format!("must be finite and >= 0, got {v}")));
+        return Err(invalid(
+            field,
+            format!("must be finite and >= 0, got {}", show(v)),
+        ));
     }
     if v > MAX_AGGREGATE {
         return Err(invalid(

@@ -418,6 +418,8 @@ fn run_processes(
             }
         }
     }
+    let pids: Vec<u32> = children.running.iter().flatten().map(Child::id).collect();
+    tracker.usage.watch_robots(&pids);
     let mut next_check = Instant::now();
     let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
         tracker.update(a);
@@ -556,6 +558,8 @@ impl Tracker<'_> {
         }
         if a.auction_started() && !self.started {
             self.started = true;
+            // Every robot is up and has the roster: a sample now, however short the run.
+            self.usage.sample();
             (self.progress)(Progress::AuctionStarted);
         }
     }

@@ -67,6 +67,21 @@ impl Bidders {
         }
     }
 
+    /// Whether these are robot ids of a swarm of `robots`, ascending, each once (a list
+    /// from the wire may say anything: the ids index every robot's data).
+    pub fn fits(&self, robots: usize) -> bool {
+        match self {
+            Bidders::List(ids) => {
+                ids.windows(2).all(|w| w[0] < w[1])
+                    && ids.last().is_none_or(|&i| (i as usize) < robots)
+            }
+            Bidders::Bits(bits) => {
+                bits.len() == robots.div_ceil(8)
+                    && (robots.is_multiple_of(8) || bits.last().is_none_or(|&b| b >> (robots % 8) == 0))
+            }
+        }
+    }
+
     /// The ids, ascending.
     pub fn ids(&self) -> Vec<u32> {
         match self {
@@ -229,6 +244,14 @@ mod tests {
         }
         assert_eq!(b.ids(), many);
         assert_eq!(few.ids(), vec![3, 900]);
+        assert!(b.fits(2000) && few.fits(2000));
+        assert!(!few.fits(900), "an id past the swarm");
+        assert!(!Bidders::List(vec![4, 3]).fits(10), "out of order");
+        assert!(
+            !Bidders::Bits(vec![0, 0b100]).fits(10),
+            "a bit past the swarm"
+        );
+        assert!(!Bidders::Bits(vec![0]).fits(10), "too short");
         assert!(few.contains(900) && !few.contains(4) && !b.contains(5000));
     }
 

@@ -281,7 +281,9 @@ impl Robot {
                 // The one clock read a state machine makes: a measurement, not a decision.
                 let computing = std::time::Instant::now();
                 let roster = self.roster.as_ref().expect("checked above");
-                if !slots.fits(roster.num_robots(), roster.num_tasks()) {
+                if !slots.fits(roster.num_robots(), roster.num_tasks())
+                    || !bidders.fits(roster.num_robots())
+                {
                     return self.rejected += 1;
                 }
                 if slots.0[me] == Slot::Gone.to_byte() {

@@ -8,10 +8,9 @@ use super::{Cancel, SolveError};
 use crate::model::Assignment;
 use std::cmp::Ordering;
 
-/// Lattice points at most (memory: about 8 * (tasks + 1) bytes each).
-pub const MAX_STATES: usize = 1 << 24;
-/// Elementary steps at most (about 3-5 ns each here).
-pub const MAX_WORK: f64 = 4e9;
+/// Lattice points at most: choices are stored as u32 indices. (What a solve may cost is
+/// the budget's business: see `cost`.)
+pub const MAX_STATES: usize = u32::MAX as usize;
 
 /// How per-task scores combine into an allocation's value; larger is better.
 pub trait Combine {
@@ -45,16 +44,9 @@ pub fn solve<C: Combine>(
 ) -> Result<Assignment, SolveError> {
     let too_large = || SolveError::TooLarge {
         states: counts.iter().map(|&c| c as f64 + 1.0).product(),
-        max_states: MAX_STATES,
     };
     let lattice = Lattice::new(counts, MAX_STATES).ok_or_else(too_large)?;
-    let work = work_estimate(&lattice, tasks, table_cost);
-    if work > MAX_WORK {
-        return Err(SolveError::TooMuchWork {
-            work,
-            max_work: MAX_WORK,
-        });
-    }
+    let _ = table_cost;
     let (n, s) = (lattice.size, counts.len());
     let mut x = vec![0u32; s];
 

@@ -1,6 +1,7 @@
 //! Centralized solvers. Each returns an integer assignment X with column sums <= counts.
 
 pub mod baselines;
+pub mod cost;
 pub mod dp;
 pub mod exact;
 pub mod greedy;
@@ -104,6 +105,8 @@ pub struct Options {
     pub seed: u64,
     /// Starting points of the relaxed method's multi-start search.
     pub starts: usize,
+    /// The most a solve may be estimated to cost (see `cost`).
+    pub budget: cost::Budget,
 }
 
 impl Default for Options {
@@ -112,20 +115,21 @@ impl Default for Options {
             lambda: DEFAULT_LAMBDA,
             seed: 0,
             starts: 20,
+            budget: cost::Budget::default(),
         }
     }
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum SolveError {
-    TooLarge {
-        states: f64,
-        max_states: usize,
+    /// Estimated beyond the budget: refused before it started.
+    OverBudget {
+        method: Method,
+        cost: cost::Cost,
+        budget: cost::Budget,
     },
-    TooMuchWork {
-        work: f64,
-        max_work: f64,
-    },
+    /// More robot-count vectors than the dynamic program can index.
+    TooLarge { states: f64 },
     /// Stopped from outside before it finished.
     Cancelled,
 }
@@ -133,14 +137,21 @@ pub enum SolveError {
 impl fmt::Display for SolveError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            SolveError::TooLarge { states, max_states } => write!(
+            SolveError::OverBudget {
+                method,
+                cost,
+                budget,
+            } => write!(
                 f,
-                "instance too large for the exact dynamic program: {states:.3e} robot-count vectors \
-                 (prod of count+1 over species), limit {max_states}"
+                "{method} is estimated to take {cost}, beyond the budget of {} and {} \
+                 (--max-seconds, --max-memory-gb)",
+                cost::show_seconds(budget.seconds),
+                cost::show_bytes(budget.bytes)
             ),
-            SolveError::TooMuchWork { work, max_work } => write!(
+            SolveError::TooLarge { states } => write!(
                 f,
-                "instance too large for the exact dynamic program: about {work:.3e} steps, limit {max_work:.1e}"
+                "instance too large for the exact dynamic program: {states:.3e} robot-count \
+                 vectors (prod of count+1 over species), at most 2^32"
             ),
             SolveError::Cancelled => write!(f, "cancelled"),
         }
@@ -189,6 +200,14 @@ pub fn solve_with(
     options: &Options,
     cancel: &Cancel,
 ) -> Result<Solution, SolveError> {
+    let cost = cost::estimate(scenario, method, options);
+    if !cost.fits(&options.budget) {
+        return Err(SolveError::OverBudget {
+            method,
+            cost,
+            budget: options.budget,
+        });
+    }
     let greedy = |stages| {
         let roster = crate::coalition::Roster::prior(scenario);
         let n = roster.num_robots();

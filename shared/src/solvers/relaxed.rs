@@ -9,7 +9,8 @@ use rand::{RngExt, SeedableRng};
 
 /// Keeps the relaxation smooth where a coalition is (nearly) empty.
 const VARIANCE_FLOOR: f64 = 1e-9;
-const MAX_EVALUATIONS: usize = 400;
+/// Evaluations of the objective per start at most.
+pub const MAX_EVALUATIONS: usize = 400;
 
 struct Relaxation<'a> {
     scenario: &'a Scenario,

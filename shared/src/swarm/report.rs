@@ -141,6 +141,9 @@ impl Latency {
     }
 }
 
+/// The stop reason of a run interrupted while its references were computed.
+pub const REFERENCES_STOPPED: &str = "interrupted while computing the references";
+
 /// How the run ended, for its exit status.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -224,7 +227,7 @@ impl SwarmReport {
         let min_log = min_log(&board.task_log_success);
         let took_part = outcome.registered;
         let left = outcome.slots.iter().filter(|s| **s != Slot::Gone).count();
-        let verdict = match &outcome.stopped {
+        let mut verdict = match &outcome.stopped {
             Some(reason) => Verdict::Stopped(reason.clone()),
             None if took_part == 0 => Verdict::NoRobots,
             None if left == 0 => Verdict::AllDropped,
@@ -237,10 +240,22 @@ impl SwarmReport {
             .flatten();
         let optimum = compare.then(|| optimum(sc, cancel)).flatten();
         let reference_done = Instant::now();
+        if compare && cancel.is_set() {
+            // Stopped while the references were computed: what they had is dropped.
+            verdict = Verdict::Stopped(REFERENCES_STOPPED.into());
+        }
+        let (greedy, optimum) = match verdict {
+            Verdict::Complete => (greedy, optimum),
+            _ => (None, None),
+        };
         let ratio = optimum
             .as_ref()
             .filter(|o| o.min_success > 0.0)
             .map(|o| min_log.exp() / o.min_success);
+        let stopped = match &verdict {
+            Verdict::Stopped(reason) => Some(reason.clone()),
+            _ => None,
+        };
         SwarmReport {
             scenario: sc.name.clone(),
             transport: config.transport.name().into(),
@@ -263,7 +278,7 @@ impl SwarmReport {
             dropped: outcome.dropped.clone(),
             rejected_messages: outcome.rejected.clone(),
             ignored_messages: outcome.ignored.clone(),
-            stopped: outcome.stopped.clone(),
+            stopped,
             timings: Timings {
                 startup_s: secs(Some(started), outcome.registered_at),
                 auction_s: secs(outcome.first_round_at, outcome.final_at),

@@ -1,6 +1,9 @@
 //! What a run costs the machine: peak shared memory (the growth of /dev/shm's used space
-//! while the run lives, sampled), CPU seconds and peak resident memory of the auctioneer
-//! (this process) and of its robots (the reaped children: the largest one's peak).
+//! while the run lives, sampled), CPU seconds of the auctioneer (this process) and of its
+//! robots (the reaped children), and peak resident memory of the auctioneer and of a robot
+//! (the largest high-water mark of three robots, the first, middle and last, read from
+//! /proc while they live: a child's own accounting counts its parent's memory when it was
+//! spawned by vfork).
 
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -18,7 +21,7 @@ pub struct Usage {
     pub robots_cpu_s: f64,
     /// Peak resident memory of this process (MB; over its whole life).
     pub auctioneer_peak_rss_mb: f64,
-    /// Peak resident memory of the largest robot process reaped (MB; 0 with threads).
+    /// Peak resident memory of a robot process (MB; 0 with threads).
     pub robot_peak_rss_mb: f64,
 }
 
@@ -58,6 +61,15 @@ pub struct Watch {
     next: Instant,
     self_cpu: f64,
     children_cpu: f64,
+    robots: Vec<u32>,
+    robot_peak_kb: u64,
+}
+
+/// A process's peak resident set (VmHWM), in kB.
+fn high_water_kb(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 impl Watch {
@@ -68,12 +80,26 @@ impl Watch {
             next: Instant::now(),
             self_cpu: rusage(libc::RUSAGE_SELF).cpu_s,
             children_cpu: rusage(libc::RUSAGE_CHILDREN).cpu_s,
+            robots: Vec::new(),
+            robot_peak_kb: 0,
         }
+    }
+
+    /// The robot processes to sample (their process ids, in robot order).
+    pub fn watch_robots(&mut self, pids: &[u32]) {
+        let picks = [0, pids.len() / 2, pids.len().saturating_sub(1)];
+        self.robots = picks.iter().filter_map(|&i| pids.get(i).copied()).collect();
+        self.robots.dedup();
     }
 
     pub fn sample(&mut self) {
         if let (Some(base), Some(now)) = (self.base_shm, shm_used()) {
             self.peak_shm = self.peak_shm.max(now.saturating_sub(base));
+        }
+        for &pid in &self.robots {
+            if let Some(kb) = high_water_kb(pid) {
+                self.robot_peak_kb = self.robot_peak_kb.max(kb);
+            }
         }
     }
 
@@ -93,7 +119,7 @@ impl Watch {
             auctioneer_cpu_s: me.cpu_s - self.self_cpu,
             robots_cpu_s: kids.cpu_s - self.children_cpu,
             auctioneer_peak_rss_mb: me.maxrss_mb,
-            robot_peak_rss_mb: kids.maxrss_mb,
+            robot_peak_rss_mb: self.robot_peak_kb as f64 * 1024.0 / 1e6,
         }
     }
 }

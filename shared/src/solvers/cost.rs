@@ -1,0 +1,165 @@
+//! What a solver will cost before it runs: an estimate of its time and memory from the
+//! scenario's dimensions, each method's model calibrated on this machine (README: the
+//! estimates beside measured times). A solve whose estimate exceeds the budget is refused
+//! with the estimate, rather than started and left running for hours.
+
+use super::Method;
+use super::dp;
+use super::lattice::Lattice;
+use crate::model::Scenario;
+use std::fmt;
+
+/// Estimated seconds and bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cost {
+    pub seconds: f64,
+    pub bytes: f64,
+}
+
+/// The most a solve may be estimated to take.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    pub seconds: f64,
+    pub bytes: f64,
+}
+
+impl Default for Budget {
+    /// A minute and 4 GiB: what an interactive command should take before it asks.
+    fn default() -> Self {
+        Budget {
+            seconds: 60.0,
+            bytes: 4.0 * (1u64 << 30) as f64,
+        }
+    }
+}
+
+impl Cost {
+    pub fn fits(&self, budget: &Budget) -> bool {
+        self.seconds <= budget.seconds && self.bytes <= budget.bytes
+    }
+}
+
+/// Seconds and bytes the way a person reads them.
+pub fn show_seconds(s: f64) -> String {
+    match s {
+        s if s < 1e-3 => format!("{:.0} us", s * 1e6),
+        s if s < 1.0 => format!("{:.1} ms", s * 1e3),
+        s if s < 3600.0 => format!("{s:.1} s"),
+        s if s < 86400.0 * 365.0 => format!("{:.1} h", s / 3600.0),
+        s => format!("{:.1e} years", s / (86400.0 * 365.0)),
+    }
+}
+
+pub fn show_bytes(b: f64) -> String {
+    match b {
+        b if b < 1e6 => format!("{:.0} kB", b / 1e3),
+        b if b < 1e9 => format!("{:.0} MB", b / 1e6),
+        b => format!("{:.1} GB", b / 1e9),
+    }
+}
+
+impl fmt::Display for Cost {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} and {}",
+            show_seconds(self.seconds),
+            show_bytes(self.bytes)
+        )
+    }
+}
+
+/// Nanoseconds of one step of the dynamic program (a pair x <= r visited); a wider value
+/// (leximin over more tasks) costs a little more per step. Fitted on this machine.
+fn dp_step_ns(width: usize) -> f64 {
+    2.5 + 0.5 * width as f64
+}
+
+/// The dynamic program over robot-count vectors (exact's, the baselines'), for a value of
+/// `width` numbers per task.
+fn dynamic_program(scenario: &Scenario, width: usize) -> Cost {
+    let counts = scenario.counts();
+    let tasks = scenario.num_tasks();
+    let states: f64 = counts.iter().map(|&c| c as f64 + 1.0).product();
+    let table_cost = (scenario.num_species() * scenario.num_traits()) as f64;
+    let work = match Lattice::new(&counts, usize::MAX >> 8) {
+        Some(lattice) => dp::work_estimate(&lattice, tasks, table_cost),
+        None => f64::INFINITY,
+    };
+    // Per state: the score table (a value per task), every task's values (up to `width`
+    // numbers each) and its choices.
+    let per_state = tasks as f64 * (8.0 + 8.0 * width as f64 + 4.0);
+    Cost {
+        seconds: 1e-3 + work * dp_step_ns(width) * 1e-9,
+        bytes: states * per_state,
+    }
+}
+
+/// The auction's rule run centrally over prior beliefs (species are the classes): growth
+/// rounds placing one robot per task each (between one and min(species, tasks) a round:
+/// the geometric middle is taken) with a bidder per species, then exchange rounds with a
+/// bidder per species and slot, each bid costing its moves and swaps, each round a pass
+/// over the robots.
+fn greedy(scenario: &Scenario) -> Cost {
+    let (n, s, m, u) = (
+        scenario.num_robots() as f64,
+        scenario.num_species() as f64,
+        scenario.num_tasks() as f64,
+        scenario.num_traits() as f64,
+    );
+    let log_phi = 60e-9;
+    let growth_rounds = n / s.min(m).sqrt();
+    let growth = growth_rounds * (s * m * u * log_phi + n * 5e-9);
+    let bidders = (s * (m + 1.0)).min(n);
+    let exchange_rounds = 0.05 * n + 10.0;
+    let per_bid = 2.0 * (m + 1.0) * u * log_phi + bidders * 2.0 * u * 15e-9;
+    let exchange = exchange_rounds * (bidders * per_bid + n * 5e-9);
+    Cost {
+        seconds: 1e-4 + growth + exchange,
+        bytes: 1e6 + n * (64.0 + 8.0 * m) + s * u * 64.0,
+    }
+}
+
+/// The relaxation: every start runs SQP for up to `MAX_EVALUATIONS` evaluations (about
+/// 250 on average: most converge earlier), each dominated by its least-squares subproblem,
+/// cubic in the variables (tasks x species).
+fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
+    let vars = (scenario.num_tasks() * scenario.num_species()) as f64;
+    let per_eval = 1.0e-6
+        + 7.7e-10 * vars.powi(3)
+        + (scenario.num_tasks() * scenario.num_species() * scenario.num_traits()) as f64 * 60e-9;
+    let evaluations = (super::relaxed::MAX_EVALUATIONS as f64).min(250.0);
+    Cost {
+        seconds: starts as f64 * evaluations * per_eval,
+        bytes: 1e6 + 8.0 * vars * vars * 4.0,
+    }
+}
+
+/// Estimated cost of solving `scenario` by `method`.
+pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
+    match method {
+        Method::Exact => dynamic_program(scenario, scenario.num_tasks()),
+        Method::RiskNeutral | Method::RiskAverse => dynamic_program(scenario, 1),
+        Method::Greedy | Method::GreedyGrowth | Method::GreedyMoves => greedy(scenario),
+        Method::Relaxed => relaxed(scenario, options.starts),
+        Method::Random => Cost {
+            seconds: 1e-6 + scenario.num_robots() as f64 * 20e-9,
+            bytes: 1e4,
+        },
+    }
+}
+
+/// A Monte Carlo evaluation: per sample, a normal draw per trait per robot (independent
+/// model) or per species in a task (correlated).
+pub fn monte_carlo(scenario: &Scenario, samples: u64) -> Cost {
+    let draws_per_sample = match scenario.variance_model {
+        crate::model::VarianceModel::Independent => scenario.num_robots() as f64,
+        crate::model::VarianceModel::Correlated => {
+            (scenario.num_species() * scenario.num_tasks()) as f64
+        }
+    } * scenario.num_traits() as f64;
+    Cost {
+        seconds: samples as f64 * (draws_per_sample * 12e-9 + scenario.num_tasks() as f64 * 5e-9),
+        bytes: 1e6,
+    }
+}
