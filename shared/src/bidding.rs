@@ -7,7 +7,7 @@
 //! the one or two tasks it touches: that is what keeps every step here cheap.
 
 use crate::coalition::{Board, Roster, Slot, SwapBounds, representatives};
-use crate::objective::{Leximin, cmp_sorted, rank};
+use crate::objective::{cmp_sorted, rank};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 
@@ -118,11 +118,19 @@ impl Change {
 
     /// The allocation's sorted task log-successes after this change.
     pub fn leximin(&self, board: &Board) -> Vec<f64> {
-        let mut values = board.task_log_success.clone();
+        let mut values = Vec::new();
+        self.leximin_into(board, &mut values);
+        values
+    }
+
+    /// Same, into `values` (a search reuses one buffer for thousands of candidates).
+    pub fn leximin_into(&self, board: &Board, values: &mut Vec<f64>) {
+        values.clear();
+        values.extend(board.task_log_success.iter().map(|&x| rank(x)));
         for (m, v) in self.entries() {
-            values[m] = v;
+            values[m] = rank(v);
         }
-        Leximin::new(&values).0
+        values.sort_unstable_by(f64::total_cmp);
     }
 }
 
@@ -275,6 +283,7 @@ pub fn best_bids(
         // far is evaluated exactly.
         let bounds = SwapBounds::new(roster, board, me);
         let values = &board.task_log_success;
+        let mut scratch = Vec::with_capacity(values.len());
         for &j in partners {
             let (j, there) = (j as usize, board.slots[j as usize]);
             if there == here || roster.interchangeable(me, j) {
@@ -310,11 +319,14 @@ pub fn best_bids(
             let bound = Change {
                 tasks: [first, bound_of(false)],
             };
-            if !bound.improves(board)
-                || (best.len() == k
-                    && cmp_sorted(&bound.leximin(board), &best[k - 1].1) != Ordering::Greater)
-            {
+            if !bound.improves(board) {
                 continue;
+            }
+            if best.len() == k {
+                bound.leximin_into(board, &mut scratch);
+                if cmp_sorted(&scratch, &best[k - 1].1) != Ordering::Greater {
+                    continue;
+                }
             }
             let exact = |slot: Slot, out: usize, into: usize| {
                 slot.task().map(|m| {
@@ -366,14 +378,17 @@ pub fn bidders(roster: &Roster, board: &Board, phase: Phase) -> Vec<u32> {
 /// The awards of a round. Bids best first (ties to the lower robot id); each is taken again
 /// on the board as the awards before it left it, and accepted if its robots have not moved
 /// this round and it still improves the allocation there. Every award is a strict
-/// improvement, so the auction ends; several per round keep the rounds few.
+/// improvement, so the auction ends; several per round keep the rounds few. In growth, a
+/// round awards each task at most once: a second join to a task already grown this round
+/// would be ranked by a value computed before the first, and would pile robots onto one
+/// task while the bids for others wait.
 pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid]) -> Vec<Bid> {
     let mut order: Vec<&Bid> = bids.iter().collect();
     order.sort_by(|a, b| cmp_sorted(&b.value, &a.value).then(a.robot.cmp(&b.robot)));
     let mut working = board.clone();
     let mut moved = vec![false; board.slots.len()];
     let mut touched = vec![false; board.coalitions.len()];
-    let disjoint = phase == Phase::Growth && std::env::var_os("RATA_PILEUP").is_none();
+    let disjoint = phase == Phase::Growth;
     let mut awards = Vec::new();
     for bid in order {
         if bid.robots().any(|r| moved[r as usize]) {

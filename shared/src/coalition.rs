@@ -520,10 +520,12 @@ impl SwapSide {
             if var <= 4.0 * err {
                 return None;
             }
-            let sd = var.sqrt();
+            // One division: z = num / sd and the allowance (err + |num| err / var) / sd,
+            // both from 1/sd (its rounding is inside the allowance's z term).
+            let inv_sd = 1.0 / var.sqrt();
             let num = c + self.sign * b[u];
-            let z = num / sd;
-            let dz = (err + num.abs() * err / var) / sd + z.abs() * 1e-14;
+            let z = num * inv_sd;
+            let dz = err * (1.0 + num.abs() * inv_sd * inv_sd) * inv_sd + z.abs() * 1e-14;
             let rise = t.slope * (z - t.z + dz);
             total +=
                 (t.value + rise + BOUND_SLACK * (t.value.abs() + rise.abs()) + 1e-300).min(0.0);

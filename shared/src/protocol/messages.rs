@@ -77,7 +77,8 @@ impl Bidders {
             }
             Bidders::Bits(bits) => {
                 bits.len() == robots.div_ceil(8)
-                    && (robots.is_multiple_of(8) || bits.last().is_none_or(|&b| b >> (robots % 8) == 0))
+                    && (robots.is_multiple_of(8)
+                        || bits.last().is_none_or(|&b| b >> (robots % 8) == 0))
             }
         }
     }

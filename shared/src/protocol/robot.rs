@@ -55,6 +55,8 @@ pub struct Robot {
     outbox: VecDeque<Report>,
     next_register: Option<Instant>,
     register_every: Duration,
+    /// Whether we were asked to bid yet.
+    has_bid: bool,
     /// Messages refused: not ours, another run or version, forged, undecodable, of the
     /// wrong shape. (Rounds we are not asked in are ignored, not refused.)
     pub rejected: u64,
@@ -83,6 +85,7 @@ impl Robot {
             outbox: VecDeque::new(),
             next_register: Some(now),
             register_every: REGISTER_REPEAT,
+            has_bid: false,
             rejected: 0,
         };
         r.handle_timeout(now);
@@ -173,12 +176,21 @@ impl Robot {
             Ok(h) if h.sender == AUCTIONEER => {}
             _ => return self.rejected += 1,
         }
-        // A round we are not asked in is none of our business: skip it unread.
-        if let Some(AnnouncementHead::Round { bidders, .. }) =
-            wire::peek_body::<AnnouncementHead>(bytes)
-            && !bidders.contains(self.id)
-        {
-            return;
+        match wire::peek_body::<AnnouncementHead>(bytes) {
+            // A round we are not asked in is none of our business: skip it unread.
+            Some(AnnouncementHead::Round { bidders, .. }) if !bidders.contains(self.id) => {
+                return;
+            }
+            // The start resent for a robot that missed it: a run has one roster, and we
+            // have it. Decoding it again costs a millisecond per thousand robots, paid by
+            // every robot that drains it; authenticate it only.
+            Some(AnnouncementHead::Start) if self.roster.is_some() => {
+                return match wire::authenticate(bytes, &self.keys.announcements) {
+                    Ok(_) => self.confirm_again(),
+                    Err(_) => self.rejected += 1,
+                };
+            }
+            _ => {}
         }
         match wire::open::<Announcement>(bytes, &self.keys.announcements) {
             Ok(a) => self.handle(now, a),
@@ -236,14 +248,20 @@ impl Robot {
         &self.board.as_ref().expect("just set").0
     }
 
+    /// A start came again: our confirmation may have been lost, so confirm again, unless
+    /// we have bid already (the auction has begun; a confirmation is of no use).
+    fn confirm_again(&mut self) {
+        if !self.has_bid {
+            self.outbox.push_back(Report::Ready);
+        }
+    }
+
     fn handle(&mut self, now: Instant, announcement: Announcement) {
         let me = self.id as usize;
         match announcement {
             Announcement::Start { roster } => {
                 if self.roster.is_some() {
-                    // Resent (our confirmation may have been lost): confirm again.
-                    self.outbox.push_back(Report::Ready);
-                    return;
+                    return self.confirm_again();
                 }
                 let admitted = me < roster.num_robots() && *roster.belief(me) == self.belief;
                 if !admitted {
@@ -301,6 +319,7 @@ impl Robot {
                     _ => Vec::new(),
                 };
                 let bids = best_bids(roster, board, me, phase, &partners, bids_per_robot(phase));
+                self.has_bid = true;
                 let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
                     round,

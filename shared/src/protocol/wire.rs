@@ -240,9 +240,8 @@ pub fn peek_body<T: DeserializeOwned>(bytes: &[u8]) -> Option<T> {
         .map(|(v, _)| v)
 }
 
-/// Authenticates the frame with `key` and decodes the whole message; trailing bytes make
-/// it undecodable.
-pub fn open<T: DeserializeOwned>(bytes: &[u8], key: &Key) -> Result<T, FrameError> {
+/// Checks the frame's tag with `key`, decoding nothing; the end of its body.
+pub fn authenticate(bytes: &[u8], key: &Key) -> Result<usize, FrameError> {
     if bytes.len() < HEADER_LEN + TAG_LEN {
         return Err(FrameError::Malformed);
     }
@@ -255,6 +254,13 @@ pub fn open<T: DeserializeOwned>(bytes: &[u8], key: &Key) -> Result<T, FrameErro
     if expected != blake3::Hash::from(got) {
         return Err(FrameError::Unauthenticated);
     }
+    Ok(body_end)
+}
+
+/// Authenticates the frame with `key` and decodes the whole message; trailing bytes make
+/// it undecodable.
+pub fn open<T: DeserializeOwned>(bytes: &[u8], key: &Key) -> Result<T, FrameError> {
+    let body_end = authenticate(bytes, key)?;
     match bincode::serde::decode_from_slice(&bytes[HEADER_LEN..body_end], config()) {
         Ok((message, used)) if HEADER_LEN + used == body_end => Ok(message),
         _ => Err(FrameError::Undecodable),
