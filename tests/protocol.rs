@@ -608,7 +608,7 @@ fn a_round_whose_bidders_are_not_robots_of_the_swarm_is_refused() {
 }
 
 #[test]
-fn a_resent_start_is_authenticated_not_decoded_and_confirmed_only_before_bidding() {
+fn a_resent_start_is_authenticated_not_decoded_nor_answered() {
     let mut s = Swarm::new(vec![], Stages::ALL);
     let mut r = s.robots.remove(0);
     let roster = rata_core::coalition::Roster::prior(&scenario::emergency_response());
@@ -618,9 +618,10 @@ fn a_resent_start_is_authenticated_not_decoded_and_confirmed_only_before_bidding
     };
     r.handle_bytes(s.now, &start);
     assert!(matches!(reports(&mut r).last(), Some(Report::Ready)));
-    // Resent for a robot that missed it: confirmed again, since ours may have been lost.
+    // Resent for a robot that missed it: we confirmed already, and a thousand robots
+    // confirming again would answer one request with a thousand reports.
     r.handle_bytes(s.now, &start);
-    assert_eq!(reports(&mut r), vec![Report::Ready]);
+    assert_eq!((reports(&mut r), r.rejected), (vec![], 0));
     // A run has one roster and we hold it: a resent start is authenticated, not decoded
     // again (at 1000 robots with their own beliefs, decoding it cost every woken robot a
     // millisecond). A signed frame of the start's variant and any body is taken as it.
@@ -631,21 +632,9 @@ fn a_resent_start_is_authenticated_not_decoded_and_confirmed_only_before_bidding
     };
     let other_body = wire::encode(&(0u8, 1u8, 2u8), header, &secret().announcements());
     r.handle_bytes(s.now, &other_body);
-    assert_eq!((reports(&mut r), r.rejected), (vec![Report::Ready], 0));
+    assert_eq!((reports(&mut r), r.rejected), (vec![], 0));
     let forged = wire::encode(&(0u8, 1u8, 2u8), header, &secret().robot(0));
     r.handle_bytes(s.now, &forged);
     assert_eq!((reports(&mut r), r.rejected), (vec![], 1));
-    // Once it has bid, the auction has begun: no confirmation is of use.
-    r.handle_bytes(
-        s.now,
-        &announce(&Announcement::Round {
-            round: 1,
-            phase: Phase::Growth,
-            bidders: Bidders::new(&[0], 15),
-            slots: Slots::encode(&[Slot::Out; 15]),
-        }),
-    );
-    assert!(matches!(reports(&mut r)[..], [Report::Bid { .. }]));
-    r.handle_bytes(s.now, &start);
-    assert_eq!((reports(&mut r), r.rejected), (vec![], 1));
+    assert!(r.exit().is_none());
 }

@@ -55,8 +55,6 @@ pub struct Robot {
     outbox: VecDeque<Report>,
     next_register: Option<Instant>,
     register_every: Duration,
-    /// Whether we were asked to bid yet.
-    has_bid: bool,
     /// Messages refused: not ours, another run or version, forged, undecodable, of the
     /// wrong shape. (Rounds we are not asked in are ignored, not refused.)
     pub rejected: u64,
@@ -85,7 +83,6 @@ impl Robot {
             outbox: VecDeque::new(),
             next_register: Some(now),
             register_every: REGISTER_REPEAT,
-            has_bid: false,
             rejected: 0,
         };
         r.handle_timeout(now);
@@ -182,13 +179,15 @@ impl Robot {
                 return;
             }
             // The start resent for a robot that missed it: a run has one roster, and we
-            // have it. Decoding it again costs a millisecond per thousand robots, paid by
-            // every robot that drains it; authenticate it only.
+            // have it and confirmed it. Decoding it again costs a millisecond per thousand
+            // robots, paid by every robot that drains it, and a confirmation from each
+            // would answer one robot's request with a thousand reports: authenticate it
+            // only (a forgery is still counted).
             Some(AnnouncementHead::Start) if self.roster.is_some() => {
-                return match wire::authenticate(bytes, &self.keys.announcements) {
-                    Ok(_) => self.confirm_again(),
-                    Err(_) => self.rejected += 1,
-                };
+                if wire::authenticate(bytes, &self.keys.announcements).is_err() {
+                    self.rejected += 1;
+                }
+                return;
             }
             _ => {}
         }
@@ -248,20 +247,12 @@ impl Robot {
         &self.board.as_ref().expect("just set").0
     }
 
-    /// A start came again: our confirmation may have been lost, so confirm again, unless
-    /// we have bid already (the auction has begun; a confirmation is of no use).
-    fn confirm_again(&mut self) {
-        if !self.has_bid {
-            self.outbox.push_back(Report::Ready);
-        }
-    }
-
     fn handle(&mut self, now: Instant, announcement: Announcement) {
         let me = self.id as usize;
         match announcement {
             Announcement::Start { roster } => {
                 if self.roster.is_some() {
-                    return self.confirm_again();
+                    return; // resent for another robot (see handle_bytes)
                 }
                 let admitted = me < roster.num_robots() && *roster.belief(me) == self.belief;
                 if !admitted {
@@ -319,7 +310,6 @@ impl Robot {
                     _ => Vec::new(),
                 };
                 let bids = best_bids(roster, board, me, phase, &partners, bids_per_robot(phase));
-                self.has_bid = true;
                 let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
                     round,
