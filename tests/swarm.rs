@@ -577,6 +577,25 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     }
     let mut w = rata_tests::spawn_command(cmd);
     w.wait_for("auction started", RUN_LIMIT);
+    // The auctioneer raised its soft limit to the hard one, and holds no more descriptors
+    // than it estimated (running out mid-run fails silently inside iceoryx2).
+    let auctioneer = w.child.id();
+    let fds = std::fs::read_dir(format!("/proc/{auctioneer}/fd")).map_or(0, |d| d.count());
+    let needed = rata_core::transport::ipc::files_needed(500) as usize;
+    assert!(
+        fds > 4000 && fds <= needed,
+        "{fds} descriptors, {needed} estimated"
+    );
+    let limits = std::fs::read_to_string(format!("/proc/{auctioneer}/limits")).unwrap();
+    let open_files: Vec<&str> = limits
+        .lines()
+        .find(|l| l.starts_with("Max open files"))
+        .unwrap()
+        .split_whitespace()
+        .skip(3)
+        .take(2)
+        .collect();
+    assert_eq!(open_files[0], open_files[1], "soft limit = hard limit");
     // A robot holds its own descriptors only, none of the auctioneer's (thousands).
     if let Some(pid) = rata_tests::robot_process(&run, 499) {
         let fds = std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count());
@@ -598,6 +617,33 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     .unwrap();
     assert_eq!(v["assignment"], json!(central.assignment.rows()));
     assert_nothing_left(&run);
+}
+
+#[test]
+fn a_hard_limit_too_low_for_the_swarm_is_refused_with_the_number_needed() {
+    let mut cmd = std::process::Command::new(bin("rata"));
+    cmd.args(["run", "--scenario"])
+        .arg(scenario_path("swarm-500x5x3.toml"))
+        .args(["--no-optimum", "--json"]);
+    // SAFETY: setrlimit between fork and exec is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            let l = libc::rlimit {
+                rlim_cur: 2048,
+                rlim_max: 2048,
+            };
+            libc::setrlimit(libc::RLIMIT_NOFILE, &l);
+            Ok(())
+        });
+    }
+    let out = cmd.output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.stdout, b"");
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim(),
+        "error: 500 robots over iceoryx2: needs about 5006 open files, and the hard limit is \
+         2048 (raise it: ulimit -Hn, or /etc/security/limits.conf)"
+    );
 }
 
 fn w_stderr_tail(out: &str) -> String {

@@ -378,7 +378,7 @@ fn run_processes(
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
     let n = species.len() as u64;
-    runtime::raise_open_files(ipc::FILES_BASE + ipc::FILES_PER_ROBOT * n)
+    runtime::raise_open_files(ipc::files_needed(n))
         .map_err(|e| SwarmError::Run(format!("{n} robots over iceoryx2: {e}")))?;
     // Whatever dead runs left behind must not get in the way (or stay forever). Live runs,
     // this one's included (its lock comes first), are never touched.

@@ -69,10 +69,12 @@ pub const REPORT_GROUP: usize = 32;
 const LOAN_PATIENCE: Duration = Duration::from_secs(2);
 /// Shortest wait handed to iceoryx2.
 const MIN_WAIT: Duration = Duration::from_millis(1);
-/// Descriptors the auctioneer holds per robot (its connections, the robot's data segment,
-/// its wake service and notifier: measured 8 at 200 and at 2000 robots), and besides them.
-pub const FILES_PER_ROBOT: u64 = 9;
-pub const FILES_BASE: u64 = 256;
+/// Descriptors the auctioneer of `robots` robots holds at most: per robot its connections,
+/// the robot's data segment, its wake service and notifier (measured 9.4 per robot at 200,
+/// 1000 and 2000 robots: 18708 at 2000), and a few hundred besides.
+pub fn files_needed(robots: u64) -> u64 {
+    256 + robots * 19 / 2
+}
 
 type Ipc = ipc::Service;
 

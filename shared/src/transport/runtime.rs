@@ -266,8 +266,10 @@ pub fn has_lock(run: u64) -> bool {
     user_root().is_ok_and(|root| lock_path(&root, run).exists())
 }
 
-/// Raises this process's soft limit on open files towards the hard limit so that it holds
-/// at least `needed`; says how many it has, or why that is too few.
+/// Raises this process's soft limit on open files to the hard limit (the estimate of what
+/// a swarm holds is an estimate: running out of descriptors mid-run fails silently inside
+/// iceoryx2, as robots that are never woken), and checks it holds at least `needed`; says
+/// how many it has, or why that is too few.
 pub fn raise_open_files(needed: u64) -> Result<u64, String> {
     let mut limit = libc::rlimit {
         rlim_cur: 0,
@@ -278,9 +280,14 @@ pub fn raise_open_files(needed: u64) -> Result<u64, String> {
         if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) != 0 {
             return Err("cannot read the open-file limit".into());
         }
-        if limit.rlim_cur < needed && limit.rlim_cur < limit.rlim_max {
+        // An unlimited hard limit can't be the soft one (the kernel caps it at nr_open).
+        let target = match limit.rlim_max {
+            libc::RLIM_INFINITY => (2 * needed).max(1 << 16),
+            max => max,
+        };
+        if limit.rlim_cur < target {
             let raised = libc::rlimit {
-                rlim_cur: limit.rlim_max.min(needed.max(limit.rlim_cur)),
+                rlim_cur: target,
                 rlim_max: limit.rlim_max,
             };
             if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) == 0 {
