@@ -98,14 +98,7 @@ fn default_swarm_over_iceoryx2_allocates_the_papers_answer_and_cleans_up() {
     assert_eq!(v["greedy_agrees"], true);
     assert_eq!(v["robots"].as_array().unwrap().len(), 15);
     assert_eq!(v["dropped"], json!([]));
-    assert_eq!(v["rejected_messages"]["undecodable"], 0);
-    let rejected: u64 = v["rejected_messages"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|x| x.as_u64().unwrap())
-        .sum();
-    assert_eq!(rejected, 0, "{}", v["rejected_messages"]);
+    assert_eq!(total_rejected(&v), 0, "{}", v["rejected_messages"]);
     assert!(v["ground_truth"]["all_met"].is_boolean());
     assert!(v["latency_us"]["samples"].as_u64().unwrap() > 0);
     for k in ["startup_s", "auction_s", "total_s"] {
@@ -442,13 +435,7 @@ fn two_swarms_run_at_once_without_interference() {
     assert_eq!(vb["scenario"], "emergency-response-unit-variance");
     for v in [&va, &vb] {
         assert_eq!(v["greedy_agrees"], true);
-        let rejected: u64 = v["rejected_messages"]
-            .as_object()
-            .unwrap()
-            .values()
-            .map(|x| x.as_u64().unwrap())
-            .sum();
-        assert_eq!(rejected, 0);
+        assert_eq!(total_rejected(v), 0, "{}", v["rejected_messages"]);
         assert_eq!(v["dropped"], json!([]));
     }
     assert_nothing_left(&a);
@@ -644,6 +631,14 @@ fn a_hard_limit_too_low_for_the_swarm_is_refused_with_the_number_needed() {
         "error: 500 robots over iceoryx2: needs about 5006 open files, and the hard limit is \
          2048 (raise it: ulimit -Hn, or /etc/security/limits.conf)"
     );
+}
+
+/// Every message a run's report counts as rejected, of every kind.
+fn total_rejected(v: &Value) -> u64 {
+    let kinds = v["rejected_messages"]
+        .as_object()
+        .expect("rejected_messages");
+    kinds.values().map(|x| x.as_u64().unwrap()).sum()
 }
 
 fn w_stderr_tail(out: &str) -> String {
