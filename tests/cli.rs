@@ -204,3 +204,57 @@ fn ctrl_c_while_the_references_are_computed_stops_at_once() {
     assert!(v["greedy"].is_null() && v["optimum"].is_null());
     assert_eq!(v["robots"].as_array().unwrap().len(), 1000);
 }
+
+#[test]
+fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
+    // 100 robots: exact (thresholds) within the budget; greedy is at 0.98 of it.
+    let sc = scenario_path("swarm-100x5x3.toml");
+    let v = rata_json(&[
+        "solve",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--method",
+        "greedy",
+        "--json",
+    ]);
+    let optimum = v["optimum"]["min_log_success"].as_f64().unwrap();
+    assert!(
+        (optimum - -0.618_912_604_733_305).abs() < 1e-12,
+        "{optimum}"
+    );
+    let ratio = v["ratio_to_optimum"].as_f64().unwrap();
+    assert!((ratio - 0.979_998).abs() < 1e-5, "{ratio}");
+    assert!(v["bound"].is_null());
+
+    // 500 robots: beyond the budget, so the certified bound, and greedy's ratio to it.
+    let sc = scenario_path("swarm-500x5x3.toml");
+    let v = rata_json(&[
+        "solve",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--method",
+        "greedy",
+        "--json",
+    ]);
+    assert!(v["optimum"].is_null());
+    assert_eq!(v["bound"]["method"], "species prices");
+    let bound = v["bound"]["min_success"].as_f64().unwrap();
+    let (min, ratio) = (
+        v["min_success"].as_f64().unwrap(),
+        v["ratio_to_bound"].as_f64().unwrap(),
+    );
+    assert!(bound >= min && (ratio - min / bound).abs() < 1e-12);
+    assert!(
+        (bound - 0.9559).abs() < 1e-4 && (ratio - 0.9449).abs() < 1e-4,
+        "{bound} {ratio}"
+    );
+
+    // exact itself refuses there, and says what it can certify.
+    let out = rata(&["solve", "--scenario", sc.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("certified bound: the optimum's min success is at most 0.9559"),
+        "{err}"
+    );
+}

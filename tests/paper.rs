@@ -5,7 +5,7 @@
 use rata_core::montecarlo::simulate;
 use rata_core::objective::cmp_leximin;
 use rata_core::scenario::{self, Instance};
-use rata_core::solvers::{self, Method, Options};
+use rata_core::solvers::{self, Method, Options, exact};
 use rata_core::success::assignment_log_success;
 use rata_core::{Assignment, VarianceModel};
 use rata_tests::scenario_path;
@@ -77,6 +77,27 @@ fn exact_is_at_least_the_papers_risk_adaptive_on_every_instance() {
     }
     // A deterministic computation: 82 of 100 strictly better, the rest tie.
     assert_eq!(strictly_better, 82);
+}
+
+#[test]
+fn both_exact_routes_give_the_same_leximin_values_on_every_instance() {
+    let never = solvers::Cancel::never();
+    let mut by_route = [0, 0];
+    for inst in instances() {
+        let sc = &inst.scenario;
+        let dp = exact::by_dynamic_program(sc, &never).unwrap();
+        let th = exact::by_thresholds(sc, &never).unwrap();
+        let (mut a, mut b) = (
+            assignment_log_success(sc, &dp),
+            assignment_log_success(sc, &th),
+        );
+        a.sort_by(f64::total_cmp);
+        b.sort_by(f64::total_cmp);
+        assert_eq!(a, b, "{}", sc.name);
+        by_route[usize::from(exact::route(sc) == exact::Route::Thresholds)] += 1;
+    }
+    // The estimate sends every paper instance to thresholds (measured faster there too).
+    assert_eq!(by_route, [0, 100]);
 }
 
 /// Instances 35, 58 and 78 have a task with no positive requirement: an empty coalition

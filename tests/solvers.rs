@@ -3,7 +3,7 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rata_core::objective::cmp_leximin;
-use rata_core::solvers::{self, Method, Options, SolveError, baselines};
+use rata_core::solvers::{self, Method, Options, SolveError, baselines, bound, exact};
 use rata_core::success::assignment_log_success;
 use rata_core::{Assignment, Scenario, Species, Task, VarianceModel};
 use std::cmp::Ordering;
@@ -107,6 +107,16 @@ fn exact_and_baselines_equal_brute_force() {
                 Ordering::Equal,
                 "{sc:?}"
             );
+            // Both exact routes, whichever `exact` picked here.
+            let never = rata_core::solvers::Cancel::never();
+            for x in [
+                exact::by_dynamic_program(&sc, &never).unwrap(),
+                exact::by_thresholds(&sc, &never).unwrap(),
+            ] {
+                x.check(&sc).unwrap();
+                let got = assignment_log_success(&sc, &x);
+                assert_eq!(cmp_leximin(&got, &best), Ordering::Equal, "{sc:?}");
+            }
 
             for lambda in [0.0, 0.3] {
                 let brute = all
@@ -126,6 +136,86 @@ fn exact_and_baselines_equal_brute_force() {
         }
     }
     assert_eq!(cases, 400);
+}
+
+/// Larger than brute force reaches: 2-4 species of up to 14 robots, up to 5 tasks.
+fn medium_scenario(rng: &mut StdRng, model: VarianceModel) -> Scenario {
+    let mut sc = random_scenario(rng, model);
+    let u = sc.num_traits();
+    sc.species = (0..rng.random_range(2..=4))
+        .map(|k| Species {
+            name: format!("s{k}"),
+            count: rng.random_range(1..=14),
+            mean: (0..u).map(|_| rng.random_range(0.0..3.0)).collect(),
+            variance: (0..u).map(|_| rng.random_range(0.0..2.0)).collect(),
+        })
+        .collect();
+    let capacity: Vec<f64> = (0..u)
+        .map(|j| sc.species.iter().map(|s| s.count as f64 * s.mean[j]).sum())
+        .collect();
+    let m = rng.random_range(2..=5);
+    sc.tasks = (0..m)
+        .map(|k| Task {
+            name: format!("t{k}"),
+            // Around a fair share of the capacity: some tasks covered, some short.
+            requirement: capacity
+                .iter()
+                .map(|c| Some(rng.random_range(0.3..1.6) * c / m as f64))
+                .collect(),
+        })
+        .collect();
+    sc
+}
+
+#[test]
+fn thresholds_equal_the_dynamic_program_on_medium_instances() {
+    let mut rng = StdRng::seed_from_u64(8);
+    let never = rata_core::solvers::Cancel::never();
+    let (mut cases, mut ties_broken_differently) = (0, 0);
+    let (mut within, mut worst) = ([0; 3], 1.0f64);
+    for model in [VarianceModel::Independent, VarianceModel::Correlated] {
+        for _ in 0..200 {
+            let sc = medium_scenario(&mut rng, model);
+            let dp = exact::by_dynamic_program(&sc, &never).unwrap();
+            let th = exact::by_thresholds(&sc, &never).unwrap();
+            th.check(&sc).unwrap();
+            let (a, b) = (
+                assignment_log_success(&sc, &dp),
+                assignment_log_success(&sc, &th),
+            );
+            // The same leximin values, bit for bit (both compute them the same way).
+            let (mut a, mut b) = (a.clone(), b.clone());
+            a.sort_by(f64::total_cmp);
+            b.sort_by(f64::total_cmp);
+            assert_eq!(a, b, "{sc:?}");
+            ties_broken_differently += usize::from(dp != th);
+            // The certified bound is never below the optimum, and how close it comes.
+            let optimum = a[0];
+            let g = solvers::greedy::solve(&sc, solvers::greedy::Stages::ALL);
+            let reached = rata_core::objective::min_log(&assignment_log_success(&sc, &g));
+            let b = bound::certify(&sc, reached, &never).min_log_success;
+            assert!(b >= optimum, "bound {b} < optimum {optimum}: {sc:?}");
+            let ratio = if optimum == f64::NEG_INFINITY {
+                1.0
+            } else {
+                (optimum - b).exp()
+            };
+            within[usize::from(ratio >= 0.999) + usize::from(ratio >= 0.99)] += 1;
+            worst = worst.min(ratio);
+            cases += 1;
+        }
+    }
+    assert_eq!(cases, 400);
+    // Deterministic: the bound's tightness on these (small counts leave an integrality gap
+    // the prices can't close; at swarm scale it closes, see the README).
+    assert_eq!(
+        (within[1] + within[2], within[2]),
+        (250, 238),
+        "worst {worst}"
+    );
+    assert!((worst - 0.5065).abs() < 1e-4, "{worst}");
+    // Both routes even break the ties alike on all of these.
+    assert_eq!(ties_broken_differently, 0);
 }
 
 #[test]
@@ -205,7 +295,7 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
         assert!(e.to_string().contains("beyond the budget of"), "{e}");
     }
     // The command: exit 1 and the estimate.
-    let path = rata_tests::scenario_path("swarm-100x5x3.toml");
+    let path = rata_tests::scenario_path("swarm-500x5x3.toml");
     let out = rata_tests::rata(&[
         "solve",
         "--scenario",

@@ -545,7 +545,6 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
         scenario_path("swarm-500x5x3.toml").to_str().unwrap(),
         "--run-id",
         &run,
-        "--no-optimum",
         "--json",
     ]);
     // The desktop default: soft 1024, the hard limit higher (rata raises its soft limit).
@@ -603,6 +602,11 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     )
     .unwrap();
     assert_eq!(v["assignment"], json!(central.assignment.rows()));
+    // Beyond exact reach: checked against the certified bound instead.
+    assert!(v["optimum"].is_null() && v["greedy_agrees"] == json!(true));
+    assert_eq!(v["bound"]["method"], "species prices");
+    let ratio = v["ratio_to_bound"].as_f64().unwrap();
+    assert!((ratio - 0.9449).abs() < 1e-4, "{ratio}");
     assert_nothing_left(&run);
 }
 

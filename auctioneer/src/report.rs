@@ -1,5 +1,7 @@
 //! Human-readable tables and the JSON shapes of solve results.
 
+use rata_core::solvers::bound::Bound;
+use rata_core::solvers::reference::Reference;
 use rata_core::{Assignment, Scenario, Solution};
 use serde_json::{Value, json};
 
@@ -16,6 +18,41 @@ pub fn solution_json(scenario: &Scenario, method: &str, s: &Solution, seconds: f
         "min_log_success": s.min_log_success(),
         "seconds": seconds,
     })
+}
+
+/// The reference an allocation was checked against, in its JSON document: `optimum` and
+/// `ratio_to_optimum`, or `bound` and `ratio_to_bound` (a certified lower bound on the ratio).
+pub fn reference_json(v: &mut Value, r: &Reference, min_log_success: f64) {
+    let ratio = r.ratio(min_log_success);
+    match r {
+        Reference::Optimum(s) => {
+            v["optimum"] = json!({"method": "exact", "assignment": s.assignment,
+                "min_success": s.min_success(), "min_log_success": s.min_log_success()});
+            v["ratio_to_optimum"] = json!(ratio);
+        }
+        Reference::Bound(b) => {
+            v["bound"] = json!({"min_success": b.min_log_success.exp(),
+                "min_log_success": b.min_log_success, "method": Bound::METHOD});
+            v["ratio_to_bound"] = json!(ratio);
+        }
+    }
+}
+
+pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
+    let ratio = r.ratio(min_log_success);
+    match r {
+        Reference::Optimum(s) => format!(
+            "optimum     {} (exact){}",
+            prob(s.min_success()),
+            ratio.map_or(String::new(), |x| format!("; ratio {x:.4}"))
+        ),
+        Reference::Bound(b) => format!(
+            "bound       {} on the optimum (certified, {}; exact is beyond the budget){}",
+            prob(b.min_log_success.exp()),
+            Bound::METHOD,
+            ratio.map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
+        ),
+    }
 }
 
 /// A name as the terminal may show it: control characters escaped (a scenario's names are

@@ -50,7 +50,7 @@ pub struct Args {
     /// Auction stages: growth, moves (growth and moves) or all (growth, moves and swaps)
     #[arg(long, default_value = "all")]
     stages: String,
-    /// Do not compute the centralized references (exact optimum, greedy) beside the result
+    /// Do not compute the centralized references (exact optimum or its certified bound, greedy)
     #[arg(long)]
     no_optimum: bool,
     /// Print one JSON document instead of the summary
@@ -250,10 +250,17 @@ fn print_references(config: &SwarmConfig, r: &SwarmReport) {
             r.ratio_to_optimum
                 .map_or(String::new(), |x| format!("; ratio {x:.4}"))
         ),
-        None if config.with_optimum => {
-            println!("optimum      beyond the exact method's limit (see `rata solve`)")
-        }
-        None => println!("optimum      not computed (--no-optimum)"),
+        None => match &r.bound {
+            Some(b) => println!(
+                "bound        {} on the optimum (certified, {}; exact is beyond the budget){}",
+                report::prob(b.min_success),
+                b.method,
+                r.ratio_to_bound
+                    .map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
+            ),
+            None if config.with_optimum => println!("optimum      not computed (stopped)"),
+            None => println!("optimum      not computed (--no-optimum)"),
+        },
     }
     if let (Some(g), Some(agrees)) = (&r.greedy, r.greedy_agrees) {
         println!(

@@ -1,5 +1,10 @@
 use crate::{Failure, input, report};
-use rata_core::solvers::{self, Method};
+use rata_core::Scenario;
+use rata_core::objective::min_log;
+use rata_core::solvers::bound::{self, Bound};
+use rata_core::solvers::reference;
+use rata_core::solvers::{self, Cancel, Method, SolveError, greedy};
+use rata_core::success::assignment_log_success;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -19,6 +24,9 @@ pub struct Args {
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
+    /// Do not check the allocation against the optimum (or, beyond the budget, its bound)
+    #[arg(long)]
+    no_reference: bool,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
@@ -37,14 +45,25 @@ pub fn run(a: Args) -> Result<(), Failure> {
         return Ok(());
     }
     let t = Instant::now();
-    let s = solvers::solve(&scenario, a.method, &options)
-        .map_err(|e| Failure::Runtime(format!("{}: {e}", a.method)))?;
+    let s = match solvers::solve(&scenario, a.method, &options) {
+        Ok(s) => s,
+        Err(e @ SolveError::OverBudget { .. }) if a.method == Method::Exact => {
+            return Err(Failure::Runtime(beyond_reach(&scenario, &e)));
+        }
+        Err(e) => return Err(Failure::Runtime(format!("{}: {e}", a.method))),
+    };
     let seconds = t.elapsed().as_secs_f64();
+    // Every other method is checked against the optimum, or the bound beyond it.
+    let against = (a.method != Method::Exact && !a.no_reference)
+        .then(|| reference::reference(&scenario, &options, &Cancel::never()))
+        .transpose()
+        .map_err(|e| Failure::Runtime(format!("reference: {e}")))?;
     if a.json {
-        println!(
-            "{}",
-            report::solution_json(&scenario, a.method.name(), &s, seconds)
-        );
+        let mut v = report::solution_json(&scenario, a.method.name(), &s, seconds);
+        if let Some(r) = &against {
+            report::reference_json(&mut v, r, s.min_log_success());
+        }
+        println!("{v}");
         return Ok(());
     }
     println!("scenario  {}", report::describe(&scenario));
@@ -63,5 +82,23 @@ pub fn run(a: Args) -> Result<(), Failure> {
         report::prob(s.min_success()),
         report::log(s.min_log_success())
     );
+    if let Some(r) = &against {
+        println!("{}", report::reference_line(r, s.min_log_success()));
+    }
     Ok(())
+}
+
+/// exact over its budget: the refusal, and the certified bound instead.
+fn beyond_reach(scenario: &Scenario, e: &SolveError) -> String {
+    let start = greedy::solve(scenario, greedy::Stages::ALL);
+    let reached = min_log(&assignment_log_success(scenario, &start));
+    let b = bound::certify(scenario, reached, &Cancel::never());
+    format!(
+        "exact: {e}\ncertified bound: the optimum's min success is at most {} (ln {}), by {}; \
+         greedy reaches {} (--method greedy)",
+        report::prob(b.min_log_success.exp()),
+        report::log(b.min_log_success),
+        Bound::METHOD,
+        report::prob(reached.exp()),
+    )
 }

@@ -1,7 +1,7 @@
 use crate::{Failure, input, report};
 use indicatif::{ProgressBar, ProgressStyle};
 use rata_core::scenario::{self, Instance};
-use rata_core::solvers::{self, Method};
+use rata_core::solvers::{self, Cancel, Method, SolveError, reference};
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -30,14 +30,20 @@ pub struct Args {
 }
 
 struct Row {
+    /// NaN where exact was beyond the budget: `bound` holds its certified bound then.
     min_success: Vec<f64>,
+    bound: Vec<Option<f64>>,
     seconds: Vec<f64>,
     methods: Map<String, Value>,
 }
 
-/// Mean, median, 5th percentile and minimum.
+/// Mean, median, 5th percentile and minimum, over the values that are there (not NaN); NaN
+/// if none is.
 fn summary(values: &[f64]) -> [f64; 4] {
-    let mut v = values.to_vec();
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    if v.is_empty() {
+        return [f64::NAN; 4];
+    }
     v.sort_by(f64::total_cmp);
     let q = |p: f64| {
         let pos = p * (v.len() - 1) as f64;
@@ -81,14 +87,34 @@ pub fn run(a: Args) -> Result<(), Failure> {
         bar.set_message(inst.scenario.name.clone());
         let mut row = Row {
             min_success: vec![],
+            bound: vec![],
             seconds: vec![],
             methods: Map::new(),
         };
         for &method in &a.methods {
             let t = Instant::now();
-            let s = solvers::solve(&inst.scenario, method, &options)
-                .map_err(|e| Failure::Runtime(format!("{}: {method}: {e}", inst.scenario.name)))?;
+            let fail =
+                |e: SolveError| Failure::Runtime(format!("{}: {method}: {e}", inst.scenario.name));
+            let s = match solvers::solve(&inst.scenario, method, &options) {
+                Ok(s) => s,
+                // Beyond exact reach: its certified bound in place of the optimum.
+                Err(SolveError::OverBudget { .. }) if method == Method::Exact => {
+                    let r = reference::reference(&inst.scenario, &options, &Cancel::never())
+                        .map_err(fail)?;
+                    let seconds = t.elapsed().as_secs_f64();
+                    let mut v = json!({"scenario": inst.scenario.name, "method": "exact",
+                        "seconds": seconds});
+                    report::reference_json(&mut v, &r, r.min_log_success());
+                    row.min_success.push(f64::NAN);
+                    row.bound.push(Some(r.min_log_success().exp()));
+                    row.seconds.push(seconds);
+                    row.methods.insert(method.name().into(), v);
+                    continue;
+                }
+                Err(e) => return Err(fail(e)),
+            };
             let seconds = t.elapsed().as_secs_f64();
+            row.bound.push(None);
             row.min_success.push(s.min_success());
             row.seconds.push(seconds);
             row.methods.insert(
@@ -119,7 +145,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .map(|(k, paper)| {
             let ours = column(k);
             let mut c = [0usize; 3];
-            for (o, p) in ours.iter().zip(&paper) {
+            for (o, p) in ours.iter().zip(&paper).filter(|(o, _)| !o.is_nan()) {
                 c[if o - p > TIE {
                     0
                 } else if p - o > TIE {
@@ -179,7 +205,10 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let mut table = vec![head];
     for (i, r) in instances.iter().zip(&rows) {
         let mut row = vec![i.scenario.name.clone()];
-        row.extend(r.min_success.iter().map(|&p| report::prob(p)));
+        row.extend(r.min_success.iter().zip(&r.bound).map(|(&p, b)| match b {
+            Some(b) => format!("<={}", report::prob(*b)),
+            None => report::prob(p),
+        }));
         if let Some(p) = paper_min(i, "risk_adaptive") {
             row.push(report::prob(p));
         }
@@ -187,6 +216,16 @@ pub fn run(a: Args) -> Result<(), Failure> {
     }
     println!("min_m P_m per instance (paper: its risk-adaptive result)\n");
     print!("{}", report::table(&table));
+    let bounded = rows
+        .iter()
+        .filter(|r| r.bound.iter().any(Option::is_some))
+        .count();
+    if bounded > 0 {
+        println!(
+            "\nexact beyond the budget on {bounded} instances: <= is its certified bound \
+             (species prices), left out of the summary"
+        );
+    }
 
     println!("\nsummary of min_m P_m over {} instances\n", rows.len());
     let mut table = vec![

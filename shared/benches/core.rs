@@ -1,4 +1,5 @@
-//! `cargo bench -p rata-core`: log Phi per call, `exact` per paper instance, the 100-instance
+//! `cargo bench -p rata-core`: log Phi per call, `exact` per paper instance and at swarm scale,
+//! the certified bound beyond it, the 100-instance
 //! suite per method, and one in-process (channels) swarm auction.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -50,6 +51,44 @@ fn bench_exact(c: &mut Criterion) {
                 )
                 .unwrap()
             })
+        });
+    }
+    g.finish();
+}
+
+fn scenario_file(name: &str) -> rata_core::Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
+    scenario::load(&path).expect("scenario").scenario
+}
+
+/// The exact optimum at swarm scale (issue 8's targets), and the certified bound beyond it.
+fn bench_swarm_scale(c: &mut Criterion) {
+    let never = solvers::Cancel::never();
+    let mut g = c.benchmark_group("exact-swarm");
+    g.sample_size(10);
+    for (name, secs) in [
+        ("swarm-201x5x3-3sp.toml", 10),
+        ("swarm-100x5x3.toml", 20),
+        ("swarm-200x5x3.toml", 200),
+    ] {
+        let sc = scenario_file(name);
+        g.measurement_time(Duration::from_secs(secs));
+        g.bench_function(name.trim_end_matches(".toml"), |b| {
+            b.iter(|| solvers::exact::by_thresholds(black_box(&sc), &never).unwrap())
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("bound");
+    g.sample_size(10).measurement_time(Duration::from_secs(30));
+    for name in ["swarm-500x5x3.toml", "swarm-2000x5x3.toml"] {
+        let sc = scenario_file(name);
+        let start = solvers::greedy::solve(&sc, solvers::greedy::Stages::ALL);
+        let reached =
+            rata_core::objective::min_log(&rata_core::success::assignment_log_success(&sc, &start));
+        g.bench_function(name.trim_end_matches(".toml"), |b| {
+            b.iter(|| solvers::bound::certify(black_box(&sc), reached, &never))
         });
     }
     g.finish();
@@ -167,6 +206,7 @@ criterion_group!(
     benches,
     bench_log_phi,
     bench_exact,
+    bench_swarm_scale,
     bench_suite,
     bench_swarm_channels,
     bench_wire

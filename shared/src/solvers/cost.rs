@@ -95,6 +95,11 @@ fn dynamic_program(scenario: &Scenario, width: usize) -> Cost {
     }
 }
 
+/// The exact method's dynamic program (leximin values, a number per task).
+pub fn exact_by_dynamic_program(scenario: &Scenario) -> Cost {
+    dynamic_program(scenario, scenario.num_tasks())
+}
+
 /// The auction's rule run centrally over prior beliefs (species are the classes): growth
 /// rounds placing one robot per task each (between one and min(species, tasks) a round:
 /// the geometric middle is taken) with a bidder per species, then exchange rounds with a
@@ -135,10 +140,44 @@ fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
     }
 }
 
+/// The threshold method (`threshold`): the table of every task's value over the lattice,
+/// then feasibility tests, about log2 of the values plus two per task at each of up to
+/// tasks - 1 leximin levels, each a scan of every table and min-plus convolutions for all
+/// tasks but two. A staircase's corners (about 0.13 of the plane's points) each visit
+/// about 0.22 of the plane's rows; both ratios measured on the swarm benchmarks.
+pub fn thresholds(scenario: &Scenario) -> Cost {
+    let counts = scenario.counts();
+    let (m, u) = (scenario.num_tasks() as f64, scenario.num_traits() as f64);
+    let Some(g) = super::threshold::Geometry::new(&counts, usize::MAX >> 4) else {
+        return Cost {
+            seconds: f64::INFINITY,
+            bytes: f64::INFINITY,
+        };
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let (points, plane) = (g.points() as f64, g.plane_size as f64);
+    let rows = plane / g.radix.first().copied().unwrap_or(1) as f64;
+    let table = points * m * u * 45e-9 / threads;
+    let tests = ((points * m).log2().max(1.0) + 2.0 * m) * (m - 1.0).max(1.0);
+    let scan = points * m * 1.5e-9 + m * 6e-6;
+    let min_plus = (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * 4e-9 / threads;
+    Cost {
+        seconds: 1e-4 + table + tests * (scan + min_plus),
+        bytes: points * m * 8.0 + (1u64 << 25) as f64 + plane * m * 6.0,
+    }
+}
+
 /// Estimated cost of solving `scenario` by `method`.
 pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
     match method {
-        Method::Exact => dynamic_program(scenario, scenario.num_tasks()),
+        Method::Exact => {
+            let (dp, thresholds) = (exact_by_dynamic_program(scenario), thresholds(scenario));
+            if super::exact::prefers_thresholds(&dp, &thresholds) {
+                thresholds
+            } else {
+                dp
+            }
+        }
         Method::RiskNeutral | Method::RiskAverse => dynamic_program(scenario, 1),
         Method::Greedy | Method::GreedyGrowth | Method::GreedyMoves => greedy(scenario),
         Method::Relaxed => relaxed(scenario, options.starts),

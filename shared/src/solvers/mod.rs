@@ -1,12 +1,15 @@
 //! Centralized solvers. Each returns an integer assignment X with column sums <= counts.
 
 pub mod baselines;
+pub mod bound;
 pub mod cost;
 pub mod dp;
 pub mod exact;
 pub mod greedy;
 pub mod lattice;
+pub mod reference;
 pub mod relaxed;
+pub mod threshold;
 
 use crate::model::{Assignment, Scenario};
 use crate::success::assignment_log_success;

@@ -8,7 +8,8 @@ use crate::model::{Assignment, Scenario};
 use crate::objective::min_log;
 use crate::protocol::Outcome;
 use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
-use crate::solvers::{self, Cancel, Method, Options, greedy};
+use crate::solvers::bound::Bound;
+use crate::solvers::{Cancel, Options, greedy, reference};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -26,6 +27,24 @@ pub struct Reference {
     pub assignment: Assignment,
     pub min_success: f64,
     pub min_log_success: f64,
+}
+
+/// A certified upper bound on the optimum's min success (see `solvers::bound`).
+#[derive(Debug, Clone, Serialize)]
+pub struct BoundReport {
+    pub min_success: f64,
+    pub min_log_success: f64,
+    pub method: String,
+}
+
+impl BoundReport {
+    pub fn of(b: &Bound) -> Self {
+        BoundReport {
+            min_success: b.min_log_success.exp(),
+            min_log_success: b.min_log_success,
+            method: Bound::METHOD.into(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -187,6 +206,10 @@ pub struct SwarmReport {
     /// The exact species-level optimum (null if not computed, stopped, or beyond reach).
     pub optimum: Option<Reference>,
     pub ratio_to_optimum: Option<f64>,
+    /// A certified upper bound on the optimum, where the optimum is beyond the budget.
+    pub bound: Option<BoundReport>,
+    /// A certified lower bound on the ratio to the optimum (with `bound`).
+    pub ratio_to_bound: Option<f64>,
     /// The centralized greedy over the same beliefs and robots (null if not computed).
     pub greedy: Option<Reference>,
     pub greedy_agrees: Option<bool>,
@@ -238,20 +261,32 @@ impl SwarmReport {
         let greedy = compare
             .then(|| central_greedy(roster, &outcome.slots, config, cancel))
             .flatten();
-        let optimum = compare.then(|| optimum(sc, cancel)).flatten();
+        let reference = compare
+            .then(|| reference::reference(sc, &Options::default(), cancel).ok())
+            .flatten();
         let reference_done = Instant::now();
         if compare && cancel.is_set() {
             // Stopped while the references were computed: what they had is dropped.
             verdict = Verdict::Stopped(REFERENCES_STOPPED.into());
         }
-        let (greedy, optimum) = match verdict {
-            Verdict::Complete => (greedy, optimum),
+        let (greedy, reference) = match verdict {
+            Verdict::Complete => (greedy, reference),
             _ => (None, None),
         };
-        let ratio = optimum
-            .as_ref()
-            .filter(|o| o.min_success > 0.0)
-            .map(|o| min_log.exp() / o.min_success);
+        let ratio = reference.as_ref().and_then(|r| r.ratio(min_log));
+        let (optimum, bound) = match reference {
+            Some(reference::Reference::Optimum(s)) => (
+                Some(Reference {
+                    method: "exact".into(),
+                    min_success: s.min_success(),
+                    min_log_success: s.min_log_success(),
+                    assignment: s.assignment,
+                }),
+                None,
+            ),
+            Some(reference::Reference::Bound(b)) => (None, Some(BoundReport::of(&b))),
+            None => (None, None),
+        };
         let stopped = match &verdict {
             Verdict::Stopped(reason) => Some(reason.clone()),
             _ => None,
@@ -268,8 +303,10 @@ impl SwarmReport {
             task_success: board.task_log_success.iter().map(|l| l.exp()).collect(),
             min_success: min_log.exp(),
             min_log_success: min_log,
-            ratio_to_optimum: ratio,
+            ratio_to_optimum: ratio.filter(|_| optimum.is_some()),
+            ratio_to_bound: ratio.filter(|_| bound.is_some()),
             optimum,
+            bound,
             greedy_agrees: greedy.as_ref().map(|(_, slots)| *slots == outcome.slots),
             greedy: greedy.map(|(r, _)| r),
             ground_truth: ground_truth(sc, &board, outcome),
@@ -324,17 +361,6 @@ fn central_greedy(
         min_log_success: min,
     };
     Some((reference, central.slots))
-}
-
-/// The exact species-level optimum, if within the exact method's reach.
-fn optimum(sc: &Scenario, cancel: &Cancel) -> Option<Reference> {
-    let s = solvers::solve_with(sc, Method::Exact, &Options::default(), cancel).ok()?;
-    Some(Reference {
-        method: "exact".into(),
-        min_success: s.min_success(),
-        min_log_success: s.min_log_success(),
-        assignment: s.assignment,
-    })
 }
 
 fn robot_lines(sc: &Scenario, roster: &Roster, slots: &[Slot]) -> Vec<RobotLine> {
