@@ -1,10 +1,14 @@
 //! `rata`: risk-adaptive task allocation for robot swarms. A thin driver over rata-core.
 
 mod evaluate;
+mod generate;
 mod input;
+mod output;
+mod plots;
 mod report;
 mod run;
 mod solve;
+mod study;
 mod suite;
 
 use clap::{Parser, Subcommand};
@@ -31,6 +35,10 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
+    /// Write a suite of random scenarios from a named family
+    Generate(generate::Args),
+    /// Run a suite through the auction and the centralized methods: results.csv, summary, plots
+    Study(study::Args),
     /// Remove shared memory left by killed runs (runs whose auctioneer is gone; live runs are untouched)
     Clean,
 }
@@ -49,6 +57,8 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Run(a) => run::run(a),
+        Command::Generate(a) => generate::run(a),
+        Command::Study(a) => study::run(a),
         Command::Clean => {
             let c = rata_core::transport::ipc::cleanup_stale();
             let plural =

@@ -64,7 +64,7 @@ fn random_run_id() -> u64 {
     u64::from_le_bytes(bytes)
 }
 
-fn agent_path() -> PathBuf {
+pub fn agent_path() -> PathBuf {
     if let Some(p) = std::env::var_os("RATA_AGENT") {
         return p.into();
     }

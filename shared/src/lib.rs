@@ -12,6 +12,7 @@ pub mod normal;
 pub mod objective;
 pub mod scenario;
 pub mod solvers;
+pub mod study;
 pub mod success;
 
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};

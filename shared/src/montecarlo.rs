@@ -30,7 +30,11 @@ pub fn wilson95(successes: u64, n: u64) -> [f64; 2] {
     let denom = 1.0 + z * z / n;
     let center = (p + z * z / (2.0 * n)) / denom;
     let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
-    [(center - half).max(0.0), (center + half).min(1.0)]
+    // Rounding must not leave the estimate itself outside (at p = 1, center + half < 1).
+    [
+        (center - half).max(0.0).min(p),
+        (center + half).min(1.0).max(p),
+    ]
 }
 
 pub fn simulate(

@@ -109,6 +109,9 @@ struct RawScenario {
     /// Results a publication reported for this scenario (the paper's data set carries them).
     #[serde(default)]
     paper: Option<PaperResults>,
+    /// The generator family it was drawn from (`rata generate`).
+    #[serde(default)]
+    family: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -125,6 +128,7 @@ struct RawSuite {
 pub struct Instance {
     pub scenario: Scenario,
     pub paper: Option<PaperResults>,
+    pub family: Option<String>,
 }
 
 enum Format {
@@ -242,6 +246,39 @@ pub fn from_toml_str(text: &str, origin: &str) -> Result<Instance, ScenarioError
 /// Parses one scenario from JSON text.
 pub fn from_json_str(text: &str, origin: &str) -> Result<Instance, ScenarioError> {
     validate(parse(text, Format::Json, origin)?, "")
+}
+
+/// A scenario as JSON in the schema `load` reads (requirements as one entry per trait when
+/// every trait is constrained, as a table of the constrained ones otherwise).
+pub fn to_json(sc: &Scenario) -> serde_json::Value {
+    let species: Vec<serde_json::Value> = sc
+        .species
+        .iter()
+        .map(|s| {
+            serde_json::json!({"name": s.name, "count": s.count, "mean": s.mean,
+                "variance": s.variance})
+        })
+        .collect();
+    let tasks: Vec<serde_json::Value> = sc
+        .tasks
+        .iter()
+        .map(|t| {
+            let requirement = if t.requirement.iter().all(Option::is_some) {
+                serde_json::json!(t.requirement)
+            } else {
+                let named: BTreeMap<&str, f64> = sc
+                    .traits
+                    .iter()
+                    .zip(&t.requirement)
+                    .filter_map(|(n, r)| r.map(|r| (n.as_str(), r)))
+                    .collect();
+                serde_json::json!(named)
+            };
+            serde_json::json!({"name": t.name, "requirement": requirement})
+        })
+        .collect();
+    serde_json::json!({"name": sc.name, "traits": sc.traits,
+        "variance_model": sc.variance_model, "species": species, "tasks": tasks})
 }
 
 /// The built-in emergency-response scenario.
@@ -494,5 +531,6 @@ fn validate(raw: RawScenario, prefix: &str) -> Result<Instance, ScenarioError> {
             tasks,
         },
         paper: raw.paper,
+        family: raw.family,
     })
 }

@@ -1,0 +1,56 @@
+use crate::Failure;
+use rata_core::study::generate::{self, DEFAULT_SWARM_ROBOTS, Family};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// paper, tight, desperate, many-species, many-tasks, single-trait or swarm (see the README)
+    #[arg(long)]
+    family: Family,
+    /// Instances to draw
+    #[arg(long)]
+    count: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Robots per instance (swarm family only)
+    #[arg(long)]
+    robots: Option<u32>,
+    /// Write the suite here (written whole, then renamed into place); default stdout
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// The most instances one suite may hold (what `rata suite` and `rata study` accept).
+const MAX_COUNT: usize = 100_000;
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    if a.count == 0 || a.count > MAX_COUNT {
+        return Err(Failure::BadInput(format!(
+            "--count: must be 1 to {MAX_COUNT}, got {}",
+            a.count
+        )));
+    }
+    let robots = match (a.family, a.robots) {
+        (Family::Swarm, Some(n)) if !(4..=rata_core::swarm::MAX_ROBOTS).contains(&n) => {
+            return Err(Failure::BadInput(format!(
+                "--robots: must be 4 to {}, got {n}",
+                rata_core::swarm::MAX_ROBOTS
+            )));
+        }
+        (Family::Swarm, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),
+        (_, Some(n)) => {
+            return Err(Failure::BadInput(format!(
+                "--robots: only the swarm family takes it, got {n} with --family {}",
+                a.family
+            )));
+        }
+        (_, None) => 0,
+    };
+    let suite = generate::suite(a.family, a.count, a.seed, robots).map_err(Failure::Runtime)?;
+    let text = serde_json::to_string_pretty(&suite).expect("JSON") + "\n";
+    match a.out {
+        None => print!("{text}"),
+        Some(path) => crate::output::write_atomically(&path, text.as_bytes())?,
+    }
+    Ok(())
+}

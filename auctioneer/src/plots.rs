@@ -1,0 +1,332 @@
+//! A study's figures, each as SVG and PNG (plotters, with DejaVu Sans embedded so text
+//! renders the same on a machine without fonts).
+
+use crate::Failure;
+use rata_core::montecarlo;
+use rata_core::scenario::Instance;
+use rata_core::solvers::{self, Method, Options};
+use rata_core::study::Row;
+use rata_core::success::assignment_log_success;
+use rata_core::{Assignment, scenario};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+#[cfg(feature = "plots")]
+mod draw;
+
+/// The study's plots in `dir`; how many files were written.
+pub fn study_plots(dir: &Path, rows: &[Row]) -> Result<usize, Failure> {
+    let methods = methods_in(rows);
+    let mut figures: Vec<Figure> = Vec::new();
+    // Distributions over the paper's setting (prior knowledge) when the study has it.
+    let prior: Vec<Row> = rows
+        .iter()
+        .filter(|r| r.knowledge == "prior")
+        .cloned()
+        .collect();
+    let noise = truth_by_noise(rows, &methods);
+    let rows = if prior.is_empty() { rows } else { &prior[..] };
+    let by_method = |f: &dyn Fn(&Row) -> Option<f64>| -> Vec<(String, Vec<f64>)> {
+        methods
+            .iter()
+            .map(|m| {
+                let v = rows
+                    .iter()
+                    .filter(|r| &r.method == m)
+                    .filter_map(f)
+                    .collect();
+                (m.clone(), v)
+            })
+            .collect()
+    };
+    figures.push(Figure::Boxes {
+        name: "min-success".into(),
+        title: "Min task success per method (prior knowledge)".into(),
+        y_label: "min_m P_m".into(),
+        groups: by_method(&|r| Some(r.min_success)),
+    });
+    let ratios = by_method(&|r| r.ratio_to_optimum);
+    if ratios.iter().any(|(_, v)| !v.is_empty()) {
+        figures.push(Figure::Cdf {
+            name: "ratio-cdf".into(),
+            title: "Ratio of min success to the exact optimum".into(),
+            x_label: "min success / optimum".into(),
+            series: ratios,
+        });
+    }
+    if noise.iter().any(|(_, pts)| pts.len() > 1) {
+        figures.push(Figure::Lines {
+            name: "truth-vs-noise".into(),
+            title: "Ground truth: all tasks met with the robots' true traits".into(),
+            x_label: "observation noise (sd; 0 = prior knowledge)".into(),
+            y_label: "share of runs with every task met".into(),
+            series: noise,
+        });
+    }
+    let gap = gap_by_family(rows);
+    if !gap.is_empty() {
+        figures.push(Figure::Bars {
+            name: "gap-per-family".into(),
+            title: "Decentralized (auction) against centralized, per family".into(),
+            y_label: "mean min success / optimum".into(),
+            categories: gap.iter().map(|(f, _)| f.clone()).collect(),
+            series: ["auction", "greedy", "exact"]
+                .iter()
+                .enumerate()
+                .map(|(k, m)| (m.to_string(), gap.iter().map(|(_, v)| v[k]).collect()))
+                .collect(),
+        });
+    }
+    write_all(dir, &figures)
+}
+
+/// Methods in the order the rows first name them, auction first.
+fn methods_in(rows: &[Row]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for r in rows {
+        if !v.contains(&r.method) {
+            v.push(r.method.clone());
+        }
+    }
+    v.sort_by_key(|m| (m != "auction", m != "exact", m != "greedy"));
+    v
+}
+
+/// Per method, (noise, share of rows whose realized traits met every task), over the
+/// instances measured at all (independent-model ones), so every point has the same ones.
+fn truth_by_noise(rows: &[Row], methods: &[String]) -> Vec<(String, Vec<(f64, f64)>)> {
+    let measured: std::collections::HashSet<&str> = rows
+        .iter()
+        .filter(|r| r.knowledge == "measured")
+        .map(|r| r.instance.as_str())
+        .collect();
+    methods
+        .iter()
+        .map(|m| {
+            let mut by: BTreeMap<u64, (u64, u64)> = BTreeMap::new();
+            for r in rows
+                .iter()
+                .filter(|r| &r.method == m && measured.contains(r.instance.as_str()))
+            {
+                let e = by.entry(r.obs_noise.to_bits()).or_default();
+                e.0 += u64::from(r.realized_all_met);
+                e.1 += 1;
+            }
+            let mut pts: Vec<(f64, f64)> = by
+                .into_iter()
+                .map(|(k, (met, n))| (f64::from_bits(k), met as f64 / n as f64))
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            (m.clone(), pts)
+        })
+        .collect()
+}
+
+/// Per family, the mean ratio to the optimum of auction, greedy and exact (prior rows).
+fn gap_by_family(rows: &[Row]) -> Vec<(String, [f64; 3])> {
+    let mut by: BTreeMap<String, [Vec<f64>; 3]> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.knowledge == "prior") {
+        let k = match r.method.as_str() {
+            "auction" => 0,
+            "greedy" => 1,
+            "exact" => 2,
+            _ => continue,
+        };
+        if let Some(x) = r.ratio_to_optimum {
+            by.entry(r.family.clone()).or_default()[k].push(x);
+        }
+    }
+    by.into_iter()
+        .filter(|(_, v)| !v[0].is_empty())
+        .map(|(f, v)| {
+            let mean = |x: &Vec<f64>| {
+                if x.is_empty() {
+                    0.0
+                } else {
+                    x.iter().sum::<f64>() / x.len() as f64
+                }
+            };
+            (f, [mean(&v[0]), mean(&v[1]), mean(&v[2])])
+        })
+        .collect()
+}
+
+/// One figure, before it is drawn.
+#[cfg_attr(not(feature = "plots"), allow(dead_code))]
+pub enum Figure {
+    /// Box plots, one per group (quartiles, median, whiskers to min and max).
+    Boxes {
+        name: String,
+        title: String,
+        y_label: String,
+        groups: Vec<(String, Vec<f64>)>,
+    },
+    /// Empirical CDFs, one line per series.
+    Cdf {
+        name: String,
+        title: String,
+        x_label: String,
+        series: Vec<(String, Vec<f64>)>,
+    },
+    Lines {
+        name: String,
+        title: String,
+        x_label: String,
+        y_label: String,
+        series: Vec<(String, Vec<(f64, f64)>)>,
+    },
+    /// Grouped bars: per category, one bar per series.
+    Bars {
+        name: String,
+        title: String,
+        y_label: String,
+        categories: Vec<String>,
+        series: Vec<(String, Vec<f64>)>,
+    },
+}
+
+#[cfg(feature = "plots")]
+fn write_all(dir: &Path, figures: &[Figure]) -> Result<usize, Failure> {
+    for f in figures {
+        draw::figure(dir, f)
+            .map_err(|e| Failure::Runtime(format!("plot {}: {e}", dir.display())))?;
+    }
+    Ok(2 * figures.len())
+}
+
+#[cfg(not(feature = "plots"))]
+fn write_all(_dir: &Path, figures: &[Figure]) -> Result<usize, Failure> {
+    if !figures.is_empty() {
+        eprintln!("rata: built without the plots feature: no plots written");
+    }
+    Ok(0)
+}
+
+/// The paper's figures beside ours: per-task and min success of each method over its 100
+/// instances, and the emergency-response Monte Carlo bars. Returns the numbers drawn.
+pub fn paper_figures(dir: &Path, rows: &[Row], instances: &[Instance]) -> Result<Value, Failure> {
+    // Ours (the study's rows) against the paper's reported results, method by method.
+    let pairs = [
+        ("exact", "risk_adaptive"),
+        ("risk-neutral", "risk_neutral"),
+        ("risk-averse", "risk_averse"),
+        ("random", "random"),
+    ];
+    let by_name: BTreeMap<&str, &Instance> = instances
+        .iter()
+        .map(|i| (i.scenario.name.as_str(), i))
+        .collect();
+    let (mut task_groups, mut min_groups) = (Vec::new(), Vec::new());
+    let mut numbers = serde_json::Map::new();
+    for (ours, theirs) in pairs {
+        let (mut task_ours, mut min_ours, mut task_paper, mut min_paper) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for r in rows
+            .iter()
+            .filter(|r| r.method == ours && r.seed == 0 && r.knowledge == "prior")
+        {
+            let Some(inst) = by_name.get(r.instance.as_str()) else {
+                continue;
+            };
+            let x = Assignment::from_rows(
+                &serde_json::from_str::<Vec<Vec<u32>>>(&r.assignment).unwrap_or_default(),
+            )
+            .map_err(Failure::Runtime)?;
+            let p: Vec<f64> = assignment_log_success(&inst.scenario, &x)
+                .iter()
+                .map(|l| l.exp())
+                .collect();
+            min_ours.push(p.iter().copied().fold(1.0, f64::min));
+            task_ours.extend(p);
+            if let Some(pm) = inst.paper.as_ref().and_then(|p| p.get(theirs)) {
+                min_paper.push(pm.task_success.iter().copied().fold(1.0, f64::min));
+                task_paper.extend(pm.task_success.iter().copied());
+            }
+        }
+        if task_ours.is_empty() {
+            continue;
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        numbers.insert(
+            ours.into(),
+            json!({"points_task": task_ours.len(), "points_min": min_ours.len(),
+                   "mean_task_success": mean(&task_ours), "mean_min_success": mean(&min_ours),
+                   "paper_mean_task_success": mean(&task_paper), "paper_mean_min_success": mean(&min_paper)}),
+        );
+        let short = theirs.trim_start_matches("risk_");
+        task_groups.push((format!("{short} (ours)"), task_ours));
+        task_groups.push((format!("paper {short}"), task_paper));
+        min_groups.push((format!("{short} (ours)"), min_ours));
+        min_groups.push((format!("paper {short}"), min_paper));
+    }
+    let bars = emergency_bars()?;
+    let figures = vec![
+        Figure::Boxes {
+            name: "paper-task-success".into(),
+            title: "Per-task success, 300 points per method (ours beside the paper's)".into(),
+            y_label: "P_m".into(),
+            groups: task_groups,
+        },
+        Figure::Boxes {
+            name: "paper-min-success".into(),
+            title: "Min task success, 100 points per method (ours beside the paper's)".into(),
+            y_label: "min_m P_m".into(),
+            groups: min_groups,
+        },
+        Figure::Bars {
+            name: "emergency-response".into(),
+            title: "Emergency response: Monte Carlo success, 10,000 samples".into(),
+            y_label: "success rate".into(),
+            categories: vec!["task 1".into(), "task 2".into(), "both".into()],
+            series: bars
+                .iter()
+                .map(|(n, v, _)| (n.clone(), v.to_vec()))
+                .collect(),
+        },
+    ];
+    write_all(dir, &figures)?;
+    numbers.insert(
+        "emergency_response".into(),
+        json!(bars.iter().map(|(n, v, x)| json!({"method": n, "task_1": v[0], "task_2": v[1], "both": v[2], "assignment": x})).collect::<Vec<_>>()),
+    );
+    Ok(Value::Object(numbers))
+}
+
+/// The paper's bars beside ours: 10,000 Monte Carlo samples of each of its allocations
+/// (the risk-adaptive one is also exact's), unit variances as its code used, clamped at 0 as
+/// its robots were. (Our exactly minimized baselines pick other, tied, allocations.)
+fn emergency_bars() -> Result<Vec<(String, [f64; 3], Value)>, Failure> {
+    let sc = scenario::from_toml_str(
+        include_str!("../../scenarios/emergency-response-unit-variance.toml"),
+        "built-in emergency-response-unit-variance",
+    )
+    .map_err(|e| Failure::Runtime(e.to_string()))?
+    .scenario;
+    let exact = solvers::solve(&sc, Method::Exact, &Options::default())
+        .map_err(|e| Failure::Runtime(e.to_string()))?;
+    let mut out = Vec::new();
+    for (name, rows) in [
+        ("risk-adaptive (exact)", exact.assignment.rows()),
+        ("risk-neutral", vec![vec![5, 3], vec![1, 6]]),
+        ("risk-averse", vec![vec![4, 3], vec![2, 6]]),
+    ] {
+        let x = Assignment::from_rows(&rows).map_err(Failure::Runtime)?;
+        let mc = montecarlo::simulate(&sc, &x, 10_000, 0, true);
+        out.push((
+            format!("{name}, ours"),
+            [mc.task_rate[0], mc.task_rate[1], mc.all_rate],
+            json!(rows),
+        ));
+    }
+    // Each beside the paper's bar for it.
+    let paper = [
+        ("paper risk-adaptive", [0.79, 0.77, 0.61]),
+        ("paper risk-neutral", [0.79, 0.36, 0.29]),
+        ("paper risk-averse", [0.53, 0.53, 0.28]),
+    ];
+    for (k, (name, v)) in paper.into_iter().enumerate() {
+        out.insert(2 * k + 1, (name.into(), v, Value::Null));
+    }
+    Ok(out)
+}

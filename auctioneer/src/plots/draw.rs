@@ -1,0 +1,337 @@
+//! Drawing a `Figure` with plotters, once per backend (SVG, PNG).
+
+use super::Figure;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+const SIZE: (u32, u32) = (1280, 720);
+const FONT: &str = "sans-serif";
+
+fn fail<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// The embedded font under the family name plotters asks for.
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+        plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+            .map_err(|_| ())
+            .expect("the embedded font is valid");
+    });
+}
+
+pub fn figure(dir: &Path, f: &Figure) -> Result<(), String> {
+    register_font();
+    let name = match f {
+        Figure::Boxes { name, .. }
+        | Figure::Cdf { name, .. }
+        | Figure::Lines { name, .. }
+        | Figure::Bars { name, .. } => name,
+    };
+    let svg = dir.join(format!("{name}.svg"));
+    render(SVGBackend::new(&svg, SIZE).into_drawing_area(), f)?;
+    let png = dir.join(format!("{name}.png"));
+    render(BitMapBackend::new(&png, SIZE).into_drawing_area(), f)
+}
+
+fn color(i: usize) -> RGBColor {
+    // Colour-blind-safe (Okabe-Ito), then the palette's.
+    const C: [RGBColor; 8] = [
+        RGBColor(0, 114, 178),
+        RGBColor(213, 94, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(204, 121, 167),
+        RGBColor(230, 159, 0),
+        RGBColor(86, 180, 233),
+        RGBColor(120, 120, 120),
+        RGBColor(240, 228, 66),
+    ];
+    C[i % C.len()]
+}
+
+fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Result<(), String> {
+    root.fill(&WHITE).map_err(fail)?;
+    match f {
+        Figure::Boxes {
+            title,
+            y_label,
+            groups,
+            ..
+        } => boxes(&root, title, y_label, groups)?,
+        Figure::Cdf {
+            title,
+            x_label,
+            series,
+            ..
+        } => cdf(&root, title, x_label, series)?,
+        Figure::Lines {
+            title,
+            x_label,
+            y_label,
+            series,
+            ..
+        } => lines(&root, title, x_label, y_label, series)?,
+        Figure::Bars {
+            title,
+            y_label,
+            categories,
+            series,
+            ..
+        } => bars(&root, title, y_label, categories, series)?,
+    }
+    root.present().map_err(fail)
+}
+
+fn quantile(v: &[f64], p: f64) -> f64 {
+    let pos = p * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+}
+
+fn category_label(names: &[String]) -> impl Fn(&f64) -> String + '_ {
+    move |x: &f64| {
+        let k = x.round();
+        if (x - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < names.len() {
+            names[k as usize].clone()
+        } else {
+            String::new()
+        }
+    }
+}
+
+fn boxes<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    groups: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    let n = groups.len();
+    let paired = groups.iter().any(|(g, _)| g.starts_with("paper "));
+    // Paired figures say their point counts in the title; others per label.
+    let names: Vec<String> = groups
+        .iter()
+        .map(|(g, v)| {
+            if paired {
+                g.clone()
+            } else {
+                format!("{g} ({})", v.len())
+            }
+        })
+        .collect();
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..1.02f64)
+        .map_err(fail)?;
+    let label = category_label(&names);
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&label)
+        .x_label_style((FONT, 15))
+        .y_label_style((FONT, 16))
+        .y_desc(y_label)
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    for (i, (_, values)) in groups.iter().enumerate() {
+        if values.is_empty() {
+            continue;
+        }
+        let mut v = values.clone();
+        v.sort_by(f64::total_cmp);
+        let (x, w) = (i as f64, 0.3);
+        let [lo, q1, med, q3, hi] = [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| quantile(&v, p));
+        // Ours and the paper's side by side share a hue, the paper's lighter.
+        let c = if paired { color(i / 2) } else { color(i) };
+        let fill = if paired && i % 2 == 1 { 0.12 } else { 0.35 };
+        chart
+            .draw_series([
+                Rectangle::new([(x - w, q1), (x + w, q3)], c.mix(fill).filled()),
+                Rectangle::new([(x - w, q1), (x + w, q3)], c.stroke_width(2)),
+            ])
+            .map_err(fail)?;
+        chart
+            .draw_series([
+                PathElement::new(vec![(x - w, med), (x + w, med)], BLACK.stroke_width(3)),
+                PathElement::new(vec![(x, lo), (x, q1)], c.stroke_width(2)),
+                PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(2)),
+                PathElement::new(
+                    vec![(x - w / 2.0, lo), (x + w / 2.0, lo)],
+                    c.stroke_width(2),
+                ),
+                PathElement::new(
+                    vec![(x - w / 2.0, hi), (x + w / 2.0, hi)],
+                    c.stroke_width(2),
+                ),
+            ])
+            .map_err(fail)?;
+    }
+    Ok(())
+}
+
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((FONT, 17))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(fail)
+}
+
+fn cdf<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    series: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    let lowest = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .fold(1.0f64, f64::min);
+    let x0 = (lowest - 0.02).clamp(0.0, 0.98);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..1.005f64, 0f64..1.02f64)
+        .map_err(fail)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("share of rows at or below")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    for (i, (name, values)) in series.iter().enumerate() {
+        if values.is_empty() {
+            continue;
+        }
+        let mut v = values.clone();
+        v.sort_by(f64::total_cmp);
+        let n = v.len() as f64;
+        let mut pts = vec![(x0, 0.0)];
+        for (k, &x) in v.iter().enumerate() {
+            pts.push((x.max(x0), k as f64 / n));
+            pts.push((x.max(x0), (k + 1) as f64 / n));
+        }
+        pts.push((1.005, 1.0));
+        let c = color(i);
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(3)))
+            .map_err(fail)?
+            .label(format!("{name} ({} rows)", v.len()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+fn lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    let xmax = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.0))
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0f64..xmax * 1.05, 0f64..1.02f64)
+        .map_err(fail)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let c = color(i);
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(3)))
+            .map_err(fail)?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
+            .map_err(fail)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerLeft)
+}
+
+fn bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    let n = categories.len();
+    let k = series.len().max(1) as f64;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..1.35f64)
+        .map_err(fail)?;
+    let label = category_label(categories);
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&label)
+        .label_style((FONT, 16))
+        .y_desc(y_label)
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    let width = 0.8 / k;
+    let paired = series.iter().any(|(g, _)| g.starts_with("paper "));
+    for (j, (name, values)) in series.iter().enumerate() {
+        let c = if paired { color(j / 2) } else { color(j) };
+        let c = if paired && j % 2 == 1 {
+            c.mix(0.45).to_rgba()
+        } else {
+            c.to_rgba()
+        };
+        let x0 = -0.4 + j as f64 * width;
+        chart
+            .draw_series(values.iter().enumerate().map(|(i, &v)| {
+                let x = i as f64 + x0;
+                Rectangle::new([(x, 0.0), (x + width * 0.92, v)], c.filled())
+            }))
+            .map_err(fail)?
+            .label(name.as_str())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], c.filled()));
+        chart
+            .draw_series(values.iter().enumerate().map(|(i, &v)| {
+                let x = i as f64 + x0 + width * 0.46;
+                Text::new(format!("{v:.2}"), (x - width * 0.3, v + 0.04), (FONT, 13))
+            }))
+            .map_err(fail)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
+}

@@ -1,0 +1,278 @@
+//! `rata study`: every instance x seed x condition through the auction and the centralized
+//! methods, into DIR/results.csv, DIR/summary.json and DIR/plots/.
+
+use crate::{Failure, input, output, plots};
+use indicatif::{ProgressBar, ProgressStyle};
+use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
+use rata_core::scenario::{self, Instance};
+use rata_core::study::{self, Condition, Plan, Settings, StudyMethod, rows, summary};
+use rata_core::swarm::TransportKind;
+use serde_json::json;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The paper's 100 instances, built in (`rata study --paper` needs no file).
+const PAPER_SUITE: &str = include_str!("../../scenarios/iros2021-numerical.json");
+
+const ALL_METHODS: &str = "auction,exact,greedy,relaxed,risk-neutral,risk-averse,random";
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Suite file (from `rata generate`, or any suite `rata suite` reads)
+    #[arg(long, required_unless_present = "paper", conflicts_with = "paper")]
+    suite: Option<PathBuf>,
+    /// The paper's study: its 100 instances, every method, prior knowledge, and its figures
+    #[arg(long)]
+    paper: bool,
+    /// Directory for results.csv, summary.json, study.json and plots/
+    #[arg(long)]
+    out: PathBuf,
+    /// Seeds 0..K per instance (the robots' true traits and measurements, random's draw)
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    #[arg(long, value_delimiter = ',', default_value = ALL_METHODS)]
+    methods: Vec<StudyMethod>,
+    /// prior, measured or both (measured runs on independent-model instances only)
+    #[arg(long, value_delimiter = ',', default_value = "prior")]
+    knowledge: Vec<KnowledgeKind>,
+    /// Self-measurement noise levels (standard deviations), one condition each, with measured
+    #[arg(long, value_delimiter = ',', default_value = "0.5")]
+    obs_noise: Vec<f64>,
+    /// channels (robots as threads) or iceoryx2 (robots as processes)
+    #[arg(long, default_value = "channels")]
+    transport: TransportKind,
+    /// Monte Carlo worlds per allocation for the truth columns
+    #[arg(long, default_value_t = 1000)]
+    samples: u64,
+    /// Cells run at once (default: the cores)
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Keep the rows already in DIR/results.csv and run only the missing ones
+    #[arg(long)]
+    resume: bool,
+    #[command(flatten)]
+    solver: input::SolverArgs,
+}
+
+fn conditions(a: &Args) -> Result<Vec<Condition>, Failure> {
+    let mut out = Vec::new();
+    for k in &a.knowledge {
+        match k {
+            KnowledgeKind::Prior => out.push(Condition {
+                knowledge: Knowledge::Prior,
+            }),
+            KnowledgeKind::Measured => {
+                for &obs_noise in &a.obs_noise {
+                    check_obs_noise(obs_noise).map_err(Failure::BadInput)?;
+                    out.push(Condition {
+                        knowledge: Knowledge::Measured { obs_noise },
+                    });
+                }
+            }
+        }
+    }
+    out.dedup();
+    Ok(out)
+}
+
+fn instances(a: &Args) -> Result<Vec<Instance>, Failure> {
+    let v = match &a.suite {
+        Some(path) => scenario::load_suite(path).map_err(|e| Failure::BadInput(e.to_string()))?,
+        None => paper_instances(),
+    };
+    if v.is_empty() {
+        return Err(Failure::BadInput(
+            "--suite: the suite has no instances".into(),
+        ));
+    }
+    Ok(v)
+}
+
+pub fn paper_instances() -> Vec<Instance> {
+    let dir = std::env::temp_dir();
+    // load_suite reads files; the built-in text goes through the same parser and checks.
+    let path = dir.join(format!("rata-paper-{}.json", std::process::id()));
+    std::fs::write(&path, PAPER_SUITE).expect("write the built-in suite");
+    let v = scenario::load_suite(&path).expect("the built-in suite is valid");
+    let _ = std::fs::remove_file(&path);
+    v.into_iter()
+        .map(|mut i| {
+            i.family.get_or_insert_with(|| "paper-published".into());
+            i
+        })
+        .collect()
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    if a.seeds == 0 || a.seeds > 10_000 {
+        return Err(Failure::BadInput(format!(
+            "--seeds: must be 1 to 10000, got {}",
+            a.seeds
+        )));
+    }
+    if a.samples > 10_000_000 {
+        return Err(Failure::BadInput(format!(
+            "--samples: at most 1e7, got {}",
+            a.samples
+        )));
+    }
+    if a.methods.is_empty() {
+        return Err(Failure::BadInput("--methods: name at least one".into()));
+    }
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 || jobs > 256 {
+        return Err(Failure::BadInput(format!(
+            "--jobs: must be 1 to 256, got {jobs}"
+        )));
+    }
+    let plan = Plan {
+        instances: instances(&a)?,
+        seeds: (0..a.seeds).collect(),
+        conditions: conditions(&a)?,
+        settings: Settings {
+            methods: a.methods.clone(),
+            transport: a.transport,
+            samples: a.samples,
+            options: a.solver.options()?,
+            agent: crate::run::agent_path(),
+        },
+        jobs,
+    };
+    let dir = &a.out;
+    std::fs::create_dir_all(dir.join("plots"))
+        .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
+    let csv = dir.join("results.csv");
+    if !a.resume && csv.exists() {
+        return Err(Failure::BadInput(format!(
+            "--out: {} already holds results.csv (--resume to go on with it, or another directory)",
+            dir.display()
+        )));
+    }
+    let mut all = rows::read(&csv).map_err(Failure::Runtime)?;
+    output::write_atomically(
+        &dir.join("study.json"),
+        study_json(&a, &plan).to_string().as_bytes(),
+    )?;
+    let todo = plan.todo(&rows::keys(&all));
+    let done = rows::keys(&all);
+
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+            .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
+    }
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} cells [{elapsed}<{eta}] {msg}")
+            .expect("valid template"),
+    );
+    if !all.is_empty() {
+        eprintln!(
+            "resuming: {} rows kept, {} cells to run",
+            all.len(),
+            todo.len()
+        );
+    }
+    let result = study::run(&plan, &todo, &interrupted, &mut |cell_rows| {
+        let fresh: Vec<_> = cell_rows
+            .into_iter()
+            .filter(|r| !done.contains(&r.key()))
+            .collect();
+        rows::append(&csv, &fresh)?;
+        bar.set_message(
+            fresh
+                .first()
+                .map(|r| r.instance.clone())
+                .unwrap_or_default(),
+        );
+        all.extend(fresh);
+        bar.inc(1);
+        Ok(())
+    });
+    bar.finish_and_clear();
+    result.map_err(|e| match e.as_str() {
+        "interrupted" => Failure::Runtime(format!(
+            "interrupted: {} rows in {} (rata study --resume goes on)",
+            all.len(),
+            csv.display()
+        )),
+        _ => Failure::Runtime(e),
+    })?;
+    rows::rewrite_sorted(&csv, &mut all).map_err(Failure::Runtime)?;
+    let mut summary = summary::summary(&all);
+    if a.paper {
+        summary["paper"] = plots::paper_figures(&dir.join("plots"), &all, &plan.instances)?;
+    }
+    output::write_atomically(
+        &dir.join("summary.json"),
+        (serde_json::to_string_pretty(&summary).expect("JSON") + "\n").as_bytes(),
+    )?;
+    plots::study_plots(&dir.join("plots"), &all)?;
+    let written = std::fs::read_dir(dir.join("plots")).map_or(0, |d| d.count());
+    eprintln!(
+        "{} rows in {}, summary.json, {written} plot files in {}",
+        all.len(),
+        csv.display(),
+        dir.join("plots").display()
+    );
+    print_table(&summary);
+    Ok(())
+}
+
+/// What the study was, kept beside its results.
+fn study_json(a: &Args, plan: &Plan) -> serde_json::Value {
+    json!({
+        "command": std::env::args().collect::<Vec<_>>(),
+        "suite": a.suite.as_ref().map(|p| p.display().to_string()),
+        "paper": a.paper,
+        "instances": plan.instances.len(),
+        "seeds": a.seeds,
+        "methods": a.methods.iter().map(|m| m.name()).collect::<Vec<_>>(),
+        "conditions": plan.conditions.iter().map(|c| json!({"knowledge": c.knowledge.name(), "obs_noise": c.obs_noise()})).collect::<Vec<_>>(),
+        "transport": a.transport.name(),
+        "samples": a.samples,
+        "jobs": plan.jobs,
+        "rata": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+fn print_table(summary: &serde_json::Value) {
+    let mut table = vec![
+        [
+            "family",
+            "knowledge",
+            "noise",
+            "method",
+            "rows",
+            "min success",
+            "ratio",
+            ">=0.99",
+            "truth all",
+            "s/row",
+        ]
+        .map(String::from)
+        .to_vec(),
+    ];
+    let f = |v: &serde_json::Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.4}"));
+    for g in summary["groups"].as_array().into_iter().flatten() {
+        table.push(vec![
+            g["family"].as_str().unwrap_or("").into(),
+            g["knowledge"].as_str().unwrap_or("").into(),
+            format!("{}", g["obs_noise"].as_f64().unwrap_or(0.0)),
+            g["method"].as_str().unwrap_or("").into(),
+            g["rows"].to_string(),
+            f(&g["min_success"]["mean"]),
+            f(&g["ratio_to_optimum"]["mean"]),
+            g["at_least_0.99_of_optimum"].to_string(),
+            f(&g["truth_all_rate"]["mean"]),
+            g["seconds"]["mean"]
+                .as_f64()
+                .map_or("-".into(), |x| format!("{x:.4}")),
+        ]);
+    }
+    print!("{}", crate::report::table(&table));
+}

@@ -1,0 +1,227 @@
+//! Random scenarios from named families (`rata generate`). Every family draws species the
+//! paper's way (its Table 1: each species has a dominant trait, mean U(4,5) and variance
+//! U(0,0.5) there, U(0,1) and U(0,1) elsewhere, U{5..15} robots), and differs in shape and
+//! in how much the tasks ask for. Instances alternate between the variance models.
+//!
+//! The paper does not print the range of its requirements. Its 100 instances show, per trait,
+//! requirements that are 0 in 26% of the entries and whose column sums are at most 0.79 of the
+//! swarm's expected capacity (median 0.56). `paper` draws a column total ~ U(0.3, 0.8) of the
+//! capacity, sets each entry to 0 with probability 0.26, and splits the total over the rest by
+//! uniform weights: entry/capacity quantiles (10/50/90%) 0.060/0.214/0.469 against the
+//! published 0.057/0.207/0.422, column sums 0.339/0.548/0.754 against 0.301/0.559/0.704.
+
+use crate::model::{Scenario, Species, Task, VarianceModel};
+use crate::scenario;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use std::fmt;
+use std::str::FromStr;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    Paper,
+    Tight,
+    Desperate,
+    ManySpecies,
+    ManyTasks,
+    SingleTrait,
+    Swarm,
+}
+
+impl Family {
+    pub const ALL: [Family; 7] = [
+        Family::Paper,
+        Family::Tight,
+        Family::Desperate,
+        Family::ManySpecies,
+        Family::ManyTasks,
+        Family::SingleTrait,
+        Family::Swarm,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Paper => "paper",
+            Family::Tight => "tight",
+            Family::Desperate => "desperate",
+            Family::ManySpecies => "many-species",
+            Family::ManyTasks => "many-tasks",
+            Family::SingleTrait => "single-trait",
+            Family::Swarm => "swarm",
+        }
+    }
+    /// What the family is, for `--help` and the README.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Family::Paper => "the paper's generator: 3 species, 3 traits, 3 tasks",
+            Family::Tight => "as paper, requirements summing to 0.9-1.0 of the expected capacity",
+            Family::Desperate => "every requirement 1.5-3x a fair share (capacity / tasks)",
+            Family::ManySpecies => "4-6 species, 3 traits, 3 tasks",
+            Family::ManyTasks => "3 species, 3 traits, 4-10 tasks",
+            Family::SingleTrait => "3 species, 1 trait, 3 tasks",
+            Family::Swarm => "--robots N over 4 species, 3 traits, 5 tasks, 0.85 of capacity",
+        }
+    }
+}
+
+impl fmt::Display for Family {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Family {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Family::ALL
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
+                format!("unknown family {s:?} ({})", names.join(", "))
+            })
+    }
+}
+
+/// Robots per instance of the `swarm` family when `--robots` is not given.
+pub const DEFAULT_SWARM_ROBOTS: u32 = 100;
+
+/// Instance `index` of the family: a function of (family, seed, index) only, so any
+/// instance can be regenerated alone.
+pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenario {
+    let mix = crate::knowledge::robot_seed(seed ^ (family as u64) << 56, index as u32);
+    let mut rng = StdRng::seed_from_u64(mix);
+    let model = if index.is_multiple_of(2) {
+        VarianceModel::Independent
+    } else {
+        VarianceModel::Correlated
+    };
+    let (s, u, m) = match family {
+        Family::ManySpecies => (rng.random_range(4..=6), 3, 3),
+        Family::ManyTasks => (3, 3, rng.random_range(4..=10)),
+        Family::SingleTrait => (3, 1, 3),
+        Family::Swarm => (4, 3, 5),
+        _ => (3, 3, 3),
+    };
+    let mut species: Vec<Species> = (0..s).map(|k| paper_species(&mut rng, k, u)).collect();
+    if family == Family::Swarm {
+        let per = robots / s as u32;
+        for (k, sp) in species.iter_mut().enumerate() {
+            sp.count = per + u32::from((k as u32) < robots % s as u32);
+        }
+    }
+    let capacity: Vec<f64> = (0..u)
+        .map(|j| species.iter().map(|sp| sp.count as f64 * sp.mean[j]).sum())
+        .collect();
+    let columns: Vec<Vec<f64>> = capacity
+        .iter()
+        .map(|&c| requirement_column(&mut rng, family, c, m))
+        .collect();
+    let tasks = (0..m)
+        .map(|t| Task {
+            name: format!("task-{}", t + 1),
+            requirement: columns.iter().map(|col| Some(round(col[t]))).collect(),
+        })
+        .collect();
+    Scenario {
+        name: format!("{}-{seed}-{index:04}", family.name()),
+        traits: (0..u).map(|j| format!("trait-{}", j + 1)).collect(),
+        variance_model: model,
+        species,
+        tasks,
+    }
+}
+
+/// Table 1 of the paper; species k's dominant trait is k mod traits.
+fn paper_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
+    let dominant = k % traits;
+    let (mut mean, mut variance) = (Vec::new(), Vec::new());
+    for j in 0..traits {
+        if j == dominant {
+            mean.push(round(rng.random_range(4.0..5.0)));
+            variance.push(round(rng.random_range(0.0..0.5)));
+        } else {
+            mean.push(round(rng.random_range(0.0..1.0)));
+            variance.push(round(rng.random_range(0.0..1.0)));
+        }
+    }
+    Species {
+        name: format!("species-{}", k + 1),
+        count: rng.random_range(5..=15),
+        mean,
+        variance,
+    }
+}
+
+/// One trait's requirements over the tasks, from the swarm's expected capacity in it.
+fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: usize) -> Vec<f64> {
+    let fair = capacity / tasks as f64;
+    match family {
+        Family::Desperate => (0..tasks)
+            .map(|_| rng.random_range(1.5..3.0) * fair)
+            .collect(),
+        Family::Swarm => (0..tasks)
+            .map(|_| 0.85 * fair * rng.random_range(0.5..1.5))
+            .collect(),
+        Family::Tight => {
+            let total = capacity * rng.random_range(0.9..1.0);
+            split(rng, total, tasks, 0.0)
+        }
+        _ => {
+            let total = capacity * rng.random_range(0.3..0.8);
+            split(rng, total, tasks, 0.26)
+        }
+    }
+}
+
+/// `total` split over the tasks by uniform weights, each entry 0 with probability `zero`.
+fn split(rng: &mut StdRng, total: f64, tasks: usize, zero: f64) -> Vec<f64> {
+    let w: Vec<f64> = (0..tasks)
+        .map(|_| {
+            if rng.random_bool(zero) {
+                0.0
+            } else {
+                rng.random_range(0.0..1.0)
+            }
+        })
+        .collect();
+    let sum: f64 = w.iter().sum();
+    w.iter()
+        .map(|x| if sum > 0.0 { total * x / sum } else { 0.0 })
+        .collect()
+}
+
+/// Six significant digits: files stay readable, and the value read back is the value used.
+fn round(x: f64) -> f64 {
+    if x == 0.0 {
+        return 0.0;
+    }
+    let scale = 10f64.powi(5 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
+}
+
+/// A suite of `count` instances as JSON `{"description", "instances": [...]}`; every
+/// instance is validated by the scenario loader before it is written.
+pub fn suite(
+    family: Family,
+    count: usize,
+    seed: u64,
+    robots: u32,
+) -> Result<serde_json::Value, String> {
+    let mut instances = Vec::with_capacity(count);
+    for index in 0..count {
+        let sc = instance(family, seed, index, robots);
+        let mut v = scenario::to_json(&sc);
+        let text = v.to_string();
+        scenario::from_json_str(&text, &sc.name).map_err(|e| format!("{}: {e}", sc.name))?;
+        v["family"] = family.name().into();
+        instances.push(v);
+    }
+    Ok(serde_json::json!({
+        "description": format!(
+            "rata generate --family {family} --count {count} --seed {seed}{}: {}",
+            if family == Family::Swarm { format!(" --robots {robots}") } else { String::new() },
+            family.describe()
+        ),
+        "instances": instances,
+    }))
+}

@@ -1,0 +1,356 @@
+//! One cell of a study: an instance under one seed and one knowledge condition, allocated by
+//! every method, each allocation scored under its beliefs, against the optimum (or the
+//! certified bound), and against ground truth.
+
+use super::truth::{self, Truth};
+use crate::bidding::Stages;
+use crate::coalition::{Belief, Board, Roster, Slot};
+use crate::knowledge::{Knowledge, robot_seed, sample_robot};
+use crate::model::{Assignment, Scenario};
+use crate::objective::min_log;
+use crate::scenario::Instance;
+use crate::solvers::reference::{self, Reference};
+use crate::solvers::{self, Cancel, Method, Options, greedy};
+use crate::success::assignment_log_success;
+use crate::swarm::{self, SwarmConfig, TransportKind};
+use std::fmt;
+use std::str::FromStr;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// A study's method: the decentralized auction, or a centralized solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StudyMethod {
+    Auction,
+    Central(Method),
+}
+
+impl StudyMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            StudyMethod::Auction => "auction",
+            StudyMethod::Central(m) => m.name(),
+        }
+    }
+}
+
+impl fmt::Display for StudyMethod {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for StudyMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "auction" {
+            return Ok(StudyMethod::Auction);
+        }
+        s.parse::<Method>()
+            .map(StudyMethod::Central)
+            .map_err(|e| format!("{e}, or auction"))
+    }
+}
+
+/// One knowledge condition: the paper's prior beliefs, or robots that measured themselves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    pub knowledge: Knowledge,
+}
+
+impl Condition {
+    pub fn measured(&self) -> bool {
+        matches!(self.knowledge, Knowledge::Measured { .. })
+    }
+    /// The noise column: 0 under prior knowledge.
+    pub fn obs_noise(&self) -> f64 {
+        match self.knowledge {
+            Knowledge::Prior => 0.0,
+            Knowledge::Measured { obs_noise } => obs_noise,
+        }
+    }
+}
+
+/// One row of `results.csv` (see the README for each column).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Row {
+    pub instance: String,
+    pub family: String,
+    pub seed: u64,
+    pub knowledge: String,
+    pub obs_noise: f64,
+    pub method: String,
+    pub min_success: f64,
+    pub min_log_success: f64,
+    pub ratio_to_optimum: Option<f64>,
+    pub ratio_to_bound: Option<f64>,
+    pub truth_min_task_rate: f64,
+    pub truth_all_rate: f64,
+    pub truth_all_ci_lo: f64,
+    pub truth_all_ci_hi: f64,
+    pub realized_all_met: u8,
+    pub seconds: f64,
+    pub rounds: Option<u32>,
+    pub messages: Option<u64>,
+    pub assignment: String,
+}
+
+impl Row {
+    /// What identifies a row: a resumed study skips cells whose rows are all there.
+    pub fn key(&self) -> (String, u64, String, u64, String) {
+        (
+            self.instance.clone(),
+            self.seed,
+            self.knowledge.clone(),
+            self.obs_noise.to_bits(),
+            self.method.clone(),
+        )
+    }
+}
+
+/// How every cell of a study runs.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub methods: Vec<StudyMethod>,
+    pub transport: TransportKind,
+    /// Monte Carlo worlds per allocation for the truth columns.
+    pub samples: u64,
+    pub options: Options,
+    /// The robot executable, for the iceoryx2 transport.
+    pub agent: std::path::PathBuf,
+}
+
+/// The allocation one method made, robot by robot.
+struct Allocated {
+    slots: Vec<Slot>,
+    /// ln P_m under the method's beliefs.
+    task_log_success: Vec<f64>,
+    seconds: f64,
+    rounds: Option<u32>,
+    messages: Option<u64>,
+}
+
+/// Runs every method on one cell; `reference` is the instance's optimum or bound.
+pub fn run_cell(
+    instance: &Instance,
+    seed: u64,
+    condition: Condition,
+    settings: &Settings,
+    reference: &Reference,
+    interrupted: &AtomicBool,
+) -> Result<Vec<Row>, String> {
+    let sc = &instance.scenario;
+    let robots = robots(sc, condition.knowledge, seed);
+    let mut rows = Vec::new();
+    for &method in &settings.methods {
+        let a = allocate(sc, seed, condition, settings, method, &robots, interrupted)?;
+        let min_log_success = min_log(&a.task_log_success);
+        // Against the optimum over species priors: a like-for-like ratio under prior
+        // knowledge only (measured beliefs are judged by the truth columns).
+        let ratio = reference
+            .ratio(min_log_success)
+            .filter(|_| !condition.measured());
+        let t = truth::of(sc, &robots, &a.slots, settings.samples, seed);
+        rows.push(row(
+            instance,
+            seed,
+            condition,
+            method,
+            &a,
+            min_log_success,
+            ratio,
+            reference,
+            &t,
+        ));
+    }
+    Ok(rows)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn row(
+    instance: &Instance,
+    seed: u64,
+    condition: Condition,
+    method: StudyMethod,
+    a: &Allocated,
+    min_log_success: f64,
+    ratio: Option<f64>,
+    reference: &Reference,
+    t: &Truth,
+) -> Row {
+    let sc = &instance.scenario;
+    let (to_optimum, to_bound) = match reference {
+        Reference::Optimum(_) => (ratio, None),
+        Reference::Bound(_) => (None, ratio),
+    };
+    Row {
+        instance: sc.name.clone(),
+        family: instance.family.clone().unwrap_or_else(|| "-".into()),
+        seed,
+        knowledge: condition.knowledge.name().into(),
+        obs_noise: condition.obs_noise(),
+        method: method.name().into(),
+        min_success: min_log_success.exp(),
+        min_log_success,
+        ratio_to_optimum: to_optimum,
+        ratio_to_bound: to_bound,
+        truth_min_task_rate: t.min_task_rate,
+        truth_all_rate: t.all_rate,
+        truth_all_ci_lo: t.all_ci95[0],
+        truth_all_ci_hi: t.all_ci95[1],
+        realized_all_met: u8::from(t.realized_all_met),
+        seconds: a.seconds,
+        rounds: a.rounds,
+        messages: a.messages,
+        assignment: assignment_of(sc, &a.slots).to_string(),
+    }
+}
+
+/// Every robot's belief and true traits under the condition, as the swarm draws them.
+pub fn robots(sc: &Scenario, knowledge: Knowledge, seed: u64) -> Vec<(Belief, Vec<f64>)> {
+    swarm::species_of(sc)
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| {
+            sample_robot(
+                &sc.species[s as usize],
+                s,
+                knowledge,
+                robot_seed(seed, i as u32),
+            )
+        })
+        .collect()
+}
+
+fn allocate(
+    sc: &Scenario,
+    seed: u64,
+    condition: Condition,
+    settings: &Settings,
+    method: StudyMethod,
+    robots: &[(Belief, Vec<f64>)],
+    interrupted: &AtomicBool,
+) -> Result<Allocated, String> {
+    let started = Instant::now();
+    match method {
+        StudyMethod::Auction => {
+            let mut a = auction(sc, seed, condition, settings, interrupted)?;
+            // Scored as the report scores it: the robots' beliefs on the board.
+            let roster = Roster::new(sc, robots.iter().map(|(b, _)| b.clone()).collect());
+            a.task_log_success = Board::compute(&roster, a.slots.clone()).task_log_success;
+            Ok(a)
+        }
+        // The centralized twin of the auction: the same rule over the same beliefs.
+        StudyMethod::Central(Method::Greedy) => {
+            let roster = Roster::new(sc, robots.iter().map(|(b, _)| b.clone()).collect());
+            let central = greedy::solve_roster(&roster, Stages::ALL);
+            let board = Board::compute(&roster, central.slots.clone());
+            Ok(Allocated {
+                task_log_success: board.task_log_success,
+                slots: central.slots,
+                seconds: started.elapsed().as_secs_f64(),
+                rounds: Some(central.rounds),
+                messages: None,
+            })
+        }
+        StudyMethod::Central(m) => {
+            let options = Options {
+                seed,
+                ..settings.options
+            };
+            let s = solvers::solve_with(sc, m, &options, &Cancel::on(interrupted))
+                .map_err(|e| format!("{}: {m}: {e}", sc.name))?;
+            Ok(Allocated {
+                slots: slots_of(sc, &s.assignment),
+                task_log_success: s.task_log_success,
+                seconds: started.elapsed().as_secs_f64(),
+                rounds: None,
+                messages: None,
+            })
+        }
+    }
+}
+
+fn auction(
+    sc: &Scenario,
+    seed: u64,
+    condition: Condition,
+    settings: &Settings,
+    interrupted: &AtomicBool,
+) -> Result<Allocated, String> {
+    // A fresh run id per auction: parallel cells never share services.
+    let mut config = SwarmConfig::new(sc.clone(), rand::random());
+    config.transport = settings.transport;
+    config.knowledge = condition.knowledge;
+    config.seed = seed;
+    config.agent = settings.agent.clone();
+    config.with_optimum = false;
+    config.register_timeout = Duration::from_secs(30);
+    let r = swarm::run(&config, interrupted, &mut |_| {})
+        .map_err(|e| format!("{}: auction: {e}", sc.name))?;
+    if r.verdict != swarm::Verdict::Complete {
+        return Err(format!("{}: auction: {:?}", sc.name, r.verdict));
+    }
+    let slots = r
+        .robots
+        .iter()
+        .map(|line| match &line.task {
+            Some(name) => Slot::Task(
+                sc.tasks
+                    .iter()
+                    .position(|t| &t.name == name)
+                    .expect("a task of the scenario") as u16,
+            ),
+            None => Slot::Out,
+        })
+        .collect();
+    Ok(Allocated {
+        slots,
+        task_log_success: Vec::new(),
+        seconds: r.timings.startup_s + r.timings.auction_s,
+        rounds: Some(r.rounds),
+        messages: Some(r.messages),
+    })
+}
+
+/// A species-level assignment robot by robot: each species' robots in id order, task by task.
+pub fn slots_of(sc: &Scenario, x: &Assignment) -> Vec<Slot> {
+    let mut slots = Vec::with_capacity(sc.num_robots() as usize);
+    for s in 0..sc.num_species() {
+        let mut left = sc.species[s].count;
+        for m in 0..sc.num_tasks() {
+            let n = x.get(m, s).min(left);
+            slots.extend(std::iter::repeat_n(Slot::Task(m as u16), n as usize));
+            left -= n;
+        }
+        slots.extend(std::iter::repeat_n(Slot::Out, left as usize));
+    }
+    slots
+}
+
+/// The species-level assignment of robot-level slots.
+pub fn assignment_of(sc: &Scenario, slots: &[Slot]) -> Assignment {
+    let species = swarm::species_of(sc);
+    let mut x = Assignment::empty(sc.num_tasks(), sc.num_species());
+    for (i, slot) in slots.iter().enumerate() {
+        if let Some(m) = slot.task() {
+            x.add(m, species[i] as usize, 1);
+        }
+    }
+    x
+}
+
+/// The instance's reference: the optimum, or its certified bound beyond the budget.
+pub fn reference_of(
+    instance: &Instance,
+    options: &Options,
+    interrupted: &AtomicBool,
+) -> Result<Reference, String> {
+    reference::reference(&instance.scenario, options, &Cancel::on(interrupted))
+        .map_err(|e| format!("{}: reference: {e}", instance.scenario.name))
+}
+
+/// The min ln P of a species-level assignment (for tests and cross-checks).
+pub fn min_log_success_of(sc: &Scenario, x: &Assignment) -> f64 {
+    min_log(&assignment_log_success(sc, x))
+}

@@ -1,0 +1,64 @@
+//! `summary.json`: per family, knowledge, noise and method, the distribution of min success,
+//! the ratio to the optimum (or to the bound), ground truth, and cost.
+
+use super::Row;
+use crate::montecarlo::wilson95;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+
+/// Mean, median, 5th percentile and minimum; null when empty.
+pub fn stats(values: &[f64]) -> Value {
+    if values.is_empty() {
+        return Value::Null;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    json!({"n": v.len(), "mean": v.iter().sum::<f64>() / v.len() as f64, "median": q(0.5),
+           "p5": q(0.05), "min": v[0]})
+}
+
+pub type Group = (String, String, u64, String);
+
+pub fn groups(rows: &[Row]) -> BTreeMap<Group, Vec<&Row>> {
+    let mut g: BTreeMap<Group, Vec<&Row>> = BTreeMap::new();
+    for r in rows {
+        g.entry((
+            r.family.clone(),
+            r.knowledge.clone(),
+            r.obs_noise.to_bits(),
+            r.method.clone(),
+        ))
+        .or_default()
+        .push(r);
+    }
+    g
+}
+
+pub fn summary(rows: &[Row]) -> Value {
+    let groups: Vec<Value> = groups(rows)
+        .into_iter()
+        .map(|((family, knowledge, noise, method), rs)| {
+            let col =
+                |f: fn(&Row) -> Option<f64>| rs.iter().filter_map(|r| f(r)).collect::<Vec<_>>();
+            let ratios = col(|r| r.ratio_to_optimum);
+            let met = rs.iter().filter(|r| r.realized_all_met == 1).count() as u64;
+            json!({
+                "family": family, "knowledge": knowledge, "obs_noise": f64::from_bits(noise),
+                "method": method, "rows": rs.len(),
+                "min_success": stats(&col(|r| Some(r.min_success))),
+                "ratio_to_optimum": stats(&ratios),
+                "at_least_0.99_of_optimum": ratios.iter().filter(|&&x| x >= 0.99).count(),
+                "ratio_to_bound": stats(&col(|r| r.ratio_to_bound)),
+                "truth_all_rate": stats(&col(|r| Some(r.truth_all_rate))),
+                "truth_min_task_rate": stats(&col(|r| Some(r.truth_min_task_rate))),
+                "realized_all_met": {"rate": met as f64 / rs.len() as f64,
+                                     "ci95": wilson95(met, rs.len() as u64)},
+                "seconds": stats(&col(|r| Some(r.seconds))),
+                "rounds": stats(&col(|r| r.rounds.map(f64::from))),
+                "messages": stats(&col(|r| r.messages.map(|m| m as f64))),
+            })
+        })
+        .collect();
+    json!({"rows": rows.len(), "groups": groups})
+}

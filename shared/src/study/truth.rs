@@ -1,0 +1,123 @@
+//! Ground truth for a study's allocation, two ways:
+//! - **realized**: did the robots' own sampled true traits (the ones the swarm's robots
+//!   carry for this seed) meet every task? One world, as `rata run` reports it; averaged over
+//!   seeds it is the whole pipeline's success rate, measurement included.
+//! - **Monte Carlo** (`--samples` worlds): each assigned robot's traits drawn from what is
+//!   known of it (its species under prior knowledge, its posterior after measuring itself),
+//!   clamped at 0 as the swarm clamps; under the correlated model one draw per species per
+//!   task (`montecarlo::simulate`). Rates with 95% Wilson intervals.
+
+use crate::coalition::{Belief, Slot};
+use crate::knowledge::robot_seed;
+use crate::model::{Scenario, VarianceModel};
+use crate::montecarlo::{self, wilson95};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Truth {
+    pub min_task_rate: f64,
+    pub all_rate: f64,
+    pub all_ci95: [f64; 2],
+    pub realized_all_met: bool,
+}
+
+pub fn of(
+    sc: &Scenario,
+    robots: &[(Belief, Vec<f64>)],
+    slots: &[Slot],
+    samples: u64,
+    seed: u64,
+) -> Truth {
+    let realized_all_met = (0..sc.num_tasks()).all(|m| {
+        let traits: Vec<&[f64]> = members(slots, m).map(|i| robots[i].1.as_slice()).collect();
+        meets(sc, m, &traits)
+    });
+    let mc_seed = robot_seed(seed, u32::MAX - 1);
+    let (task_rate, all_rate, all_ci95) = match sc.variance_model {
+        VarianceModel::Correlated => {
+            let x = super::runner::assignment_of(sc, slots);
+            let mc = montecarlo::simulate(sc, &x, samples, mc_seed, true);
+            (mc.task_rate, mc.all_rate, mc.all_ci95)
+        }
+        VarianceModel::Independent => sampled(sc, robots, slots, samples, mc_seed),
+    };
+    Truth {
+        min_task_rate: task_rate.iter().copied().fold(1.0, f64::min),
+        all_rate,
+        all_ci95,
+        realized_all_met,
+    }
+}
+
+fn members(slots: &[Slot], m: usize) -> impl Iterator<Item = usize> + '_ {
+    slots
+        .iter()
+        .enumerate()
+        .filter(move |(_, s)| s.task() == Some(m))
+        .map(|(i, _)| i)
+}
+
+fn meets(sc: &Scenario, m: usize, traits: &[&[f64]]) -> bool {
+    sc.tasks[m]
+        .requirement
+        .iter()
+        .enumerate()
+        .all(|(u, req)| req.is_none_or(|r| traits.iter().map(|t| t[u]).sum::<f64>() >= r))
+}
+
+/// Independent worlds: every assigned robot draws each trait from its belief.
+fn sampled(
+    sc: &Scenario,
+    robots: &[(Belief, Vec<f64>)],
+    slots: &[Slot],
+    samples: u64,
+    seed: u64,
+) -> (Vec<f64>, f64, [f64; 2]) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let teams: Vec<Vec<usize>> = (0..sc.num_tasks())
+        .map(|m| members(slots, m).collect())
+        .collect();
+    let sd: Vec<Vec<f64>> = robots
+        .iter()
+        .map(|(b, _)| b.variance.iter().map(|v| v.sqrt()).collect())
+        .collect();
+    let (mut task_hits, mut all_hits) = (vec![0u64; sc.num_tasks()], 0u64);
+    let mut total = vec![0.0; sc.num_traits()];
+    for _ in 0..samples {
+        let mut all = true;
+        for (m, team) in teams.iter().enumerate() {
+            total.iter_mut().for_each(|t| *t = 0.0);
+            for &i in team {
+                for (u, t) in total.iter_mut().enumerate() {
+                    let e: f64 = StandardNormal.sample(&mut rng);
+                    *t += (robots[i].0.mean[u] + sd[i][u] * e).max(0.0);
+                }
+            }
+            let met = sc.tasks[m]
+                .requirement
+                .iter()
+                .zip(&total)
+                .all(|(req, t)| req.is_none_or(|r| *t >= r));
+            if met {
+                task_hits[m] += 1;
+            } else {
+                all = false;
+            }
+        }
+        all_hits += u64::from(all);
+    }
+    let rate = |h: u64| {
+        if samples == 0 {
+            0.0
+        } else {
+            h as f64 / samples as f64
+        }
+    };
+    (
+        task_hits.iter().map(|&h| rate(h)).collect(),
+        rate(all_hits),
+        wilson95(all_hits, samples),
+    )
+}

@@ -1,0 +1,357 @@
+//! `rata generate` and `rata study`, end to end: valid and reproducible families, a small
+//! study's files cross-checked against `rata run` and `rata solve`, and `--resume`.
+
+use rata_core::scenario;
+use rata_core::study::generate::Family;
+use rata_tests::{bin, rata, rata_json};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rata-study-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn generate(dir: &Path, family: &str, count: &str, seed: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(format!("{family}-{seed}.json"));
+    let mut args = vec![
+        "generate", "--family", family, "--count", count, "--seed", seed,
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = rata(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+#[test]
+fn every_family_is_valid_reproducible_and_of_its_shape() {
+    let dir = scratch("families");
+    for family in Family::ALL {
+        let name = family.name();
+        let extra: &[&str] = if family == Family::Swarm {
+            &["--robots", "150"]
+        } else {
+            &[]
+        };
+        let a = generate(&dir, name, "30", "5", extra);
+        // Reproducible: the same bytes from stdout as from --out, and again.
+        let mut args = vec!["generate", "--family", name, "--count", "30", "--seed", "5"];
+        args.extend_from_slice(extra);
+        let again = rata(&args);
+        assert_eq!(again.stdout, std::fs::read(&a).unwrap(), "{name}");
+        let other = generate(&dir, name, "30", "6", extra);
+        assert_ne!(
+            std::fs::read(&other).unwrap(),
+            std::fs::read(&a).unwrap(),
+            "{name}"
+        );
+        let suite = scenario::load_suite(&a).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(suite.len(), 30);
+        for (k, inst) in suite.iter().enumerate() {
+            let sc = &inst.scenario;
+            assert_eq!(inst.family.as_deref(), Some(name));
+            // Both variance models, alternating.
+            assert_eq!(
+                sc.variance_model.to_string(),
+                ["independent", "correlated"][k % 2]
+            );
+            let (s, u, m) = (sc.num_species(), sc.num_traits(), sc.num_tasks());
+            let shape_ok = match family {
+                Family::ManySpecies => (4..=6).contains(&s) && u == 3 && m == 3,
+                Family::ManyTasks => s == 3 && u == 3 && (4..=10).contains(&m),
+                Family::SingleTrait => s == 3 && u == 1 && m == 3,
+                Family::Swarm => s == 4 && u == 3 && m == 5 && sc.num_robots() == 150,
+                _ => s == 3 && u == 3 && m == 3,
+            };
+            assert!(shape_ok, "{name}: {s} species, {u} traits, {m} tasks");
+            for sp in &sc.species {
+                if family != Family::Swarm {
+                    assert!((5..=15).contains(&sp.count), "{name}: {}", sp.count);
+                }
+                // One dominant trait: mean in [4, 5], variance in [0, 0.5].
+                let dominant = sp
+                    .mean
+                    .iter()
+                    .filter(|&&x| (4.0..=5.0).contains(&x))
+                    .count();
+                assert_eq!(dominant, 1, "{name}: {:?}", sp.mean);
+            }
+            let capacity: Vec<f64> = (0..u)
+                .map(|j| {
+                    sc.species
+                        .iter()
+                        .map(|sp| sp.count as f64 * sp.mean[j])
+                        .sum()
+                })
+                .collect();
+            for (j, cap) in capacity.iter().enumerate() {
+                let col: Vec<f64> = sc.tasks.iter().map(|t| t.requirement[j].unwrap()).collect();
+                let total: f64 = col.iter().sum();
+                let fair = cap / m as f64;
+                let ok = match family {
+                    Family::Desperate => col
+                        .iter()
+                        .all(|r| *r >= 1.5 * fair * 0.999 && *r <= 3.0 * fair * 1.001),
+                    Family::Tight => total >= 0.9 * cap * 0.999 && total <= cap * 1.001,
+                    Family::Swarm => col.iter().all(|r| *r <= 0.85 * 1.5 * fair * 1.001),
+                    _ => total <= 0.8 * cap * 1.001,
+                };
+                assert!(ok, "{name} trait {j}: {col:?}, capacity {cap}");
+            }
+        }
+    }
+    // Bad input names the flag and the value.
+    let o = rata(&["generate", "--family", "paper", "--count", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--count: must be 1 to 100000, got 0"));
+    let o = rata(&[
+        "generate", "--family", "paper", "--count", "3", "--robots", "9",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("--robots: only the swarm family takes it, got 9")
+    );
+    let o = rata(&["generate", "--family", "big", "--count", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+const COLUMNS: &str = "instance,family,seed,knowledge,obs_noise,method,min_success,min_log_success,ratio_to_optimum,ratio_to_bound,truth_min_task_rate,truth_all_rate,truth_all_ci_lo,truth_all_ci_hi,realized_all_met,seconds,rounds,messages,assignment";
+
+fn read_rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(COLUMNS));
+    lines
+        .map(|l| {
+            // The assignment, last, is the only quoted field.
+            let (head, quoted) = l.split_once(",\"").unwrap();
+            let mut v: Vec<String> = head.split(',').map(String::from).collect();
+            v.push(quoted.trim_end_matches('"').to_string());
+            v
+        })
+        .collect()
+}
+
+fn col(name: &str) -> usize {
+    COLUMNS.split(',').position(|c| c == name).unwrap()
+}
+
+/// PNG width and height from its header.
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn a_small_study_writes_its_rows_summary_and_plots_and_agrees_with_run_and_solve() {
+    let dir = scratch("small");
+    let suite = generate(&dir, "paper", "3", "11", &[]);
+    let out = dir.join("out");
+    let o = rata(&[
+        "study",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--knowledge",
+        "prior,measured",
+        "--obs-noise",
+        "0.2,1",
+        "--methods",
+        "auction,exact,greedy,random",
+        "--samples",
+        "300",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = read_rows(&out.join("results.csv"));
+    // 3 instances x 2 seeds x prior, + 2 independent instances (0 and 2) x 2 seeds x 2 noises,
+    // times 4 methods.
+    assert_eq!(rows.len(), (3 * 2 + 2 * 2 * 2) * 4);
+    let summary: Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["rows"], rows.len());
+    let study: Value =
+        serde_json::from_slice(&std::fs::read(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(study["samples"], 300);
+    for name in [
+        "min-success",
+        "ratio-cdf",
+        "truth-vs-noise",
+        "gap-per-family",
+    ] {
+        let png = out.join("plots").join(format!("{name}.png"));
+        assert_eq!(png_size(&png), (1280, 720), "{name}");
+        let svg = std::fs::read_to_string(out.join("plots").join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.contains("width=\"1280\"") && svg.contains("height=\"720\"") && svg.len() > 2000,
+            "{name}"
+        );
+    }
+    // Exact's rows: ratio 1, and the optimum `rata solve` gives.
+    let instances = scenario::load_suite(&suite).unwrap();
+    let one = dir.join("one.json");
+    for r in &rows {
+        let inst = instances
+            .iter()
+            .find(|i| i.scenario.name == r[col("instance")])
+            .unwrap();
+        std::fs::write(
+            &one,
+            rata_core::scenario::to_json(&inst.scenario).to_string(),
+        )
+        .unwrap();
+        let prior = r[col("knowledge")] == "prior";
+        match r[col("method")].as_str() {
+            "exact" => {
+                let s = rata_json(&["solve", "--scenario", one.to_str().unwrap(), "--json"]);
+                let want = s["min_success"].as_f64().unwrap();
+                assert_eq!(r[col("min_success")].parse::<f64>().unwrap(), want);
+                assert_eq!(r[col("ratio_to_optimum")], if prior { "1.0" } else { "" });
+            }
+            // The auction row is `rata run --transport channels` with that seed, robot for robot.
+            "auction" => {
+                let seed = r[col("seed")].clone();
+                let mut args = vec![
+                    "run",
+                    "--scenario",
+                    one.to_str().unwrap(),
+                    "--transport",
+                    "channels",
+                    "--seed",
+                    &seed,
+                    "--no-optimum",
+                    "--json",
+                ];
+                let noise = r[col("obs_noise")].clone();
+                if !prior {
+                    args.extend(["--knowledge", "measured", "--obs-noise", &noise]);
+                }
+                let v = rata_json(&args);
+                let x: Value = serde_json::from_str(&r[col("assignment")]).unwrap();
+                assert_eq!(v["assignment"], x, "{r:?}");
+                assert_eq!(
+                    r[col("min_success")].parse::<f64>().unwrap(),
+                    v["min_success"].as_f64().unwrap()
+                );
+                assert_eq!(
+                    r[col("rounds")].parse::<u64>().unwrap(),
+                    v["rounds"].as_u64().unwrap()
+                );
+                let met = v["ground_truth"]["all_met"].as_bool().unwrap();
+                assert_eq!(r[col("realized_all_met")], if met { "1" } else { "0" });
+            }
+            _ => {}
+        }
+        let (lo, rate, hi) = (
+            r[col("truth_all_ci_lo")].parse::<f64>().unwrap(),
+            r[col("truth_all_rate")].parse::<f64>().unwrap(),
+            r[col("truth_all_ci_hi")].parse::<f64>().unwrap(),
+        );
+        assert!(lo <= rate && rate <= hi && hi - lo < 0.2, "{r:?}");
+    }
+    // Run again into the same directory without --resume: refused, nothing touched.
+    let before = std::fs::read(out.join("results.csv")).unwrap();
+    let o = rata(&[
+        "study",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read(out.join("results.csv")).unwrap(), before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every column but `seconds`, which is measured.
+fn without_seconds(rows: Vec<Vec<String>>) -> Vec<Vec<String>> {
+    rows.into_iter()
+        .map(|mut r| {
+            r.remove(col("seconds"));
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn a_killed_study_resumes_where_it_stopped_and_ends_as_if_never_killed() {
+    let dir = scratch("resume");
+    let suite = generate(&dir, "many-tasks", "24", "3", &[]);
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "study",
+            "--suite",
+            suite.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--seeds",
+            "2",
+            "--methods",
+            "auction,exact,greedy,relaxed",
+            "--samples",
+            "200",
+            "--jobs",
+            "2",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let whole = dir.join("whole");
+    let o = std::process::Command::new(bin("rata"))
+        .args(args(&whole))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let cut = dir.join("cut");
+    let mut child = std::process::Command::new(bin("rata"))
+        .args(args(&cut))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once some rows are on disk.
+    let csv = cut.join("results.csv");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 4000 {
+        assert!(Instant::now() < deadline, "no rows after 60 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    rata_tests::kill(child.id(), "-KILL");
+    child.wait().unwrap();
+    let kept = std::fs::read_to_string(&csv).unwrap().lines().count() - 1;
+    let total = read_rows(&whole.join("results.csv")).len();
+    assert!(
+        kept > 0 && kept < total,
+        "{kept} of {total} rows before the kill"
+    );
+
+    let mut resumed = args(&cut);
+    resumed.push("--resume".into());
+    let o = std::process::Command::new(bin("rata"))
+        .args(&resumed)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("resuming:"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        without_seconds(read_rows(&csv)),
+        without_seconds(read_rows(&whole.join("results.csv")))
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
