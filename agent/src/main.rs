@@ -58,6 +58,9 @@ struct Args {
     /// How long to wait for the run's services to appear (seconds)
     #[arg(long, default_value_t = 10.0)]
     join_timeout: f64,
+    /// event: sleep until woken; spin: busy-poll briefly after each message, then sleep
+    #[arg(long, default_value = "event")]
+    wait: rata_core::bench::Wait,
     /// Exit when the parent process (the auctioneer that spawned us) dies
     #[arg(long)]
     exit_with_parent: bool,
@@ -206,6 +209,9 @@ fn main() -> ExitCode {
             }
         }
     };
+    if a.wait == rata_core::bench::Wait::Spin {
+        link.set_spin(Some(rata_core::swarm::ROBOT_SPIN_WINDOW));
+    }
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
     match transport::drive_robot(

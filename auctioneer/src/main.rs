@@ -1,5 +1,6 @@
 //! `rata`: risk-adaptive task allocation for robot swarms. A thin driver over rata-core.
 
+mod bench;
 mod evaluate;
 mod generate;
 mod input;
@@ -35,6 +36,11 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
+    /// Latency benchmarks: a two-party hop per transport, and swarm sweeps
+    Bench {
+        #[command(subcommand)]
+        command: bench::Command,
+    },
     /// Write a suite of random scenarios from a named family
     Generate(generate::Args),
     /// Run a suite through the auction and the centralized methods: results.csv, summary, plots
@@ -58,6 +64,7 @@ fn main() -> ExitCode {
         Command::Suite(a) => suite::run(a),
         Command::Run(a) => run::run(a),
         Command::Generate(a) => generate::run(a),
+        Command::Bench { command } => bench::run(command),
         Command::Study(a) => study::run(a),
         Command::Clean => {
             let c = rata_core::transport::ipc::cleanup_stale();

@@ -152,6 +152,96 @@ fn gap_by_family(rows: &[Row]) -> Vec<(String, [f64; 3])> {
         .collect()
 }
 
+/// `rata bench swarm`'s plots: latency and auction time against robots, a line per transport
+/// and wait mode, and each configuration's round split into compute and communication.
+pub fn bench_plots(dir: &Path, rows: &[rata_core::bench::swarm::SwarmRow]) -> Result<(), Failure> {
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in rows {
+        let k = (r.transport.clone(), r.wait.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let series =
+        |f: &dyn Fn(&rata_core::bench::swarm::SwarmRow) -> f64| -> Vec<(String, Vec<(f64, f64)>)> {
+            keys.iter()
+                .map(|(t, w)| {
+                    let mut by: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+                    for r in rows.iter().filter(|r| &r.transport == t && &r.wait == w) {
+                        by.entry(r.robots).or_default().push(f(r));
+                    }
+                    let pts = by
+                        .into_iter()
+                        .map(|(n, v)| (n as f64, v.iter().sum::<f64>() / v.len() as f64))
+                        .collect();
+                    (format!("{t}, {w}"), pts)
+                })
+                .collect()
+        };
+    let mut configs: Vec<(u32, String, String)> = Vec::new();
+    for r in rows {
+        let k = (r.robots, r.transport.clone(), r.wait.clone());
+        if !configs.contains(&k) {
+            configs.push(k);
+        }
+    }
+    let mean_of = |k: &(u32, String, String),
+                   f: &dyn Fn(&rata_core::bench::swarm::SwarmRow) -> f64| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.robots == k.0 && r.transport == k.1 && r.wait == k.2)
+            .map(f)
+            .collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let figures = vec![
+        Figure::Lines {
+            name: "latency".into(),
+            title: "Broadcast to bid received, median (auctioneer's clock)".into(),
+            x_label: "robots".into(),
+            y_label: "latency p50 (us)".into(),
+            series: series(&|r| r.latency_p50_us),
+        },
+        Figure::Lines {
+            name: "auction-time".into(),
+            title: "Auction time, first round to the final allocation".into(),
+            x_label: "robots".into(),
+            y_label: "auction (ms)".into(),
+            series: series(&|r| r.auction_s * 1e3),
+        },
+        Figure::Stacked {
+            name: "round-split".into(),
+            title: "Mean round: bid computation and communication (iox2: iceoryx2, chan: channels)"
+                .into(),
+            y_label: "us per round".into(),
+            // Short labels: twelve bars must stay readable.
+            categories: configs
+                .iter()
+                .map(|(n, t, w)| {
+                    format!("{n} {} {w}", if t == "iceoryx2" { "iox2" } else { "chan" })
+                })
+                .collect(),
+            series: vec![
+                (
+                    "bid compute".into(),
+                    configs
+                        .iter()
+                        .map(|k| mean_of(k, &|r| r.compute_us))
+                        .collect(),
+                ),
+                (
+                    "communication".into(),
+                    configs
+                        .iter()
+                        .map(|k| mean_of(k, &|r| r.communication_us))
+                        .collect(),
+                ),
+            ],
+        },
+    ];
+    write_all(dir, &figures).map(|_| ())
+}
+
 /// One figure, before it is drawn.
 #[cfg_attr(not(feature = "plots"), allow(dead_code))]
 pub enum Figure {
@@ -175,6 +265,14 @@ pub enum Figure {
         x_label: String,
         y_label: String,
         series: Vec<(String, Vec<(f64, f64)>)>,
+    },
+    /// Stacked bars: per category, the series on top of each other.
+    Stacked {
+        name: String,
+        title: String,
+        y_label: String,
+        categories: Vec<String>,
+        series: Vec<(String, Vec<f64>)>,
     },
     /// Grouped bars: per category, one bar per series.
     Bars {

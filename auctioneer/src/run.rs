@@ -50,6 +50,10 @@ pub struct Args {
     /// Auction stages: growth, moves (growth and moves) or all (growth, moves and swaps)
     #[arg(long, default_value = "all")]
     stages: String,
+    /// How the auctioneer waits for bids: event (sleep until woken) or spin (busy-poll,
+    /// yielding the core; robots still sleep until woken)
+    #[arg(long, env = "RATA_WAIT", default_value = "event")]
+    wait: rata_core::bench::Wait,
     /// Do not compute the centralized references (exact optimum or its certified bound, greedy)
     #[arg(long)]
     no_optimum: bool,
@@ -128,6 +132,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         bid_delay: Duration::from_millis(a.bid_delay_ms),
         stages,
         with_optimum: !a.no_optimum,
+        wait: a.wait,
         ..SwarmConfig::new(scenario, run)
     };
     swarm::check(&config).map_err(|e| bad(e.to_string()))?;

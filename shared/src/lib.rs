@@ -2,6 +2,7 @@
 //! risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar,
 //! IROS 2021).
 
+pub mod bench;
 pub mod bidding;
 pub mod coalition;
 pub mod fixed;

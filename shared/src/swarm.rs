@@ -76,6 +76,9 @@ pub struct SwarmConfig {
     pub stages: Stages,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
+    /// How the auctioneer waits for bids: woken by events, or busy-polling (robots always
+    /// sleep until woken: a swarm of spinning robots would starve a small machine).
+    pub wait: crate::bench::Wait,
 }
 
 impl SwarmConfig {
@@ -95,6 +98,7 @@ impl SwarmConfig {
             bid_delay: Duration::ZERO,
             stages: Stages::ALL,
             with_optimum: true,
+            wait: crate::bench::Wait::Event,
         }
     }
 }
@@ -188,6 +192,16 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     Ok(())
 }
 
+/// In spin mode a robot busy-polls this long after each message before it sleeps until woken:
+/// long enough to catch the next round's announcement when it bid in this one, short enough
+/// that a swarm larger than the cores does not starve them (it yields between polls).
+pub const ROBOT_SPIN_WINDOW: Duration = Duration::from_micros(300);
+
+/// The auctioneer spins through every wait in spin mode (it is one process).
+fn auctioneer_spin(config: &SwarmConfig) -> Option<Duration> {
+    (config.wait == crate::bench::Wait::Spin).then_some(MAX_DURATION)
+}
+
 /// The arguments of `rata-agent` for robot `id` of this run; its keys come from
 /// `key_file` (`-`: standard input).
 pub fn agent_args(
@@ -230,6 +244,9 @@ pub fn agent_args(
             "--bid-delay-ms".into(),
             config.bid_delay.as_millis().to_string(),
         ]);
+    }
+    if config.wait == crate::bench::Wait::Spin {
+        args.extend(["--wait".into(), "spin".into()]);
     }
     if spawned {
         args.push("--exit-with-parent".into());
@@ -391,6 +408,7 @@ fn run_processes(
     };
     let mut link = ipc::AuctioneerLink::create(config.run, dims)
         .map_err(|e| SwarmError::Run(e.to_string()))?;
+    link.set_spin(auctioneer_spin(config));
     let mut key_files = Vec::new();
     if config.attach {
         for id in 0..species.len() as u32 {
@@ -501,6 +519,7 @@ fn run_threads(
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
     let (mut link, robot_links) = channels::links(species.len());
+    link.spin = auctioneer_spin(config).is_some();
     (tracker.progress)(Progress::Listening {
         run: config.run,
         key_files: Vec::new(),
@@ -508,6 +527,9 @@ fn run_threads(
     let abort = AtomicBool::new(false);
     let driven = std::thread::scope(|scope| {
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
+            if config.wait == crate::bench::Wait::Spin {
+                robot_link.spin = Some(ROBOT_SPIN_WINDOW);
+            }
             let (s, abort) = (species[id], &abort);
             let secret = secret.clone();
             std::thread::Builder::new()

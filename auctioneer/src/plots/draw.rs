@@ -30,6 +30,7 @@ pub fn figure(dir: &Path, f: &Figure) -> Result<(), String> {
         Figure::Boxes { name, .. }
         | Figure::Cdf { name, .. }
         | Figure::Lines { name, .. }
+        | Figure::Stacked { name, .. }
         | Figure::Bars { name, .. } => name,
     };
     let svg = dir.join(format!("{name}.svg"));
@@ -82,6 +83,13 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
             series,
             ..
         } => bars(&root, title, y_label, categories, series)?,
+        Figure::Stacked {
+            title,
+            y_label,
+            categories,
+            series,
+            ..
+        } => stacked(&root, title, y_label, categories, series)?,
     }
     root.present().map_err(fail)
 }
@@ -334,4 +342,57 @@ fn bars<DB: DrawingBackend>(
             .map_err(fail)?;
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+fn stacked<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    let n = categories.len();
+    let top = (0..n)
+        .map(|i| series.iter().map(|(_, v)| v[i]).sum::<f64>())
+        .fold(1.0f64, f64::max);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top * 1.25)
+        .map_err(fail)?;
+    let label = category_label(categories);
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&label)
+        .x_label_style((FONT, if n > 8 { 13 } else { 15 }))
+        .y_label_style((FONT, 16))
+        .y_desc(y_label)
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    let mut base = vec![0.0; n];
+    for (j, (name, values)) in series.iter().enumerate() {
+        let c = color(j);
+        let bars: Vec<_> = values
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                Rectangle::new(
+                    [(i as f64 - 0.35, base[i]), (i as f64 + 0.35, base[i] + v)],
+                    c.filled(),
+                )
+            })
+            .collect();
+        chart
+            .draw_series(bars)
+            .map_err(fail)?
+            .label(name.as_str())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], c.filled()));
+        values.iter().enumerate().for_each(|(i, v)| base[i] += v);
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
 }

@@ -28,6 +28,8 @@ pub struct AuctioneerLink {
     pending: VecDeque<Vec<u8>>,
     /// Cleared when this side goes: the robots' `peer_alive`.
     alive: Arc<AtomicBool>,
+    /// Busy-poll the inbox instead of sleeping on it (`--wait spin`).
+    pub spin: bool,
 }
 
 impl Drop for AuctioneerLink {
@@ -44,6 +46,8 @@ pub struct RobotLink {
     mailbox: Mailbox,
     parker: Parker,
     auctioneer_alive: Arc<AtomicBool>,
+    /// Busy-poll the mailbox this long before parking (`--wait spin`).
+    pub spin: Option<Duration>,
 }
 
 /// The auctioneer's link and one link per robot.
@@ -61,6 +65,7 @@ pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
             mailbox,
             parker,
             auctioneer_alive: alive.clone(),
+            spin: None,
         });
     }
     (
@@ -70,6 +75,7 @@ pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
             inbox,
             pending: VecDeque::new(),
             alive,
+            spin: false,
         },
         links,
     )
@@ -131,9 +137,19 @@ impl Link for AuctioneerLink {
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        if self.pending.is_empty()
-            && let Ok(m) = self.from_robots.recv_timeout(timeout)
-        {
+        if !self.pending.is_empty() {
+            return Ok(());
+        }
+        if self.spin {
+            let deadline = std::time::Instant::now() + timeout;
+            while std::time::Instant::now() < deadline {
+                if let Ok(m) = self.from_robots.try_recv() {
+                    self.pending.push_back(m);
+                    break;
+                }
+                std::thread::yield_now();
+            }
+        } else if let Ok(m) = self.from_robots.recv_timeout(timeout) {
             self.pending.push_back(m);
         }
         Ok(())
@@ -165,8 +181,20 @@ impl Link for RobotLink {
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        if lock(&self.mailbox).is_empty() {
-            self.parker.park_timeout(timeout);
+        let mut left = timeout;
+        if let Some(window) = self.spin {
+            let start = std::time::Instant::now();
+            let spun = window.min(timeout);
+            while start.elapsed() < spun {
+                if !lock(&self.mailbox).is_empty() {
+                    return Ok(());
+                }
+                std::thread::yield_now();
+            }
+            left = timeout.saturating_sub(spun);
+        }
+        if lock(&self.mailbox).is_empty() && !left.is_zero() {
+            self.parker.park_timeout(left);
         }
         Ok(())
     }

@@ -225,6 +225,8 @@ struct Receiver {
     /// Subscribers named by a wake-up not yet drained.
     dirty: Vec<bool>,
     any_dirty: bool,
+    /// Busy-poll the subscribers this long before sleeping on the listener (`--wait spin`).
+    spin: Option<Duration>,
 }
 
 impl Receiver {
@@ -240,6 +242,7 @@ impl Receiver {
             by_group,
             dirty: vec![true; n],
             any_dirty: true,
+            spin: None,
         }
     }
 
@@ -371,6 +374,16 @@ impl Receiver {
         if self.any_dirty {
             return Ok(());
         }
+        let timeout = match self.spin {
+            Some(window) => {
+                let spun = window.min(timeout);
+                if self.spin_wait(spun)? || spun == timeout {
+                    return Ok(());
+                }
+                timeout - spun
+            }
+            None => timeout,
+        };
         // iceoryx2 waits with SO_RCVTIMEO, where a zero timeout means "forever": never pass
         // one that rounds to zero (a deadline that just passed would hang the process).
         let mut ids = Vec::new();
@@ -390,6 +403,31 @@ impl Receiver {
             self.any_dirty = true;
         }
         Ok(())
+    }
+}
+
+impl Receiver {
+    /// Polls every subscriber until one holds a sample or `timeout` passes, yielding the
+    /// core between polls (on 2 cores the robots must still run). A sample is seen as soon
+    /// as it is published, before its sender's wake-up arrives.
+    /// Whether a sample came.
+    fn spin_wait(&mut self, timeout: Duration) -> Result<bool, TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            for (g, subscriber) in self.subscribers.iter().enumerate() {
+                if subscriber.has_samples().map_err(|e| fail("poll")(&e))? {
+                    self.dirty[g] = true;
+                    self.any_dirty = true;
+                }
+            }
+            if self.any_dirty {
+                return Ok(true);
+            }
+            if Instant::now() >= deadline {
+                return Ok(false);
+            }
+            std::thread::yield_now();
+        }
     }
 }
 
@@ -533,6 +571,12 @@ impl Endpoint {
             watch: None,
             node,
         })
+    }
+
+    /// Busy-poll what comes in for up to `window` of each wait before sleeping until woken
+    /// (`--wait spin`; `None`: sleep at once).
+    pub fn set_spin(&mut self, window: Option<Duration>) {
+        self.inbox.spin = window;
     }
 
     /// Removes what dead robots of this run left (they were killed, or crashed).
