@@ -121,7 +121,7 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-const COLUMNS: &str = "instance,family,seed,knowledge,obs_noise,method,min_success,min_log_success,ratio_to_optimum,ratio_to_bound,truth_min_task_rate,truth_all_rate,truth_all_ci_lo,truth_all_ci_hi,realized_all_met,seconds,rounds,messages,assignment";
+const COLUMNS: &str = "instance,family,seed,knowledge,obs_noise,method,min_success,min_log_success,ratio_to_optimum,ratio_to_bound,truth_min_task_rate,truth_all_rate,truth_all_ci_lo,truth_all_ci_hi,realized_all_met,seconds,rounds,messages,dropped,assignment";
 
 fn read_rows(path: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(path).unwrap();
@@ -352,6 +352,57 @@ fn a_killed_study_resumes_where_it_stopped_and_ends_as_if_never_killed() {
     assert_eq!(
         without_seconds(read_rows(&csv)),
         without_seconds(read_rows(&whole.join("results.csv")))
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn robots_dropped_mid_auction_are_counted_and_the_auctions_complete() {
+    let dir = scratch("drop");
+    let suite = generate(&dir, "paper", "2", "2", &[]);
+    let out = dir.join("out");
+    let o = rata(&[
+        "study",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--methods",
+        "auction,greedy",
+        "--drop-robots",
+        "2",
+        "--transport",
+        "iceoryx2",
+        "--samples",
+        "100",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = read_rows(&out.join("results.csv"));
+    assert_eq!(rows.len(), 2 * 2 * 2);
+    for r in &rows {
+        // Robot processes SIGKILLed after a few messages: every auction loses both and
+        // still completes; the centralized methods plan for the whole swarm.
+        let want = if r[col("method")] == "auction" {
+            "2"
+        } else {
+            ""
+        };
+        assert_eq!(r[col("dropped")], want, "{r:?}");
+    }
+    let o = rata(&[
+        "study",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+        "--drop-robots",
+        "1000",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--drop-robots: must leave a robot, got 1000")
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

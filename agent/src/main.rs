@@ -61,6 +61,9 @@ struct Args {
     /// event: sleep until woken; spin: busy-poll briefly after each message, then sleep
     #[arg(long, default_value = "event")]
     wait: rata_core::bench::Wait,
+    /// Fault injection: SIGKILL this robot after it has handled this many messages
+    #[arg(long, hide = true)]
+    die_after_messages: Option<u32>,
     /// Exit when the parent process (the auctioneer that spawned us) dies
     #[arg(long)]
     exit_with_parent: bool,
@@ -214,9 +217,17 @@ fn main() -> ExitCode {
     }
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
+    let mut dying;
+    let link: &mut dyn transport::Link = match a.die_after_messages {
+        Some(n) => {
+            dying = transport::dying::Dying::new(&mut link, n, true);
+            &mut dying
+        }
+        None => &mut link,
+    };
     match transport::drive_robot(
         &mut robot,
-        &mut link,
+        link,
         &should_quit,
         Duration::from_millis(a.bid_delay_ms),
     ) {

@@ -42,6 +42,10 @@ pub struct Args {
     /// channels (robots as threads) or iceoryx2 (robots as processes)
     #[arg(long, default_value = "channels")]
     transport: TransportKind,
+    /// Robots killed mid-auction in every auction (each after a number of messages drawn
+    /// from the seed); the centralized methods plan for the whole swarm
+    #[arg(long, default_value_t = 0)]
+    drop_robots: u32,
     /// Monte Carlo worlds per allocation for the truth columns
     #[arg(long, default_value_t = 1000)]
     samples: u64,
@@ -138,9 +142,22 @@ pub fn run(a: Args) -> Result<(), Failure> {
             samples: a.samples,
             options: a.solver.options()?,
             agent: crate::run::agent_path(),
+            drop_robots: a.drop_robots,
         },
         jobs,
     };
+    if let Some(small) = plan
+        .instances
+        .iter()
+        .find(|i| i.scenario.num_robots() <= a.drop_robots)
+    {
+        return Err(Failure::BadInput(format!(
+            "--drop-robots: must leave a robot, got {} with {} robots in {}",
+            a.drop_robots,
+            small.scenario.num_robots(),
+            small.scenario.name
+        )));
+    }
     let dir = &a.out;
     std::fs::create_dir_all(dir.join("plots"))
         .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
@@ -235,6 +252,7 @@ fn study_json(a: &Args, plan: &Plan) -> serde_json::Value {
         "conditions": plan.conditions.iter().map(|c| json!({"knowledge": c.knowledge.name(), "obs_noise": c.obs_noise()})).collect::<Vec<_>>(),
         "transport": a.transport.name(),
         "samples": a.samples,
+        "drop_robots": a.drop_robots,
         "jobs": plan.jobs,
         "rata": env!("CARGO_PKG_VERSION"),
     })

@@ -76,6 +76,8 @@ pub struct SwarmConfig {
     pub stages: Stages,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
+    /// Robots that die mid-run (fault injection): (robot id, messages it handles first).
+    pub faults: Vec<(u32, u32)>,
     /// How the auctioneer waits for bids: woken by events, or busy-polling (robots always
     /// sleep until woken: a swarm of spinning robots would starve a small machine).
     pub wait: crate::bench::Wait,
@@ -99,6 +101,7 @@ impl SwarmConfig {
             stages: Stages::ALL,
             with_optimum: true,
             wait: crate::bench::Wait::Event,
+            faults: Vec::new(),
         }
     }
 }
@@ -202,6 +205,15 @@ fn auctioneer_spin(config: &SwarmConfig) -> Option<Duration> {
     (config.wait == crate::bench::Wait::Spin).then_some(MAX_DURATION)
 }
 
+/// How many messages robot `id` handles before it dies, if it is to (fault injection).
+pub fn fault_of(config: &SwarmConfig, id: u32) -> Option<u32> {
+    config
+        .faults
+        .iter()
+        .find(|(r, _)| *r == id)
+        .map(|(_, n)| *n)
+}
+
 /// The arguments of `rata-agent` for robot `id` of this run; its keys come from
 /// `key_file` (`-`: standard input).
 pub fn agent_args(
@@ -247,6 +259,9 @@ pub fn agent_args(
     }
     if config.wait == crate::bench::Wait::Spin {
         args.extend(["--wait".into(), "spin".into()]);
+    }
+    if let Some(n) = fault_of(config, id) {
+        args.extend(["--die-after-messages".into(), n.to_string()]);
     }
     if spawned {
         args.push("--exit-with-parent".into());
@@ -525,8 +540,14 @@ fn run_threads(
         key_files: Vec::new(),
     });
     let abort = AtomicBool::new(false);
+    // Robot threads that died (fault injection): the auctioneer is told at once, as it is
+    // of a robot process that exits.
+    let died: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
+    let mut told = vec![false; species.len()];
     let driven = std::thread::scope(|scope| {
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
+            let fault = fault_of(config, id as u32);
+            let died = &died[id];
             if config.wait == crate::bench::Wait::Spin {
                 robot_link.spin = Some(ROBOT_SPIN_WINDOW);
             }
@@ -537,17 +558,32 @@ fn run_threads(
                 .spawn_scoped(scope, move || {
                     let mut robot = new_robot(config, id as u32, s, &secret, Instant::now());
                     let quit = || abort.load(Ordering::Relaxed);
-                    let _ = transport::drive_robot(
-                        &mut robot,
-                        &mut robot_link,
-                        &quit,
-                        config.bid_delay,
-                    );
+                    let mut dying;
+                    let link: &mut dyn Link = match fault {
+                        Some(n) => {
+                            dying = transport::dying::Dying::new(&mut robot_link, n, false);
+                            &mut dying
+                        }
+                        None => &mut robot_link,
+                    };
+                    if transport::drive_robot(&mut robot, link, &quit, config.bid_delay).is_err() {
+                        died.store(true, Ordering::Relaxed);
+                    }
                 })
                 .expect("spawn a robot thread");
         }
         let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
-            tracker.update(a)
+            tracker.update(a);
+            for (id, d) in died.iter().enumerate() {
+                if !told[id] && d.load(Ordering::Relaxed) {
+                    told[id] = true;
+                    a.robot_lost(
+                        Instant::now(),
+                        id as u32,
+                        "robot thread died (fault injection)",
+                    );
+                }
+            }
         });
         if driven.is_err() {
             abort.store(true, Ordering::Relaxed);

@@ -92,6 +92,8 @@ pub struct Row {
     pub seconds: f64,
     pub rounds: Option<u32>,
     pub messages: Option<u64>,
+    /// Robots the auction dropped (killed by `--drop-robots`, or failed).
+    pub dropped: Option<u32>,
     pub assignment: String,
 }
 
@@ -118,6 +120,8 @@ pub struct Settings {
     pub options: Options,
     /// The robot executable, for the iceoryx2 transport.
     pub agent: std::path::PathBuf,
+    /// Robots killed mid-auction in every auction (`--drop-robots`).
+    pub drop_robots: u32,
 }
 
 /// The allocation one method made, robot by robot.
@@ -128,6 +132,7 @@ struct Allocated {
     seconds: f64,
     rounds: Option<u32>,
     messages: Option<u64>,
+    dropped: Option<u32>,
 }
 
 /// Runs every method on one cell; `reference` is the instance's optimum or bound.
@@ -202,6 +207,7 @@ fn row(
         seconds: a.seconds,
         rounds: a.rounds,
         messages: a.messages,
+        dropped: a.dropped,
         assignment: assignment_of(sc, &a.slots).to_string(),
     }
 }
@@ -251,6 +257,7 @@ fn allocate(
                 seconds: started.elapsed().as_secs_f64(),
                 rounds: Some(central.rounds),
                 messages: None,
+                dropped: None,
             })
         }
         StudyMethod::Central(m) => {
@@ -266,6 +273,7 @@ fn allocate(
                 seconds: started.elapsed().as_secs_f64(),
                 rounds: None,
                 messages: None,
+                dropped: None,
             })
         }
     }
@@ -286,6 +294,7 @@ fn auction(
     config.agent = settings.agent.clone();
     config.with_optimum = false;
     config.register_timeout = Duration::from_secs(30);
+    config.faults = faults(sc, seed, settings.drop_robots);
     let r = swarm::run(&config, interrupted, &mut |_| {})
         .map_err(|e| format!("{}: auction: {e}", sc.name))?;
     if r.verdict != swarm::Verdict::Complete {
@@ -310,7 +319,32 @@ fn auction(
         seconds: r.timings.startup_s + r.timings.auction_s,
         rounds: Some(r.rounds),
         messages: Some(r.messages),
+        dropped: Some(r.dropped.len() as u32),
     })
+}
+
+/// The robots `--drop-robots` kills in this cell, and after how many messages each: drawn
+/// from the seed and the instance, so every run of the study kills the same ones at the same
+/// moment (counted in the messages it received, so the moment differs between transports,
+/// which deliver different broadcasts to a robot). Each handles 2 to 6 messages first: the
+/// start and then 1 to 5 of its bid requests and the broadcasts it sees, so it dies during
+/// the auction, having taken part. Over channels a robot receives only what is addressed to
+/// it, so one that is never asked to bid may finish first: `dropped` counts who died.
+pub fn faults(sc: &Scenario, seed: u64, k: u32) -> Vec<(u32, u32)> {
+    use rand::{RngExt, SeedableRng};
+    let n = sc.num_robots();
+    let name = sc.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    let mut rng = rand::rngs::StdRng::seed_from_u64(robot_seed(seed ^ name, 0xd20f));
+    let mut ids: Vec<u32> = (0..n).collect();
+    (0..k.min(n))
+        .map(|i| {
+            let j = rng.random_range(i as usize..ids.len());
+            ids.swap(i as usize, j);
+            (ids[i as usize], rng.random_range(2..=6))
+        })
+        .collect()
 }
 
 /// A species-level assignment robot by robot: each species' robots in id order, task by task.

@@ -2,6 +2,7 @@
 //! run the sans-IO state machines over any of them.
 
 pub mod channels;
+pub mod dying;
 pub mod ipc;
 pub mod runtime;
 
