@@ -289,21 +289,24 @@ fn lines<DB: DrawingBackend>(
     legend(&mut chart, SeriesLabelPosition::LowerLeft)
 }
 
-fn bars<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
+type Plane =
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>;
+
+/// A chart with one category per integer on x (labelled), 0..top on y.
+fn category_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
     title: &str,
     y_label: &str,
     categories: &[String],
-    series: &[(String, Vec<f64>)],
-) -> Result<(), String> {
+    top: f64,
+) -> Result<ChartContext<'a, DB, Plane>, String> {
     let n = categories.len();
-    let k = series.len().max(1) as f64;
     let mut chart = ChartBuilder::on(root)
         .caption(title, (FONT, 26))
         .margin(20)
         .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..1.35f64)
+        .y_label_area_size(90)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top)
         .map_err(fail)?;
     let label = category_label(categories);
     chart
@@ -311,11 +314,24 @@ fn bars<DB: DrawingBackend>(
         .disable_x_mesh()
         .x_labels(n)
         .x_label_formatter(&label)
-        .label_style((FONT, 16))
+        .x_label_style((FONT, if n > 8 { 13 } else { 16 }))
+        .y_label_style((FONT, 16))
         .y_desc(y_label)
         .axis_desc_style((FONT, 18))
         .draw()
         .map_err(fail)?;
+    Ok(chart)
+}
+
+fn bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    let k = series.len().max(1) as f64;
+    let mut chart = category_chart(root, title, y_label, categories, 1.35)?;
     let width = 0.8 / k;
     let paired = series.iter().any(|(g, _)| g.starts_with("paper "));
     for (j, (name, values)) in series.iter().enumerate() {
@@ -355,25 +371,7 @@ fn stacked<DB: DrawingBackend>(
     let top = (0..n)
         .map(|i| series.iter().map(|(_, v)| v[i]).sum::<f64>())
         .fold(1.0f64, f64::max);
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, (FONT, 26))
-        .margin(20)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top * 1.25)
-        .map_err(fail)?;
-    let label = category_label(categories);
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n)
-        .x_label_formatter(&label)
-        .x_label_style((FONT, if n > 8 { 13 } else { 15 }))
-        .y_label_style((FONT, 16))
-        .y_desc(y_label)
-        .axis_desc_style((FONT, 18))
-        .draw()
-        .map_err(fail)?;
+    let mut chart = category_chart(root, title, y_label, categories, top * 1.25)?;
     let mut base = vec![0.0; n];
     for (j, (name, values)) in series.iter().enumerate() {
         let c = color(j);

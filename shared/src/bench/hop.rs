@@ -339,6 +339,24 @@ fn channels(hop: &Hop) -> Result<Histogram<u64>, String> {
     })
 }
 
+/// The initiator creates (once); the peer opens, again until the initiator has created it.
+fn retry<T>(
+    initiator: bool,
+    what: &str,
+    mut attempt: impl FnMut() -> Result<T, String>,
+) -> Result<T, String> {
+    let deadline = Instant::now() + PATIENCE;
+    loop {
+        match attempt() {
+            Ok(v) => return Ok(v),
+            Err(_) if !initiator && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(2))
+            }
+            Err(x) => return Err(format!("iceoryx2: {what}: {x}")),
+        }
+    }
+}
+
 /// One side of the iceoryx2 ping-pong: ping and pong services of byte slices, each with an
 /// event that wakes its reader.
 struct IoxSide {
@@ -367,9 +385,8 @@ impl IoxSide {
         let base = format!("rata/bench/{id:016x}");
         let name = |s: &str| ServiceName::new(&format!("{base}/{s}")).map_err(|x| e("name")(&x));
         let listeners = hop.listeners.max(1);
-        let open = |s: &str| -> Result<_, String> {
-            let deadline = Instant::now() + PATIENCE;
-            loop {
+        let open = |s: &str| {
+            retry(initiator, &format!("service {s}"), || {
                 let b = node
                     .service_builder(&name(s)?)
                     .publish_subscribe::<[u8]>()
@@ -377,41 +394,26 @@ impl IoxSide {
                     .max_subscribers(1)
                     .subscriber_max_buffer_size(2)
                     .history_size(0);
-                let r = if initiator {
+                if initiator {
                     b.create().map_err(|x| format!("{x:?}"))
                 } else {
                     b.open().map_err(|x| format!("{x:?}"))
-                };
-                match r {
-                    Ok(svc) => return Ok(svc),
-                    Err(_) if !initiator && Instant::now() < deadline => {
-                        std::thread::sleep(Duration::from_millis(2))
-                    }
-                    Err(x) => return Err(format!("iceoryx2: service {s}: {x}")),
                 }
-            }
+            })
         };
-        let event = |s: &str| -> Result<_, String> {
-            let deadline = Instant::now() + PATIENCE;
-            loop {
+        let event = |s: &str| {
+            retry(initiator, &format!("event {s}"), || {
                 let b = node
                     .service_builder(&name(s)?)
                     .event()
                     .max_listeners(listeners + 1)
                     .max_notifiers(2);
-                let r = if initiator {
+                if initiator {
                     b.create().map_err(|x| format!("{x:?}"))
                 } else {
                     b.open().map_err(|x| format!("{x:?}"))
-                };
-                match r {
-                    Ok(svc) => return Ok(svc),
-                    Err(_) if !initiator && Instant::now() < deadline => {
-                        std::thread::sleep(Duration::from_millis(2))
-                    }
-                    Err(x) => return Err(format!("iceoryx2: event {s}: {x}")),
                 }
-            }
+            })
         };
         let (ping, pong, ping_ev, pong_ev, ready) = (
             open("ping")?,
