@@ -58,7 +58,7 @@ struct Args {
     /// How long to wait for the run's services to appear (seconds)
     #[arg(long, default_value_t = 10.0)]
     join_timeout: f64,
-    /// event: sleep until woken; spin: busy-poll briefly after each message, then sleep
+    /// event: sleep until woken; spin: busy-poll briefly after each bid, then sleep
     #[arg(long, default_value = "event")]
     wait: rata_core::bench::Wait,
     /// Fault injection: SIGKILL this robot after it has handled this many messages
@@ -214,6 +214,7 @@ fn main() -> ExitCode {
     };
     if a.wait == rata_core::bench::Wait::Spin {
         link.set_spin(Some(rata_core::swarm::ROBOT_SPIN_WINDOW));
+        link.spin_after_send();
     }
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();

@@ -195,9 +195,9 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     Ok(())
 }
 
-/// In spin mode a robot busy-polls this long after each message before it sleeps until woken:
-/// long enough to catch the next round's announcement when it bid in this one, short enough
-/// that a swarm larger than the cores does not starve them (it yields between polls).
+/// In spin mode a robot that just sent (bid) busy-polls this long before it sleeps until
+/// woken: long enough to catch the next round's announcement, short enough that a swarm
+/// larger than the cores does not starve them (it yields between polls).
 pub const ROBOT_SPIN_WINDOW: Duration = Duration::from_micros(300);
 
 /// The auctioneer spins through every wait in spin mode (it is one process).

@@ -48,6 +48,8 @@ pub struct RobotLink {
     auctioneer_alive: Arc<AtomicBool>,
     /// Busy-poll the mailbox this long before parking (`--wait spin`).
     pub spin: Option<Duration>,
+    /// Whether this robot sent since its last wait: it spins only then (as over iceoryx2).
+    sent: bool,
 }
 
 /// The auctioneer's link and one link per robot.
@@ -66,6 +68,7 @@ pub fn links(robots: usize) -> (AuctioneerLink, Vec<RobotLink>) {
             parker,
             auctioneer_alive: alive.clone(),
             spin: None,
+            sent: false,
         });
     }
     (
@@ -164,6 +167,7 @@ impl Link for RobotLink {
         _wake: &Wake,
         _bulk: bool,
     ) -> Result<(), TransportError> {
+        self.sent = true;
         let mut buf = vec![0u8; len];
         write(&mut buf);
         // The auctioneer keeps a sender of its own inbox: this fails only once it is gone.
@@ -182,7 +186,7 @@ impl Link for RobotLink {
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         let mut left = timeout;
-        if let Some(window) = self.spin {
+        if let Some(window) = self.spin.filter(|_| std::mem::take(&mut self.sent)) {
             let start = std::time::Instant::now();
             let spun = window.min(timeout);
             while start.elapsed() < spun {

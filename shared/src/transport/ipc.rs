@@ -227,6 +227,11 @@ struct Receiver {
     any_dirty: bool,
     /// Busy-poll the subscribers this long before sleeping on the listener (`--wait spin`).
     spin: Option<Duration>,
+    /// A robot spins only after it has sent (it just bid: it may be asked again at once);
+    /// every robot sees every round of its group, and 15 of them spinning after each would
+    /// starve two cores.
+    spin_after_send: bool,
+    sent: bool,
 }
 
 impl Receiver {
@@ -243,6 +248,8 @@ impl Receiver {
             dirty: vec![true; n],
             any_dirty: true,
             spin: None,
+            spin_after_send: false,
+            sent: false,
         }
     }
 
@@ -374,7 +381,8 @@ impl Receiver {
         if self.any_dirty {
             return Ok(());
         }
-        let timeout = match self.spin {
+        let armed = !self.spin_after_send || std::mem::take(&mut self.sent);
+        let timeout = match self.spin.filter(|_| armed) {
             Some(window) => {
                 let spun = window.min(timeout);
                 if self.spin_wait(spun)? || spun == timeout {
@@ -579,6 +587,11 @@ impl Endpoint {
         self.inbox.spin = window;
     }
 
+    /// Spin only in the wait after a send (a robot's: see `Receiver::spin_after_send`).
+    pub fn spin_after_send(&mut self) {
+        self.inbox.spin_after_send = true;
+    }
+
     /// Removes what dead robots of this run left (they were killed, or crashed).
     pub fn cleanup_dead_robots(&self) -> usize {
         let state = self.node.try_cleanup_dead_nodes();
@@ -594,6 +607,7 @@ impl Link for Endpoint {
         wake: &Wake,
         bulk: bool,
     ) -> Result<(), TransportError> {
+        self.inbox.sent = true;
         self.out.send(len, write, wake, bulk).map(|_| ())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
