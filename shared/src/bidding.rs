@@ -222,7 +222,8 @@ pub fn bids_per_robot(phase: Phase) -> usize {
 /// replaces an earlier only if strictly better, so the bid is deterministic. Swaps are tried
 /// with `partners` (ascending): one per (slot, belief), the lowest id, as `representatives`
 /// gives them and as an exchange round's bidders are (interchangeable partners give equal
-/// values). The search is linear in the partners (each costs its two tasks' traits).
+/// values), and only those above `me` (each pair once, searched by its lower id). The
+/// search is linear in the partners (each costs its two tasks' traits).
 pub fn best_bid(
     roster: &Roster,
     board: &Board,
@@ -284,7 +285,10 @@ pub fn best_bids(
         let bounds = SwapBounds::new(roster, board, me);
         let values = &board.task_log_success;
         let mut scratch = Vec::with_capacity(values.len());
-        for &j in partners {
+        // Each pair once: the lower id of the two bids for it (the pair's value is the
+        // same from either side), halving the search of a round.
+        let start = partners.partition_point(|&j| j as usize <= me);
+        for &j in &partners[start..] {
             let (j, there) = (j as usize, board.slots[j as usize]);
             if there == here || roster.interchangeable(me, j) {
                 continue;
