@@ -191,8 +191,7 @@ fn thresholds_equal_the_dynamic_program_on_medium_instances() {
             ties_broken_differently += usize::from(dp != th);
             // The certified bound is never below the optimum, and how close it comes.
             let optimum = a[0];
-            let g = solvers::greedy::solve(&sc, solvers::greedy::Stages::ALL);
-            let reached = rata_core::objective::min_log(&assignment_log_success(&sc, &g));
+            let reached = solvers::greedy::reached(&sc);
             let b = bound::certify(&sc, reached, &never).min_log_success;
             assert!(b >= optimum, "bound {b} < optimum {optimum}: {sc:?}");
             let ratio = if optimum == f64::NEG_INFINITY {

@@ -2,6 +2,7 @@
 
 use rata_core::solvers::bound::Bound;
 use rata_core::solvers::reference::Reference;
+use rata_core::swarm;
 use rata_core::{Assignment, Scenario, Solution};
 use serde_json::{Value, json};
 
@@ -26,13 +27,11 @@ pub fn reference_json(v: &mut Value, r: &Reference, min_log_success: f64) {
     let ratio = r.ratio(min_log_success);
     match r {
         Reference::Optimum(s) => {
-            v["optimum"] = json!({"method": "exact", "assignment": s.assignment,
-                "min_success": s.min_success(), "min_log_success": s.min_log_success()});
+            v["optimum"] = json!(swarm::Reference::optimum(s));
             v["ratio_to_optimum"] = json!(ratio);
         }
         Reference::Bound(b) => {
-            v["bound"] = json!({"min_success": b.min_log_success.exp(),
-                "min_log_success": b.min_log_success, "method": Bound::METHOD});
+            v["bound"] = json!(swarm::BoundReport::of(b));
             v["ratio_to_bound"] = json!(ratio);
         }
     }
@@ -53,6 +52,13 @@ pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
             ratio.map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
         ),
     }
+}
+
+/// The `p` quantile of sorted values, interpolated between the two nearest.
+pub fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let pos = p * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
 /// A name as the terminal may show it: control characters escaped (a scenario's names are

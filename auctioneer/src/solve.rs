@@ -1,10 +1,8 @@
 use crate::{Failure, input, report};
 use rata_core::Scenario;
-use rata_core::objective::min_log;
 use rata_core::solvers::bound::{self, Bound};
 use rata_core::solvers::reference;
 use rata_core::solvers::{self, Cancel, Method, SolveError, greedy};
-use rata_core::success::assignment_log_success;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -90,8 +88,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
 
 /// exact over its budget: the refusal, and the certified bound instead.
 fn beyond_reach(scenario: &Scenario, e: &SolveError) -> String {
-    let start = greedy::solve(scenario, greedy::Stages::ALL);
-    let reached = min_log(&assignment_log_success(scenario, &start));
+    let reached = greedy::reached(scenario);
     let b = bound::certify(scenario, reached, &Cancel::never());
     format!(
         "exact: {e}\ncertified bound: the optimum's min success is at most {} (ln {}), by {}; \

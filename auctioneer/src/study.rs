@@ -94,12 +94,8 @@ fn instances(a: &Args) -> Result<Vec<Instance>, Failure> {
 }
 
 pub fn paper_instances() -> Vec<Instance> {
-    let dir = std::env::temp_dir();
-    // load_suite reads files; the built-in text goes through the same parser and checks.
-    let path = dir.join(format!("rata-paper-{}.json", std::process::id()));
-    std::fs::write(&path, PAPER_SUITE).expect("write the built-in suite");
-    let v = scenario::load_suite(&path).expect("the built-in suite is valid");
-    let _ = std::fs::remove_file(&path);
+    let v = scenario::suite_from_json_str(PAPER_SUITE, "built-in iros2021-numerical.json")
+        .expect("the built-in suite is valid");
     v.into_iter()
         .map(|mut i| {
             i.family.get_or_insert_with(|| "paper-published".into());

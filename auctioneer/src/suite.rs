@@ -45,11 +45,7 @@ fn summary(values: &[f64]) -> [f64; 4] {
         return [f64::NAN; 4];
     }
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        let pos = p * (v.len() - 1) as f64;
-        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-        v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
-    };
+    let q = |p: f64| report::quantile(&v, p);
     [
         v.iter().sum::<f64>() / v.len() as f64,
         q(0.5),

@@ -84,9 +84,7 @@ fn bench_swarm_scale(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(30));
     for name in ["swarm-500x5x3.toml", "swarm-2000x5x3.toml"] {
         let sc = scenario_file(name);
-        let start = solvers::greedy::solve(&sc, solvers::greedy::Stages::ALL);
-        let reached =
-            rata_core::objective::min_log(&rata_core::success::assignment_log_success(&sc, &start));
+        let reached = solvers::greedy::reached(&sc);
         g.bench_function(name.trim_end_matches(".toml"), |b| {
             b.iter(|| solvers::bound::certify(black_box(&sc), reached, &never))
         });

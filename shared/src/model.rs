@@ -54,6 +54,16 @@ pub struct Task {
     pub requirement: Vec<Option<f64>>,
 }
 
+impl Task {
+    /// Whether aggregate traits `totals` (one per trait) meet every requirement.
+    pub fn is_met_by(&self, totals: &[f64]) -> bool {
+        self.requirement
+            .iter()
+            .zip(totals)
+            .all(|(req, t)| req.is_none_or(|r| *t >= r))
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     pub name: String,

@@ -37,6 +37,27 @@ pub fn wilson95(successes: u64, n: u64) -> [f64; 2] {
     ]
 }
 
+impl MonteCarlo {
+    /// Rates and intervals from hit counts over `samples` worlds.
+    pub fn from_hits(samples: u64, seed: u64, task_hits: &[u64], all_hits: u64) -> Self {
+        let rate = |h: u64| {
+            if samples == 0 {
+                0.0
+            } else {
+                h as f64 / samples as f64
+            }
+        };
+        MonteCarlo {
+            samples,
+            seed,
+            task_rate: task_hits.iter().map(|&h| rate(h)).collect(),
+            all_rate: rate(all_hits),
+            task_ci95: task_hits.iter().map(|&h| wilson95(h, samples)).collect(),
+            all_ci95: wilson95(all_hits, samples),
+        }
+    }
+}
+
 pub fn simulate(
     scenario: &Scenario,
     x: &Assignment,
@@ -79,12 +100,7 @@ pub fn simulate(
                     }
                 }
             }
-            let met = task
-                .requirement
-                .iter()
-                .zip(&total)
-                .all(|(req, t)| req.is_none_or(|r| *t >= r));
-            if met {
+            if task.is_met_by(&total) {
                 task_hits[m] += 1;
             } else {
                 all = false;
@@ -94,19 +110,5 @@ pub fn simulate(
             all_hits += 1;
         }
     }
-    let rate = |h: u64| {
-        if samples == 0 {
-            0.0
-        } else {
-            h as f64 / samples as f64
-        }
-    };
-    MonteCarlo {
-        samples,
-        seed,
-        task_rate: task_hits.iter().map(|&h| rate(h)).collect(),
-        all_rate: rate(all_hits),
-        task_ci95: task_hits.iter().map(|&h| wilson95(h, samples)).collect(),
-        all_ci95: wilson95(all_hits, samples),
-    }
+    MonteCarlo::from_hits(samples, seed, &task_hits, all_hits)
 }

@@ -296,35 +296,38 @@ pub fn load_suite(path: &Path) -> Result<Vec<Instance>, ScenarioError> {
     let text = read(path)?;
     match format {
         Format::Toml => Ok(vec![from_toml_str(&text, &origin)?]),
-        Format::Json => {
-            let suite: RawSuite = match parse_json(&text) {
-                Ok(suite) => suite,
-                // Wrong at the top level: perhaps one scenario rather than a suite.
-                Err((None, suite_error)) => {
-                    return match from_json_str(&text, &origin) {
-                        Ok(one) => Ok(vec![one]),
-                        Err(_) if text.contains("\"instances\"") => Err(ScenarioError::Parse {
-                            path: origin,
-                            message: shorten(&suite_error),
-                        }),
-                        Err(e) => Err(e),
-                    };
-                }
-                Err((Some(path), inner)) => {
-                    return Err(ScenarioError::Parse {
-                        path: origin,
-                        message: shorten(&format!("{path}: {inner}")),
-                    });
-                }
-            };
-            suite
-                .instances
-                .into_iter()
-                .enumerate()
-                .map(|(i, raw)| validate(raw, &format!("instances[{i}].")))
-                .collect()
-        }
+        Format::Json => suite_from_json_str(&text, &origin),
     }
+}
+
+/// Parses a suite (or a single scenario) from JSON text, as `load_suite` reads a file.
+pub fn suite_from_json_str(text: &str, origin: &str) -> Result<Vec<Instance>, ScenarioError> {
+    let suite: RawSuite = match parse_json(text) {
+        Ok(suite) => suite,
+        // Wrong at the top level: perhaps one scenario rather than a suite.
+        Err((None, suite_error)) => {
+            return match from_json_str(text, origin) {
+                Ok(one) => Ok(vec![one]),
+                Err(_) if text.contains("\"instances\"") => Err(ScenarioError::Parse {
+                    path: origin.to_string(),
+                    message: shorten(&suite_error),
+                }),
+                Err(e) => Err(e),
+            };
+        }
+        Err((Some(path), inner)) => {
+            return Err(ScenarioError::Parse {
+                path: origin.to_string(),
+                message: shorten(&format!("{path}: {inner}")),
+            });
+        }
+    };
+    suite
+        .instances
+        .into_iter()
+        .enumerate()
+        .map(|(i, raw)| validate(raw, &format!("instances[{i}].")))
+        .collect()
 }
 
 fn check_name(field: &str, name: &str, seen: &mut HashSet<String>) -> Result<(), ScenarioError> {

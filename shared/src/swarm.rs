@@ -6,7 +6,8 @@ mod report;
 mod resources;
 
 pub use report::{
-    GroundTruth, Latency, Reference, RobotLine, RoundCost, SwarmReport, Timings, Verdict,
+    BoundReport, GroundTruth, Latency, Reference, RobotLine, RoundCost, SwarmReport, Timings,
+    Verdict,
 };
 pub use resources::Usage;
 

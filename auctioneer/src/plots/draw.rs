@@ -94,12 +94,6 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
     root.present().map_err(fail)
 }
 
-fn quantile(v: &[f64], p: f64) -> f64 {
-    let pos = p * (v.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
-}
-
 fn category_label(names: &[String]) -> impl Fn(&f64) -> String + '_ {
     move |x: &f64| {
         let k = x.round();
@@ -156,7 +150,8 @@ fn boxes<DB: DrawingBackend>(
         let mut v = values.clone();
         v.sort_by(f64::total_cmp);
         let (x, w) = (i as f64, 0.3);
-        let [lo, q1, med, q3, hi] = [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| quantile(&v, p));
+        let [lo, q1, med, q3, hi] =
+            [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| crate::report::quantile(&v, p));
         // Ours and the paper's side by side share a hue, the paper's lighter.
         let c = if paired { color(i / 2) } else { color(i) };
         let fill = if paired && i % 2 == 1 { 0.12 } else { 0.35 };

@@ -91,3 +91,10 @@ pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
     let roster = Roster::prior(scenario);
     to_assignment(&roster, &solve_roster(&roster, stages).slots)
 }
+
+/// The min ln P_m the species-level greedy reaches: a value the optimum is known to reach,
+/// where a bisection towards it starts.
+pub fn reached(scenario: &Scenario) -> f64 {
+    let x = solve(scenario, Stages::ALL);
+    crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))
+}

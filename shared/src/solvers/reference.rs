@@ -4,8 +4,6 @@
 use super::bound::{self, Bound};
 use super::{Cancel, Method, Options, Solution, SolveError, greedy};
 use crate::model::Scenario;
-use crate::objective::min_log;
-use crate::success::assignment_log_success;
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reference {
@@ -41,9 +39,7 @@ pub fn reference(
         Err(SolveError::Cancelled) => return Err(SolveError::Cancelled),
         Err(_) => {}
     }
-    let start = greedy::solve(scenario, greedy::Stages::ALL);
-    let reached = min_log(&assignment_log_success(scenario, &start));
-    let b = bound::certify(scenario, reached, cancel);
+    let b = bound::certify(scenario, greedy::reached(scenario), cancel);
     if cancel.is_set() {
         return Err(SolveError::Cancelled);
     }

@@ -146,9 +146,11 @@ pub fn run_cell(
 ) -> Result<Vec<Row>, String> {
     let sc = &instance.scenario;
     let robots = robots(sc, condition.knowledge, seed);
+    // The robots' beliefs: what the auction and its centralized twin allocate on.
+    let roster = Roster::new(sc, robots.iter().map(|(b, _)| b.clone()).collect());
     let mut rows = Vec::new();
     for &method in &settings.methods {
-        let a = allocate(sc, seed, condition, settings, method, &robots, interrupted)?;
+        let a = allocate(sc, seed, condition, settings, method, &roster, interrupted)?;
         let min_log_success = min_log(&a.task_log_success);
         // Against the optimum over species priors: a like-for-like ratio under prior
         // knowledge only (measured beliefs are judged by the truth columns).
@@ -234,23 +236,16 @@ fn allocate(
     condition: Condition,
     settings: &Settings,
     method: StudyMethod,
-    robots: &[(Belief, Vec<f64>)],
+    roster: &Roster,
     interrupted: &AtomicBool,
 ) -> Result<Allocated, String> {
     let started = Instant::now();
     match method {
-        StudyMethod::Auction => {
-            let mut a = auction(sc, seed, condition, settings, interrupted)?;
-            // Scored as the report scores it: the robots' beliefs on the board.
-            let roster = Roster::new(sc, robots.iter().map(|(b, _)| b.clone()).collect());
-            a.task_log_success = Board::compute(&roster, a.slots.clone()).task_log_success;
-            Ok(a)
-        }
+        StudyMethod::Auction => auction(sc, seed, condition, settings, roster, interrupted),
         // The centralized twin of the auction: the same rule over the same beliefs.
         StudyMethod::Central(Method::Greedy) => {
-            let roster = Roster::new(sc, robots.iter().map(|(b, _)| b.clone()).collect());
-            let central = greedy::solve_roster(&roster, Stages::ALL);
-            let board = Board::compute(&roster, central.slots.clone());
+            let central = greedy::solve_roster(roster, Stages::ALL);
+            let board = Board::compute(roster, central.slots.clone());
             Ok(Allocated {
                 task_log_success: board.task_log_success,
                 slots: central.slots,
@@ -284,6 +279,7 @@ fn auction(
     seed: u64,
     condition: Condition,
     settings: &Settings,
+    roster: &Roster,
     interrupted: &AtomicBool,
 ) -> Result<Allocated, String> {
     // A fresh run id per auction: parallel cells never share services.
@@ -300,7 +296,7 @@ fn auction(
     if r.verdict != swarm::Verdict::Complete {
         return Err(format!("{}: auction: {:?}", sc.name, r.verdict));
     }
-    let slots = r
+    let slots: Vec<Slot> = r
         .robots
         .iter()
         .map(|line| match &line.task {
@@ -313,9 +309,10 @@ fn auction(
             None => Slot::Out,
         })
         .collect();
+    // Scored as the report scores it: the robots' beliefs on the board.
     Ok(Allocated {
+        task_log_success: Board::compute(roster, slots.clone()).task_log_success,
         slots,
-        task_log_success: Vec::new(),
         seconds: r.timings.startup_s + r.timings.auction_s,
         rounds: Some(r.rounds),
         messages: Some(r.messages),

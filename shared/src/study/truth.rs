@@ -10,7 +10,7 @@
 use crate::coalition::{Belief, Slot};
 use crate::knowledge::robot_seed;
 use crate::model::{Scenario, VarianceModel};
-use crate::montecarlo::{self, wilson95};
+use crate::montecarlo::{self, MonteCarlo};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -31,22 +31,27 @@ pub fn of(
     seed: u64,
 ) -> Truth {
     let realized_all_met = (0..sc.num_tasks()).all(|m| {
-        let traits: Vec<&[f64]> = members(slots, m).map(|i| robots[i].1.as_slice()).collect();
-        meets(sc, m, &traits)
+        let mut totals = vec![0.0; sc.num_traits()];
+        for i in members(slots, m) {
+            totals
+                .iter_mut()
+                .zip(&robots[i].1)
+                .for_each(|(t, v)| *t += v);
+        }
+        sc.tasks[m].is_met_by(&totals)
     });
     let mc_seed = robot_seed(seed, u32::MAX - 1);
-    let (task_rate, all_rate, all_ci95) = match sc.variance_model {
+    let mc = match sc.variance_model {
         VarianceModel::Correlated => {
             let x = super::runner::assignment_of(sc, slots);
-            let mc = montecarlo::simulate(sc, &x, samples, mc_seed, true);
-            (mc.task_rate, mc.all_rate, mc.all_ci95)
+            montecarlo::simulate(sc, &x, samples, mc_seed, true)
         }
         VarianceModel::Independent => sampled(sc, robots, slots, samples, mc_seed),
     };
     Truth {
-        min_task_rate: task_rate.iter().copied().fold(1.0, f64::min),
-        all_rate,
-        all_ci95,
+        min_task_rate: mc.task_rate.iter().copied().fold(1.0, f64::min),
+        all_rate: mc.all_rate,
+        all_ci95: mc.all_ci95,
         realized_all_met,
     }
 }
@@ -59,14 +64,6 @@ fn members(slots: &[Slot], m: usize) -> impl Iterator<Item = usize> + '_ {
         .map(|(i, _)| i)
 }
 
-fn meets(sc: &Scenario, m: usize, traits: &[&[f64]]) -> bool {
-    sc.tasks[m]
-        .requirement
-        .iter()
-        .enumerate()
-        .all(|(u, req)| req.is_none_or(|r| traits.iter().map(|t| t[u]).sum::<f64>() >= r))
-}
-
 /// Independent worlds: every assigned robot draws each trait from its belief.
 fn sampled(
     sc: &Scenario,
@@ -74,7 +71,7 @@ fn sampled(
     slots: &[Slot],
     samples: u64,
     seed: u64,
-) -> (Vec<f64>, f64, [f64; 2]) {
+) -> MonteCarlo {
     let mut rng = StdRng::seed_from_u64(seed);
     let teams: Vec<Vec<usize>> = (0..sc.num_tasks())
         .map(|m| members(slots, m).collect())
@@ -95,12 +92,7 @@ fn sampled(
                     *t += (robots[i].0.mean[u] + sd[i][u] * e).max(0.0);
                 }
             }
-            let met = sc.tasks[m]
-                .requirement
-                .iter()
-                .zip(&total)
-                .all(|(req, t)| req.is_none_or(|r| *t >= r));
-            if met {
+            if sc.tasks[m].is_met_by(&total) {
                 task_hits[m] += 1;
             } else {
                 all = false;
@@ -108,16 +100,5 @@ fn sampled(
         }
         all_hits += u64::from(all);
     }
-    let rate = |h: u64| {
-        if samples == 0 {
-            0.0
-        } else {
-            h as f64 / samples as f64
-        }
-    };
-    (
-        task_hits.iter().map(|&h| rate(h)).collect(),
-        rate(all_hits),
-        wilson95(all_hits, samples),
-    )
+    MonteCarlo::from_hits(samples, seed, &task_hits, all_hits)
 }

@@ -9,7 +9,7 @@ use crate::objective::min_log;
 use crate::protocol::Outcome;
 use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
 use crate::solvers::bound::Bound;
-use crate::solvers::{Cancel, Options, greedy, reference};
+use crate::solvers::{self, Cancel, Options, greedy, reference};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -27,6 +27,18 @@ pub struct Reference {
     pub assignment: Assignment,
     pub min_success: f64,
     pub min_log_success: f64,
+}
+
+impl Reference {
+    /// The exact optimum as a reference.
+    pub fn optimum(s: &solvers::Solution) -> Self {
+        Reference {
+            method: "exact".into(),
+            min_success: s.min_success(),
+            min_log_success: s.min_log_success(),
+            assignment: s.assignment.clone(),
+        }
+    }
 }
 
 /// A certified upper bound on the optimum's min success (see `solvers::bound`).
@@ -275,15 +287,7 @@ impl SwarmReport {
         };
         let ratio = reference.as_ref().and_then(|r| r.ratio(min_log));
         let (optimum, bound) = match reference {
-            Some(reference::Reference::Optimum(s)) => (
-                Some(Reference {
-                    method: "exact".into(),
-                    min_success: s.min_success(),
-                    min_log_success: s.min_log_success(),
-                    assignment: s.assignment,
-                }),
-                None,
-            ),
+            Some(reference::Reference::Optimum(s)) => (Some(Reference::optimum(&s)), None),
             Some(reference::Reference::Bound(b)) => (None, Some(BoundReport::of(&b))),
             None => (None, None),
         };
@@ -384,13 +388,7 @@ fn ground_truth(sc: &Scenario, board: &Board, outcome: &Outcome) -> GroundTruth 
                 let traits = outcome.true_traits[i].as_ref()?;
                 total.iter_mut().zip(traits).for_each(|(t, v)| *t += v);
             }
-            Some(
-                sc.tasks[m]
-                    .requirement
-                    .iter()
-                    .zip(&total)
-                    .all(|(r, t)| r.is_none_or(|r| *t >= r)),
-            )
+            Some(sc.tasks[m].is_met_by(&total))
         })
         .collect();
     let all_met = task_met
