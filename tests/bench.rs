@@ -127,6 +127,13 @@ fn swarm_sweeps_transports_and_modes_into_csv_json_and_plots() {
             "{r}"
         );
     }
+    // The plots again from results.json alone, byte for byte the same.
+    let svg = |name: &str| std::fs::read(dir.join("plots").join(format!("{name}.svg"))).unwrap();
+    let before = svg("latency");
+    std::fs::remove_dir_all(dir.join("plots")).unwrap();
+    let o = rata(&["bench", "swarm", "--replot", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(svg("latency"), before);
     for name in ["latency", "auction-time", "round-split"] {
         assert_eq!(
             png_size(&dir.join("plots").join(format!("{name}.png"))),

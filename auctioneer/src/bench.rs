@@ -87,6 +87,9 @@ pub struct SwarmArgs {
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
+    /// Run nothing: redraw DIR/plots from DIR/results.json of an earlier sweep
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    replot: Option<PathBuf>,
 }
 
 pub fn run(c: Command) -> Result<(), Failure> {
@@ -328,6 +331,9 @@ fn floor_us(row: &SwarmRow, one_way_us: f64) -> f64 {
 }
 
 fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
+    if let Some(dir) = &a.replot {
+        return replot(dir);
+    }
     if a.repeat == 0 || a.repeat > 100 {
         return Err(Failure::BadInput(format!(
             "--repeat: must be 1 to 100, got {}",
@@ -469,6 +475,19 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
     );
     print!("{}", crate::report::table(&table));
     Ok(())
+}
+
+fn replot(dir: &Path) -> Result<(), Failure> {
+    let path = dir.join("results.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| Failure::BadInput(format!("--replot: {}: {e}", path.display())))?;
+    let doc: Value = serde_json::from_str(&text)
+        .map_err(|e| Failure::BadInput(format!("--replot: {}: {e}", path.display())))?;
+    let rows: Vec<SwarmRow> = serde_json::from_value(doc["results"].clone())
+        .map_err(|e| Failure::BadInput(format!("--replot: {}: results: {e}", path.display())))?;
+    std::fs::create_dir_all(dir.join("plots"))
+        .map_err(|e| Failure::Runtime(format!("{}: {e}", dir.display())))?;
+    plots::bench_plots(&dir.join("plots"), &rows)
 }
 
 fn write_swarm_files(dir: &Path, doc: &Value, rows: &[SwarmRow]) -> Result<(), Failure> {

@@ -255,12 +255,19 @@ fn lines<DB: DrawingBackend>(
         .flat_map(|(_, p)| p.iter().map(|q| q.0))
         .fold(0.0f64, f64::max)
         .max(1e-3);
+    let ymax = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.1))
+        .fold(0.0f64, f64::max);
+    // Shares fill 0..1; anything else (microseconds, milliseconds) its own range.
+    let share = ymax <= 1.0;
+    let top = if share { 1.02 } else { ymax * 1.1 };
     let mut chart = ChartBuilder::on(root)
         .caption(title, (FONT, 26))
         .margin(20)
         .x_label_area_size(60)
         .y_label_area_size(80)
-        .build_cartesian_2d(0f64..xmax * 1.05, 0f64..1.02f64)
+        .build_cartesian_2d(0f64..xmax * 1.05, 0f64..top)
         .map_err(fail)?;
     chart
         .configure_mesh()
@@ -281,7 +288,14 @@ fn lines<DB: DrawingBackend>(
             .draw_series(pts.iter().map(|&p| Circle::new(p, 5, c.filled())))
             .map_err(fail)?;
     }
-    legend(&mut chart, SeriesLabelPosition::LowerLeft)
+    // Shares sit near the top (truth), costs rise to the right: the legend goes where
+    // the lines are not.
+    let corner = if share {
+        SeriesLabelPosition::LowerLeft
+    } else {
+        SeriesLabelPosition::UpperLeft
+    };
+    legend(&mut chart, corner)
 }
 
 type Plane =

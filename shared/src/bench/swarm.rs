@@ -6,10 +6,10 @@ use super::Wait;
 use crate::model::Scenario;
 use crate::study::generate::{self, Family};
 use crate::swarm::{self, SwarmConfig, TransportKind, Verdict};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SwarmRow {
     pub robots: u32,
     pub transport: String,
