@@ -438,7 +438,7 @@ fn every_flag_is_checked_with_exit_2() {
         ),
         (
             &["run", "--stages", "some"],
-            "--stages: expected growth, moves or all, got \"some\"",
+            "'--stages <STAGES>': expected growth, moves, all, restarts, got \"some\"",
         ),
         (
             &["solve", "--starts", "0"],

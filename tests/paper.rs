@@ -200,3 +200,20 @@ fn monte_carlo_without_clamping_matches_the_analytic_success() {
         assert!((rate - p).abs() < 0.005, "task {m}: {rate} vs {p}");
     }
 }
+
+#[test]
+fn greedy_from_restarts_reaches_the_optimum_on_all_of_the_papers_instances() {
+    let all = instances();
+    let (mut min_optimal, mut optimal) = (0, 0);
+    for inst in &all {
+        let (e, g) = (
+            solve(inst, Method::Exact),
+            solve(inst, Method::GreedyRestarts),
+        );
+        assert!(g.min_success() <= e.min_success());
+        min_optimal += usize::from(g.min_log_success() == e.min_log_success());
+        optimal +=
+            usize::from(cmp_leximin(&g.task_log_success, &e.task_log_success) == Ordering::Equal);
+    }
+    assert_eq!((min_optimal, optimal), (100, 100));
+}

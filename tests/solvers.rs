@@ -320,3 +320,34 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
     ]);
     assert!(est["seconds"].as_f64().unwrap() > 60.0);
 }
+
+/// Restarts against one local search and the optimum on two hard families (100 instances
+/// each, seed 1): never worse than one search, and at 0.99 of the optimum's success (or
+/// better) on the counts the README states.
+#[test]
+fn restarts_close_most_of_greedys_gap_on_hard_families() {
+    use rata_core::study::generate::{Family, instance};
+    for (family, counts) in [(Family::Desperate, (23, 97)), (Family::Tight, (95, 100))] {
+        let (mut one, mut restarts) = (0, 0);
+        for i in 0..100 {
+            let sc = instance(family, 1, i, 0);
+            let solve = |m| solvers::solve(&sc, m, &Options::default()).unwrap();
+            let (e, g, r) = (
+                solve(Method::Exact),
+                solve(Method::Greedy),
+                solve(Method::GreedyRestarts),
+            );
+            assert_ne!(
+                cmp_leximin(&r.task_log_success, &g.task_log_success),
+                Ordering::Less,
+                "{}",
+                sc.name
+            );
+            assert!(r.min_log_success() <= e.min_log_success(), "{}", sc.name);
+            let near = |s: &solvers::Solution| s.min_success() >= 0.99 * e.min_success();
+            one += usize::from(near(&g));
+            restarts += usize::from(near(&r));
+        }
+        assert_eq!((one, restarts), counts, "{family}");
+    }
+}

@@ -2,6 +2,7 @@
 //! checked against the centralized solvers, under faults, at scale, and for what it leaves
 //! behind.
 
+use rata_core::bidding::Stages;
 use rata_core::coalition::{Roster, Slot};
 use rata_core::knowledge::Knowledge;
 use rata_core::protocol::messages::Report;
@@ -115,32 +116,33 @@ fn default_swarm_over_iceoryx2_allocates_the_papers_answer_and_cleans_up() {
 #[test]
 fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
     let instances = scenario::load_suite(&scenario_path("iros2021-numerical.json")).unwrap();
-    let (mut near, mut optimal) = (0, 0);
-    for inst in &instances {
-        let cfg = channels_config(inst.scenario.clone(), Knowledge::Prior, 0);
-        let report = swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("swarm runs");
-        let greedy = solvers::solve(&inst.scenario, Method::Greedy, &Options::default()).unwrap();
-        assert_eq!(report.greedy_agrees, Some(true), "{}", inst.scenario.name);
-        assert_eq!(
-            report.assignment, greedy.assignment,
-            "{}",
-            inst.scenario.name
-        );
-        assert!(
-            report.dropped.is_empty(),
-            "{}: {:?}",
-            inst.scenario.name,
-            report.dropped
-        );
-        let optimum = report
-            .optimum
-            .as_ref()
-            .expect("exact fits the paper's instances");
-        near += usize::from(report.min_success >= 0.99 * optimum.min_success);
-        optimal += usize::from(report.min_log_success == optimum.min_log_success);
+    // One local search (`--stages all`) and the default, local searches from restarts:
+    // each equals its centralized twin robot by robot.
+    for (stages, method, counts) in [
+        (Stages::ALL, Method::Greedy, (95, 98)),
+        (Stages::RESTARTS, Method::GreedyRestarts, (100, 100)),
+    ] {
+        let (mut near, mut optimal) = (0, 0);
+        for inst in &instances {
+            let mut cfg = channels_config(inst.scenario.clone(), Knowledge::Prior, 0);
+            cfg.stages = stages;
+            let report =
+                swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("swarm runs");
+            let greedy = solvers::solve(&inst.scenario, method, &Options::default()).unwrap();
+            let name = &inst.scenario.name;
+            assert_eq!(report.greedy_agrees, Some(true), "{name} {stages}");
+            assert_eq!(report.assignment, greedy.assignment, "{name} {stages}");
+            assert!(report.dropped.is_empty(), "{name}: {:?}", report.dropped);
+            let optimum = report
+                .optimum
+                .as_ref()
+                .expect("exact fits the paper's instances");
+            near += usize::from(report.min_success >= 0.99 * optimum.min_success);
+            optimal += usize::from(report.min_log_success == optimum.min_log_success);
+        }
+        // A deterministic computation: the counts the README states.
+        assert_eq!((optimal, near), counts, "{stages}");
     }
-    // A deterministic computation: the counts the README states.
-    assert_eq!((optimal, near), (95, 98));
 }
 
 #[test]
@@ -168,7 +170,7 @@ fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
             "--scenario",
             file.to_str().unwrap(),
             "--method",
-            "greedy",
+            "greedy-restarts",
             "--json",
         ]);
         assert_eq!(v["assignment"], greedy["assignment"], "instance {k}");
@@ -597,7 +599,7 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
         &scenario::load(&scenario_path("swarm-500x5x3.toml"))
             .unwrap()
             .scenario,
-        Method::Greedy,
+        Method::GreedyRestarts,
         &Options::default(),
     )
     .unwrap();
@@ -606,7 +608,7 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     assert!(v["optimum"].is_null() && v["greedy_agrees"] == json!(true));
     assert_eq!(v["bound"]["method"], "species prices");
     let ratio = v["ratio_to_bound"].as_f64().unwrap();
-    assert!((ratio - 0.9449).abs() < 1e-4, "{ratio}");
+    assert!((ratio - 0.9741).abs() < 1e-4, "{ratio}");
     assert_nothing_left(&run);
 }
 

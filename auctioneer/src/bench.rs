@@ -78,6 +78,10 @@ pub struct SwarmArgs {
     wait: Vec<Wait>,
     #[arg(long, default_value_t = 1)]
     repeat: u32,
+    /// Auction stages (see `rata run --help`); default all, one local search, the auction
+    /// latency work measures (restarts, `rata run`'s default, runs ten times the rounds)
+    #[arg(long, default_value = "all")]
+    stages: rata_core::bidding::Stages,
     /// Round trips of the hop measured beside the swarm, for the floor
     #[arg(long, default_value_t = 5000)]
     hop_iterations: u64,
@@ -402,7 +406,14 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
     let mut flat: Vec<SwarmRow> = Vec::new();
     for (n, t, w, r) in runs {
         bar.set_message(format!("{n} robots, {}, {w}", t.name()));
-        let row = bench_swarm::run(n, t, w, r, &agent, &interrupted).map_err(Failure::Runtime)?;
+        let point = bench_swarm::Point {
+            robots: n,
+            transport: t,
+            wait: w,
+            stages: a.stages,
+            repeat: r,
+        };
+        let row = bench_swarm::run(&point, &agent, &interrupted).map_err(Failure::Runtime)?;
         if interrupted.load(Ordering::Relaxed) {
             return Err(Failure::Runtime("interrupted".into()));
         }

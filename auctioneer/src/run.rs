@@ -47,9 +47,12 @@ pub struct Args {
     /// Emulated delay before each robot's bid (milliseconds, at most a day)
     #[arg(long, default_value_t = 0)]
     bid_delay_ms: u64,
-    /// Auction stages: growth, moves (growth and moves) or all (growth, moves and swaps)
-    #[arg(long, default_value = "all")]
-    stages: String,
+    /// Auction stages: growth; moves (growth, then moves); all (growth, then moves and
+    /// swaps: one local search, the fastest full auction); restarts (local searches from
+    /// matching starts and group-exchange kicks until they stop improving: the default,
+    /// nearer the optimum on hard instances, more rounds)
+    #[arg(long, default_value = "restarts")]
+    stages: Stages,
     /// How the auctioneer waits for bids: event (sleep until woken) or spin (busy-poll,
     /// yielding the core; robots still sleep until woken)
     #[arg(long, env = "RATA_WAIT", default_value = "event")]
@@ -86,16 +89,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
             obs_noise: a.obs_noise,
         },
     };
-    let stages = match a.stages.as_str() {
-        "growth" => Stages::GROWTH,
-        "moves" => Stages::MOVES,
-        "all" => Stages::ALL,
-        other => {
-            return Err(bad(format!(
-                "--stages: expected growth, moves or all, got {other:?}"
-            )));
-        }
-    };
+    let stages = a.stages;
     let run = match &a.run_id {
         None => random_run_id(),
         Some(h) => u64::from_str_radix(h, 16)
@@ -190,10 +184,11 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         r.transport, r.knowledge, r.seed, r.run
     );
     println!(
-        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds ({} messages), references {:.3} s, total {:.3} s",
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts ({} messages), references {:.3} s, total {:.3} s",
         r.timings.startup_s,
         r.timings.auction_s * 1e3,
         r.rounds,
+        r.restarts,
         r.messages,
         r.timings.reference_s,
         r.timings.total_s

@@ -15,7 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// The paper's 100 instances, built in (`rata study --paper` needs no file).
 const PAPER_SUITE: &str = include_str!("../../scenarios/iros2021-numerical.json");
 
-const ALL_METHODS: &str = "auction,exact,greedy,relaxed,risk-neutral,risk-averse,random";
+const ALL_METHODS: &str =
+    "auction,exact,greedy,greedy-restarts,relaxed,risk-neutral,risk-averse,random";
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -46,6 +47,10 @@ pub struct Args {
     /// from the seed); the centralized methods plan for the whole swarm
     #[arg(long, default_value_t = 0)]
     drop_robots: u32,
+    /// The auction's stages (see `rata run --help`); greedy is the twin of `all`,
+    /// greedy-restarts of `restarts`
+    #[arg(long, default_value = "restarts")]
+    stages: rata_core::bidding::Stages,
     /// Monte Carlo worlds per allocation for the truth columns
     #[arg(long, default_value_t = 1000)]
     samples: u64,
@@ -139,6 +144,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
             options: a.solver.options()?,
             agent: crate::run::agent_path(),
             drop_robots: a.drop_robots,
+            stages: a.stages,
         },
         jobs,
     };

@@ -25,21 +25,51 @@ pub enum Phase {
 pub struct Stages {
     pub moves: bool,
     pub swaps: bool,
+    /// Once a local search has converged, start others from new boards (`restarts`).
+    pub restarts: bool,
 }
 
 impl Stages {
     pub const GROWTH: Stages = Stages {
         moves: false,
         swaps: false,
+        restarts: false,
     };
     pub const MOVES: Stages = Stages {
         moves: true,
         swaps: false,
+        restarts: false,
     };
+    /// One local search: growth, then moves and swaps.
     pub const ALL: Stages = Stages {
         moves: true,
         swaps: true,
+        restarts: false,
     };
+    /// Local searches from restarts until they stop improving: the default.
+    pub const RESTARTS: Stages = Stages {
+        moves: true,
+        swaps: true,
+        restarts: true,
+    };
+
+    /// The names `--stages` takes, fastest first.
+    pub const NAMES: [&'static str; 4] = ["growth", "moves", "all", "restarts"];
+
+    pub fn name(self) -> &'static str {
+        match (self.moves, self.swaps, self.restarts) {
+            (_, _, true) => "restarts",
+            (_, true, _) => "all",
+            (true, _, _) => "moves",
+            _ => "growth",
+        }
+    }
+
+    pub fn by_name(name: &str) -> Option<Stages> {
+        [Stages::GROWTH, Stages::MOVES, Stages::ALL, Stages::RESTARTS]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
 
     /// The phase after `phase` has stopped improving, if any.
     pub fn next(self, phase: Phase) -> Option<Phase> {
@@ -52,11 +82,26 @@ impl Stages {
     }
 
     /// Whether an auction of these stages ever runs `phase`.
+    /// (A restart begins a new growth: `next` is per local search.)
     pub fn runs(self, phase: Phase) -> bool {
         match phase {
             Phase::Growth => true,
             Phase::Exchange { swaps } => (self.moves || self.swaps) && swaps == self.swaps,
         }
+    }
+}
+
+impl std::fmt::Display for Stages {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Stages {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Stages::by_name(s)
+            .ok_or_else(|| format!("expected {}, got {s:?}", Stages::NAMES.join(", ")))
     }
 }
 

@@ -11,6 +11,7 @@ pub mod model;
 pub mod montecarlo;
 pub mod normal;
 pub mod objective;
+pub mod restarts;
 pub mod scenario;
 pub mod solvers;
 pub mod study;

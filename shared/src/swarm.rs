@@ -99,7 +99,7 @@ impl SwarmConfig {
             attach: false,
             agent: PathBuf::from("rata-agent"),
             bid_delay: Duration::ZERO,
-            stages: Stages::ALL,
+            stages: Stages::RESTARTS,
             with_optimum: true,
             wait: crate::bench::Wait::Event,
             faults: Vec::new(),

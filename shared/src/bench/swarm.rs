@@ -46,17 +46,31 @@ pub fn scenario(robots: u32) -> Scenario {
     }
 }
 
+/// One auction of the sweep.
+pub struct Point {
+    pub robots: u32,
+    pub transport: TransportKind,
+    pub wait: Wait,
+    pub stages: crate::bidding::Stages,
+    pub repeat: u32,
+}
+
 pub fn run(
-    robots: u32,
-    transport: TransportKind,
-    wait: Wait,
-    repeat: u32,
+    point: &Point,
     agent: &std::path::Path,
     interrupted: &AtomicBool,
 ) -> Result<SwarmRow, String> {
+    let &Point {
+        robots,
+        transport,
+        wait,
+        stages,
+        repeat,
+    } = point;
     let mut config = SwarmConfig::new(scenario(robots), rand::random());
     config.transport = transport;
     config.wait = wait;
+    config.stages = stages;
     config.agent = agent.to_path_buf();
     config.with_optimum = false;
     let r = swarm::run(&config, interrupted, &mut |_| {}).map_err(|e| e.to_string())?;

@@ -10,6 +10,7 @@ use crate::bidding::{
 };
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::model::{Scenario, VarianceModel};
+use crate::restarts::Restarts;
 use crate::solvers::greedy;
 use hdrhistogram::Histogram;
 use serde::Serialize;
@@ -37,7 +38,7 @@ impl AuctioneerConfig {
             secret,
             bid_timeout: Duration::from_millis(1000),
             register_timeout: Duration::from_secs(30),
-            stages: Stages::ALL,
+            stages: Stages::RESTARTS,
         }
     }
 }
@@ -116,6 +117,10 @@ pub struct Outcome {
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,
     pub rounds: u32,
+    /// Local searches after the first (0 without restarts).
+    pub restarts: u32,
+    /// The stages the auction ran.
+    pub stages: Stages,
     pub dropped: Vec<Dropped>,
     /// Set when the run was stopped before its end.
     pub stopped: Option<String>,
@@ -186,7 +191,11 @@ pub struct Auctioneer {
     start_resent: Vec<Option<Instant>>,
     state: State,
     outbox: VecDeque<(Announcement, Wake)>,
+    /// With restarts: where the next local search starts, and the best allocation yet.
+    restarts: Option<Restarts>,
     rounds: u32,
+    /// Rounds of the current local search (the guard is per search, as in `greedy`).
+    search_rounds: u32,
     dropped: Vec<Dropped>,
     stopped: Option<String>,
     rejected: Rejected,
@@ -224,6 +233,7 @@ impl Auctioneer {
         now: Instant,
     ) -> Self {
         let n = species_of.len();
+        let restarts = config.stages.restarts.then(Restarts::new);
         Auctioneer {
             announcements: config.secret.announcements(),
             robot_keys: (0..n as u32).map(|i| config.secret.robot(i)).collect(),
@@ -242,7 +252,9 @@ impl Auctioneer {
             lost: vec![false; n],
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
+            restarts,
             rounds: 0,
+            search_rounds: 0,
             dropped: Vec::new(),
             stopped: None,
             rejected: Rejected::default(),
@@ -341,11 +353,11 @@ impl Auctioneer {
             reason,
         });
         if let Some(board) = &mut self.board {
-            board.move_robot(
-                self.roster.as_ref().expect("roster with board"),
-                robot,
-                Slot::Gone,
-            );
+            let roster = self.roster.as_ref().expect("roster with board");
+            board.move_robot(roster, robot, Slot::Gone);
+            if let Some(r) = &mut self.restarts {
+                r.robot_gone(roster, robot);
+            }
         }
         self.slots[robot] = Slot::Gone;
         if self.roster.is_none() {
@@ -676,20 +688,26 @@ impl Auctioneer {
             (Some(r), Some(b)) => (r, b),
             _ => unreachable!("rounds start after the roster"),
         };
-        if self.slots.iter().all(|s| *s == Slot::Gone)
-            || self.rounds >= greedy::max_rounds(self.num_robots())
-        {
+        if self.slots.iter().all(|s| *s == Slot::Gone) {
             return self.finish(now);
+        }
+        if self.search_rounds >= greedy::max_rounds(self.num_robots()) {
+            return self.end_search(now);
         }
         let asked_ids = bidders(roster, board, phase);
         if asked_ids.is_empty() {
             // Nobody to ask: the phase is over.
-            return match self.config.stages.next(phase) {
-                Some(next) => self.start_round(now, next),
-                None => self.finish(now),
-            };
+            return self.end_phase(now, phase);
+        }
+        let tasks = roster.num_tasks();
+        let taking_part = self.slots.iter().filter(|s| **s != Slot::Gone).count();
+        if let Some(r) = &mut self.restarts
+            && !r.admit_round(asked_ids.len(), tasks, taking_part)
+        {
+            return self.end_search(now);
         }
         self.rounds += 1;
+        self.search_rounds += 1;
         self.outbox.push_back((
             Announcement::Round {
                 round: self.rounds,
@@ -771,15 +789,40 @@ impl Auctioneer {
         });
         let phase = *phase;
         if awards.is_empty() {
-            match self.config.stages.next(phase) {
-                Some(next) => self.start_round(now, next),
-                None => self.finish(now),
-            }
+            self.end_phase(now, phase)
         } else {
             apply_awards(roster, board, &awards);
             self.slots.clone_from(&board.slots);
             self.start_round(now, phase);
         }
+    }
+
+    /// No bid improves in `phase`: the next phase, or the local search is over.
+    fn end_phase(&mut self, now: Instant, phase: Phase) {
+        match self.config.stages.next(phase) {
+            Some(next) => self.start_round(now, next),
+            None => self.end_search(now),
+        }
+    }
+
+    /// A local search has converged: restart from the board `Restarts` gives, or finish
+    /// with the best allocation found.
+    fn end_search(&mut self, now: Instant) {
+        let (Some(roster), Some(board)) = (&self.roster, &mut self.board) else {
+            unreachable!("searches run after the roster")
+        };
+        if let Some(r) = &mut self.restarts {
+            let next = r.next(roster, board);
+            let restart = next.is_some();
+            let slots = next.unwrap_or_else(|| r.best().expect("one search ended").to_vec());
+            board.set_slots(roster, &slots);
+            self.slots = slots;
+            if restart {
+                self.search_rounds = 0;
+                return self.start_round(now, Phase::Growth);
+            }
+        }
+        self.finish(now)
     }
 
     fn finish(&mut self, now: Instant) {
@@ -818,6 +861,8 @@ impl Auctioneer {
             registered: self.registered(),
             true_traits: self.acks.clone(),
             rounds: self.rounds,
+            restarts: self.restarts.as_ref().map_or(0, Restarts::restarts),
+            stages: self.config.stages,
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),
             rejected: self.rejected.clone(),

@@ -167,6 +167,18 @@ pub fn thresholds(scenario: &Scenario) -> Cost {
     }
 }
 
+/// Greedy from restarts: the 2M matching starts and, typically, twice the kicks allowed to
+/// fail in a row, each search about half a first one (it starts near a local optimum).
+fn greedy_restarts(scenario: &Scenario) -> Cost {
+    let one = greedy(scenario);
+    let m = scenario.num_tasks() as f64;
+    let searches = 1.0 + 0.5 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64);
+    Cost {
+        seconds: one.seconds * searches,
+        bytes: one.bytes,
+    }
+}
+
 /// Estimated cost of solving `scenario` by `method`.
 pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
     match method {
@@ -180,6 +192,7 @@ pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -
         }
         Method::RiskNeutral | Method::RiskAverse => dynamic_program(scenario, 1),
         Method::Greedy | Method::GreedyGrowth | Method::GreedyMoves => greedy(scenario),
+        Method::GreedyRestarts => greedy_restarts(scenario),
         Method::Relaxed => relaxed(scenario, options.starts),
         Method::Random => Cost {
             seconds: 1e-6 + scenario.num_robots() as f64 * 20e-9,

@@ -1,15 +1,17 @@
 //! The centralized form of the swarm's auction: the same bidders, bids and award rule,
 //! computed in one process. Growth (unassigned robots join their best task), then exchange
-//! (moves and swaps) until no bid improves the leximin objective.
+//! (moves and swaps) until no bid improves the leximin objective; with restarts, further
+//! such local searches from the boards `restarts::Restarts` gives, keeping the best.
 
 use super::Cancel;
 use crate::bidding::{Bid, Phase, apply_awards, best_bids, bidders, bids_per_robot, select_awards};
 use crate::coalition::{Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
+use crate::restarts::Restarts;
 
 pub use crate::bidding::Stages;
 
-/// Rounds at most; each strictly improves a finite objective, so this is only a guard.
+/// Rounds at most in one local search; each strictly improves a finite objective, so this is only a guard.
 pub fn max_rounds(robots: usize) -> u32 {
     (16 * robots as u32).max(64) + 1000
 }
@@ -19,6 +21,8 @@ pub fn max_rounds(robots: usize) -> u32 {
 pub struct RobotAllocation {
     pub slots: Vec<Slot>,
     pub rounds: u32,
+    /// Local searches after the first (with restarts).
+    pub restarts: u32,
 }
 
 /// Runs the auction's rule centrally over any roster (prior or measured beliefs).
@@ -33,6 +37,8 @@ pub fn solve_roster(roster: &Roster, stages: Stages) -> RobotAllocation {
 }
 
 /// Same, from given slots (robots marked Gone never take part); None once `cancel` is set.
+/// With restarts, local searches follow one another as `Restarts` says, and the best
+/// allocation of them all is the outcome; `rounds` counts them all.
 pub fn run_rounds(
     roster: &Roster,
     slots: Vec<Slot>,
@@ -40,13 +46,51 @@ pub fn run_rounds(
     cancel: &Cancel,
 ) -> Option<RobotAllocation> {
     let mut board = Board::compute(roster, slots);
+    let mut restarts = stages.restarts.then(Restarts::new);
+    let mut rounds = 0;
+    loop {
+        rounds += local_search(roster, &mut board, stages, restarts.as_mut(), cancel)?;
+        match restarts.as_mut().and_then(|r| r.next(roster, &board)) {
+            Some(start) => board.set_slots(roster, &start),
+            None => break,
+        }
+    }
+    Some(match restarts {
+        Some(r) => RobotAllocation {
+            slots: r.best().expect("one search ended").to_vec(),
+            rounds,
+            restarts: r.restarts(),
+        },
+        None => RobotAllocation {
+            slots: board.slots,
+            rounds,
+            restarts: 0,
+        },
+    })
+}
+
+/// One local search on `board`: growth, then exchange, until no bid improves (or the
+/// round guard); its rounds.
+fn local_search(
+    roster: &Roster,
+    board: &mut Board,
+    stages: Stages,
+    mut restarts: Option<&mut Restarts>,
+    cancel: &Cancel,
+) -> Option<u32> {
     let mut phase = Phase::Growth;
     let mut rounds = 0;
+    let taking_part = board.slots.iter().filter(|s| **s != Slot::Gone).count();
     while rounds < max_rounds(roster.num_robots()) {
         if cancel.is_set() {
             return None;
         }
-        let asked = bidders(roster, &board, phase);
+        let asked = bidders(roster, board, phase);
+        let admitted =
+            |r: &mut Restarts| r.admit_round(asked.len(), roster.num_tasks(), taking_part);
+        if !asked.is_empty() && !restarts.as_deref_mut().is_none_or(admitted) {
+            break;
+        }
         let awards = if asked.is_empty() {
             Vec::new()
         } else {
@@ -54,9 +98,9 @@ pub fn run_rounds(
             let k = bids_per_robot(phase);
             let bids: Vec<Bid> = asked
                 .iter()
-                .flat_map(|&i| best_bids(roster, &board, i as usize, phase, &asked, k))
+                .flat_map(|&i| best_bids(roster, board, i as usize, phase, &asked, k))
                 .collect();
-            select_awards(roster, &board, phase, &bids)
+            select_awards(roster, board, phase, &bids)
         };
         if awards.is_empty() {
             match stages.next(phase) {
@@ -67,12 +111,9 @@ pub fn run_rounds(
                 None => break,
             }
         }
-        apply_awards(roster, &mut board, &awards);
+        apply_awards(roster, board, &awards);
     }
-    Some(RobotAllocation {
-        slots: board.slots,
-        rounds,
-    })
+    Some(rounds)
 }
 
 /// Counts robots per task and species.

@@ -42,6 +42,9 @@ pub enum Method {
     Exact,
     /// Growth, moves and swaps: the centralized form of the swarm's auction.
     Greedy,
+    /// Greedy's local searches from restarts: the centralized form of the swarm's default
+    /// auction (`--stages restarts`).
+    GreedyRestarts,
     /// Growth only (for measuring what each stage of greedy contributes).
     GreedyGrowth,
     /// Growth and moves, no swaps.
@@ -57,9 +60,10 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Exact,
         Method::Greedy,
+        Method::GreedyRestarts,
         Method::GreedyGrowth,
         Method::GreedyMoves,
         Method::Relaxed,
@@ -72,12 +76,26 @@ impl Method {
         match self {
             Method::Exact => "exact",
             Method::Greedy => "greedy",
+            Method::GreedyRestarts => "greedy-restarts",
             Method::GreedyGrowth => "greedy-growth",
             Method::GreedyMoves => "greedy-moves",
             Method::Relaxed => "relaxed",
             Method::RiskNeutral => "risk-neutral",
             Method::RiskAverse => "risk-averse",
             Method::Random => "random",
+        }
+    }
+}
+
+impl Method {
+    /// The auction stages a greedy method runs (None for the other methods).
+    pub fn greedy_stages(self) -> Option<greedy::Stages> {
+        match self {
+            Method::Greedy => Some(greedy::Stages::ALL),
+            Method::GreedyRestarts => Some(greedy::Stages::RESTARTS),
+            Method::GreedyGrowth => Some(greedy::Stages::GROWTH),
+            Method::GreedyMoves => Some(greedy::Stages::MOVES),
+            _ => None,
         }
     }
 }
@@ -223,11 +241,14 @@ pub fn solve_with(
         .map(|a| greedy::to_assignment(&roster, &a.slots))
         .ok_or(SolveError::Cancelled)
     };
+    if let Some(stages) = method.greedy_stages() {
+        return Ok(Solution::new(scenario, greedy(stages)?));
+    }
     let assignment = match method {
         Method::Exact => exact::solve(scenario, cancel)?,
-        Method::Greedy => greedy(greedy::Stages::ALL)?,
-        Method::GreedyGrowth => greedy(greedy::Stages::GROWTH)?,
-        Method::GreedyMoves => greedy(greedy::Stages::MOVES)?,
+        Method::Greedy | Method::GreedyRestarts | Method::GreedyGrowth | Method::GreedyMoves => {
+            unreachable!("solved above")
+        }
         Method::Relaxed => relaxed::solve(scenario, options.starts, options.seed),
         Method::RiskNeutral => baselines::risk_averse(scenario, 0.0, cancel)?,
         Method::RiskAverse => baselines::risk_averse(scenario, options.lambda, cancel)?,

@@ -122,6 +122,8 @@ pub struct Settings {
     pub agent: std::path::PathBuf,
     /// Robots killed mid-auction in every auction (`--drop-robots`).
     pub drop_robots: u32,
+    /// The auction's stages (`--stages`).
+    pub stages: Stages,
 }
 
 /// The allocation one method made, robot by robot.
@@ -243,8 +245,9 @@ fn allocate(
     match method {
         StudyMethod::Auction => auction(sc, seed, condition, settings, roster, interrupted),
         // The centralized twin of the auction: the same rule over the same beliefs.
-        StudyMethod::Central(Method::Greedy) => {
-            let central = greedy::solve_roster(roster, Stages::ALL);
+        StudyMethod::Central(m) if m.greedy_stages().is_some() => {
+            let stages = m.greedy_stages().expect("a greedy method");
+            let central = greedy::solve_roster(roster, stages);
             let board = Board::compute(roster, central.slots.clone());
             Ok(Allocated {
                 task_log_success: board.task_log_success,
@@ -291,6 +294,7 @@ fn auction(
     config.with_optimum = false;
     config.register_timeout = Duration::from_secs(30);
     config.faults = faults(sc, seed, settings.drop_robots);
+    config.stages = settings.stages;
     let r = swarm::run(&config, interrupted, &mut |_| {})
         .map_err(|e| format!("{}: auction: {e}", sc.name))?;
     if r.verdict != swarm::Verdict::Complete {

@@ -226,7 +226,11 @@ pub struct SwarmReport {
     pub greedy: Option<Reference>,
     pub greedy_agrees: Option<bool>,
     pub ground_truth: GroundTruth,
+    /// The auction's stages (`--stages`).
+    pub stages: String,
     pub rounds: u32,
+    /// Local searches after the first (`--stages restarts`).
+    pub restarts: u32,
     pub messages: u64,
     pub dropped: Vec<Dropped>,
     pub rejected_messages: Rejected,
@@ -314,7 +318,9 @@ impl SwarmReport {
             greedy_agrees: greedy.as_ref().map(|(_, slots)| *slots == outcome.slots),
             greedy: greedy.map(|(r, _)| r),
             ground_truth: ground_truth(sc, &board, outcome),
+            stages: outcome.stages.name().into(),
             rounds: outcome.rounds,
+            restarts: outcome.restarts,
             messages: outcome.messages_sent + outcome.messages_received,
             dropped: outcome.dropped.clone(),
             rejected_messages: outcome.rejected.clone(),

@@ -1,0 +1,374 @@
+//! Restarts: the auction's way out of local optima. Growth, moves and swaps end where no
+//! single robot's move or pairwise swap improves the allocation; on hard instances (tasks
+//! short in expectation, many species with few robots) the optimum is often a different
+//! matching of species to tasks, many robots away. So, once a local search has converged,
+//! the auctioneer starts another from a new board and keeps the best allocation found:
+//!
+//! 1. matching starts: every robot of species s at task (s + k) mod M, or (k - s) mod M, for
+//!    each k (2M boards: species-to-task matchings that growth, committing early, misses);
+//! 2. kicks of the best allocation so far, each a group exchange between two slots (tasks or
+//!    out): two whole coalitions trade places; all (or 2, half, all but one) robots of one
+//!    species move; the robots of one species, or of two species, trade slots. Kicks that
+//!    touch the bottleneck task come first; an improvement restarts the list from the new best.
+//!
+//! The robots still compute every bid: a restart is only a new board in the next round's
+//! announcement (which carries the full slots anyway), and what follows it is the same
+//! auction. Kicks need species and slots only, never trait values. The search ends when
+//! `FAILING_LIMIT` kicks in a row have not improved, the list is exhausted, or after
+//! `MAX_RESTARTS`, or once its bid work or its rounds reach their budgets (`WORK_BUDGET`,
+//! `ROUND_BUDGET`), so its cost is bounded at any swarm size, deterministically (the same rounds in `greedy` and in every auction).
+//! The centralized `greedy` runs this same driver, so the auction still equals it robot by
+//! robot.
+
+use crate::coalition::{Board, Roster, Slot};
+use crate::objective::{Leximin, cmp_sorted};
+use std::collections::VecDeque;
+
+/// Kicks in a row that may fail before the search stops (measured on 200 instances per
+/// family: 64 keeps every family at its quality, 32 loses a twentieth of the hard ones).
+pub const FAILING_LIMIT: u32 = 64;
+/// Restarts at most, whatever happens.
+pub const MAX_RESTARTS: u32 = 1024;
+/// The most bid work an auction may spend, its first search included, before restarts
+/// stop, in candidate evaluations: a round costs its bidders times (their moves plus their
+/// swap partners). The first search is never cut. The hard families need up to about 5e5
+/// (many species: 700 rounds of about 24 bidders); a thousand robots of four species get
+/// about 1400 rounds of restarts; a thousand robots of their own beliefs (measured
+/// knowledge) spend a million in one exchange round, so their auction is one search.
+pub const WORK_BUDGET: u64 = 1_000_000;
+/// The most rounds an auction may run, its first search included, before restarts stop,
+/// weighted by the robots taking part (a round's messages, board updates and award checks
+/// grow with the swarm, and so do the rounds a restart needs to converge). The families
+/// (at most 90 robots) need at most about 2400 rounds, 2.2e5; a thousand robots of four
+/// species get about 300 rounds of restarts (their first search is about 1000), two
+/// thousand none.
+pub const ROUND_BUDGET: u64 = 1_300_000;
+
+/// A perturbation of an allocation: robots of the named slots and species change places.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kick {
+    /// The coalitions of two slots trade places.
+    SwapCoalitions(Slot, Slot),
+    /// The first `count` robots (by id) of `species` in `from` go to `to`.
+    MoveGroup {
+        species: u16,
+        from: Slot,
+        to: Slot,
+        count: usize,
+    },
+    /// Robots of species `p` in slot `a` and of species `q` in slot `b` trade slots.
+    SwapGroups { p: u16, a: Slot, q: u16, b: Slot },
+}
+
+impl Kick {
+    fn apply(self, roster: &Roster, best: &[Slot]) -> Vec<Slot> {
+        let mut out = best.to_vec();
+        match self {
+            Kick::SwapCoalitions(a, b) => out.iter_mut().for_each(|s| {
+                if *s == a {
+                    *s = b
+                } else if *s == b {
+                    *s = a
+                }
+            }),
+            Kick::MoveGroup {
+                species,
+                from,
+                to,
+                count,
+            } => {
+                let members = (0..best.len()).filter(|&i| best[i] == from);
+                for i in members
+                    .filter(|&i| roster.species(i) == species)
+                    .take(count)
+                {
+                    out[i] = to;
+                }
+            }
+            Kick::SwapGroups { p, a, q, b } => {
+                for (i, s) in out.iter_mut().enumerate() {
+                    let sp = roster.species(i);
+                    if sp == p && best[i] == a {
+                        *s = b;
+                    } else if sp == q && best[i] == b {
+                        *s = a;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn touches(self, slot: Slot) -> bool {
+        match self {
+            Kick::SwapCoalitions(a, b) | Kick::SwapGroups { a, b, .. } => a == slot || b == slot,
+            Kick::MoveGroup { from, to, .. } => from == slot || to == slot,
+        }
+    }
+}
+
+/// The kicks of `best`, those touching its bottleneck task first.
+fn kicks(roster: &Roster, best: &Board) -> Vec<Kick> {
+    let tasks = roster.num_tasks();
+    let slots: Vec<Slot> = std::iter::once(Slot::Out)
+        .chain((0..tasks).map(|m| Slot::Task(m as u16)))
+        .collect();
+    let species = roster.num_species;
+    // Robots per (slot, species): empty groups make no kick.
+    let mut count = vec![0usize; slots.len() * species as usize];
+    let at = |slot: Slot, s: u16| slot.task().map_or(0, |m| m + 1) * species as usize + s as usize;
+    for (i, &slot) in best.slots.iter().enumerate() {
+        if slot != Slot::Gone {
+            count[at(slot, roster.species(i))] += 1;
+        }
+    }
+    let mut out = Vec::new();
+    for (x, &a) in slots.iter().enumerate() {
+        for &b in &slots[x + 1..] {
+            out.push(Kick::SwapCoalitions(a, b));
+        }
+    }
+    for s in 0..species {
+        for &from in &slots {
+            let c = count[at(from, s)];
+            for &to in slots.iter().filter(|&&to| to != from) {
+                // All of them, then 2, half and all but one (a single robot's move is
+                // the local search's own).
+                let mut sizes = vec![c];
+                let mut part = vec![2, c / 2, c.div_ceil(2), c.saturating_sub(1)];
+                part.retain(|&q| (2..c).contains(&q));
+                part.sort_unstable();
+                part.dedup();
+                sizes.extend(part);
+                sizes.retain(|&q| q >= 1);
+                for count in sizes {
+                    out.push(Kick::MoveGroup {
+                        species: s,
+                        from,
+                        to,
+                        count,
+                    });
+                }
+            }
+        }
+    }
+    for p in 0..species {
+        for q in 0..species {
+            for (x, &a) in slots.iter().enumerate() {
+                for &b in &slots[x + 1..] {
+                    if count[at(a, p)] > 0 && count[at(b, q)] > 0 {
+                        out.push(Kick::SwapGroups { p, a, q, b });
+                    }
+                }
+            }
+        }
+    }
+    let worst = (0..tasks)
+        .min_by(|&a, &b| best.task_log_success[a].total_cmp(&best.task_log_success[b]))
+        .map(|m| Slot::Task(m as u16));
+    // Stable: the bottleneck's kicks first, each group in the order above.
+    out.sort_by_key(|k| worst.is_none_or(|w| !k.touches(w)));
+    out
+}
+
+/// Every robot of species s at task (s + k) mod M (or (k - s) mod M), for each k; robots
+/// gone stay gone. Distinct boards only, in a fixed order.
+fn matching_starts(roster: &Roster, slots: &[Slot]) -> Vec<Vec<Slot>> {
+    let tasks = roster.num_tasks();
+    let mut out: Vec<Vec<Slot>> = Vec::new();
+    for k in 0..tasks {
+        for reversed in [false, true] {
+            let start: Vec<Slot> = (0..slots.len())
+                .map(|i| {
+                    if slots[i] == Slot::Gone {
+                        return Slot::Gone;
+                    }
+                    let s = roster.species(i) as usize % tasks;
+                    let m = if reversed {
+                        (k + tasks - s) % tasks
+                    } else {
+                        (s + k) % tasks
+                    };
+                    Slot::Task(m as u16)
+                })
+                .collect();
+            if !out.contains(&start) {
+                out.push(start);
+            }
+        }
+    }
+    out
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// The first local search (from the given board) has not ended yet.
+    First,
+    Matchings,
+    Kicks,
+}
+
+/// The restart driver: told where each local search ended, it says where the next starts.
+#[derive(Debug, Clone)]
+pub struct Restarts {
+    stage: Stage,
+    best: Option<Board>,
+    best_value: Vec<f64>,
+    starts: VecDeque<Vec<Slot>>,
+    kicks: VecDeque<Kick>,
+    failing: u32,
+    restarts: u32,
+    /// Bid work spent (see `WORK_BUDGET`).
+    work: u64,
+    /// Rounds times robots taking part (see `ROUND_BUDGET`).
+    robot_rounds: u64,
+}
+
+impl Default for Restarts {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Restarts {
+    pub fn new() -> Self {
+        Restarts {
+            stage: Stage::First,
+            best: None,
+            best_value: Vec::new(),
+            starts: VecDeque::new(),
+            kicks: VecDeque::new(),
+            failing: 0,
+            restarts: 0,
+            work: 0,
+            robot_rounds: 0,
+        }
+    }
+
+    /// Local searches started after the first.
+    pub fn restarts(&self) -> u32 {
+        self.restarts
+    }
+
+    /// A round with `bidders` bidders is about to start (`tasks` tasks, `robots` taking
+    /// part): false if the
+    /// budget is spent (the search then ends without it), else its work is charged. The
+    /// first search is charged too, never cut: one that spent the budget alone gets no
+    /// restarts.
+    pub fn admit_round(&mut self, bidders: usize, tasks: usize, robots: usize) -> bool {
+        if self.stage != Stage::First && self.spent() {
+            return false;
+        }
+        let b = bidders as u64;
+        self.work = self.work.saturating_add(b * (b + tasks as u64 + 1));
+        self.robot_rounds = self.robot_rounds.saturating_add(robots as u64);
+        true
+    }
+
+    fn spent(&self) -> bool {
+        self.work >= WORK_BUDGET || self.robot_rounds >= ROUND_BUDGET
+    }
+
+    /// The best allocation found so far.
+    pub fn best(&self) -> Option<&[Slot]> {
+        self.best.as_ref().map(|b| b.slots.as_slice())
+    }
+
+    /// A local search has ended at `board`: the slots the next one starts from, or None
+    /// when the search is over (`best` is then the allocation).
+    pub fn next(&mut self, roster: &Roster, board: &Board) -> Option<Vec<Slot>> {
+        let value = Leximin::new(&board.task_log_success).0;
+        let improved = self.best.is_none() || cmp_sorted(&value, &self.best_value).is_gt();
+        if improved {
+            self.best = Some(board.clone());
+            self.best_value = value;
+        }
+        match self.stage {
+            Stage::First => {
+                self.stage = Stage::Matchings;
+                self.starts = matching_starts(roster, &board.slots).into();
+            }
+            Stage::Matchings => {}
+            Stage::Kicks if improved => {
+                self.failing = 0;
+                self.reload_kicks(roster);
+            }
+            Stage::Kicks => self.failing += 1,
+        }
+        if self.restarts >= MAX_RESTARTS || self.failing >= FAILING_LIMIT || self.spent() {
+            return None;
+        }
+        let next = self.next_start(roster);
+        self.restarts += u32::from(next.is_some());
+        next
+    }
+
+    fn next_start(&mut self, roster: &Roster) -> Option<Vec<Slot>> {
+        let best = self
+            .best
+            .as_ref()
+            .expect("set before any start")
+            .slots
+            .clone();
+        if self.stage == Stage::Matchings {
+            if let Some(start) = self.starts.pop_front() {
+                return Some(start);
+            }
+            self.stage = Stage::Kicks;
+            self.reload_kicks(roster);
+        }
+        while let Some(kick) = self.kicks.pop_front() {
+            let start = kick.apply(roster, &best);
+            if start != best {
+                return Some(start);
+            }
+        }
+        None
+    }
+
+    fn reload_kicks(&mut self, roster: &Roster) {
+        let best = self.best.as_ref().expect("set before any kick");
+        self.kicks = kicks(roster, best).into();
+    }
+
+    /// Robot `robot` has left the auction: it is gone from the best allocation and from
+    /// every start still to come.
+    pub fn robot_gone(&mut self, roster: &Roster, robot: usize) {
+        if let Some(best) = &mut self.best {
+            best.move_robot(roster, robot, Slot::Gone);
+            self.best_value = Leximin::new(&best.task_log_success).0;
+        }
+        for start in &mut self.starts {
+            start[robot] = Slot::Gone;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::emergency_response;
+
+    #[test]
+    fn no_start_moves_a_robot_that_is_gone_and_the_search_ends() {
+        let roster = Roster::prior(&emergency_response());
+        let n = roster.num_robots();
+        let mut slots: Vec<Slot> = (0..n).map(|i| Slot::Task((i % 2) as u16)).collect();
+        slots[3] = Slot::Gone;
+        let mut board = Board::compute(&roster, slots);
+        let mut restarts = Restarts::new();
+        let mut starts = 0;
+        while let Some(start) = restarts.next(&roster, &board) {
+            assert_eq!(start[3], Slot::Gone);
+            assert_eq!(start.iter().filter(|s| **s == Slot::Gone).count(), 1);
+            board = Board::compute(&roster, start);
+            starts += 1;
+            assert!(starts <= MAX_RESTARTS);
+        }
+        // Every start ended where it began (no search in between), so nothing improved:
+        // the matching starts, then every kick of the one best board (fewer than
+        // FAILING_LIMIT), each once.
+        assert_eq!(starts, 39);
+        assert_eq!(restarts.restarts(), starts);
+    }
+}
