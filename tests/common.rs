@@ -38,6 +38,9 @@ pub fn bin(name: &str) -> PathBuf {
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
+        if cfg!(feature = "zenoh") {
+            cmd.args(["--features", "rata-core/zenoh"]);
+        }
         let status = cmd.status().expect("run cargo build");
         assert!(status.success(), "cargo build of the binaries failed");
     });

@@ -6,7 +6,7 @@ use clap::Parser;
 use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed, sample_robot};
 use rata_core::protocol::wire::Credentials;
 use rata_core::protocol::{Robot, RobotExit};
-use rata_core::swarm::MAX_DURATION;
+use rata_core::swarm::{MAX_DURATION, TransportKind};
 use rata_core::transport::{self, RobotEnd, ipc, runtime};
 use rata_core::{Species, VarianceModel};
 use std::io::Read;
@@ -67,6 +67,16 @@ struct Args {
     /// Exit when the parent process (the auctioneer that spawned us) dies
     #[arg(long)]
     exit_with_parent: bool,
+    /// iceoryx2 (this host's shared memory) or zenoh (TCP, any host; builds with the
+    /// zenoh feature)
+    #[arg(long, default_value = "iceoryx2")]
+    transport: rata_core::swarm::TransportKind,
+    /// Zenoh: the auctioneer's endpoint, tcp/HOST:PORT
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    connect: String,
+    /// Zenoh: a JSON5 configuration to start from (TLS, user and password, routers)
+    #[arg(long)]
+    zenoh_config: Option<std::path::PathBuf>,
 }
 
 fn bad(message: String) -> ExitCode {
@@ -143,6 +153,60 @@ fn credentials(key_file: &str) -> Result<Credentials, String> {
         .ok_or_else(|| format!("--key-file {key_file}: expected two lines of 64 hex digits"))
 }
 
+/// Joins the run's iceoryx2 services (the auctioneer creates them; in attach mode it may
+/// not be up yet); None after the join timeout or a quit, said on stderr.
+fn join_iceoryx2(
+    a: &Args,
+    run: u64,
+    join_timeout: Duration,
+    started: Instant,
+    quit: &dyn Fn() -> bool,
+) -> Option<Box<dyn transport::Link>> {
+    let mut joiner = match ipc::Joiner::new(run, a.robot, a.mean.len()) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+            ipc::remove_files_of_absent_run(run);
+            return None;
+        }
+    };
+    let mut link = loop {
+        match joiner.open() {
+            Ok(link) => break link,
+            Err((j, e)) => {
+                if started.elapsed() >= join_timeout || quit() {
+                    eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+                    drop(j);
+                    ipc::remove_files_of_absent_run(run);
+                    return None;
+                }
+                joiner = j;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    if a.wait == rata_core::bench::Wait::Spin {
+        link.set_spin(Some(rata_core::swarm::ROBOT_SPIN_WINDOW));
+        link.spin_after_send();
+    }
+    Some(Box::new(link))
+}
+
+fn join_zenoh(
+    a: &Args,
+    run: u64,
+    join_timeout: Duration,
+) -> Result<Box<dyn transport::Link>, String> {
+    transport::zenoh_robot(
+        run,
+        a.robot,
+        &a.connect,
+        a.zenoh_config.clone(),
+        join_timeout,
+    )
+    .map_err(|e| e.to_string())
+}
+
 fn main() -> ExitCode {
     runtime::private_umask();
     let a = Args::parse();
@@ -185,46 +249,37 @@ fn main() -> ExitCode {
     }
     let started = Instant::now();
 
-    // The auctioneer creates the services; in attach mode it may not be up yet.
-    let mut joiner = match ipc::Joiner::new(run, a.robot, a.mean.len()) {
-        Ok(j) => j,
-        Err(e) => {
-            eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
-            ipc::remove_files_of_absent_run(run);
-            return ExitCode::FAILURE;
-        }
-    };
-    let mut link = loop {
-        match joiner.open() {
-            Ok(link) => break link,
-            Err((j, e)) => {
-                if started.elapsed() >= join_timeout
-                    || quit.load(Ordering::Relaxed)
-                    || parent_gone()
-                {
-                    eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
-                    drop(j);
-                    ipc::remove_files_of_absent_run(run);
-                    return ExitCode::FAILURE;
-                }
-                joiner = j;
-                std::thread::sleep(Duration::from_millis(50));
+    let mut link: Box<dyn transport::Link> = match a.transport {
+        TransportKind::Iceoryx2 => {
+            match join_iceoryx2(&a, run, join_timeout, started, &|| {
+                quit.load(Ordering::Relaxed) || parent_gone()
+            }) {
+                Some(link) => link,
+                None => return ExitCode::FAILURE,
             }
         }
+        TransportKind::Zenoh => match join_zenoh(&a, run, join_timeout) {
+            Ok(link) => link,
+            Err(e) => {
+                eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+                return ExitCode::FAILURE;
+            }
+        },
+        TransportKind::Channels => {
+            return bad(
+                "--transport: channels are threads inside `rata run`, not a robot process".into(),
+            );
+        }
     };
-    if a.wait == rata_core::bench::Wait::Spin {
-        link.set_spin(Some(rata_core::swarm::ROBOT_SPIN_WINDOW));
-        link.spin_after_send();
-    }
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
     let mut dying;
     let link: &mut dyn transport::Link = match a.die_after_messages {
         Some(n) => {
-            dying = transport::dying::Dying::new(&mut link, n, true);
+            dying = transport::dying::Dying::new(link.as_mut(), n, true);
             &mut dying
         }
-        None => &mut link,
+        None => link.as_mut(),
     };
     match transport::drive_robot(
         &mut robot,

@@ -20,9 +20,24 @@ pub struct Args {
     /// Scenario file (.toml or .json); default: the built-in emergency-response scenario
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// iceoryx2: one process per robot over shared memory; channels: robots as threads
+    /// iceoryx2: one process per robot over shared memory; channels: robots as threads;
+    /// zenoh: one process per robot over TCP, on this host or others (a build with the
+    /// zenoh feature: cargo build --release --features rata-core/zenoh)
     #[arg(long, default_value = "iceoryx2")]
     transport: TransportKind,
+    /// Zenoh: where the auctioneer listens, tcp/ADDR:PORT (port 0: a free one)
+    #[arg(long, default_value = swarm::DEFAULT_LISTEN)]
+    listen: String,
+    /// Zenoh: the endpoint robots connect to (default: --listen's)
+    #[arg(long)]
+    connect: Option<String>,
+    /// Zenoh: the auctioneer's JSON5 configuration to start from (TLS, user/password
+    /// dictionary, routers); mode and endpoint are then set from the flags
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Zenoh: the configuration spawned robots start from (their --zenoh-config)
+    #[arg(long)]
+    robot_zenoh_config: Option<PathBuf>,
     /// prior: robots believe their species distribution; measured: their posterior after a noisy self-measurement
     #[arg(long, default_value = "prior")]
     knowledge: KnowledgeKind,
@@ -127,6 +142,12 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         stages,
         with_optimum: !a.no_optimum,
         wait: a.wait,
+        zenoh: swarm::ZenohSettings {
+            listen: a.listen.clone(),
+            connect: a.connect.clone(),
+            config_file: a.zenoh_config.clone(),
+            robot_config_file: a.robot_zenoh_config.clone(),
+        },
         ..SwarmConfig::new(scenario, run)
     };
     swarm::check(&config).map_err(|e| bad(e.to_string()))?;

@@ -4,6 +4,8 @@
 
 mod report;
 mod resources;
+#[cfg(feature = "zenoh")]
+mod zenoh_run;
 
 pub use report::{
     BoundReport, GroundTruth, Latency, Reference, RobotLine, RoundCost, SwarmReport, Timings,
@@ -36,6 +38,8 @@ pub const MAX_DURATION: Duration = Duration::from_secs(24 * 3600);
 pub enum TransportKind {
     Iceoryx2,
     Channels,
+    /// Robots as processes over zenoh (TCP): on this host or others (feature `zenoh`).
+    Zenoh,
 }
 
 impl TransportKind {
@@ -43,9 +47,13 @@ impl TransportKind {
         match self {
             TransportKind::Iceoryx2 => "iceoryx2",
             TransportKind::Channels => "channels",
+            TransportKind::Zenoh => "zenoh",
         }
     }
 }
+
+/// Whether this build has the zenoh transport.
+pub const HAS_ZENOH: bool = cfg!(feature = "zenoh");
 
 impl std::str::FromStr for TransportKind {
     type Err = String;
@@ -53,7 +61,15 @@ impl std::str::FromStr for TransportKind {
         match s {
             "iceoryx2" => Ok(TransportKind::Iceoryx2),
             "channels" => Ok(TransportKind::Channels),
-            _ => Err(format!("unknown transport {s:?} (iceoryx2 or channels)")),
+            "zenoh" if HAS_ZENOH => Ok(TransportKind::Zenoh),
+            "zenoh" => Err(
+                "zenoh: this build has no zenoh transport (build with --features rata-core/zenoh)"
+                    .into(),
+            ),
+            _ => Err(format!(
+                "unknown transport {s:?} (iceoryx2, channels{})",
+                if HAS_ZENOH { " or zenoh" } else { "" }
+            )),
         }
     }
 }
@@ -82,6 +98,33 @@ pub struct SwarmConfig {
     /// How the auctioneer waits for bids: woken by events, or busy-polling (robots always
     /// sleep until woken: a swarm of spinning robots would starve a small machine).
     pub wait: crate::bench::Wait,
+    /// Zenoh: the auctioneer's endpoint and configuration, and the robots'.
+    pub zenoh: ZenohSettings,
+}
+
+/// `--listen`, `--connect`, `--zenoh-config`, `--robot-zenoh-config`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ZenohSettings {
+    /// Where the auctioneer listens (port 0: a free port, chosen at start).
+    pub listen: String,
+    /// What robots connect to (default: the listen endpoint).
+    pub connect: Option<String>,
+    pub config_file: Option<PathBuf>,
+    pub robot_config_file: Option<PathBuf>,
+}
+
+/// The auctioneer's endpoint by default: loopback, a free port.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:0";
+
+impl Default for ZenohSettings {
+    fn default() -> Self {
+        ZenohSettings {
+            listen: DEFAULT_LISTEN.into(),
+            connect: None,
+            config_file: None,
+            robot_config_file: None,
+        }
+    }
 }
 
 impl SwarmConfig {
@@ -103,6 +146,7 @@ impl SwarmConfig {
             with_optimum: true,
             wait: crate::bench::Wait::Event,
             faults: Vec::new(),
+            zenoh: ZenohSettings::default(),
         }
     }
 }
@@ -160,6 +204,21 @@ pub fn check_duration(flag: &str, d: Duration) -> Result<(), SwarmError> {
     Ok(())
 }
 
+/// A zenoh TCP locator: `tcp/HOST:PORT`.
+fn check_locator(flag: &str, locator: &str) -> Result<(), SwarmError> {
+    let ok = locator
+        .strip_prefix("tcp/")
+        .and_then(|a| a.rsplit_once(':'))
+        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(SwarmError::Config(format!(
+            "{flag}: expected tcp/HOST:PORT, got {locator:?}"
+        )))
+    }
+}
+
 pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     let n = config.scenario.num_robots();
     if n == 0 {
@@ -190,8 +249,20 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     }
     if config.attach && config.transport == TransportKind::Channels {
         return Err(SwarmError::Config(
-            "--attach: robots started by hand need --transport iceoryx2".into(),
+            "--attach: robots started by hand need --transport iceoryx2 or zenoh".into(),
         ));
+    }
+    if config.transport == TransportKind::Zenoh {
+        check_locator("--listen", &config.zenoh.listen)?;
+        if let Some(c) = &config.zenoh.connect {
+            check_locator("--connect", c)?;
+        }
+        if config.attach && config.zenoh.connect.is_none() && config.zenoh.listen.ends_with(":0") {
+            return Err(SwarmError::Config(format!(
+                "--listen: robots started by hand must know the port: give one (--listen tcp/ADDR:PORT), got {:?}",
+                config.zenoh.listen
+            )));
+        }
     }
     Ok(())
 }
@@ -263,6 +334,18 @@ pub fn agent_args(
     }
     if let Some(n) = fault_of(config, id) {
         args.extend(["--die-after-messages".into(), n.to_string()]);
+    }
+    if config.transport == TransportKind::Zenoh {
+        args.extend(["--transport".into(), "zenoh".into()]);
+        let connect = config
+            .zenoh
+            .connect
+            .as_ref()
+            .unwrap_or(&config.zenoh.listen);
+        args.extend(["--connect".into(), connect.clone()]);
+        if let Some(f) = &config.zenoh.robot_config_file {
+            args.extend(["--zenoh-config".into(), f.display().to_string()]);
+        }
     }
     if spawned {
         args.push("--exit-with-parent".into());
@@ -387,6 +470,21 @@ pub fn run(
             &mut tracker,
             &is_interrupted,
         )?,
+        #[cfg(feature = "zenoh")]
+        TransportKind::Zenoh => zenoh_run::run(
+            config,
+            &species,
+            &secret,
+            &mut auctioneer,
+            &mut tracker,
+            &is_interrupted,
+        )?,
+        #[cfg(not(feature = "zenoh"))]
+        TransportKind::Zenoh => {
+            return Err(SwarmError::Config(
+                "--transport zenoh: this build has no zenoh transport".into(),
+            ));
+        }
     }
     let auction_done = Instant::now();
     let usage = tracker.usage.finish();

@@ -408,6 +408,6 @@ fn ground_truth(sc: &Scenario, board: &Board, outcome: &Outcome) -> GroundTruth 
 impl TransportKind {
     /// Whether robots of this transport are processes (their resources show as children).
     pub fn processes(self) -> bool {
-        self == TransportKind::Iceoryx2
+        matches!(self, TransportKind::Iceoryx2 | TransportKind::Zenoh)
     }
 }

@@ -5,6 +5,8 @@ pub mod channels;
 pub mod dying;
 pub mod ipc;
 pub mod runtime;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 use crate::protocol::messages::Wake;
 use crate::protocol::wire::Signed;
@@ -45,6 +47,31 @@ pub trait Link {
     /// lock, its end of the link is open). The auctioneer's side always answers true.
     fn peer_alive(&mut self) -> bool {
         true
+    }
+}
+
+/// A robot's zenoh link to the auctioneer at `locator` (the `zenoh` feature; an error in
+/// a build without it).
+pub fn zenoh_robot(
+    run: u64,
+    robot: u32,
+    locator: &str,
+    config_file: Option<std::path::PathBuf>,
+    timeout: Duration,
+) -> Result<Box<dyn Link>, TransportError> {
+    #[cfg(feature = "zenoh")]
+    {
+        let endpoint = zenoh::Endpoint {
+            locator: locator.to_string(),
+            config_file,
+        };
+        zenoh::RobotLink::connect(run, robot, &endpoint, timeout)
+            .map(|l| Box::new(l) as Box<dyn Link>)
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (run, robot, locator, config_file, timeout);
+        Err(TransportError("this build has no zenoh transport".into()))
     }
 }
 

@@ -1,0 +1,321 @@
+//! Zenoh: the auction across hosts (feature `zenoh`). The same frames as over iceoryx2, on
+//! three key expressions per run:
+//!
+//! - `rata/<run>/announcements`: the auctioneer's broadcasts (every robot subscribes; one not
+//!   asked to bid reads a round's head and skips it, as over iceoryx2);
+//! - `rata/<run>/reports/<robot>`: each robot's reports (the auctioneer subscribes to all);
+//! - `rata/<run>/alive/<auctioneer|robot>`: liveliness tokens, so each side learns at once
+//!   (a closed TCP connection: 1-3 ms; a cut link: after the lease, 1 s here) that the
+//!   other is gone.
+//!
+//! The auctioneer is a zenoh router listening on one endpoint; robots are clients
+//! connecting to it (no mesh among robots), multicast and gossip scouting off. A zenoh
+//! JSON5 file, if given, is the starting configuration (TLS, authentication, routers);
+//! the mode and the endpoint are then set from the flags.
+
+use super::{Link, TransportError};
+use crate::protocol::messages::Wake;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::{Config, Session, Wait};
+
+/// Where a side listens or connects, and the zenoh configuration it starts from.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Endpoint {
+    /// A zenoh locator, e.g. `tcp/127.0.0.1:7447`.
+    pub locator: String,
+    pub config_file: Option<PathBuf>,
+}
+
+/// Samples a subscriber may hold before zenoh's receive thread waits for us.
+const QUEUE: usize = 1 << 16;
+/// How soon a link that stopped answering is declared dead (zenoh's lease).
+const LEASE_MS: u64 = 1000;
+
+fn err(what: &str, e: impl std::fmt::Display) -> TransportError {
+    TransportError(format!("zenoh: {what}: {e}"))
+}
+
+fn key(run: u64, rest: &str) -> String {
+    format!("rata/{run:016x}/{rest}")
+}
+
+fn config(endpoint: &Endpoint, mode: &str, listen: bool) -> Result<Config, TransportError> {
+    let mut c = match &endpoint.config_file {
+        Some(path) => Config::from_file(path)
+            .map_err(|e| err(&format!("--zenoh-config {}", path.display()), e))?,
+        None => {
+            let mut c = Config::default();
+            for (k, v) in [
+                ("scouting/multicast/enabled", "false"),
+                ("scouting/gossip/enabled", "false"),
+            ] {
+                c.insert_json5(k, v).map_err(|e| err(k, e))?;
+            }
+            c
+        }
+    };
+    let locators = serde_json::to_string(&[&endpoint.locator]).expect("JSON of a string");
+    let endpoints = if listen {
+        "listen/endpoints"
+    } else {
+        "connect/endpoints"
+    };
+    for (k, v) in [
+        ("mode", format!("{mode:?}")),
+        (endpoints, locators),
+        ("transport/link/tx/lease", LEASE_MS.to_string()),
+    ] {
+        c.insert_json5(k, &v)
+            .map_err(|e| err(&format!("{k} = {v}"), e))?;
+    }
+    Ok(c)
+}
+
+fn open(c: Config, endpoint: &Endpoint) -> Result<Session, TransportError> {
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| err(&format!("open a session at {}", endpoint.locator), e))
+}
+
+/// The payload of a sample as bytes.
+fn bytes(sample: &Sample) -> Vec<u8> {
+    sample.payload().to_bytes().into_owned()
+}
+
+/// Messages held between `wait` (which receives one to learn that something came) and
+/// the next `drain`.
+struct Inbox {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    held: VecDeque<Vec<u8>>,
+}
+
+impl Inbox {
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        while let Some(m) = self.held.pop_front() {
+            on_message(&m);
+        }
+        while let Some(s) = self.subscriber.try_recv().map_err(|e| err("receive", e))? {
+            on_message(&bytes(&s));
+        }
+        Ok(())
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        if !self.held.is_empty() || timeout.is_zero() {
+            return Ok(());
+        }
+        if let Some(s) = self
+            .subscriber
+            .recv_timeout(timeout)
+            .map_err(|e| err("receive", e))?
+        {
+            self.held.push_back(bytes(&s));
+        }
+        Ok(())
+    }
+}
+
+fn publish(
+    publisher: &Publisher<'static>,
+    len: usize,
+    write: &mut dyn FnMut(&mut [u8]),
+) -> Result<(), TransportError> {
+    let mut buf = vec![0u8; len];
+    write(&mut buf);
+    publisher.put(buf).wait().map_err(|e| err("publish", e))
+}
+
+fn declare_publisher(session: &Session, key: String) -> Result<Publisher<'static>, TransportError> {
+    session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| err("declare a publisher", e))
+}
+
+fn declare_subscriber(
+    session: &Session,
+    key: String,
+) -> Result<Subscriber<FifoChannelHandler<Sample>>, TransportError> {
+    session
+        .declare_subscriber(key)
+        .with(FifoChannel::new(QUEUE))
+        .wait()
+        .map_err(|e| err("declare a subscriber", e))
+}
+
+/// The auctioneer's side: a router on its endpoint.
+pub struct AuctioneerLink {
+    announcements: Publisher<'static>,
+    reports: Inbox,
+    _alive: LivelinessToken,
+    _robots: Subscriber<()>,
+    /// Robots whose liveliness token went away, for the driver to drop.
+    lost: Arc<Mutex<Vec<u32>>>,
+    _session: Session,
+}
+
+impl AuctioneerLink {
+    pub fn listen(run: u64, robots: usize, endpoint: &Endpoint) -> Result<Self, TransportError> {
+        let session = open(config(endpoint, "router", true)?, endpoint)?;
+        let announcements = declare_publisher(&session, key(run, "announcements"))?;
+        let reports = Inbox {
+            subscriber: declare_subscriber(&session, key(run, "reports/*"))?,
+            held: VecDeque::new(),
+        };
+        let lost = Arc::new(Mutex::new(Vec::new()));
+        let sink = lost.clone();
+        let prefix = key(run, "alive/robot/");
+        let robots_sub = session
+            .liveliness()
+            .declare_subscriber(key(run, "alive/robot/*"))
+            .callback(move |s: Sample| {
+                let id = s
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(&prefix)
+                    .and_then(|i| i.parse().ok());
+                if let (SampleKind::Delete, Some(id)) = (s.kind(), id)
+                    && (id as usize) < robots
+                {
+                    sink.lock().expect("not poisoned").push(id);
+                }
+            })
+            .wait()
+            .map_err(|e| err("declare the robots' liveliness subscriber", e))?;
+        let alive = session
+            .liveliness()
+            .declare_token(key(run, "alive/auctioneer"))
+            .wait()
+            .map_err(|e| err("declare the auctioneer's liveliness token", e))?;
+        Ok(AuctioneerLink {
+            announcements,
+            reports,
+            _alive: alive,
+            _robots: robots_sub,
+            lost,
+            _session: session,
+        })
+    }
+
+    /// Where robots whose session ended are reported (taken by the driver).
+    pub fn lost_robots(&self) -> Arc<Mutex<Vec<u32>>> {
+        self.lost.clone()
+    }
+}
+
+impl Link for AuctioneerLink {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        _wake: &Wake,
+        _bulk: bool,
+    ) -> Result<(), TransportError> {
+        publish(&self.announcements, len, write)
+    }
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        self.reports.drain(on_message)
+    }
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.reports.wait(timeout)
+    }
+}
+
+/// A robot's side: a client of the auctioneer's router.
+pub struct RobotLink {
+    reports: Publisher<'static>,
+    announcements: Inbox,
+    _alive: LivelinessToken,
+    auctioneer: Subscriber<FifoChannelHandler<Sample>>,
+    auctioneer_gone: bool,
+    _session: Session,
+}
+
+impl RobotLink {
+    /// Connects and waits (up to `timeout`) until the run's auctioneer is seen alive.
+    pub fn connect(
+        run: u64,
+        robot: u32,
+        endpoint: &Endpoint,
+        timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        let session = open(config(endpoint, "client", false)?, endpoint)?;
+        let announcements = Inbox {
+            subscriber: declare_subscriber(&session, key(run, "announcements"))?,
+            held: VecDeque::new(),
+        };
+        let reports = declare_publisher(&session, key(run, &format!("reports/{robot}")))?;
+        let auctioneer = session
+            .liveliness()
+            .declare_subscriber(key(run, "alive/auctioneer"))
+            .history(true)
+            .with(FifoChannel::new(16))
+            .wait()
+            .map_err(|e| err("declare the auctioneer's liveliness subscriber", e))?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match auctioneer
+                .recv_timeout(left)
+                .map_err(|e| err("receive", e))?
+            {
+                Some(s) if s.kind() == SampleKind::Put => break,
+                Some(_) => continue,
+                None => {
+                    return Err(TransportError(format!(
+                        "zenoh: no auctioneer of run {run:016x} at {} within {:.1} s",
+                        endpoint.locator,
+                        timeout.as_secs_f64()
+                    )));
+                }
+            }
+        }
+        let alive = session
+            .liveliness()
+            .declare_token(key(run, &format!("alive/robot/{robot}")))
+            .wait()
+            .map_err(|e| err("declare the robot's liveliness token", e))?;
+        Ok(RobotLink {
+            reports,
+            announcements,
+            _alive: alive,
+            auctioneer,
+            auctioneer_gone: false,
+            _session: session,
+        })
+    }
+}
+
+impl Link for RobotLink {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        _wake: &Wake,
+        _bulk: bool,
+    ) -> Result<(), TransportError> {
+        publish(&self.reports, len, write)
+    }
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        self.announcements.drain(on_message)
+    }
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.announcements.wait(timeout)
+    }
+    fn peer_alive(&mut self) -> bool {
+        while let Ok(Some(s)) = self.auctioneer.try_recv() {
+            self.auctioneer_gone = s.kind() == SampleKind::Delete;
+        }
+        !self.auctioneer_gone
+    }
+}

@@ -1,0 +1,291 @@
+//! The zenoh transport (feature `zenoh`): real robot processes over TCP, on loopback and
+//! across two network namespaces (as root; otherwise those tests say why they skip).
+
+use rata_tests::{bin, kill, rata_json, robot_process, run_id, spawn_command};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const RUN_LIMIT: Duration = Duration::from_secs(60);
+
+/// One namespace test at a time, so that each can check that nothing of it is left.
+static NETNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn netns_lock() -> std::sync::MutexGuard<'static, ()> {
+    NETNS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rata-zenoh-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A robot executable that runs `rata-agent` after `prelude` (which sees "$@").
+fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let path = dir.join(name);
+    let script = format!(
+        "#!/bin/sh\n{prelude}\nexec {} \"$@\"\n",
+        bin("rata-agent").display()
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
+    path
+}
+
+/// Robot 0 bids in the first round but takes a minute to: the auction waits on it.
+const SLOW_ROBOT_0: &str =
+    r#"case " $* " in *" --robot 0 "*) set -- "$@" --bid-delay-ms 60000;; esac"#;
+
+fn iceoryx2_run() -> Value {
+    let run = run_id("zenoh-reference");
+    rata_json(&["run", "--run-id", &run, "--json"])
+}
+
+#[test]
+fn the_default_swarm_over_zenoh_equals_iceoryx2_robot_by_robot() {
+    let run = run_id("zenoh-loopback");
+    let v = rata_json(&["run", "--transport", "zenoh", "--run-id", &run, "--json"]);
+    assert_eq!(v["transport"], "zenoh");
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["dropped"], json!([]));
+    assert_eq!(v["greedy_agrees"], true);
+    let reference = iceoryx2_run();
+    assert_eq!(v["robots"], reference["robots"]);
+    assert_eq!(v["rounds"], reference["rounds"]);
+}
+
+#[test]
+fn a_robot_killed_mid_auction_over_zenoh_is_dropped_within_two_seconds() {
+    let dir = temp_dir("kill");
+    let slow = agent_wrapper(&dir, "slow-robot-0", SLOW_ROBOT_0);
+    let run = run_id("zenoh-kill");
+    let mut cmd = Command::new(bin("rata"));
+    cmd.args(["run", "--transport", "zenoh", "--run-id", &run])
+        .args(["--bid-timeout", "120000", "--json"])
+        .env("RATA_AGENT", &slow);
+    let mut w = spawn_command(cmd);
+    w.wait_for("auction started", RUN_LIMIT);
+    let victim = robot_process(&run, 0).expect("robot 0 runs");
+    let killed_at = Instant::now();
+    kill(victim, "-KILL");
+    let (status, out) = w.finish(RUN_LIMIT);
+    let took = killed_at.elapsed();
+    assert!(status.success(), "{status}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["dropped"].as_array().unwrap().len(),
+        1,
+        "{}",
+        v["dropped"]
+    );
+    assert_eq!(v["dropped"][0]["robot"], 0);
+    assert!(v["robots"][0]["task"].is_null());
+    // The whole run after the kill: the drop, the rest of the auction and the report.
+    assert!(took < Duration::from_secs(2), "{took:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn robots_that_fail_authentication_are_refused_and_the_run_says_so() {
+    let dir = temp_dir("auth");
+    let dict = dir.join("dictionary.txt");
+    std::fs::write(&dict, "robot:secret-of-the-lab\n").unwrap();
+    let config = |name: &str, body: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, body).unwrap();
+        path
+    };
+    let auctioneer = config(
+        "auctioneer.json5",
+        format!(
+            r#"{{ transport: {{ auth: {{ usrpwd: {{ dictionary_file: "{}" }} }} }} }}"#,
+            dict.display()
+        ),
+    );
+    let robot = |password: &str| {
+        config(
+            &format!("robot-{password}.json5"),
+            format!(
+                r#"{{ transport: {{ auth: {{ usrpwd: {{ user: "robot", password: "{password}" }} }} }} }}"#
+            ),
+        )
+    };
+    let run_with = |robot_config: &Path| {
+        let run = run_id(&format!("zenoh-auth-{}", robot_config.display()));
+        Command::new(bin("rata"))
+            .args(["run", "--transport", "zenoh", "--run-id", &run, "--json"])
+            .arg("--zenoh-config")
+            .arg(&auctioneer)
+            .arg("--robot-zenoh-config")
+            .arg(robot_config)
+            .output()
+            .unwrap()
+    };
+    let good = run_with(&robot("secret-of-the-lab"));
+    assert!(good.status.success());
+    let v: Value = serde_json::from_slice(&good.stdout).unwrap();
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["dropped"], json!([]));
+
+    let bad = run_with(&robot("guessed"));
+    assert_eq!(bad.status.code(), Some(1));
+    let v: Value = serde_json::from_slice(&bad.stdout).unwrap();
+    assert_eq!(v["verdict"], "no_robots");
+    assert_eq!(v["dropped"].as_array().unwrap().len(), 15);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(stderr.contains("no robot took part"), "{stderr}");
+    assert_eq!(
+        stderr.matches("cannot join run").count(),
+        15,
+        "each refused robot says so: {stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `scripts/netns-swarm.sh` with `args`; None (and the reason printed) where it cannot
+/// run here: not root, or a kernel without what it needs.
+fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> Option<(std::process::Output, Duration)> {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: network namespaces need root");
+        return None;
+    }
+    let script = rata_tests::repo().join("scripts/netns-swarm.sh");
+    let mut cmd = Command::new(script);
+    cmd.args(args).env("RATA", bin("rata"));
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let started = Instant::now();
+    let out = cmd.output().unwrap();
+    if out.status.code() == Some(77) {
+        eprintln!("skipped: {}", String::from_utf8_lossy(&out.stderr).trim());
+        return None;
+    }
+    Some((out, started.elapsed()))
+}
+
+fn namespaces_left() -> String {
+    let out = Command::new("ip").args(["netns", "list"]).output().unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with("rt"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+#[test]
+fn across_two_network_namespaces_the_allocation_equals_iceoryx2s() {
+    let _one = netns_lock();
+    let Some((out, _)) = netns_swarm(&[], &[]) else {
+        return;
+    };
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["transport"], "zenoh");
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["robots"], iceoryx2_run()["robots"]);
+    assert_eq!(namespaces_left(), "", "namespaces left behind");
+}
+
+#[test]
+fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() {
+    let _one = netns_lock();
+    let dir = temp_dir("netns-kill");
+    let slow = agent_wrapper(&dir, "slow-robot-0", SLOW_ROBOT_0);
+    let run = run_id("netns-kill");
+    let script = rata_tests::repo().join("scripts/netns-swarm.sh");
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: network namespaces need root");
+        return;
+    }
+    let mut cmd = Command::new(script);
+    cmd.args(["--", "--run-id", &run, "--bid-timeout", "120000"])
+        .env("RATA", bin("rata"))
+        .env("NETNS_AGENT", &slow);
+    let mut w = spawn_command(cmd);
+    w.wait_for("auction started", RUN_LIMIT);
+    let victim = robot_process(&run, 0).expect("robot 0 runs");
+    let killed_at = Instant::now();
+    kill(victim, "-KILL");
+    let (status, out) = w.finish(RUN_LIMIT);
+    let took = killed_at.elapsed();
+    assert!(status.success(), "{status}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["dropped"].as_array().unwrap().len(),
+        1,
+        "{}",
+        v["dropped"]
+    );
+    assert_eq!(v["dropped"][0]["robot"], 0);
+    assert!(took < Duration::from_secs(2), "{took:?}");
+    assert_eq!(namespaces_left(), "", "namespaces left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn across_a_slow_lossy_link_the_auction_completes() {
+    let _one = netns_lock();
+    let Some((plain, t0)) = netns_swarm(&[], &[]) else {
+        return;
+    };
+    assert!(plain.status.success());
+    let Some((slow, t1)) = netns_swarm(&["--delay", "5", "--loss", "1"], &[]) else {
+        return;
+    };
+    assert!(
+        slow.status.success(),
+        "{}",
+        String::from_utf8_lossy(&slow.stderr)
+    );
+    let (a, b): (Value, Value) = (
+        serde_json::from_slice(&plain.stdout).unwrap(),
+        serde_json::from_slice(&slow.stdout).unwrap(),
+    );
+    assert_eq!(b["verdict"], "complete");
+    assert_eq!(a["robots"], b["robots"]);
+    eprintln!(
+        "auction {:.3} s on the plain link, {:.3} s with 5 ms delay and 1% loss (runs {:.1} s, {:.1} s)",
+        a["timings"]["auction_s"].as_f64().unwrap(),
+        b["timings"]["auction_s"].as_f64().unwrap(),
+        t0.as_secs_f64(),
+        t1.as_secs_f64()
+    );
+    assert_eq!(namespaces_left(), "", "namespaces left behind");
+}
+
+#[test]
+fn bad_endpoints_are_refused_with_the_flag_named() {
+    for (args, want) in [
+        (
+            &["--listen", "udp/1.2.3.4"][..],
+            "--listen: expected tcp/HOST:PORT, got \"udp/1.2.3.4\"",
+        ),
+        (
+            &["--connect", "tcp/host:99999"][..],
+            "--connect: expected tcp/HOST:PORT, got \"tcp/host:99999\"",
+        ),
+        (
+            &["--attach"][..],
+            "--listen: robots started by hand must know the port",
+        ),
+    ] {
+        let out = Command::new(bin("rata"))
+            .args(["run", "--transport", "zenoh"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
