@@ -289,3 +289,43 @@ fn bad_endpoints_are_refused_with_the_flag_named() {
         assert!(err.contains(want), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn rata_bench_measures_the_zenoh_hop_and_swarm() {
+    let v = rata_json(&[
+        "bench",
+        "hop",
+        "--transport",
+        "zenoh",
+        "--wait",
+        "event",
+        "--size",
+        "64",
+        "--iterations",
+        "200",
+        "--json",
+    ]);
+    let r = &v["results"][0];
+    assert_eq!(
+        (r["transport"].as_str(), r["size"].as_u64()),
+        (Some("zenoh"), Some(64))
+    );
+    let p50 = r["rtt_us"]["p50"].as_f64().unwrap();
+    assert!(p50 > 0.0 && p50 <= r["rtt_us"]["max"].as_f64().unwrap());
+    let v = rata_json(&[
+        "bench",
+        "swarm",
+        "--robots",
+        "15",
+        "--transport",
+        "zenoh",
+        "--wait",
+        "event",
+        "--hop-iterations",
+        "200",
+        "--json",
+    ]);
+    let row = &v["results"][0];
+    assert_eq!(row["transport"], "zenoh");
+    assert_eq!(row["rounds"], 19);
+}

@@ -354,12 +354,6 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             rata_core::swarm::MAX_ROBOTS
         )));
     }
-    if a.transport.contains(&TransportKind::Zenoh) {
-        // Its floor needs a zenoh hop, which `rata bench hop` does not measure yet.
-        return Err(Failure::BadInput(
-            "--transport: rata bench swarm covers iceoryx2 and channels, got zenoh".into(),
-        ));
-    }
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();
@@ -375,7 +369,7 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             let transport = match t {
                 TransportKind::Iceoryx2 => HopTransport::Iceoryx2,
                 TransportKind::Channels => HopTransport::Channels,
-                TransportKind::Zenoh => unreachable!("refused above"),
+                TransportKind::Zenoh => HopTransport::Zenoh,
             };
             let h = Hop {
                 transport,

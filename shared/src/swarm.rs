@@ -523,9 +523,45 @@ fn run_processes(
     let mut link = ipc::AuctioneerLink::create(config.run, dims)
         .map_err(|e| SwarmError::Run(e.to_string()))?;
     link.set_spin(auctioneer_spin(config));
+    listening(config, species.len(), secret, &lock, tracker)?;
+    let failure = spawn_and_drive(
+        config,
+        species,
+        secret,
+        auctioneer,
+        tracker,
+        is_interrupted,
+        &mut link,
+        &mut Vec::new,
+    );
+    link.cleanup_dead_robots();
+    drop(link);
+    // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
+    // next run's cleanup.
+    ipc::remove_run_files_when_alone(
+        config.run,
+        if config.attach {
+            REAP_GRACE
+        } else {
+            Duration::ZERO
+        },
+    );
+    drop(lock);
+    failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+}
+
+/// The run is listening: with `attach`, each robot's key file is written (into the run's
+/// private directory) for the user to hand it.
+fn listening(
+    config: &SwarmConfig,
+    robots: usize,
+    secret: &RunSecret,
+    lock: &runtime::RunLock,
+    tracker: &mut Tracker<'_>,
+) -> Result<(), SwarmError> {
     let mut key_files = Vec::new();
     if config.attach {
-        for id in 0..species.len() as u32 {
+        for id in 0..robots as u32 {
             let text = secret.credentials(id).to_text();
             key_files.push(lock.write_key_file(id, &text).map_err(SwarmError::Run)?);
         }
@@ -534,6 +570,24 @@ fn run_processes(
         run: config.run,
         key_files,
     });
+    Ok(())
+}
+
+/// Spawns the robots (unless attached), drives the auction over `link` until it is done,
+/// drops at once each robot whose process exits (or that `lost` names: a transport's own
+/// death notices), then reaps them all and takes what came after the end. The failure, if
+/// one stopped the run.
+#[allow(clippy::too_many_arguments)]
+fn spawn_and_drive(
+    config: &SwarmConfig,
+    species: &[u16],
+    secret: &RunSecret,
+    auctioneer: &mut Auctioneer,
+    tracker: &mut Tracker<'_>,
+    is_interrupted: &dyn Fn() -> bool,
+    link: &mut dyn transport::Link,
+    lost: &mut dyn FnMut() -> Vec<u32>,
+) -> Option<String> {
     let mut children = Children::new();
     let mut failure = None;
     if !config.attach {
@@ -553,8 +607,11 @@ fn run_processes(
     let pids: Vec<u32> = children.running.iter().flatten().map(Child::id).collect();
     tracker.usage.watch_robots(&pids);
     let mut next_check = Instant::now();
-    let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
+    let driven = transport::drive_auctioneer(auctioneer, link, is_interrupted, &mut |a| {
         tracker.update(a);
+        for id in lost() {
+            a.robot_lost(Instant::now(), id, "robot's session ended");
+        }
         // A robot process that exited before the end is lost: no need to wait for its bid
         // timeout. (Cheap enough every 20 ms: one waitpid per robot.)
         if Instant::now() >= next_check {
@@ -571,7 +628,7 @@ fn run_processes(
     });
     if let Err(e) = &driven {
         auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
-        let _ = transport::flush(auctioneer, &mut link);
+        let _ = transport::flush(auctioneer, link);
         failure.get_or_insert(e.to_string());
     }
     children.reap(REAP_GRACE);
@@ -579,20 +636,7 @@ fn run_processes(
     // as such, not as rejected.
     let _ = link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes));
     tracker.usage.sample();
-    link.cleanup_dead_robots();
-    drop(link);
-    // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
-    // next run's cleanup.
-    ipc::remove_run_files_when_alone(
-        config.run,
-        if config.attach {
-            REAP_GRACE
-        } else {
-            Duration::ZERO
-        },
-    );
-    drop(lock);
-    failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+    failure
 }
 
 /// Spawns robot `id`: its own process group (a terminal's Ctrl-C reaches only the

@@ -23,6 +23,8 @@ pub enum HopTransport {
     Iceoryx2,
     Channels,
     Uds,
+    /// Two processes over zenoh (TCP on loopback; feature `zenoh`).
+    Zenoh,
 }
 
 impl HopTransport {
@@ -31,6 +33,7 @@ impl HopTransport {
             HopTransport::Iceoryx2 => "iceoryx2",
             HopTransport::Channels => "channels",
             HopTransport::Uds => "uds",
+            HopTransport::Zenoh => "zenoh",
         }
     }
 }
@@ -42,7 +45,11 @@ impl std::str::FromStr for HopTransport {
             "iceoryx2" => Ok(HopTransport::Iceoryx2),
             "channels" => Ok(HopTransport::Channels),
             "uds" => Ok(HopTransport::Uds),
-            "zenoh" => Err("zenoh: this build has no zenoh transport (see the README)".into()),
+            "zenoh" if crate::swarm::HAS_ZENOH => Ok(HopTransport::Zenoh),
+            "zenoh" => Err(
+                "zenoh: this build has no zenoh transport (build with --features rata-core/zenoh)"
+                    .into(),
+            ),
             _ => Err(format!(
                 "unknown transport {s:?} (iceoryx2, channels or uds)"
             )),
@@ -133,6 +140,15 @@ pub fn run(
             drop(lock);
             result
         }
+        #[cfg(feature = "zenoh")]
+        HopTransport::Zenoh => {
+            let id = super::hop_zenoh::id_with_port(id)?;
+            let mut child = spawn_peer(id)?;
+            let result = super::hop_zenoh::initiate(hop, id, &mut child);
+            finish(child, result)
+        }
+        #[cfg(not(feature = "zenoh"))]
+        HopTransport::Zenoh => Err("zenoh: this build has no zenoh transport".into()),
     }
 }
 
@@ -170,6 +186,10 @@ pub fn peer(hop: &Hop, id: u64) -> Result<(), String> {
         }
         HopTransport::Iceoryx2 => IoxSide::create(hop, id, false)?.echo(hop),
         HopTransport::Channels => Err("channels: the peer is a thread".into()),
+        #[cfg(feature = "zenoh")]
+        HopTransport::Zenoh => super::hop_zenoh::echo(hop, id),
+        #[cfg(not(feature = "zenoh"))]
+        HopTransport::Zenoh => Err("zenoh: this build has no zenoh transport".into()),
     }
 }
 

@@ -2,6 +2,8 @@
 //! of the whole swarm (`swarm`), with the machine they ran on recorded beside the numbers.
 
 pub mod hop;
+#[cfg(feature = "zenoh")]
+mod hop_zenoh;
 pub mod swarm;
 
 use serde::Serialize;
