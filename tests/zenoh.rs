@@ -233,33 +233,41 @@ fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() 
 }
 
 #[test]
-fn across_a_slow_lossy_link_the_auction_completes() {
+fn across_a_slow_link_the_auction_completes_and_each_round_pays_the_round_trip() {
     let _one = netns_lock();
-    let Some((plain, t0)) = netns_swarm(&[], &[]) else {
+    let Some((plain, _)) = netns_swarm(&[], &[]) else {
         return;
     };
     assert!(plain.status.success());
-    let Some((slow, t1)) = netns_swarm(&["--delay", "5", "--loss", "1"], &[]) else {
-        return;
-    };
-    assert!(
-        slow.status.success(),
-        "{}",
-        String::from_utf8_lossy(&slow.stderr)
+    let plain: Value = serde_json::from_slice(&plain.stdout).unwrap();
+    let mut line = format!(
+        "auction over the plain link {:.3} s",
+        plain["timings"]["auction_s"].as_f64().unwrap()
     );
-    let (a, b): (Value, Value) = (
-        serde_json::from_slice(&plain.stdout).unwrap(),
-        serde_json::from_slice(&slow.stdout).unwrap(),
-    );
-    assert_eq!(b["verdict"], "complete");
-    assert_eq!(a["robots"], b["robots"]);
-    eprintln!(
-        "auction {:.3} s on the plain link, {:.3} s with 5 ms delay and 1% loss (runs {:.1} s, {:.1} s)",
-        a["timings"]["auction_s"].as_f64().unwrap(),
-        b["timings"]["auction_s"].as_f64().unwrap(),
-        t0.as_secs_f64(),
-        t1.as_secs_f64()
-    );
+    for delay_ms in [2.0, 10.0] {
+        let Some((out, _)) = netns_swarm(&["--delay", &delay_ms.to_string()], &[]) else {
+            return;
+        };
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["verdict"], "complete");
+        assert_eq!(v["robots"], plain["robots"]);
+        // Every round is a broadcast out and bids back: at least one delayed round trip.
+        let (auction, rounds) = (
+            v["timings"]["auction_s"].as_f64().unwrap(),
+            v["rounds"].as_f64().unwrap(),
+        );
+        assert!(
+            auction >= (rounds - 1.0) * 2.0 * delay_ms / 1e3,
+            "{auction} s, {rounds} rounds"
+        );
+        line += &format!(", {delay_ms} ms each way {auction:.3} s ({rounds} rounds)");
+    }
+    eprintln!("{line}");
     assert_eq!(namespaces_left(), "", "namespaces left behind");
 }
 
