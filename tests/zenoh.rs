@@ -337,3 +337,44 @@ fn rata_bench_measures_the_zenoh_hop_and_swarm() {
     assert_eq!(row["transport"], "zenoh");
     assert_eq!(row["rounds"], 19);
 }
+
+#[test]
+fn robots_started_by_hand_join_by_the_run_id() {
+    let port = std::net::TcpListener::bind(("127.0.0.1", 0))
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let run = run_id("zenoh-attach");
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let mut cmd = Command::new(bin("rata"));
+    cmd.args(["run", "--transport", "zenoh", "--attach", "--run-id", &run])
+        .args(["--listen", &listen, "--json"]);
+    let mut w = spawn_command(cmd);
+    w.wait_for("--robot 14 ", RUN_LIMIT);
+    let mut robots = Vec::new();
+    let printed = w.stderr.clone();
+    for line in printed
+        .iter()
+        .filter(|l| l.trim_start().starts_with("rata-agent "))
+    {
+        let args: Vec<&str> = line.split_whitespace().skip(1).collect();
+        assert!(
+            args.windows(2).any(|p| p == ["--connect", listen.as_str()]),
+            "{line}"
+        );
+        robots.push(Command::new(bin("rata-agent")).args(&args).spawn().unwrap());
+    }
+    assert_eq!(robots.len(), 15);
+    let (status, out) = w.finish(RUN_LIMIT);
+    assert!(status.success(), "{status}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (v["verdict"].as_str(), v["dropped"].clone()),
+        (Some("complete"), json!([]))
+    );
+    assert_eq!(v["robots"], iceoryx2_run()["robots"]);
+    for mut r in robots {
+        assert!(r.wait().unwrap().success());
+    }
+}
