@@ -1,8 +1,9 @@
 //! Zenoh: the auction across hosts (feature `zenoh`). The same frames as over iceoryx2, on
 //! three key expressions per run:
 //!
-//! - `rata/<run>/announcements`: the auctioneer's broadcasts (every robot subscribes; one not
-//!   asked to bid reads a round's head and skips it, as over iceoryx2);
+//! - `rata/<run>/to/<robot>`: what the auctioneer sends a robot. Each robot subscribes to
+//!   its own key; a message for all goes to `rata/<run>/to/*`, one for some robots (a
+//!   round: its bidders) to each of theirs, so a round reaches and wakes only its bidders;
 //! - `rata/<run>/reports/<robot>`: each robot's reports (the auctioneer subscribes to all);
 //! - `rata/<run>/alive/<auctioneer|robot>`: liveliness tokens, so each side learns at once
 //!   (a closed TCP connection: 1-3 ms; a cut link: after the lease, 1 s here) that the
@@ -155,19 +156,22 @@ fn declare_subscriber(
 
 /// The auctioneer's side: a router on its endpoint.
 pub struct AuctioneerLink {
-    announcements: Publisher<'static>,
+    run: u64,
+    /// To every robot (`to/*`), and to each robot asked so far (declared on first use).
+    to_all: Publisher<'static>,
+    to_robot: std::collections::HashMap<u32, Publisher<'static>>,
     reports: Inbox,
     _alive: LivelinessToken,
     _robots: Subscriber<()>,
     /// Robots whose liveliness token went away, for the driver to drop.
     lost: Arc<Mutex<Vec<u32>>>,
-    _session: Session,
+    session: Session,
 }
 
 impl AuctioneerLink {
     pub fn listen(run: u64, robots: usize, endpoint: &Endpoint) -> Result<Self, TransportError> {
         let session = open(config(endpoint, "router", true)?, endpoint)?;
-        let announcements = declare_publisher(&session, key(run, "announcements"))?;
+        let to_all = declare_publisher(&session, key(run, "to/*"))?;
         let reports = Inbox {
             subscriber: declare_subscriber(&session, key(run, "reports/*"))?,
             held: VecDeque::new(),
@@ -198,12 +202,14 @@ impl AuctioneerLink {
             .wait()
             .map_err(|e| err("declare the auctioneer's liveliness token", e))?;
         Ok(AuctioneerLink {
-            announcements,
+            run,
+            to_all,
+            to_robot: std::collections::HashMap::new(),
             reports,
             _alive: alive,
             _robots: robots_sub,
             lost,
-            _session: session,
+            session,
         })
     }
 
@@ -218,10 +224,29 @@ impl Link for AuctioneerLink {
         &mut self,
         len: usize,
         write: &mut dyn FnMut(&mut [u8]),
-        _wake: &Wake,
+        wake: &Wake,
         _bulk: bool,
     ) -> Result<(), TransportError> {
-        publish(&self.announcements, len, write)
+        let ids = match wake {
+            Wake::All => return publish(&self.to_all, len, write),
+            Wake::Only(ids) => ids,
+        };
+        let mut buf = vec![0u8; len];
+        write(&mut buf);
+        for &id in ids {
+            let publisher = match self.to_robot.entry(id) {
+                std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    let k = key(self.run, &format!("to/{id}"));
+                    e.insert(declare_publisher(&self.session, k)?)
+                }
+            };
+            publisher
+                .put(buf.clone())
+                .wait()
+                .map_err(|e| err("publish", e))?;
+        }
+        Ok(())
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         self.reports.drain(on_message)
@@ -251,7 +276,7 @@ impl RobotLink {
     ) -> Result<Self, TransportError> {
         let session = open(config(endpoint, "client", false)?, endpoint)?;
         let announcements = Inbox {
-            subscriber: declare_subscriber(&session, key(run, "announcements"))?,
+            subscriber: declare_subscriber(&session, key(run, &format!("to/{robot}")))?,
             held: VecDeque::new(),
         };
         let reports = declare_publisher(&session, key(run, &format!("reports/{robot}")))?;
