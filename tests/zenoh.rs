@@ -39,6 +39,26 @@ fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
 const SLOW_ROBOT_0: &str =
     r#"case " $* " in *" --robot 0 "*) set -- "$@" --bid-delay-ms 60000;; esac"#;
 
+/// Runs `cmd` (a run whose robot 0 is slow to bid), SIGKILLs robot 0 once the auction has
+/// started, and checks that it alone is dropped and the run finished within 2 s of the kill
+/// (the drop, the rest of the auction and the report).
+fn kill_robot_0_mid_auction(cmd: Command, run: &str) {
+    let mut w = spawn_command(cmd);
+    w.wait_for("auction started", RUN_LIMIT);
+    let victim = robot_process(run, 0).expect("robot 0 runs");
+    let killed_at = Instant::now();
+    kill(victim, "-KILL");
+    let (status, out) = w.finish(RUN_LIMIT);
+    let took = killed_at.elapsed();
+    assert!(status.success(), "{status}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let dropped = v["dropped"].as_array().unwrap();
+    assert_eq!(dropped.len(), 1, "{dropped:?}");
+    assert_eq!(v["dropped"][0]["robot"], 0);
+    assert!(v["robots"][0]["task"].is_null());
+    assert!(took < Duration::from_secs(2), "{took:?}");
+}
+
 fn iceoryx2_run() -> Value {
     let run = run_id("zenoh-reference");
     rata_json(&["run", "--run-id", &run, "--json"])
@@ -66,25 +86,7 @@ fn a_robot_killed_mid_auction_over_zenoh_is_dropped_within_two_seconds() {
     cmd.args(["run", "--transport", "zenoh", "--run-id", &run])
         .args(["--bid-timeout", "120000", "--json"])
         .env("RATA_AGENT", &slow);
-    let mut w = spawn_command(cmd);
-    w.wait_for("auction started", RUN_LIMIT);
-    let victim = robot_process(&run, 0).expect("robot 0 runs");
-    let killed_at = Instant::now();
-    kill(victim, "-KILL");
-    let (status, out) = w.finish(RUN_LIMIT);
-    let took = killed_at.elapsed();
-    assert!(status.success(), "{status}");
-    let v: Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(
-        v["dropped"].as_array().unwrap().len(),
-        1,
-        "{}",
-        v["dropped"]
-    );
-    assert_eq!(v["dropped"][0]["robot"], 0);
-    assert!(v["robots"][0]["task"].is_null());
-    // The whole run after the kill: the drop, the rest of the auction and the report.
-    assert!(took < Duration::from_secs(2), "{took:?}");
+    kill_robot_0_mid_auction(cmd, &run);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -211,23 +213,7 @@ fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() 
     cmd.args(["--", "--run-id", &run, "--bid-timeout", "120000"])
         .env("RATA", bin("rata"))
         .env("NETNS_AGENT", &slow);
-    let mut w = spawn_command(cmd);
-    w.wait_for("auction started", RUN_LIMIT);
-    let victim = robot_process(&run, 0).expect("robot 0 runs");
-    let killed_at = Instant::now();
-    kill(victim, "-KILL");
-    let (status, out) = w.finish(RUN_LIMIT);
-    let took = killed_at.elapsed();
-    assert!(status.success(), "{status}");
-    let v: Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(
-        v["dropped"].as_array().unwrap().len(),
-        1,
-        "{}",
-        v["dropped"]
-    );
-    assert_eq!(v["dropped"][0]["robot"], 0);
-    assert!(took < Duration::from_secs(2), "{took:?}");
+    kill_robot_0_mid_auction(cmd, &run);
     assert_eq!(namespaces_left(), "", "namespaces left behind");
     std::fs::remove_dir_all(&dir).unwrap();
 }
