@@ -6,7 +6,7 @@
 //!   round: its bidders) to each of theirs, so a round reaches and wakes only its bidders;
 //! - `rata/<run>/reports/<robot>`: each robot's reports (the auctioneer subscribes to all);
 //! - `rata/<run>/alive/<auctioneer|robot>`: liveliness tokens, so each side learns at once
-//!   (a closed TCP connection: 1-3 ms; a cut link: after the lease, 1 s here) that the
+//!   (a closed TCP connection: 1-3 ms; a cut link: after the lease, 4 s here) that the
 //!   other is gone.
 //!
 //! The auctioneer is a zenoh router listening on one endpoint; robots are clients
@@ -37,8 +37,10 @@ pub struct Endpoint {
 
 /// Samples a subscriber may hold before zenoh's receive thread waits for us.
 const QUEUE: usize = 1 << 16;
-/// How soon a link that stopped answering is declared dead (zenoh's lease).
-const LEASE_MS: u64 = 1000;
+/// How soon a link that stopped answering is declared dead (zenoh's lease; a closed
+/// connection, as after a SIGKILL, is noticed at once). 1 s dropped 38 live robots of 1000
+/// on two cores, whose keep-alives were late behind the others' work.
+const LEASE_MS: u64 = 4000;
 
 fn err(what: &str, e: impl std::fmt::Display) -> TransportError {
     TransportError(format!("zenoh: {what}: {e}"))
@@ -274,7 +276,19 @@ impl RobotLink {
         endpoint: &Endpoint,
         timeout: Duration,
     ) -> Result<Self, TransportError> {
-        let session = open(config(endpoint, "client", false)?, endpoint)?;
+        let deadline = Instant::now() + timeout;
+        // A thousand robots connecting at once overrun the router's accept queue (at 1000
+        // robots one in nine was refused): try again, spread by id, until the timeout.
+        let session = loop {
+            match open(config(endpoint, "client", false)?, endpoint) {
+                Ok(s) => break s,
+                Err(e) if Instant::now() >= deadline => return Err(e),
+                Err(_) => {
+                    let ms = 50 + crate::knowledge::robot_seed(0x2e40, robot) % 200;
+                    std::thread::sleep(Duration::from_millis(ms));
+                }
+            }
+        };
         let announcements = Inbox {
             subscriber: declare_subscriber(&session, key(run, &format!("to/{robot}")))?,
             held: VecDeque::new(),
@@ -287,7 +301,6 @@ impl RobotLink {
             .with(FifoChannel::new(16))
             .wait()
             .map_err(|e| err("declare the auctioneer's liveliness subscriber", e))?;
-        let deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             match auctioneer
