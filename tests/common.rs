@@ -295,3 +295,24 @@ pub fn run_id(name: &str) -> String {
     }
     format!("{h:016x}")
 }
+
+/// A directory of this test process's own.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rata-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A robot executable for `RATA_AGENT`: a shell script that runs the real `rata-agent`
+/// after `prelude` (which sees the robot's arguments as "$@").
+pub fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let path = dir.join(name);
+    let script = format!(
+        "#!/bin/sh\n{prelude}\nexec {} \"$@\"\n",
+        bin("rata-agent").display()
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
+    path
+}

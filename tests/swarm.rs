@@ -12,11 +12,11 @@ use rata_core::solvers::{self, Cancel, Method, Options, greedy};
 use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use rata_core::transport::ipc::ReportInjector;
 use rata_tests::{
-    bin, files_of, kill, loose_files, rata, rata_json, robots_of, run_id, scenario_path, spawn_rata,
+    agent_wrapper, bin, files_of, kill, loose_files, rata, rata_json, robots_of, run_id,
+    scenario_path, spawn_rata, temp_dir,
 };
 use serde_json::{Value, json};
 use std::os::unix::process::CommandExt;
-use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -44,27 +44,6 @@ fn channels_config(sc: rata_core::Scenario, knowledge: Knowledge, seed: u64) -> 
         register_timeout: Duration::from_secs(10),
         ..SwarmConfig::new(sc, 1)
     }
-}
-
-/// A directory of this test process's own.
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rata-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// A robot executable for `RATA_AGENT`: a shell script that runs the real `rata-agent`
-/// after `prelude` (which sees the robot's arguments as "$@").
-fn agent_wrapper(dir: &std::path::Path, name: &str, prelude: &str) -> PathBuf {
-    use std::os::unix::fs::PermissionsExt;
-    let path = dir.join(name);
-    let script = format!(
-        "#!/bin/sh\n{prelude}\nexec {} \"$@\"\n",
-        bin("rata-agent").display()
-    );
-    std::fs::write(&path, script).unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
-    path
 }
 
 /// `rata` with arguments and environment variables; its output.

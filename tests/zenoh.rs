@@ -1,9 +1,11 @@
 //! The zenoh transport (feature `zenoh`): real robot processes over TCP, on loopback and
 //! across two network namespaces (as root; otherwise those tests say why they skip).
 
-use rata_tests::{bin, kill, rata_json, robot_process, run_id, spawn_command};
+use rata_tests::{
+    agent_wrapper, bin, kill, rata_json, robot_process, run_id, spawn_command, temp_dir,
+};
 use serde_json::{Value, json};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -14,25 +16,6 @@ static NETNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn netns_lock() -> std::sync::MutexGuard<'static, ()> {
     NETNS.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rata-zenoh-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// A robot executable that runs `rata-agent` after `prelude` (which sees "$@").
-fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
-    use std::os::unix::fs::PermissionsExt;
-    let path = dir.join(name);
-    let script = format!(
-        "#!/bin/sh\n{prelude}\nexec {} \"$@\"\n",
-        bin("rata-agent").display()
-    );
-    std::fs::write(&path, script).unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
-    path
 }
 
 /// Robot 0 bids in the first round but takes a minute to: the auction waits on it.
@@ -147,12 +130,20 @@ fn robots_that_fail_authentication_are_refused_and_the_run_says_so() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Network namespaces need root: false (and the reason printed) otherwise.
+fn root_or_skip() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    if !root {
+        eprintln!("skipped: network namespaces need root");
+    }
+    root
+}
+
 /// `scripts/netns-swarm.sh` with `args`; None (and the reason printed) where it cannot
 /// run here: not root, or a kernel without what it needs.
 fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> Option<(std::process::Output, Duration)> {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: network namespaces need root");
+    if !root_or_skip() {
         return None;
     }
     let script = rata_tests::repo().join("scripts/netns-swarm.sh");
@@ -204,9 +195,7 @@ fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() 
     let slow = agent_wrapper(&dir, "slow-robot-0", SLOW_ROBOT_0);
     let run = run_id("netns-kill");
     let script = rata_tests::repo().join("scripts/netns-swarm.sh");
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: network namespaces need root");
+    if !root_or_skip() {
         return;
     }
     let mut cmd = Command::new(script);

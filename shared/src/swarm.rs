@@ -453,39 +453,26 @@ pub fn run(
         usage,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
-    match config.transport {
-        TransportKind::Iceoryx2 => run_processes(
-            config,
-            &species,
-            &secret,
-            &mut auctioneer,
-            &mut tracker,
-            &is_interrupted,
-        )?,
-        TransportKind::Channels => run_threads(
-            config,
-            &species,
-            &secret,
-            &mut auctioneer,
-            &mut tracker,
-            &is_interrupted,
-        )?,
+    let drive: Driver = match config.transport {
+        TransportKind::Iceoryx2 => run_processes,
+        TransportKind::Channels => run_threads,
         #[cfg(feature = "zenoh")]
-        TransportKind::Zenoh => zenoh_run::run(
-            config,
-            &species,
-            &secret,
-            &mut auctioneer,
-            &mut tracker,
-            &is_interrupted,
-        )?,
+        TransportKind::Zenoh => zenoh_run::run,
         #[cfg(not(feature = "zenoh"))]
         TransportKind::Zenoh => {
             return Err(SwarmError::Config(
                 "--transport zenoh: this build has no zenoh transport".into(),
             ));
         }
-    }
+    };
+    drive(
+        config,
+        &species,
+        &secret,
+        &mut auctioneer,
+        &mut tracker,
+        &is_interrupted,
+    )?;
     let auction_done = Instant::now();
     let usage = tracker.usage.finish();
     (tracker.progress)(Progress::Referencing);
@@ -498,6 +485,17 @@ pub fn run(
         &crate::solvers::Cancel::on(interrupted),
     ))
 }
+
+/// Runs the auction over one transport: robots up, the auction driven to its end, robots
+/// and the transport's resources gone.
+type Driver = fn(
+    &SwarmConfig,
+    &[u16],
+    &RunSecret,
+    &mut Auctioneer,
+    &mut Tracker<'_>,
+    &dyn Fn() -> bool,
+) -> Result<(), SwarmError>;
 
 /// Robots as processes over iceoryx2: spawn (unless attached), drive, reap, clean up.
 fn run_processes(

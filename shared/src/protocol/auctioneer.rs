@@ -700,9 +700,10 @@ impl Auctioneer {
             return self.end_phase(now, phase);
         }
         let tasks = roster.num_tasks();
-        let taking_part = self.slots.iter().filter(|s| **s != Slot::Gone).count();
+        let slots = &self.slots;
+        let taking_part = || slots.iter().filter(|s| **s != Slot::Gone).count();
         if let Some(r) = &mut self.restarts
-            && !r.admit_round(asked_ids.len(), tasks, taking_part)
+            && !r.admit_round(asked_ids.len(), tasks, taking_part())
         {
             return self.end_search(now);
         }
