@@ -117,8 +117,11 @@ pub struct Roster {
     pub classes: Vec<Belief>,
     /// Robot i's class; robot ids are indices into this list.
     pub class_of: Vec<u32>,
-    /// Per class, mean and variance on the exact grid.
-    fixed: Vec<(Vec<Fixed>, Vec<Fixed>)>,
+    /// Per class, means then variances on the exact grid, end to end (width 2U): a robot
+    /// catching up on a thousand moves reads one line per move, not three scattered ones.
+    fixed: Vec<Fixed>,
+    /// Robot i's species (read on every join and leave, in id order).
+    species_of: Vec<u16>,
     /// Per trait, the largest mean plus variance of any belief (bounds' rounding slack).
     max_value: Vec<f64>,
     /// Every class's means then variances, end to end: a search over thousands of swap
@@ -187,7 +190,11 @@ impl Roster {
     ) -> Self {
         let fixed = classes
             .iter()
-            .map(|b| (fixed_all(&b.mean), fixed_all(&b.variance)))
+            .flat_map(|b| fixed_all(&b.mean).into_iter().chain(fixed_all(&b.variance)))
+            .collect();
+        let species_of = class_of
+            .iter()
+            .map(|&c| classes[c as usize].species)
             .collect();
         let traits = requirement.first().map_or(0, Vec::len);
         let max_value = (0..traits)
@@ -209,6 +216,7 @@ impl Roster {
             classes,
             class_of,
             fixed,
+            species_of,
             max_value,
             flat,
         }
@@ -268,7 +276,15 @@ impl Roster {
         &self.classes[self.class_of[robot] as usize]
     }
     pub fn species(&self, robot: usize) -> u16 {
-        self.belief(robot).species
+        self.species_of[robot]
+    }
+
+    /// Robot `robot`'s means then variances on the exact grid.
+    #[inline]
+    fn fixed_belief(&self, robot: usize) -> (&[Fixed], &[Fixed]) {
+        let u = self.num_traits();
+        let c = self.class_of[robot] as usize;
+        self.fixed[c * 2 * u..(c + 1) * 2 * u].split_at(u)
     }
 
     /// Robot `robot`'s means then variances, from the flat table.
@@ -287,9 +303,11 @@ impl Roster {
     /// Correlated model: the one variance of each species (None if a species has two).
     fn species_variance(&self) -> Option<Vec<Option<&[Fixed]>>> {
         let mut per: Vec<Option<&[Fixed]>> = vec![None; self.num_species as usize];
-        for (b, (_, var)) in self.classes.iter().zip(&self.fixed) {
+        let u = self.num_traits();
+        for (c, b) in self.classes.iter().enumerate() {
+            let var = &self.fixed[c * 2 * u + u..(c + 1) * 2 * u];
             match per[b.species as usize] {
-                Some(v) if v != var.as_slice() => return None,
+                Some(v) if v != var => return None,
                 _ => per[b.species as usize] = Some(var),
             }
         }
@@ -301,7 +319,7 @@ impl Roster {
     /// species variance).
     #[inline]
     fn variance_step(&self, robot: usize, n: u32, u: usize) -> Fixed {
-        let var = self.fixed[self.class_of[robot] as usize].1[u];
+        let var = self.fixed_belief(robot).1[u];
         match self.variance_model {
             VarianceModel::Independent => var,
             VarianceModel::Correlated => var.times(2 * n as u64 + 1),
@@ -320,7 +338,7 @@ impl Roster {
 
     pub fn join(&self, c: &mut Coalition, robot: usize) {
         let s = self.species(robot) as usize;
-        let mean = &self.fixed[self.class_of[robot] as usize].0;
+        let (mean, _) = self.fixed_belief(robot);
         let n = c.species[s];
         for (u, (m, v)) in c.mean.iter_mut().zip(c.variance.iter_mut()).enumerate() {
             *m += mean[u];
@@ -334,7 +352,7 @@ impl Roster {
         let s = self.species(robot) as usize;
         c.species[s] -= 1;
         c.size -= 1;
-        let mean = &self.fixed[self.class_of[robot] as usize].0;
+        let (mean, _) = self.fixed_belief(robot);
         let n = c.species[s];
         for (u, (m, v)) in c.mean.iter_mut().zip(c.variance.iter_mut()).enumerate() {
             *m -= mean[u];
@@ -363,13 +381,13 @@ impl Roster {
             let Some(req) = *req else { continue };
             let (mut mean, mut var) = (c.mean[u], c.variance[u]);
             if let (Some(i), Some(s)) = (out, out_species) {
-                mean -= self.fixed[self.class_of[i] as usize].0[u];
+                mean -= self.fixed_belief(i).0[u];
                 var -= self.variance_step(i, c.species[s] - 1, u);
             }
             if let Some(j) = into {
                 let s = self.species(j) as usize;
                 let n = c.species[s] - u32::from(out_species == Some(s));
-                mean += self.fixed[self.class_of[j] as usize].0[u];
+                mean += self.fixed_belief(j).0[u];
                 var += self.variance_step(j, n, u);
             }
             total += trait_log_success(mean.to_f64(), var.to_f64(), req);
