@@ -327,7 +327,7 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
 #[test]
 fn restarts_close_most_of_greedys_gap_on_hard_families() {
     use rata_core::study::generate::{Family, instance};
-    for (family, counts) in [(Family::Desperate, (23, 97)), (Family::Tight, (95, 100))] {
+    for (family, counts) in [(Family::Desperate, (23, 100)), (Family::Tight, (95, 100))] {
         let (mut one, mut restarts) = (0, 0);
         for i in 0..100 {
             let sc = instance(family, 1, i, 0);

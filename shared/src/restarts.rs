@@ -43,6 +43,11 @@ pub const WORK_BUDGET: u64 = 1_000_000;
 /// species get about 300 rounds of restarts (their first search is about 1000), two
 /// thousand none.
 pub const ROUND_BUDGET: u64 = 1_300_000;
+/// Every species-to-task map is a start while there are at most this many (see
+/// `matching_starts`): 3 species on 3 tasks make 27, where the desperate family's optima
+/// pool species (measured on 200 instances: the 2M one-to-one maps alone leave 5 below 0.99
+/// of the optimum, the worst at 0.02; all 27 leave none).
+pub const MATCHING_STARTS: usize = 32;
 
 /// A perturbation of an allocation: robots of the named slots and species change places.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -171,31 +176,41 @@ fn kicks(roster: &Roster, best: &Board) -> Vec<Kick> {
     out
 }
 
-/// Every robot of species s at task (s + k) mod M (or (k - s) mod M), for each k; robots
-/// gone stay gone. Distinct boards only, in a fixed order.
+/// Species-to-task maps to start from: every robot of species s at task (s + k) mod M, or
+/// (k - s) mod M, for each k (the one-to-one matchings growth misses by committing early);
+/// and, when there are at most `MATCHING_STARTS` maps in all, every other map too (several
+/// species pooled on one task: when tasks are short in expectation the optimum often pools
+/// them). Beyond that only the one-to-one ones: a prefix of the other maps in some order is
+/// arbitrary, and at swarm scale it spends the round budget the kicks would use. Robots
+/// gone stay gone; distinct boards only, in a fixed order.
 fn matching_starts(roster: &Roster, slots: &[Slot]) -> Vec<Vec<Slot>> {
     let tasks = roster.num_tasks();
+    let species = roster.num_species as usize;
+    let board = |task_of: &dyn Fn(usize) -> usize| -> Vec<Slot> {
+        (0..slots.len())
+            .map(|i| match slots[i] {
+                Slot::Gone => Slot::Gone,
+                _ => Slot::Task(task_of(roster.species(i) as usize) as u16),
+            })
+            .collect()
+    };
     let mut out: Vec<Vec<Slot>> = Vec::new();
-    for k in 0..tasks {
-        for reversed in [false, true] {
-            let start: Vec<Slot> = (0..slots.len())
-                .map(|i| {
-                    if slots[i] == Slot::Gone {
-                        return Slot::Gone;
-                    }
-                    let s = roster.species(i) as usize % tasks;
-                    let m = if reversed {
-                        (k + tasks - s) % tasks
-                    } else {
-                        (s + k) % tasks
-                    };
-                    Slot::Task(m as u16)
-                })
-                .collect();
-            if !out.contains(&start) {
-                out.push(start);
-            }
+    let push = |start: Vec<Slot>, out: &mut Vec<Vec<Slot>>| {
+        if !out.contains(&start) {
+            out.push(start);
         }
+    };
+    for k in 0..tasks {
+        push(board(&|s| (s + k) % tasks), &mut out);
+        push(board(&|s| (k + tasks - s % tasks) % tasks), &mut out);
+    }
+    let maps = u32::try_from(species)
+        .ok()
+        .and_then(|s| tasks.checked_pow(s))
+        .filter(|&n| n <= MATCHING_STARTS);
+    for code in 0..maps.unwrap_or(0) {
+        // Species s's task is digit s of `code` in base M.
+        push(board(&|s| code / tasks.pow(s as u32) % tasks), &mut out);
     }
     out
 }
@@ -366,9 +381,9 @@ mod tests {
             assert!(starts <= MAX_RESTARTS);
         }
         // Every start ended where it began (no search in between), so nothing improved:
-        // the matching starts, then every kick of the one best board (fewer than
-        // FAILING_LIMIT), each once.
-        assert_eq!(starts, 39);
+        // the 4 species-to-task maps (2 species, 2 tasks), then every kick of the one
+        // best board (fewer than FAILING_LIMIT), each once.
+        assert_eq!(starts, 41);
         assert_eq!(restarts.restarts(), starts);
     }
 }
