@@ -64,7 +64,7 @@ pub struct Args {
     bid_delay_ms: u64,
     /// Auction stages: growth; moves (growth, then moves); all (growth, then moves and
     /// swaps: one local search, the fastest full auction); restarts (local searches from
-    /// matching starts and group-exchange kicks until they stop improving: the default,
+    /// species-to-task starts and group-exchange kicks until they stop improving: the default,
     /// nearer the optimum on hard instances, more rounds)
     #[arg(long, default_value = "restarts")]
     stages: Stages,
