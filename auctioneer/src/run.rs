@@ -69,7 +69,7 @@ pub struct Args {
     #[arg(long, default_value = "restarts")]
     stages: Stages,
     /// How the auctioneer waits for bids: event (sleep until woken) or spin (busy-poll,
-    /// yielding the core; robots still sleep until woken)
+    /// yielding the core; each robot polls for 300 us after its bid, then sleeps until woken)
     #[arg(long, env = "RATA_WAIT", default_value = "event")]
     wait: rata_core::bench::Wait,
     /// Do not compute the centralized references (exact optimum or its certified bound, greedy)
