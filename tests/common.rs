@@ -57,10 +57,14 @@ pub fn rata(args: &[&str]) -> Output {
 
 /// stdout of a successful `rata ... --json`, parsed.
 pub fn rata_json(args: &[&str]) -> serde_json::Value {
-    let out = rata(args);
+    success_json(&rata(args), &format!("rata {args:?}"))
+}
+
+/// stdout of `what`, which must have succeeded (else its stderr is shown), parsed.
+pub fn success_json(out: &Output, what: &str) -> serde_json::Value {
     assert!(
         out.status.success(),
-        "rata {args:?} failed: {}\n{}",
+        "{what} failed: {}\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );

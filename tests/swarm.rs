@@ -292,12 +292,7 @@ fn a_robot_dying_during_registration_is_dropped_once_and_the_run_goes_on_at_once
         "{:?}",
         started.elapsed()
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = rata_tests::success_json(&out, "rata run");
     assert_eq!(
         v["dropped"],
         json!([{"robot": 5, "reason": "robot process exited (exit status: 3)"}])

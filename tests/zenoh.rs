@@ -2,7 +2,8 @@
 //! across two network namespaces (as root; otherwise those tests say why they skip).
 
 use rata_tests::{
-    agent_wrapper, bin, kill, rata_json, robot_process, run_id, spawn_command, temp_dir,
+    agent_wrapper, bin, kill, rata_json, robot_process, run_id, spawn_command, success_json,
+    temp_dir,
 };
 use serde_json::{Value, json};
 use std::path::Path;
@@ -110,8 +111,7 @@ fn robots_that_fail_authentication_are_refused_and_the_run_says_so() {
             .unwrap()
     };
     let good = run_with(&robot("secret-of-the-lab"));
-    assert!(good.status.success());
-    let v: Value = serde_json::from_slice(&good.stdout).unwrap();
+    let v = success_json(&good, "the run with the right password");
     assert_eq!(v["verdict"], "complete");
     assert_eq!(v["dropped"], json!([]));
 
@@ -176,12 +176,7 @@ fn across_two_network_namespaces_the_allocation_equals_iceoryx2s() {
     let Some((out, _)) = netns_swarm(&[], &[]) else {
         return;
     };
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = success_json(&out, "netns-swarm.sh");
     assert_eq!(v["transport"], "zenoh");
     assert_eq!(v["verdict"], "complete");
     assert_eq!(v["robots"], iceoryx2_run()["robots"]);
@@ -213,8 +208,7 @@ fn across_a_slow_link_the_auction_completes_and_each_round_pays_the_round_trip()
     let Some((plain, _)) = netns_swarm(&[], &[]) else {
         return;
     };
-    assert!(plain.status.success());
-    let plain: Value = serde_json::from_slice(&plain.stdout).unwrap();
+    let plain = success_json(&plain, "netns-swarm.sh");
     let mut line = format!(
         "auction over the plain link {:.3} s",
         plain["timings"]["auction_s"].as_f64().unwrap()
@@ -223,12 +217,7 @@ fn across_a_slow_link_the_auction_completes_and_each_round_pays_the_round_trip()
         let Some((out, _)) = netns_swarm(&["--delay", &delay_ms.to_string()], &[]) else {
             return;
         };
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = success_json(&out, &format!("netns-swarm.sh --delay {delay_ms}"));
         assert_eq!(v["verdict"], "complete");
         assert_eq!(v["robots"], plain["robots"]);
         // Every round is a broadcast out and bids back: at least one delayed round trip.

@@ -279,12 +279,17 @@ impl Roster {
         self.species_of[robot]
     }
 
+    /// Class `c`'s means then variances on the exact grid.
+    #[inline]
+    fn fixed_class(&self, c: usize) -> (&[Fixed], &[Fixed]) {
+        let u = self.num_traits();
+        self.fixed[c * 2 * u..(c + 1) * 2 * u].split_at(u)
+    }
+
     /// Robot `robot`'s means then variances on the exact grid.
     #[inline]
     fn fixed_belief(&self, robot: usize) -> (&[Fixed], &[Fixed]) {
-        let u = self.num_traits();
-        let c = self.class_of[robot] as usize;
-        self.fixed[c * 2 * u..(c + 1) * 2 * u].split_at(u)
+        self.fixed_class(self.class_of[robot] as usize)
     }
 
     /// Robot `robot`'s means then variances, from the flat table.
@@ -303,9 +308,8 @@ impl Roster {
     /// Correlated model: the one variance of each species (None if a species has two).
     fn species_variance(&self) -> Option<Vec<Option<&[Fixed]>>> {
         let mut per: Vec<Option<&[Fixed]>> = vec![None; self.num_species as usize];
-        let u = self.num_traits();
         for (c, b) in self.classes.iter().enumerate() {
-            let var = &self.fixed[c * 2 * u + u..(c + 1) * 2 * u];
+            let (_, var) = self.fixed_class(c);
             match per[b.species as usize] {
                 Some(v) if v != var => return None,
                 _ => per[b.species as usize] = Some(var),
