@@ -26,12 +26,22 @@ struct Swarm {
     lose_start: Option<u32>,
     /// Starts each robot received.
     starts: Vec<usize>,
+    /// Robots whose acknowledgements of the final allocation never arrive (frozen then).
+    mute_acks: Vec<u32>,
+    /// At each of the next this many final allocations, the first assigned robot not yet
+    /// muted is frozen (its acknowledgements muted).
+    freeze_at_final: u32,
+    /// Final allocations sent (resends to late robots included).
+    finals: usize,
     now: Instant,
 }
 
 impl Swarm {
     fn new(mute: Vec<u32>, stages: Stages) -> Self {
-        let sc = scenario::emergency_response();
+        Self::of(scenario::emergency_response(), mute, stages)
+    }
+
+    fn of(sc: rata_core::Scenario, mute: Vec<u32>, stages: Stages) -> Self {
         let now = Instant::now();
         let cfg = SwarmConfig {
             transport: TransportKind::Channels,
@@ -55,6 +65,9 @@ impl Swarm {
             robots,
             mute,
             lose_start: None,
+            mute_acks: Vec::new(),
+            freeze_at_final: 0,
+            finals: 0,
             now,
         }
     }
@@ -66,6 +79,18 @@ impl Swarm {
             while let Some((m, _)) = self.auctioneer.poll_transmit() {
                 let bytes = m.to_bytes();
                 let is_start = matches!(m.message, Announcement::Start { .. });
+                if let Announcement::Final { slots, .. } = &m.message {
+                    self.finals += 1;
+                    let (n, tasks) = (self.starts.len(), 2);
+                    let slots = slots.decode(n, tasks).unwrap();
+                    let first = (0..slots.len() as u32).find(|i| {
+                        slots[*i as usize].task().is_some() && !self.mute_acks.contains(i)
+                    });
+                    if let (Some(i), true) = (first, self.freeze_at_final > 0) {
+                        self.freeze_at_final -= 1;
+                        self.mute_acks.push(i);
+                    }
+                }
                 for (k, r) in self.robots.iter_mut().enumerate() {
                     if is_start {
                         if self.lose_start == Some(r.id()) {
@@ -80,8 +105,10 @@ impl Swarm {
             }
             for r in &mut self.robots {
                 while let Some(m) = r.poll_transmit() {
-                    let silenced =
-                        self.mute.contains(&r.id()) && matches!(m.message, Report::Bid { .. });
+                    let silenced = (self.mute.contains(&r.id())
+                        && matches!(m.message, Report::Bid { .. }))
+                        || (self.mute_acks.contains(&r.id())
+                            && matches!(m.message, Report::Ack { .. }));
                     if !silenced {
                         self.auctioneer.handle_bytes(self.now, &m.to_bytes());
                     }
@@ -637,4 +664,138 @@ fn a_resent_start_is_authenticated_not_decoded_nor_answered() {
     r.handle_bytes(s.now, &forged);
     assert_eq!((reports(&mut r), r.rejected), (vec![], 1));
     assert!(r.exit().is_none());
+}
+
+/// The allocation a local search reaches from `start` (the auction's repair, centrally).
+fn searched_from(
+    out: &rata_core::protocol::Outcome,
+    start: Vec<Slot>,
+    stages: Stages,
+) -> Vec<Slot> {
+    greedy::run_rounds(
+        &out.roster,
+        start,
+        stages,
+        &rata_core::solvers::Cancel::never(),
+    )
+    .unwrap()
+    .slots
+}
+
+#[test]
+fn an_assigned_robot_that_never_confirms_the_final_allocation_is_dropped_and_it_is_repaired() {
+    let mut plain = Swarm::new(vec![], Stages::ALL);
+    plain.pump();
+    let before = plain.auctioneer.outcome();
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    s.freeze_at_final = 1;
+    s.pump();
+    assert!(!s.auctioneer.is_done(), "waits for the frozen robot");
+    let frozen = s.mute_acks[0] as usize;
+    assert_eq!(before.slots[frozen].task(), Some(0));
+    s.advance(Duration::from_millis(450));
+    assert!(!s.auctioneer.is_done(), "not before the timeout");
+    s.advance(Duration::from_millis(100));
+    assert!(s.auctioneer.is_done());
+    let out = s.auctioneer.outcome();
+    assert_eq!(out.dropped.len(), 1);
+    assert_eq!(
+        out.dropped[0].reason,
+        "did not acknowledge the final allocation within 500 ms"
+    );
+    // The repair is the local search from the first final allocation without the robot.
+    let mut start = before.slots.clone();
+    start[frozen] = Slot::Gone;
+    assert_eq!(out.slots, searched_from(&out, start, Stages::ALL));
+    assert_eq!(out.slots[frozen], Slot::Gone);
+    assert_eq!(s.finals, 2);
+    assert!(out.rounds > before.rounds, "the repair ran rounds");
+    // Every robot in the allocation confirmed it; the frozen one is in none.
+    for (i, slot) in out.slots.iter().enumerate() {
+        assert_eq!(
+            out.true_traits[i].is_some(),
+            *slot != Slot::Gone,
+            "robot {i}"
+        );
+    }
+    for (i, r) in s.robots.iter().enumerate() {
+        if i != frozen {
+            assert!(matches!(r.exit(), Some(RobotExit::Finished { .. })), "{i}");
+        }
+    }
+}
+
+#[test]
+fn an_unassigned_robot_that_never_confirms_is_dropped_without_a_repair() {
+    // A robot that brings nothing but variance to covered tasks stays out of them.
+    let mut sc = scenario::emergency_response();
+    let mut idle = sc.species[0].clone();
+    idle.name = "idle".into();
+    idle.count = 1;
+    idle.mean.iter_mut().for_each(|m| *m = 0.0);
+    idle.variance.iter_mut().for_each(|v| *v = 50.0);
+    sc.species.push(idle);
+    let mut plain = Swarm::of(sc.clone(), vec![], Stages::ALL);
+    plain.pump();
+    let before = plain.auctioneer.outcome();
+    assert_eq!(before.slots[15], Slot::Out);
+    let idle = 15;
+    let mut s = Swarm::of(sc, vec![], Stages::ALL);
+    s.mute_acks = vec![idle];
+    s.pump();
+    s.advance(Duration::from_millis(550));
+    assert!(s.auctioneer.is_done());
+    let out = s.auctioneer.outcome();
+    let mut want = before.slots.clone();
+    want[idle as usize] = Slot::Gone;
+    assert_eq!(out.slots, want);
+    assert_eq!((out.rounds, s.finals), (before.rounds, 1));
+}
+
+#[test]
+fn repairs_stop_after_three_and_the_last_allocation_counts_only_robots_that_confirmed_it() {
+    use rata_core::protocol::auctioneer::MAX_REPAIRS;
+    for stages in [Stages::ALL, Stages::RESTARTS] {
+        let mut s = Swarm::new(vec![], stages);
+        s.freeze_at_final = MAX_REPAIRS + 1;
+        s.pump();
+        s.advance(Duration::from_secs(5));
+        assert!(s.auctioneer.is_done(), "{stages:?}");
+        let out = s.auctioneer.outcome();
+        assert_eq!(s.finals, MAX_REPAIRS as usize + 1, "{stages:?}");
+        assert_eq!(out.dropped.len(), MAX_REPAIRS as usize + 1);
+        let gone: Vec<u32> = (0..out.slots.len() as u32)
+            .filter(|&i| out.slots[i as usize] == Slot::Gone)
+            .collect();
+        let mut frozen = s.mute_acks.clone();
+        frozen.sort_unstable();
+        assert_eq!(gone, frozen);
+        for (i, slot) in out.slots.iter().enumerate() {
+            assert_eq!(
+                out.true_traits[i].is_some(),
+                *slot != Slot::Gone,
+                "robot {i}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_robot_lost_before_confirming_leaves_the_allocation_at_once_and_it_is_repaired() {
+    let mut plain = Swarm::new(vec![], Stages::ALL);
+    plain.pump();
+    let before = plain.auctioneer.outcome();
+    let mut s = Swarm::new(vec![], Stages::ALL);
+    s.freeze_at_final = 1;
+    s.pump();
+    let lost = s.mute_acks[0];
+    s.auctioneer
+        .robot_lost(s.now, lost, "robot process exited (signal: 9 (SIGKILL))");
+    s.pump();
+    assert!(s.auctioneer.is_done(), "no timeout needed");
+    let out = s.auctioneer.outcome();
+    let mut start = before.slots.clone();
+    start[lost as usize] = Slot::Gone;
+    assert_eq!(out.slots, searched_from(&out, start, Stages::ALL));
+    assert_eq!(s.finals, 2);
 }

@@ -273,7 +273,7 @@ fn a_robot_killed_mid_auction_is_dropped_at_once_and_the_run_completes() {
 }
 
 #[test]
-fn a_robot_dying_during_registration_is_dropped_once_and_the_run_goes_on_at_once() {
+fn a_robot_dying_during_registration_is_dropped_at_once_and_the_run_says_it_is_degraded() {
     let dir = temp_dir("die-registering");
     let dying = agent_wrapper(
         &dir,
@@ -292,7 +292,17 @@ fn a_robot_dying_during_registration_is_dropped_once_and_the_run_goes_on_at_once
         "{:?}",
         started.elapsed()
     );
-    let v = rata_tests::success_json(&out, "rata run");
+    // Not the swarm asked for: it says so, and still reports the auction that ran.
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(
+            "error: 1 of the 15 robots never took part: 1 robot process exited (exit status: 3)"
+        ),
+        "{err}"
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("the JSON is still printed");
+    assert_eq!(v["verdict"], json!({"degraded": {"joined": 14, "of": 15}}));
     assert_eq!(
         v["dropped"],
         json!([{"robot": 5, "reason": "robot process exited (exit status: 3)"}])
@@ -608,7 +618,7 @@ fn a_hard_limit_too_low_for_the_swarm_is_refused_with_the_number_needed() {
     assert_eq!(out.stdout, b"");
     assert_eq!(
         String::from_utf8_lossy(&out.stderr).trim(),
-        "error: 500 robots over iceoryx2: needs about 5006 open files, and the hard limit is \
+        "error: 500 robots over iceoryx2: needs about 5506 open files, and the hard limit is \
          2048 (raise it: ulimit -Hn, or /etc/security/limits.conf)"
     );
 }
@@ -707,4 +717,144 @@ fn a_swarm_over_channels_reports_the_stopped_verdict_when_interrupted() {
     });
     assert_eq!(report.verdict, Verdict::Stopped("interrupted".into()));
     assert!(report.greedy.is_none() && report.optimum.is_none());
+}
+
+/// `rata run --stages all` with robot 7 frozen (SIGSTOP, by itself) at `phase`: the run
+/// still ends, with robot 7 in no coalition and every robot in one having confirmed it.
+fn run_with_robot_7_frozen_at(phase: &str, dir: &std::path::Path) -> (Option<i32>, Value, String) {
+    let frozen = agent_wrapper(
+        dir,
+        &format!("freeze-7-at-{phase}"),
+        &format!(r#"case " $* " in *" --robot 7 "*) set -- "$@" --freeze-at {phase};; esac"#),
+    );
+    let run = run_id(&format!("freeze-{phase}"));
+    let out = rata_env(
+        &[
+            "run",
+            "--run-id",
+            &run,
+            "--stages",
+            "all",
+            "--register-timeout",
+            "2",
+            "--json",
+        ],
+        &[("RATA_AGENT", frozen.as_os_str())],
+    );
+    assert_nothing_left(&run);
+    let v: Value = serde_json::from_slice(&out.stdout).expect("the report");
+    (
+        out.status.code(),
+        v,
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirmed_robots() {
+    let dir = temp_dir("freeze");
+    let phases = [
+        ("registration", "did not register within 2 s", 1),
+        ("growth", "no bid within 1000 ms in round 2", 0),
+        ("exchange", "no bid within 1000 ms in round 17", 0),
+        (
+            "final",
+            "did not acknowledge the final allocation within 1000 ms",
+            0,
+        ),
+    ];
+    let runs: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = phases
+            .iter()
+            .map(|(phase, ..)| s.spawn(|| run_with_robot_7_frozen_at(phase, &dir)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for ((phase, reason, exit), (code, v, err)) in phases.iter().zip(runs) {
+        assert_eq!(code, Some(*exit), "{phase}: {err}");
+        assert_eq!(
+            v["dropped"],
+            json!([{"robot": 7, "reason": reason}]),
+            "{phase}"
+        );
+        assert!(v["robots"][7]["task"].is_null(), "{phase}");
+        // Robot 7 was at task 0 (species 1): the rest is the allocation without it.
+        assert_eq!(v["assignment"], json!([[6, 0], [0, 8]]), "{phase}");
+        assert_eq!(assignment_total(&v), 14, "{phase}");
+        let confirmed = v["robots"].as_array().unwrap().iter();
+        assert_eq!(confirmed.filter(|r| !r["task"].is_null()).count(), 14);
+        assert!(v["ground_truth"]["all_met"].is_boolean(), "{phase}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_auctioneer_stopped_past_the_bid_timeout_and_continued_loses_no_robot() {
+    let plain = rata_json(&["run", "--stages", "all", "--no-optimum", "--json"]);
+    let run = run_id("stopped-auctioneer");
+    let mut w = spawn_rata(&[
+        "run",
+        "--run-id",
+        &run,
+        "--stages",
+        "all",
+        "--bid-delay-ms",
+        "30",
+        "--no-optimum",
+        "--json",
+    ]);
+    w.wait_for("auction started", RUN_LIMIT);
+    kill(w.child.id(), "-STOP");
+    std::thread::sleep(Duration::from_millis(2500));
+    kill(w.child.id(), "-CONT");
+    let (status, out) = w.finish(RUN_LIMIT);
+    assert!(status.success(), "{status}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["dropped"], json!([]));
+    assert_eq!(v["robots"], plain["robots"]);
+    assert_nothing_left(&run);
+}
+
+#[test]
+fn swarms_in_one_process_each_notice_their_own_killed_robot_at_once() {
+    // Two iceoryx2 swarms as threads of this process, a robot of each killed mid-auction:
+    // each must see its own robot's exit (not the other's), not time it out.
+    let sc = scenario::emergency_response();
+    let reports: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = [3u32, 9]
+            .into_iter()
+            .map(|victim| {
+                let sc = sc.clone();
+                s.spawn(move || {
+                    let run = u64::from_str_radix(&run_id(&format!("two-swarms-{victim}")), 16);
+                    let mut cfg = SwarmConfig::new(sc, run.unwrap());
+                    cfg.agent = bin("rata-agent");
+                    cfg.with_optimum = false;
+                    cfg.bid_timeout = Duration::from_secs(60);
+                    cfg.faults = vec![(victim, 3)];
+                    swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).unwrap()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (report, victim) in reports.iter().zip([3u32, 9]) {
+        assert_eq!(report.verdict, Verdict::Complete);
+        let dropped: Vec<(u32, &str)> = report
+            .dropped
+            .iter()
+            .map(|d| (d.robot, d.reason.as_str()))
+            .collect();
+        assert_eq!(
+            dropped,
+            vec![(victim, "robot process exited (signal: 9 (SIGKILL))")]
+        );
+        // Noticed at its death, far from the 60 s bid timeout.
+        assert!(
+            report.timings.auction_s < 30.0,
+            "{}",
+            report.timings.auction_s
+        );
+    }
 }

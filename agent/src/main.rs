@@ -64,6 +64,10 @@ struct Args {
     /// Fault injection: SIGKILL this robot after it has handled this many messages
     #[arg(long, hide = true)]
     die_after_messages: Option<u32>,
+    /// Fault injection: SIGSTOP this robot at the first moment of a phase it takes part in
+    /// (registration, growth, exchange or final)
+    #[arg(long, hide = true)]
+    freeze_at: Option<transport::dying::FreezeAt>,
     /// Exit when the parent process (the auctioneer that spawned us) dies
     #[arg(long)]
     exit_with_parent: bool,
@@ -210,6 +214,7 @@ fn join_zenoh(
 fn main() -> ExitCode {
     runtime::private_umask();
     let a = Args::parse();
+    runtime::exit_on_sigbus(&format!("rata-agent {}", a.robot));
     let (run, knowledge, join_timeout) = match validate(&a) {
         Ok(v) => v,
         Err(e) => return bad(e),
@@ -255,14 +260,14 @@ fn main() -> ExitCode {
                 quit.load(Ordering::Relaxed) || parent_gone()
             }) {
                 Some(link) => link,
-                None => return ExitCode::FAILURE,
+                None => return ExitCode::from(runtime::EXIT_CANNOT_JOIN as u8),
             }
         }
         TransportKind::Zenoh => match join_zenoh(&a, run, join_timeout) {
             Ok(link) => link,
             Err(e) => {
                 eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
-                return ExitCode::FAILURE;
+                return ExitCode::from(runtime::EXIT_CANNOT_JOIN as u8);
             }
         },
         TransportKind::Channels => {
@@ -273,13 +278,17 @@ fn main() -> ExitCode {
     };
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
-    let mut dying;
-    let link: &mut dyn transport::Link = match a.die_after_messages {
-        Some(n) => {
+    let (mut dying, mut freezing);
+    let link: &mut dyn transport::Link = match (a.die_after_messages, a.freeze_at) {
+        (Some(n), _) => {
             dying = transport::dying::Dying::new(link.as_mut(), n, true);
             &mut dying
         }
-        None => link.as_mut(),
+        (None, Some(at)) => {
+            freezing = transport::dying::Freezing::new(link.as_mut(), at, a.robot);
+            &mut freezing
+        }
+        (None, None) => link.as_mut(),
     };
     match transport::drive_robot(
         &mut robot,

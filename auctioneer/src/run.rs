@@ -191,7 +191,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     } else {
         print_summary(&config, &result);
     }
-    match result.verdict.failure() {
+    match result.failure() {
         Some(why) => Err(Failure::Runtime(why)),
         None => Ok(()),
     }

@@ -289,15 +289,27 @@ impl Restarts {
         self.best.as_ref().map(|b| b.slots.as_slice())
     }
 
-    /// A local search has ended at `board`: the slots the next one starts from, or None
-    /// when the search is over (`best` is then the allocation).
-    pub fn next(&mut self, roster: &Roster, board: &Board) -> Option<Vec<Slot>> {
+    /// Keeps `board` as the best allocation if it is better; whether it was.
+    fn offer(&mut self, board: &Board) -> bool {
         let value = Leximin::new(&board.task_log_success).0;
         let improved = self.best.is_none() || cmp_sorted(&value, &self.best_value).is_gt();
         if improved {
             self.best = Some(board.clone());
             self.best_value = value;
         }
+        improved
+    }
+
+    /// A last search (a repair) has ended at `board`: the best allocation, it included.
+    pub fn keep_best(&mut self, board: &Board) -> &[Slot] {
+        self.offer(board);
+        self.best().expect("offered one")
+    }
+
+    /// A local search has ended at `board`: the slots the next one starts from, or None
+    /// when the search is over (`best` is then the allocation).
+    pub fn next(&mut self, roster: &Roster, board: &Board) -> Option<Vec<Slot>> {
+        let improved = self.offer(board);
         match self.stage {
             Stage::First => {
                 self.stage = Stage::Matchings;

@@ -2,6 +2,8 @@
 //! the auctioneer driven here, every child reaped, shared memory cleaned up, and the
 //! outcome set beside the centralized references.
 
+mod children;
+pub mod preflight;
 mod report;
 mod resources;
 #[cfg(feature = "zenoh")]
@@ -19,6 +21,7 @@ use crate::model::{Scenario, VarianceModel};
 use crate::protocol::wire::RunSecret;
 use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
 use crate::transport::{self, Link, channels, ipc, runtime};
+use children::Children;
 use std::fmt;
 use std::io::Write;
 use std::os::unix::process::CommandExt;
@@ -353,82 +356,6 @@ pub fn agent_args(
     args
 }
 
-/// The robots' processes; killed and reaped on drop whatever happens.
-struct Children {
-    running: Vec<Option<Child>>,
-    /// Robot id by process id.
-    ids: std::collections::HashMap<u32, usize>,
-}
-
-/// How often the auctioneer looks for robot processes that have exited.
-const CHILD_CHECK: Duration = Duration::from_millis(20);
-
-impl Children {
-    fn new() -> Self {
-        Children {
-            running: Vec::new(),
-            ids: std::collections::HashMap::new(),
-        }
-    }
-
-    fn push(&mut self, child: Child) {
-        self.ids.insert(child.id(), self.running.len());
-        self.running.push(Some(child));
-    }
-
-    /// Robots whose process has exited since the last call, with how it ended: one
-    /// `waitpid` per exited child (asking each of 2000 children in turn cost a tenth of
-    /// the auctioneer's time). The robots are this process's only children.
-    fn exited(&mut self) -> Vec<(u32, std::process::ExitStatus)> {
-        use std::os::unix::process::ExitStatusExt;
-        let mut out = Vec::new();
-        loop {
-            let mut status = 0;
-            // SAFETY: waitpid on any child, not blocking.
-            let pid = unsafe { libc::waitpid(-1, &mut status, libc::WNOHANG) };
-            if pid <= 0 {
-                return out;
-            }
-            if let Some(id) = self.ids.remove(&(pid as u32)) {
-                // Reaped already: the handle must never signal or wait on that pid again.
-                self.running[id] = None;
-                out.push((id as u32, std::process::ExitStatus::from_raw(status)));
-            }
-        }
-    }
-
-    /// Waits up to `grace` for every child, then kills the rest; returns how many were killed.
-    fn reap(&mut self, grace: Duration) -> usize {
-        let deadline = Instant::now() + grace;
-        let mut killed = 0;
-        for child in self.running.iter_mut().flatten() {
-            loop {
-                match child.try_wait() {
-                    Ok(Some(_)) => break,
-                    Ok(None) if Instant::now() < deadline => {
-                        std::thread::sleep(Duration::from_millis(5))
-                    }
-                    _ => {
-                        let _ = child.kill();
-                        let _ = child.wait();
-                        killed += 1;
-                        break;
-                    }
-                }
-            }
-        }
-        self.running.clear();
-        self.ids.clear();
-        killed
-    }
-}
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        self.reap(Duration::ZERO);
-    }
-}
-
 /// Runs one swarm to its end. `interrupted` stops it cleanly (Ctrl-C), the references'
 /// computation included.
 pub fn run(
@@ -506,9 +433,7 @@ fn run_processes(
     tracker: &mut Tracker<'_>,
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
-    let n = species.len() as u64;
-    runtime::raise_open_files(ipc::files_needed(n))
-        .map_err(|e| SwarmError::Run(format!("{n} robots over iceoryx2: {e}")))?;
+    preflight::check(config, species.len() as u64)?;
     // Whatever dead runs left behind must not get in the way (or stay forever). Live runs,
     // this one's included (its lock comes first), are never touched.
     ipc::cleanup_stale();
@@ -602,26 +527,17 @@ fn spawn_and_drive(
             }
         }
     }
-    let pids: Vec<u32> = children.running.iter().flatten().map(Child::id).collect();
-    tracker.usage.watch_robots(&pids);
-    let mut next_check = Instant::now();
+    tracker.usage.watch_robots(&children.pids());
     let driven = transport::drive_auctioneer(auctioneer, link, is_interrupted, &mut |a| {
         tracker.update(a);
         for id in lost() {
             a.robot_lost(Instant::now(), id, "robot's session ended");
         }
         // A robot process that exited before the end is lost: no need to wait for its bid
-        // timeout. (Cheap enough every 20 ms: one waitpid per robot.)
-        if Instant::now() >= next_check {
-            next_check = Instant::now() + CHILD_CHECK;
-            // A clean exit follows an acknowledgement that may still be in flight.
-            for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
-                a.robot_lost(
-                    Instant::now(),
-                    id,
-                    &format!("robot process exited ({status})"),
-                );
-            }
+        // timeout. (One epoll_wait per step: see `children`.) A clean exit follows an
+        // acknowledgement that may still be in flight.
+        for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
+            a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
         }
     });
     if let Err(e) = &driven {

@@ -105,6 +105,9 @@ pub struct RoundTiming {
 pub struct Dropped {
     pub robot: u32,
     pub reason: String,
+    /// Dropped during the auction (it had joined), not before it began.
+    #[serde(skip)]
+    pub had_joined: bool,
 }
 
 /// Everything a run reports once the auctioneer is done.
@@ -112,8 +115,10 @@ pub struct Dropped {
 pub struct Outcome {
     pub roster: Roster,
     pub slots: Vec<Slot>,
-    /// Robots that registered (took part).
+    /// Robots that registered.
     pub registered: usize,
+    /// Robots in the auction when bidding began (registered and confirmed the start).
+    pub joined: usize,
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,
     pub rounds: u32,
@@ -185,8 +190,15 @@ pub struct Auctioneer {
     board: Option<Board>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
-    /// Robots known gone after the allocation became final.
-    lost: Vec<bool>,
+    /// Repairs run so far: local searches after a final allocation that lost a member.
+    repairs: u32,
+    /// The final allocation out now lost an assigned robot: repair once all have answered.
+    final_lost_member: bool,
+    /// A repair's local search is under way (it ends in a new final allocation).
+    repairing: bool,
+    /// The next round goes to every robot: robots that confirmed a final allocation learn
+    /// it is being repaired (they skip the round unread unless asked in it).
+    reopen: bool,
     /// When each robot's repeated registration last made us resend the start.
     start_resent: Vec<Option<Instant>>,
     state: State,
@@ -210,12 +222,20 @@ pub struct Auctioneer {
     first_round_at: Option<Instant>,
     final_at: Option<Instant>,
     done_at: Option<Instant>,
+    joined: usize,
 }
 
 /// Resends of the final allocation to robots that have not acknowledged it yet (a safety
 /// net: nothing follows the final allocation that could push it out of a reader's buffer,
 /// and a resend to thousands of robots that are merely slow to answer is a storm).
 const RESEND: Duration = Duration::from_secs(1);
+/// Longest robots get to acknowledge a final allocation (the bid timeout, if shorter):
+/// acknowledging is no computation, and robots that confirmed a final allocation leave on
+/// their own after `robot::DISMISS_GRACE`, which a repair must come well within.
+const ACK_PATIENCE: Duration = Duration::from_secs(2);
+/// Repairs of a final allocation that lost assigned robots before they all confirmed it;
+/// past these, the robots that did not confirm the last one are left out of it.
+pub const MAX_REPAIRS: u32 = 3;
 /// A robot's repeated registration after the start makes us resend the start at most this
 /// often (the repeat means it missed the start; more repeats add nothing).
 const START_RESEND_LIMIT: Duration = Duration::from_millis(250);
@@ -249,7 +269,10 @@ impl Auctioneer {
             board: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
-            lost: vec![false; n],
+            repairs: 0,
+            final_lost_member: false,
+            repairing: false,
+            reopen: false,
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
             restarts,
@@ -269,6 +292,7 @@ impl Auctioneer {
             first_round_at: None,
             final_at: None,
             done_at: None,
+            joined: 0,
         }
     }
 
@@ -351,6 +375,7 @@ impl Auctioneer {
         self.dropped.push(Dropped {
             robot: robot as u32,
             reason,
+            had_joined: self.first_round_at.is_some(),
         });
         if let Some(board) = &mut self.board {
             let roster = self.roster.as_ref().expect("roster with board");
@@ -409,15 +434,16 @@ impl Auctioneer {
                 self.start_round(now, phase);
             }
             State::Finishing { deadline, .. } if now >= *deadline => {
+                let ms = self.ack_timeout().as_millis();
                 for i in 0..self.num_robots() {
-                    if self.acks[i].is_none() && !self.lost[i] && self.slots[i] != Slot::Gone {
-                        self.dropped.push(Dropped {
-                            robot: i as u32,
-                            reason: "did not acknowledge the final allocation".into(),
-                        });
+                    if self.acks[i].is_none() && self.slots[i] != Slot::Gone {
+                        self.drop_unconfirmed(
+                            i,
+                            format!("did not acknowledge the final allocation within {ms} ms"),
+                        );
                     }
                 }
-                self.dismiss(now);
+                self.settle_final(now);
             }
             State::Finishing {
                 round, resend_at, ..
@@ -425,9 +451,7 @@ impl Auctioneer {
                 *resend_at = now + RESEND;
                 let round = *round;
                 let late: Vec<u32> = (0..self.num_robots())
-                    .filter(|&i| {
-                        self.acks[i].is_none() && !self.lost[i] && self.slots[i] != Slot::Gone
-                    })
+                    .filter(|&i| self.acks[i].is_none() && self.slots[i] != Slot::Gone)
                     .map(|i| i as u32)
                     .collect();
                 self.outbox.push_back((
@@ -613,13 +637,47 @@ impl Auctioneer {
         }
     }
 
-    /// Done once every robot of the allocation has acknowledged it or is known lost.
+    /// Settled once every robot of the allocation has acknowledged it or is gone.
     fn finish_if_all_answered(&mut self, now: Instant) {
-        let answered = (0..self.num_robots())
-            .all(|i| self.acks[i].is_some() || self.lost[i] || self.slots[i] == Slot::Gone);
+        let answered =
+            (0..self.num_robots()).all(|i| self.acks[i].is_some() || self.slots[i] == Slot::Gone);
         if answered {
+            self.settle_final(now);
+        }
+    }
+
+    fn ack_timeout(&self) -> Duration {
+        self.config.bid_timeout.min(ACK_PATIENCE)
+    }
+
+    /// Drops a robot that has not confirmed the final allocation out now: it leaves the
+    /// allocation, which then needs a repair if it held a task there.
+    fn drop_unconfirmed(&mut self, robot: usize, reason: String) {
+        self.final_lost_member |= self.slots[robot].task().is_some();
+        self.drop_robot(robot, reason);
+    }
+
+    /// Every robot left has confirmed the final allocation: dismiss them, unless it lost an
+    /// assigned robot on the way and a repair is left (an allocation that counts a robot
+    /// that never confirmed it is not the swarm's allocation).
+    fn settle_final(&mut self, now: Instant) {
+        if self.final_lost_member && self.repairs < MAX_REPAIRS {
+            self.repair(now);
+        } else {
             self.dismiss(now);
         }
+    }
+
+    /// A local search from the final allocation without the robots it lost, ending in a
+    /// new final allocation every robot must confirm again.
+    fn repair(&mut self, now: Instant) {
+        self.repairs += 1;
+        self.final_lost_member = false;
+        self.acks.iter_mut().for_each(|a| *a = None);
+        self.repairing = true;
+        self.reopen = true;
+        self.search_rounds = 0;
+        self.start_round(now, Phase::Growth);
     }
 
     fn dismiss(&mut self, now: Instant) {
@@ -680,6 +738,7 @@ impl Auctioneer {
 
     fn begin_bidding(&mut self, now: Instant) {
         self.first_round_at = Some(now);
+        self.joined = self.slots.iter().filter(|s| **s != Slot::Gone).count();
         self.start_round(now, Phase::Growth);
     }
 
@@ -702,13 +761,20 @@ impl Auctioneer {
         let tasks = roster.num_tasks();
         let slots = &self.slots;
         let taking_part = || slots.iter().filter(|s| **s != Slot::Gone).count();
+        // A repair is never cut by the restarts' budget: its final allocation must come.
         if let Some(r) = &mut self.restarts
+            && !self.repairing
             && !r.admit_round(asked_ids.len(), tasks, taking_part())
         {
             return self.end_search(now);
         }
         self.rounds += 1;
         self.search_rounds += 1;
+        let wake = if std::mem::take(&mut self.reopen) {
+            Wake::All
+        } else {
+            Wake::Only(asked_ids.clone())
+        };
         self.outbox.push_back((
             Announcement::Round {
                 round: self.rounds,
@@ -716,7 +782,7 @@ impl Auctioneer {
                 bidders: Bidders::new(&asked_ids, self.num_robots()),
                 slots: Slots::encode(&self.slots),
             },
-            Wake::Only(asked_ids.clone()),
+            wake,
         ));
         self.state = State::Bidding {
             round: self.rounds,
@@ -731,7 +797,8 @@ impl Auctioneer {
     }
 
     /// A robot is known to be gone (its process exited): drop it now rather than at its
-    /// next timeout. Acknowledged robots have finished and are not lost.
+    /// next timeout. Robots that acknowledged the final allocation out now have finished
+    /// and are not lost.
     pub fn robot_lost(&mut self, now: Instant, robot: u32, reason: &str) {
         let i = robot as usize;
         if i >= self.num_robots()
@@ -742,12 +809,8 @@ impl Auctioneer {
             return;
         }
         if let State::Finishing { .. } = self.state {
-            // The allocation is final: the robot keeps its slot, unacknowledged.
-            self.dropped.push(Dropped {
-                robot,
-                reason: reason.to_string(),
-            });
-            self.lost[i] = true;
+            // It never confirmed the allocation: it leaves it (repaired once all answered).
+            self.drop_unconfirmed(i, reason.to_string());
             return self.finish_if_all_answered(now);
         }
         self.drop_robot(i, reason.to_string());
@@ -812,6 +875,15 @@ impl Auctioneer {
         let (Some(roster), Some(board)) = (&self.roster, &mut self.board) else {
             unreachable!("searches run after the roster")
         };
+        if std::mem::take(&mut self.repairing) {
+            // A repair ends the auction: the better of it and the best allocation kept.
+            if let Some(r) = &mut self.restarts {
+                let slots = r.keep_best(board).to_vec();
+                board.set_slots(roster, &slots);
+                self.slots = slots;
+            }
+            return self.finish(now);
+        }
         if let Some(r) = &mut self.restarts {
             let next = r.next(roster, board);
             let restart = next.is_some();
@@ -828,6 +900,7 @@ impl Auctioneer {
 
     fn finish(&mut self, now: Instant) {
         self.rounds += 1;
+        self.reopen = false;
         self.final_at = Some(now);
         if self.slots.iter().all(|s| *s == Slot::Gone) {
             // Nobody is left to tell: the run is over.
@@ -845,7 +918,7 @@ impl Auctioneer {
         ));
         self.state = State::Finishing {
             round: self.rounds,
-            deadline: now + self.config.bid_timeout,
+            deadline: now + self.ack_timeout(),
             resend_at: now + RESEND,
         };
     }
@@ -860,6 +933,7 @@ impl Auctioneer {
             roster,
             slots: self.slots.clone(),
             registered: self.registered(),
+            joined: self.joined,
             true_traits: self.acks.clone(),
             rounds: self.rounds,
             restarts: self.restarts.as_ref().map_or(0, Restarts::restarts),

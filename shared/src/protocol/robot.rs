@@ -174,8 +174,11 @@ impl Robot {
             _ => return self.rejected += 1,
         }
         match wire::peek_body::<AnnouncementHead>(bytes) {
-            // A round we are not asked in is none of our business: skip it unread.
+            // A round we are not asked in is none of our business: skip it unread. (After
+            // a final allocation it means that allocation is being repaired: wait for the
+            // next one rather than leave.)
             Some(AnnouncementHead::Round { bidders, .. }) if !bidders.contains(self.id) => {
+                self.task = None;
                 return;
             }
             // The start resent for a robot that missed it: a run has one roster, and we
@@ -287,6 +290,8 @@ impl Robot {
                     self.handle_timeout(now);
                     return;
                 }
+                // A final allocation we confirmed is being repaired.
+                self.task = None;
                 // The one clock read a state machine makes: a measurement, not a decision.
                 let computing = std::time::Instant::now();
                 let roster = self.roster.as_ref().expect("checked above");

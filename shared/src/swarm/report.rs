@@ -187,6 +187,14 @@ pub enum Verdict {
     NoRobots,
     /// Every robot that registered was dropped.
     AllDropped,
+    /// The auction ran, but without robots that failed to join it (to start, register or
+    /// confirm the start) for reasons of their own: not the swarm asked for.
+    Degraded {
+        /// Robots in the auction when bidding began.
+        joined: usize,
+        /// Robots the swarm has.
+        of: usize,
+    },
 }
 
 impl Verdict {
@@ -197,6 +205,10 @@ impl Verdict {
             Verdict::Stopped(reason) => Some(format!("the run was stopped: {reason}")),
             Verdict::NoRobots => Some("no robot took part (none registered)".into()),
             Verdict::AllDropped => Some("every robot was dropped".into()),
+            Verdict::Degraded { joined, of } => Some(format!(
+                "{} of the {of} robots never took part",
+                of - joined
+            )),
         }
     }
 }
@@ -266,10 +278,15 @@ impl SwarmReport {
         let min_log = min_log(&board.task_log_success);
         let took_part = outcome.registered;
         let left = outcome.slots.iter().filter(|s| **s != Slot::Gone).count();
+        let of = outcome.slots.len();
         let mut verdict = match &outcome.stopped {
             Some(reason) => Verdict::Stopped(reason.clone()),
             None if took_part == 0 => Verdict::NoRobots,
             None if left == 0 => Verdict::AllDropped,
+            None if outcome.joined < of => Verdict::Degraded {
+                joined: outcome.joined,
+                of,
+            },
             None => Verdict::Complete,
         };
         // References only for an auction that ran: a stopped run is compared with nothing.
@@ -341,6 +358,28 @@ impl SwarmReport {
             round_cost: RoundCost::of(&outcome.round_timings),
             usage,
         }
+    }
+}
+
+impl SwarmReport {
+    /// Why the run failed, for stderr (None: it did not): the verdict, and for a degraded
+    /// run how many robots failed to join for each reason.
+    pub fn failure(&self) -> Option<String> {
+        let why = self.verdict.failure()?;
+        let Verdict::Degraded { .. } = self.verdict else {
+            return Some(why);
+        };
+        let mut reasons: Vec<(String, usize)> = Vec::new();
+        for d in &self.dropped {
+            if !d.had_joined {
+                match reasons.iter_mut().find(|(r, _)| *r == d.reason) {
+                    Some((_, n)) => *n += 1,
+                    None => reasons.push((d.reason.clone(), 1)),
+                }
+            }
+        }
+        let list: Vec<String> = reasons.iter().map(|(r, n)| format!("{n} {r}")).collect();
+        Some(format!("{why}: {}", list.join("; ")))
     }
 }
 

@@ -35,6 +35,7 @@ pub(super) fn run(
     tracker: &mut Tracker<'_>,
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
+    super::preflight::check(config, species.len() as u64)?;
     let mut config = config.clone();
     config.zenoh.listen = resolve_port(&config.zenoh.listen)?;
     let endpoint = Endpoint {

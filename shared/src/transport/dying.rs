@@ -26,12 +26,16 @@ impl<'a> Dying<'a> {
 
     fn die(&self) -> TransportError {
         if self.kill_process {
-            // SAFETY: signalling our own process.
-            unsafe {
-                libc::kill(libc::getpid(), libc::SIGKILL);
-            }
+            kill_self();
         }
         TransportError("killed (fault injection)".into())
+    }
+}
+
+fn kill_self() {
+    // SAFETY: signalling our own process.
+    unsafe {
+        libc::kill(libc::getpid(), libc::SIGKILL);
     }
 }
 
@@ -52,13 +56,144 @@ impl Link for Dying<'_> {
         if self.left == 0 {
             return Err(self.die());
         }
-        let left = &mut self.left;
+        // A message past the count kills the robot on arrival: swallowing it instead left
+        // a robot alive and silent, asked to bid and never answering, so its auctioneer
+        // dropped it only at the bid timeout instead of seeing it die.
+        let (left, kill_process) = (&mut self.left, self.kill_process);
+        let mut past_count = false;
         self.inner.drain(&mut |bytes| {
             if *left > 0 {
                 *left -= 1;
                 on_message(bytes);
+            } else if !past_count {
+                past_count = true;
+                if kill_process {
+                    kill_self();
+                }
             }
-        })
+        })?;
+        if past_count {
+            return Err(self.die());
+        }
+        Ok(())
+    }
+    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        self.inner.wait(timeout)
+    }
+    fn peer_alive(&mut self) -> bool {
+        self.inner.peer_alive()
+    }
+}
+
+/// Where a robot freezes itself (SIGSTOP, as an operator or a stalled machine would freeze
+/// it) in tests and soak runs: the first moment of a phase it takes part in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FreezeAt {
+    /// Before it registers.
+    Registration,
+    /// On the first growth round it is asked to bid in, before bidding.
+    Growth,
+    /// On the first exchange round it is asked to bid in, before bidding.
+    Exchange,
+    /// On the final allocation, before acknowledging it.
+    Final,
+}
+
+impl std::str::FromStr for FreezeAt {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "registration" => Ok(FreezeAt::Registration),
+            "growth" => Ok(FreezeAt::Growth),
+            "exchange" => Ok(FreezeAt::Exchange),
+            "final" => Ok(FreezeAt::Final),
+            _ => Err(format!(
+                "expected registration, growth, exchange or final, got {s:?}"
+            )),
+        }
+    }
+}
+
+/// A robot's link that stops the robot's process when `at` comes (see `FreezeAt`). The
+/// process goes on where it stopped once continued (SIGCONT).
+pub struct Freezing<'a> {
+    inner: &'a mut dyn Link,
+    at: FreezeAt,
+    robot: u32,
+    frozen: bool,
+}
+
+impl<'a> Freezing<'a> {
+    /// Freezes at once for `FreezeAt::Registration` (nothing has been sent yet).
+    pub fn new(inner: &'a mut dyn Link, at: FreezeAt, robot: u32) -> Self {
+        let mut f = Freezing {
+            inner,
+            at,
+            robot,
+            frozen: false,
+        };
+        if at == FreezeAt::Registration {
+            f.freeze();
+        }
+        f
+    }
+
+    fn freeze(&mut self) {
+        self.frozen = true;
+        // SAFETY: signalling our own process.
+        unsafe {
+            libc::kill(libc::getpid(), libc::SIGSTOP);
+        }
+    }
+}
+
+/// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`.
+fn is_the_moment(at: FreezeAt, robot: u32, bytes: &[u8]) -> bool {
+    use crate::bidding::Phase;
+    use crate::protocol::messages::AnnouncementHead;
+    match crate::protocol::wire::peek_body::<AnnouncementHead>(bytes) {
+        Some(AnnouncementHead::Round { phase, bidders, .. }) => {
+            bidders.contains(robot)
+                && match at {
+                    FreezeAt::Growth => phase == Phase::Growth,
+                    FreezeAt::Exchange => phase != Phase::Growth,
+                    _ => false,
+                }
+        }
+        Some(AnnouncementHead::Final) => at == FreezeAt::Final,
+        _ => false,
+    }
+}
+
+impl Link for Freezing<'_> {
+    fn send(
+        &mut self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+        wake: &Wake,
+        bulk: bool,
+    ) -> Result<(), TransportError> {
+        self.inner.send(len, write, wake, bulk)
+    }
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        let mut moment = false;
+        let (frozen, at, robot) = (self.frozen, self.at, self.robot);
+        let is_moment = |bytes: &[u8]| !frozen && is_the_moment(at, robot, bytes);
+        let mut held: Vec<Vec<u8>> = Vec::new();
+        self.inner.drain(&mut |bytes| {
+            if moment || is_moment(bytes) {
+                // From the moment on, hold the messages until after the freeze.
+                moment = true;
+                held.push(bytes.to_vec());
+            } else {
+                on_message(bytes);
+            }
+        })?;
+        if moment {
+            self.freeze();
+        }
+        held.iter().for_each(|b| on_message(b));
+        Ok(())
     }
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.inner.wait(timeout)

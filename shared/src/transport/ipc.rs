@@ -71,9 +71,10 @@ const LOAN_PATIENCE: Duration = Duration::from_secs(2);
 const MIN_WAIT: Duration = Duration::from_millis(1);
 /// Descriptors the auctioneer of `robots` robots holds at most: per robot its connections,
 /// the robot's data segment, its wake service and notifier (measured 9.4 per robot at 200,
-/// 1000 and 2000 robots: 18708 at 2000), and a few hundred besides.
+/// 1000 and 2000 robots: 18708 at 2000), the pidfd its swarm watches the robot's process
+/// by, and a few hundred besides.
 pub fn files_needed(robots: u64) -> u64 {
-    256 + robots * 19 / 2
+    256 + robots * 21 / 2
 }
 
 type Ipc = ipc::Service;
@@ -774,12 +775,23 @@ impl ReportInjector {
     }
 }
 
-/// Directories where iceoryx2 keeps a run's files: /dev/shm and its root directory tree.
+/// Directories where iceoryx2 keeps a run's files: /dev/shm and its root directory tree,
+/// each node's own directory (`nodes/<node id>/`) included.
 fn resource_dirs() -> Vec<PathBuf> {
     let mut dirs = vec![PathBuf::from("/dev/shm")];
     if let Ok(root) = root_dir() {
-        if let Ok(entries) = std::fs::read_dir(&root) {
-            dirs.extend(entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()));
+        let subdirs = |d: &std::path::Path| -> Vec<PathBuf> {
+            std::fs::read_dir(d).map_or(Vec::new(), |entries| {
+                entries
+                    .flatten()
+                    .map(|e| e.path())
+                    .filter(|p| p.is_dir() && !p.is_symlink())
+                    .collect()
+            })
+        };
+        for sub in subdirs(&root) {
+            dirs.extend(subdirs(&sub));
+            dirs.push(sub);
         }
         dirs.push(root);
     }
@@ -850,6 +862,11 @@ fn remove_files_of(run: u64) -> usize {
             {
                 removed += 1;
             }
+        }
+        // A node's directory goes with its last file (iceoryx2 leaves it when a node's
+        // creation fails part-way, as when /dev/shm is full). Fails while it holds any.
+        if dir.parent().and_then(|p| p.file_name()) == Some("nodes".as_ref()) {
+            let _ = std::fs::remove_dir(&dir);
         }
     }
     removed

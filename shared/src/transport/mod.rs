@@ -86,8 +86,9 @@ pub fn send_signed<T: Serialize>(
 }
 
 /// Longest the auctioneer sleeps without looking at its stop condition (Ctrl-C, robots'
-/// processes).
-const AUCTIONEER_POLL: Duration = Duration::from_millis(50);
+/// processes): a robot that dies while the auctioneer waits for its bid is noticed within
+/// this.
+const AUCTIONEER_POLL: Duration = Duration::from_millis(25);
 /// Longest a robot sleeps: it is woken when asked to bid, so this only paces its checks of
 /// its own stop conditions and of its auctioneer's life (a spawned robot is ended by the
 /// kernel when its auctioneer dies; this is for robots started by hand). Each robot's
@@ -116,6 +117,12 @@ pub fn drive_auctioneer(
     supervise: &mut dyn FnMut(&mut Auctioneer),
 ) -> Result<(), TransportError> {
     loop {
+        let now = Instant::now();
+        if auctioneer.poll_timeout().is_some_and(|t| t <= now) {
+            // What came before the deadline counts: a driver descheduled or stopped past
+            // it must read what is waiting before it drops robots as silent.
+            link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
+        }
         let now = Instant::now();
         auctioneer.handle_timeout(now);
         if interrupted() {

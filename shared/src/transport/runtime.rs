@@ -336,6 +336,50 @@ pub fn cloexec_above_stderr() -> std::io::Result<()> {
     Ok(())
 }
 
+/// A robot's exit status when it could not join its run (its services, its node).
+pub const EXIT_CANNOT_JOIN: i32 = 69;
+/// A process's exit status when shared memory ran out under it (SIGBUS on a page of a
+/// full /dev/shm): see `exit_on_sigbus`.
+pub const EXIT_SHM_EXHAUSTED: i32 = 71;
+
+static SIGBUS_MESSAGE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+
+extern "C" fn on_sigbus(_: libc::c_int) {
+    // Async-signal-safe only: write(2) and _exit(2).
+    if let Some(m) = SIGBUS_MESSAGE.get() {
+        // SAFETY: writing a buffer that lives for the whole process.
+        unsafe {
+            libc::write(2, m.as_ptr().cast(), m.len());
+        }
+    }
+    // SAFETY: _exit ends the process at once; nothing else runs.
+    unsafe { libc::_exit(EXIT_SHM_EXHAUSTED) }
+}
+
+/// A process that touches a page of a shared-memory segment /dev/shm has no room for gets
+/// SIGBUS, which would kill it with no word. Instead it says so (`who` names it) and exits
+/// with `EXIT_SHM_EXHAUSTED`, which its auctioneer reports as such.
+pub fn exit_on_sigbus(who: &str) {
+    let text = format!("{who}: shared memory ran out (/dev/shm is full): exiting\n");
+    let _ = SIGBUS_MESSAGE.set(text.into_bytes());
+    // SAFETY: installing a handler that only calls async-signal-safe functions.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_sigbus as *const () as libc::sighandler_t;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(libc::SIGBUS, &action, std::ptr::null_mut());
+    }
+}
+
+/// How a robot process ended, for the reason it is dropped.
+pub fn exit_reason(status: std::process::ExitStatus) -> String {
+    match status.code() {
+        Some(EXIT_CANNOT_JOIN) => "robot could not join the run (its stderr says why)".into(),
+        Some(EXIT_SHM_EXHAUSTED) => "robot ran out of shared memory (/dev/shm is full)".into(),
+        _ => format!("robot process exited ({status})"),
+    }
+}
+
 /// Restricts an existing file to its owner (0600), if it is ours.
 pub fn make_private(path: &Path) {
     if let Ok(meta) = std::fs::symlink_metadata(path)

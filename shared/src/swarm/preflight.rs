@@ -1,0 +1,139 @@
+//! What a swarm of robot processes needs from the machine, checked before the first robot
+//! starts: shared memory, processes, and (raised where it can be) open files. A swarm that
+//! would run out part-way through its start-up refuses with the numbers instead; one that
+//! ran out used to lose half its robots and call the rest a run.
+
+use super::{SwarmConfig, SwarmError, TransportKind};
+use crate::transport::{ipc, runtime};
+
+/// Threads a robot process runs (its main thread and its signal thread), plus a margin for
+/// whatever else of this user starts meanwhile.
+const TASKS_PER_ROBOT: u64 = 2;
+const TASK_MARGIN: u64 = 64;
+
+/// Bytes of /dev/shm a run of `robots` robots uses at its peak over iceoryx2: per robot
+/// its reports segment, its connections, its wake-up event and its node's files (about
+/// 43 KB, measured 8.7 MB at 200 robots, 43 MB at 1000, 87.5 MB at 2000), the rounds' slots
+/// (N bytes each, 24 samples per group of 16 robots: 1.9 N^2) and the roster's samples.
+pub fn shm_needed(robots: u64) -> u64 {
+    43_000 * robots + robots * robots * 19 / 10 + 560 * robots
+}
+
+fn shm_free() -> Option<u64> {
+    // SAFETY: statvfs fills the struct we hand it.
+    unsafe {
+        let mut s: libc::statvfs = std::mem::zeroed();
+        (libc::statvfs(c"/dev/shm".as_ptr(), &mut s) == 0)
+            .then(|| s.f_bavail as u64 * s.f_frsize as u64)
+    }
+}
+
+fn mb(bytes: u64) -> String {
+    format!("{:.0} MB", bytes as f64 / 1e6)
+}
+
+/// Checks shared memory, processes and open files for `robots` robot processes.
+pub fn check(config: &SwarmConfig, robots: u64) -> Result<(), SwarmError> {
+    let over = config.transport.name();
+    let refuse = |what: String| SwarmError::Run(format!("{robots} robots over {over}: {what}"));
+    if config.transport == TransportKind::Iceoryx2 {
+        let needed = shm_needed(robots);
+        if let Some(free) = shm_free()
+            && free < needed
+        {
+            return Err(refuse(format!(
+                "needs about {} of /dev/shm, {} free (free some, or mount it larger)",
+                mb(needed),
+                mb(free)
+            )));
+        }
+        runtime::raise_open_files(ipc::files_needed(robots)).map_err(refuse)?;
+    }
+    if !config.attach
+        && let Some((free, limit)) = tasks_free()
+    {
+        let needed = robots * TASKS_PER_ROBOT + TASK_MARGIN;
+        if free < needed {
+            return Err(refuse(format!(
+                "needs about {needed} more processes and threads, {free} left under {limit}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Tasks (processes and threads) this user may still start, and the limit that binds: the
+/// user's RLIMIT_NPROC (not for root), the kernel's threads-max and pid_max.
+fn tasks_free() -> Option<(u64, String)> {
+    let (mine, all) = count_tasks(runtime::uid())?;
+    let read = |p: &str| std::fs::read_to_string(p).ok()?.trim().parse::<u64>().ok();
+    let mut limits: Vec<(u64, String)> = Vec::new();
+    for (path, name) in [
+        ("/proc/sys/kernel/threads-max", "kernel.threads-max"),
+        ("/proc/sys/kernel/pid_max", "kernel.pid_max"),
+    ] {
+        if let Some(max) = read(path) {
+            limits.push((max.saturating_sub(all), format!("{name} = {max}")));
+        }
+    }
+    let mut nproc = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit with a valid rlimit struct.
+    let ok = unsafe { libc::getrlimit(libc::RLIMIT_NPROC, &mut nproc) } == 0;
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    if ok && !root && nproc.rlim_cur != libc::RLIM_INFINITY {
+        limits.push((
+            nproc.rlim_cur.saturating_sub(mine),
+            format!("the process limit (ulimit -u) {}", nproc.rlim_cur),
+        ));
+    }
+    limits.into_iter().min_by_key(|(free, _)| *free)
+}
+
+/// Tasks (threads) of user `uid`, and of everyone, from /proc.
+fn count_tasks(uid: u32) -> Option<(u64, u64)> {
+    let (mut mine, mut all) = (0, 0);
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let name = e.file_name();
+        if !name.to_string_lossy().bytes().all(|b| b.is_ascii_digit()) {
+            continue;
+        }
+        let Ok(status) = std::fs::read_to_string(e.path().join("status")) else {
+            continue;
+        };
+        let field = |key: &str| {
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix(key))
+                .and_then(|v| v.split_whitespace().next()?.parse::<u64>().ok())
+        };
+        let threads = field("Threads:").unwrap_or(1);
+        all += threads;
+        if field("Uid:") == Some(uid as u64) {
+            mine += threads;
+        }
+    }
+    Some((mine, all))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shared_memory_estimate_is_the_measured_one() {
+        // 43 KB a robot, 1.9 N^2 for the rounds, 560 N for the roster.
+        assert_eq!(shm_needed(500), 22_255_000);
+        assert_eq!(shm_needed(2000), 94_720_000);
+    }
+
+    #[test]
+    fn this_process_counts_among_its_users_tasks() {
+        let (mine, all) = count_tasks(runtime::uid()).unwrap();
+        assert!(mine >= 1 && all >= mine, "{mine} {all}");
+        assert!(tasks_free().is_some());
+    }
+}
