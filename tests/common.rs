@@ -320,3 +320,16 @@ pub fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o700)).unwrap();
     path
 }
+
+/// Whether a test that needs `what` (root, network namespaces) can run here; if not, it
+/// says why and skips, except under CI (`CI=true`), where a skipped test would pass
+/// without testing anything: there it fails.
+pub fn can_run(ok: bool, what: &str) -> bool {
+    if !ok && std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("CI=true: this test cannot run here ({what}), and under CI it may not skip");
+    }
+    if !ok {
+        eprintln!("skipped: {what}");
+    }
+    ok
+}

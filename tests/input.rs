@@ -353,6 +353,64 @@ fn every_stated_limit_is_enforced() {
         from_toml_str(&text, "t").unwrap_err().to_string(),
         "tasks: at most 64 tasks, got 65"
     );
+    // 64 traits load, 65 are refused.
+    let with_traits = |n: usize| {
+        let names: Vec<String> = (0..n).map(|k| format!("\"t{k}\"")).collect();
+        let ones = vec!["1.0"; n].join(",");
+        format!(
+            "name = \"t\"\ntraits = [{}]\n[[species]]\nname = \"a\"\ncount = 1\nmean = [{ones}]\nvariance = [{ones}]\n[[tasks]]\nname = \"x\"\nrequirement = [{ones}]\n",
+            names.join(",")
+        )
+    };
+    assert_eq!(
+        from_toml_str(&with_traits(64), "t")
+            .unwrap()
+            .scenario
+            .num_traits(),
+        64
+    );
+    assert_eq!(
+        from_toml_str(&with_traits(65), "t")
+            .unwrap_err()
+            .to_string(),
+        "traits: at most 64 traits, got 65"
+    );
+    // Every kind of name: 64 bytes load, 65 are refused.
+    let named = |trait_name: &str, species: &str, task: &str| {
+        format!(
+            "name = \"t\"\ntraits = [\"{trait_name}\"]\n[[species]]\nname = \"{species}\"\ncount = 1\nmean = [1.0]\nvariance = [1.0]\n[[tasks]]\nname = \"{task}\"\nrequirement = [1.0]\n"
+        )
+    };
+    let longest = "n".repeat(64);
+    assert!(from_toml_str(&named(&longest, &longest, &longest), "t").is_ok());
+    for (text, want) in [
+        (
+            named(&long, "a", "x"),
+            "traits[0]: at most 64 bytes, got 65",
+        ),
+        (
+            named("w", &long, "x"),
+            "species[0].name: at most 64 bytes, got 65",
+        ),
+        (
+            named("w", "a", &long),
+            "tasks[0].name: at most 64 bytes, got 65",
+        ),
+    ] {
+        assert_eq!(from_toml_str(&text, "t").unwrap_err().to_string(), want);
+    }
+    // Independent variances: count x variance per species, and their sum per trait.
+    assert_eq!(
+        toml_error("variance = [1.0, 0.5]", "variance = [2e14, 0.5]"),
+        "species[1].variance[0]: count x variance is 1.8e15 (count 9), at most 1e15"
+    );
+    let both = GOOD
+        .replacen("variance = [1.0, 0.5]", "variance = [6e13, 0.5]", 1)
+        .replacen("variance = [0.5, 1.0]", "variance = [1e14, 1.0]", 1);
+    assert_eq!(
+        from_toml_str(&both, "t").unwrap_err().to_string(),
+        "traits[0]: the variance of trait \"water\" summed over all robots is 1.14e15, at most 1e15"
+    );
     // Robots in a swarm: 2001 over two species.
     let dir = std::env::temp_dir().join(format!("rata-limits-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

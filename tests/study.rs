@@ -406,3 +406,85 @@ fn robots_dropped_mid_auction_are_counted_and_the_auctions_complete() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn resume_refuses_other_row_settings_naming_the_flag_and_samples_must_be_one_or_more() {
+    let dir = scratch("resume-settings");
+    let suite = generate(&dir, "paper", "1", "5", &[]);
+    let out = dir.join("out");
+    let study = |extra: &[&str]| {
+        let mut args = vec![
+            "study",
+            "--suite",
+            suite.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--methods",
+            "greedy",
+        ];
+        args.extend_from_slice(extra);
+        if !extra.contains(&"--samples") {
+            args.extend(["--samples", "20"]);
+        }
+        rata(&args)
+    };
+    assert!(study(&[]).status.success());
+    let before = std::fs::read(out.join("results.csv")).unwrap();
+    let study_json = std::fs::read(out.join("study.json")).unwrap();
+    for (extra, flag, here, there) in [
+        (
+            &["--resume", "--samples", "21"][..],
+            "--samples",
+            "21",
+            "20",
+        ),
+        (
+            &["--resume", "--stages", "all"],
+            "--stages",
+            "\"all\"",
+            "\"restarts\"",
+        ),
+        (
+            &["--resume", "--drop-robots", "1"],
+            "--drop-robots",
+            "1",
+            "0",
+        ),
+        (
+            &["--resume", "--max-seconds", "5"],
+            "--max-seconds",
+            "5.0",
+            "60.0",
+        ),
+    ] {
+        let o = study(extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("--resume: {flag} is {here} here but {there} in")),
+            "{extra:?}: {err}"
+        );
+        // Nothing touched.
+        assert_eq!(std::fs::read(out.join("results.csv")).unwrap(), before);
+        assert_eq!(std::fs::read(out.join("study.json")).unwrap(), study_json);
+    }
+    // The same settings resume (nothing left to run).
+    assert!(study(&["--resume"]).status.success());
+    assert_eq!(std::fs::read(out.join("results.csv")).unwrap(), before);
+    let o = rata(&[
+        "study",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--out",
+        dir.join("zero").to_str().unwrap(),
+        "--samples",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--samples: must be 1 to 1e7, got 0"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

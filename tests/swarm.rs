@@ -670,8 +670,8 @@ fn a_hundred_runs_four_at_a_time_never_clean_up_each_other() {
 
 #[test]
 fn two_users_run_swarms_on_one_machine_at_once() {
-    if rata_core::transport::runtime::uid() != 0 {
-        eprintln!("skipped: needs root to run a swarm as a second user (nobody)");
+    let root = rata_core::transport::runtime::uid() == 0;
+    if !rata_tests::can_run(root, "needs root to run a swarm as a second user (nobody)") {
         return;
     }
     let mut other = std::process::Command::new("setpriv");

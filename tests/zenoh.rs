@@ -134,10 +134,7 @@ fn robots_that_fail_authentication_are_refused_and_the_run_says_so() {
 fn root_or_skip() -> bool {
     // SAFETY: geteuid has no preconditions.
     let root = unsafe { libc::geteuid() } == 0;
-    if !root {
-        eprintln!("skipped: network namespaces need root");
-    }
-    root
+    rata_tests::can_run(root, "network namespaces need root")
 }
 
 /// `scripts/netns-swarm.sh` with `args`; None (and the reason printed) where it cannot
@@ -155,7 +152,7 @@ fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> Option<(std::process::Ou
     let started = Instant::now();
     let out = cmd.output().unwrap();
     if out.status.code() == Some(77) {
-        eprintln!("skipped: {}", String::from_utf8_lossy(&out.stderr).trim());
+        rata_tests::can_run(false, String::from_utf8_lossy(&out.stderr).trim());
         return None;
     }
     Some((out, started.elapsed()))

@@ -46,6 +46,19 @@ pub struct SolverArgs {
     pub budget: BudgetArgs,
 }
 
+impl SolverArgs {
+    /// The flags that shape a solver's answers, as they are set.
+    pub fn settings(&self) -> Vec<(&'static str, serde_json::Value)> {
+        vec![
+            ("--lambda", self.lambda.into()),
+            ("--seed", self.seed.into()),
+            ("--starts", self.starts.into()),
+            ("--max-seconds", self.budget.max_seconds.into()),
+            ("--max-memory-gb", self.budget.max_memory_gb.into()),
+        ]
+    }
+}
+
 /// How much a computation may be estimated to take before it is refused.
 #[derive(clap::Args)]
 pub struct BudgetArgs {

@@ -116,9 +116,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
             a.seeds
         )));
     }
-    if a.samples > 10_000_000 {
+    if a.samples == 0 || a.samples > 10_000_000 {
         return Err(Failure::BadInput(format!(
-            "--samples: at most 1e7, got {}",
+            "--samples: must be 1 to 1e7, got {}",
             a.samples
         )));
     }
@@ -169,6 +169,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
             "--out: {} already holds results.csv (--resume to go on with it, or another directory)",
             dir.display()
         )));
+    }
+    if a.resume && csv.exists() {
+        same_settings(&a, &dir.join("study.json"))?;
     }
     let mut all = rows::read(&csv).map_err(Failure::Runtime)?;
     output::write_atomically(
@@ -242,6 +245,49 @@ pub fn run(a: Args) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The flags that shape every row (its key does not hold them): rows made under other
+/// values of any of them cannot be mixed with these.
+fn row_settings(a: &Args) -> serde_json::Map<String, serde_json::Value> {
+    let mut m = serde_json::Map::new();
+    m.insert("--samples".into(), a.samples.into());
+    m.insert("--stages".into(), a.stages.name().into());
+    m.insert("--transport".into(), a.transport.name().into());
+    m.insert("--drop-robots".into(), a.drop_robots.into());
+    for (flag, value) in a.solver.settings() {
+        m.insert(flag.into(), value);
+    }
+    m
+}
+
+/// `--resume` goes on only with the settings the kept rows were made with.
+fn same_settings(a: &Args, path: &std::path::Path) -> Result<(), Failure> {
+    let shown = path.display();
+    let kept: serde_json::Value = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .ok_or_else(|| {
+            Failure::BadInput(format!(
+                "--resume: {shown} is missing or unreadable: the kept rows' settings are unknown"
+            ))
+        })?;
+    for (flag, value) in row_settings(a) {
+        match kept["row_settings"].get(&flag) {
+            Some(v) if *v == value => {}
+            Some(v) => {
+                return Err(Failure::BadInput(format!(
+                    "--resume: {flag} is {value} here but {v} in {shown} (rows of both would mix; use another --out)"
+                )));
+            }
+            None => {
+                return Err(Failure::BadInput(format!(
+                    "--resume: {shown} does not say which {flag} its rows were made with"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// What the study was, kept beside its results.
 fn study_json(a: &Args, plan: &Plan) -> serde_json::Value {
     json!({
@@ -255,6 +301,7 @@ fn study_json(a: &Args, plan: &Plan) -> serde_json::Value {
         "transport": a.transport.name(),
         "samples": a.samples,
         "drop_robots": a.drop_robots,
+        "row_settings": row_settings(a),
         "jobs": plan.jobs,
         "rata": env!("CARGO_PKG_VERSION"),
     })

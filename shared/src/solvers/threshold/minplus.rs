@@ -133,11 +133,40 @@ fn decode(mut i: usize, radix: &[usize], digits: &mut [usize]) {
     }
 }
 
+/// Set (to anything) to run the portable kernel on any processor: to compare the two,
+/// or to time the portable one where AVX-512 is there.
+pub const PORTABLE_ENV: &str = "RATA_PORTABLE_KERNELS";
+
+/// Whether this process runs the AVX-512 kernel: the processor has AVX-512 BW and
+/// `PORTABLE_ENV` is not set (read once).
+pub fn uses_avx512() -> bool {
+    static USE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *USE.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        let has = std::arch::is_x86_feature_detected!("avx512bw");
+        #[cfg(not(target_arch = "x86_64"))]
+        let has = false;
+        has && std::env::var_os(PORTABLE_ENV).is_none()
+    })
+}
+
+/// Whether every read of every source lies inside `h_in`: source (s, c0, h) reads
+/// h_in[s..s + n - c0] for a row of n, which needs c0 <= n and s + n - c0 <= h_in.len().
+/// The AVX-512 kernel's unchecked loads rely on it, so it is asserted before each row
+/// (once per row, outside the loop over sources' lanes).
+fn reads_in_bounds(n: usize, h_in: &[Height], sources: &[Source]) -> bool {
+    sources
+        .iter()
+        .all(|&(s, c0, _)| (c0 as usize) <= n && s + n - c0 as usize <= h_in.len())
+}
+
 /// row[j] = min over sources (s, c0, h), j >= c0, of h + h_in[s + j - c0], capped at inf.
 fn kernel(row: &mut [Height], h_in: &[Height], sources: &[Source], inf: Height) {
     #[cfg(target_arch = "x86_64")]
-    if row.len() <= 64 && std::arch::is_x86_feature_detected!("avx512bw") {
-        // SAFETY: the processor has AVX-512 BW (checked just above).
+    if row.len() <= 64 && uses_avx512() {
+        assert!(reads_in_bounds(row.len(), h_in, sources));
+        // SAFETY: the processor has AVX-512 BW (checked by `uses_avx512`), and every
+        // source's reads lie inside h_in (asserted just above).
         return unsafe { simd::kernel_avx512(row, h_in, sources, inf) };
     }
     kernel_any(row, h_in, sources, inf)
@@ -160,8 +189,17 @@ mod simd {
     use std::arch::x86_64::*;
 
     /// Rows of up to 64 heights, held in two registers across every source.
+    ///
+    /// # Safety
+    /// The processor has AVX-512 F and BW, `row.len() <= 64`, and every source (s, c0, _)
+    /// has c0 <= row.len() and s + row.len() - c0 <= h_in.len().
     #[target_feature(enable = "avx512f,avx512bw")]
-    pub fn kernel_avx512(row: &mut [Height], h_in: &[Height], sources: &[Source], inf: Height) {
+    pub unsafe fn kernel_avx512(
+        row: &mut [Height],
+        h_in: &[Height],
+        sources: &[Source],
+        inf: Height,
+    ) {
         let n = row.len();
         let lanes = |k: usize| -> u32 { if k >= 32 { u32::MAX } else { (1u32 << k) - 1 } };
         let (full0, full1) = (lanes(n), lanes(n.saturating_sub(32)));
@@ -176,7 +214,8 @@ mod simd {
             let m0 = full0 & !lanes(c0);
             let m1 = full1 & !lanes(c0.saturating_sub(32));
             let from = base.wrapping_add(s).wrapping_sub(c0);
-            // SAFETY: every lane the masks keep reads h_in[s..s + n - c0], inside h_in.
+            // SAFETY: every lane the masks keep reads h_in[s..s + n - c0], inside h_in (the
+            // caller's promise).
             unsafe {
                 let v0 = _mm512_maskz_loadu_epi16(m0, from);
                 acc0 = _mm512_mask_min_epi16(acc0, m0, acc0, _mm512_adds_epi16(v0, add));
@@ -195,5 +234,55 @@ mod simd {
                 _mm512_mask_storeu_epi16(row.as_mut_ptr().wrapping_add(32), full1, acc1);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// Random rows, inputs and sources within bounds, heights near the cap (saturation).
+    fn case(rng: &mut rand::rngs::StdRng) -> (usize, Vec<Height>, Vec<Source>, Height) {
+        let n = rng.random_range(1..=64);
+        let inf: Height = rng.random_range(1..=i16::MAX);
+        let len = n * rng.random_range(1..=8);
+        let h_in: Vec<Height> = (0..len).map(|_| rng.random_range(0..=inf)).collect();
+        let sources = (0..rng.random_range(0..40))
+            .map(|_| {
+                let c0 = rng.random_range(0..n) as u16;
+                let s = rng.random_range(0..=len - n);
+                (s, c0, rng.random_range(0..=inf))
+            })
+            .collect();
+        (n, h_in, sources, inf)
+    }
+
+    #[test]
+    fn the_avx512_kernel_equals_the_portable_one_where_the_processor_has_it() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512bw") {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+            for k in 0..20_000 {
+                let (n, h_in, sources, inf) = case(&mut rng);
+                assert!(reads_in_bounds(n, &h_in, &sources));
+                let (mut fast, mut slow) = (vec![0; n], vec![0; n]);
+                // SAFETY: AVX-512 BW checked above; the sources are in bounds.
+                unsafe { simd::kernel_avx512(&mut fast, &h_in, &sources, inf) };
+                kernel_any(&mut slow, &h_in, &sources, inf);
+                assert_eq!(fast, slow, "case {k}: n {n}, inf {inf}, {sources:?}");
+            }
+            eprintln!("compared the AVX-512 and portable kernels on 20000 random rows");
+            return;
+        }
+        eprintln!("this processor has no AVX-512 BW: only the portable kernel runs here");
+    }
+
+    #[test]
+    fn a_source_reading_past_the_input_is_caught() {
+        let h_in = vec![0; 10];
+        assert!(reads_in_bounds(4, &h_in, &[(6, 0, 1), (0, 3, 1)]));
+        assert!(!reads_in_bounds(4, &h_in, &[(7, 0, 1)]));
+        assert!(!reads_in_bounds(4, &h_in, &[(0, 5, 1)]));
     }
 }
