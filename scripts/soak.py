@@ -35,7 +35,8 @@ SCENARIOS = {  # robots: file
     201: "scenarios/swarm-201x5x3-3sp.toml",
     500: "scenarios/swarm-500x5x3.toml",
 }
-FAULTS = ["none", "kill", "stop-robots", "stop-auctioneer", "slow-robot", "small-shm", "fill-shm"]
+FAULTS = ["none", "kill", "stop-robots", "stop-auctioneer", "slow-robot", "small-shm",
+          "fill-shm"]
 LIMIT = 180  # seconds a run may take before it counts as hung
 
 
@@ -45,7 +46,7 @@ def shm_needed(n):
 
 
 def robots_of(run):
-    out = subprocess.run(["pgrep", "-f", f"--run {run} "], capture_output=True, text=True)
+    out = subprocess.run(["pgrep", "-f", "--", f"--run {run} "], capture_output=True, text=True)
     return [int(p) for p in out.stdout.split()]
 
 
@@ -120,12 +121,14 @@ def one_run(i, rng, rata, work):
             size = int(need * rng.uniform(0.25, 0.9))
             filler = ""
         else:
+            # Room for the swarm at the check, then another process takes it all.
             size = int(need * 1.4)
-            fill = int(need * rng.uniform(0.2, 0.6))
+            fill = size
             filler = (f"(sleep {moment:.2f}; head -c {fill} /dev/zero > /dev/shm/filler "
                       "2>/dev/null) & ")
-        note = f"tmpfs {size // 1000} kB" + (f", {fill // 1000} kB filled" if filler else "")
-        script = (f"mount -t tmpfs -o size={size} tmpfs /dev/shm && {filler}"
+        note = f"tmpfs {size // 1000} kB" + (", filled" if filler else "")
+        # The mount must be in place before rata starts (`a && b & c` would run c at once).
+        script = (f"mount -t tmpfs -o size={size} tmpfs /dev/shm || exit 97; {filler}"
                   f'"$@"; rc=$?; wait; rm -f /dev/shm/filler; '
                   f"find /dev/shm -type f | grep -c '_{run}_' > {leftover_file}; exit $rc")
         args = ["unshare", "-m", "sh", "-c", script, "sh"] + args

@@ -858,3 +858,75 @@ fn swarms_in_one_process_each_notice_their_own_killed_robot_at_once() {
         );
     }
 }
+
+#[test]
+fn the_references_run_within_their_budget_after_the_auction_is_shown() {
+    // The default swarm: the optimum, well within the budget.
+    let v = rata_json(&["run", "--transport", "channels", "--json"]);
+    assert_eq!(v["reference"]["reached"], "optimum");
+    assert_eq!(v["reference"]["budget_s"], 10.0);
+    assert_eq!(v["ratio_to_optimum"], 1.0);
+    // None asked for: nothing computed, nothing claimed.
+    let v = rata_json(&[
+        "run",
+        "--transport",
+        "channels",
+        "--reference-seconds",
+        "0",
+        "--json",
+    ]);
+    assert!(v["reference"].is_null() && v["optimum"].is_null() && v["greedy"].is_null());
+    // 500 robots of 4 species: exact is beyond reach; the bound gets the budget, no more,
+    // and the auction's outcome is on stderr before the references start.
+    let out = rata(&[
+        "run",
+        "--scenario",
+        scenario_path("swarm-500x5x3.toml").to_str().unwrap(),
+        "--transport",
+        "channels",
+        "--reference-seconds",
+        "2",
+        "--json",
+    ]);
+    let v = rata_tests::success_json(&out, "rata run");
+    assert_eq!(v["reference"]["reached"], "bound");
+    let spent = v["reference"]["seconds"].as_f64().unwrap();
+    assert!(
+        spent <= 2.0 + 1.0,
+        "the references took {spent} s of a 2 s budget"
+    );
+    assert!(v["ratio_to_bound"].as_f64().unwrap() > 0.9);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let done = err
+        .find("rata: auction done: min success")
+        .expect("the auction's line");
+    assert!(
+        err[done..].contains("computing the references (at most 2 s"),
+        "{err}"
+    );
+}
+
+#[test]
+fn rata_solve_checks_against_a_reference_within_its_budget() {
+    let v = rata_json(&[
+        "solve",
+        "--scenario",
+        scenario_path("swarm-500x5x3.toml").to_str().unwrap(),
+        "--method",
+        "greedy",
+        "--reference-seconds",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(v["reference"]["reached"], "bound");
+    assert!(v["reference"]["seconds"].as_f64().unwrap() <= 1.0 + 1.0);
+    assert!(v["bound"]["min_success"].as_f64().unwrap() >= v["min_success"].as_f64().unwrap());
+    let out = rata(&["solve", "--reference-seconds", "100000"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--reference-seconds: must be 0 (none) to 86400 (a day), got 100000"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -44,6 +44,21 @@ pub struct SolverArgs {
     starts: usize,
     #[command(flatten)]
     pub budget: BudgetArgs,
+    /// Seconds the reference an allocation is checked against (the exact optimum, or its
+    /// certified bound) may take; 0: no reference
+    #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
+    pub reference_seconds: f64,
+}
+
+/// Checks `--reference-seconds`: 0 (none) to a day.
+pub fn reference_seconds(v: f64) -> Result<f64, Failure> {
+    if !(v.is_finite() && (0.0..=86_400.0).contains(&v)) {
+        return Err(Failure::BadInput(format!(
+            "--reference-seconds: must be 0 (none) to 86400 (a day), got {}",
+            rata_core::scenario::show(v)
+        )));
+    }
+    Ok(v)
 }
 
 impl SolverArgs {
@@ -55,6 +70,7 @@ impl SolverArgs {
             ("--starts", self.starts.into()),
             ("--max-seconds", self.budget.max_seconds.into()),
             ("--max-memory-gb", self.budget.max_memory_gb.into()),
+            ("--reference-seconds", self.reference_seconds.into()),
         ]
     }
 }
@@ -111,6 +127,7 @@ impl SolverArgs {
             seed: self.seed,
             starts: self.starts,
             budget: self.budget.budget()?,
+            reference_seconds: reference_seconds(self.reference_seconds)?,
         })
     }
 }

@@ -75,6 +75,10 @@ pub struct Args {
     /// Do not compute the centralized references (exact optimum or its certified bound, greedy)
     #[arg(long)]
     no_optimum: bool,
+    /// Seconds the references may take after the auction (the greedy twin, then the exact
+    /// optimum or its certified bound); the report says what they reached; 0: none
+    #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
+    reference_seconds: f64,
     /// Print one JSON document instead of the summary
     #[arg(long)]
     json: bool,
@@ -140,7 +144,8 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         agent: agent_path(),
         bid_delay: Duration::from_millis(a.bid_delay_ms),
         stages,
-        with_optimum: !a.no_optimum,
+        with_optimum: !a.no_optimum && a.reference_seconds > 0.0,
+        reference_seconds: input::reference_seconds(a.reference_seconds)?,
         wait: a.wait,
         zenoh: swarm::ZenohSettings {
             listen: a.listen.clone(),
@@ -164,32 +169,51 @@ pub fn run(a: Args) -> Result<(), Failure> {
     }
     let mut progress = |p: Progress| match p {
         Progress::Listening { run, key_files } if config.attach => {
-            eprintln!("rata: run {run:016x} is listening; start its robots:");
+            say(format_args!(
+                "rata: run {run:016x} is listening; start its robots:"
+            ));
             for (id, &s) in swarm::species_of(&config.scenario).iter().enumerate() {
                 let key = key_files[id].display().to_string();
-                eprintln!(
+                say(format_args!(
                     "  rata-agent {}",
                     swarm::agent_args(&config, id as u32, s, &key, false).join(" ")
-                );
+                ));
             }
         }
-        Progress::AuctionStarted => eprintln!("rata: auction started"),
-        Progress::Referencing if config.with_optimum => {
-            eprintln!("rata: computing the references (Ctrl-C skips them)")
-        }
+        Progress::AuctionStarted => say(format_args!("rata: auction started")),
         _ => {}
     };
-    let result = swarm::run(&config, &interrupted, &mut progress).map_err(|e| match e {
-        SwarmError::Config(m) => Failure::BadInput(m),
-        SwarmError::Run(m) => Failure::Runtime(m),
-    })?;
+    // The auction alone first: its outcome is shown before the references start.
+    let auction_only = SwarmConfig {
+        with_optimum: false,
+        ..config.clone()
+    };
+    let mut result =
+        swarm::run(&auction_only, &interrupted, &mut progress).map_err(|e| match e {
+            SwarmError::Config(m) => Failure::BadInput(m),
+            SwarmError::Run(m) => Failure::Runtime(m),
+        })?;
+    let compare = config.with_optimum && result.verdict == swarm::Verdict::Complete;
+    if !a.json {
+        print_auction(&config, &result);
+    }
+    if compare {
+        say(format_args!(
+            "rata: auction done: min success {} in {} rounds, {:.3} s; computing the references (at most {} s, Ctrl-C skips them)",
+            report::prob(result.min_success),
+            result.rounds,
+            result.timings.auction_s,
+            rata_core::scenario::show(config.reference_seconds)
+        ));
+        result.add_references(&config, &interrupted);
+    }
     if a.json {
         println!(
             "{}",
             serde_json::to_string(&result).map_err(|e| Failure::Runtime(e.to_string()))?
         );
     } else {
-        print_summary(&config, &result);
+        print_outcome(&config, &result);
     }
     match result.failure() {
         Some(why) => Err(Failure::Runtime(why)),
@@ -197,7 +221,15 @@ pub fn run(a: Args) -> Result<(), Failure> {
     }
 }
 
-fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
+/// A progress line on stderr. A closed stderr (a reader that went away) must not stop the
+/// swarm halfway (`eprintln!` would panic), so errors are ignored.
+fn say(line: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
+/// The auction's part of the report, printed before the references are computed.
+fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
     let sc = &config.scenario;
     println!("swarm     {}", report::describe(sc));
     println!(
@@ -205,14 +237,12 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         r.transport, r.knowledge, r.seed, r.run
     );
     println!(
-        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts ({} messages), references {:.3} s, total {:.3} s",
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts ({} messages)",
         r.timings.startup_s,
         r.timings.auction_s * 1e3,
         r.rounds,
         r.restarts,
         r.messages,
-        r.timings.reference_s,
-        r.timings.total_s
     );
     println!(
         "latency   broadcast to bid: p50 {} us, p99 {} us, max {} us\n",
@@ -237,12 +267,6 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         report::prob(r.min_success),
         report::log(r.min_log_success)
     );
-    if let Some(reason) = &r.stopped {
-        // What it had when it stopped, compared with nothing.
-        println!("stopped      {}", report::name(reason));
-    } else {
-        print_references(config, r);
-    }
     if r.dropped.is_empty() {
         println!("dropped      none");
     }
@@ -254,6 +278,25 @@ fn print_summary(config: &SwarmConfig, r: &SwarmReport) {
         r.rejected_messages.total(),
         r.ignored_messages.repeats,
         r.ignored_messages.after_end
+    );
+}
+
+/// What follows the references: how the allocation compares, or why it is compared with
+/// nothing.
+fn print_outcome(config: &SwarmConfig, r: &SwarmReport) {
+    if let Some(reason) = &r.stopped {
+        // What it had when it stopped, compared with nothing.
+        println!("stopped      {}", report::name(reason));
+        return;
+    }
+    if r.verdict != swarm::Verdict::Complete {
+        println!("optimum      not computed (the run is not the swarm asked for)");
+        return;
+    }
+    print_references(config, r);
+    println!(
+        "timings      references {:.3} s, total {:.3} s",
+        r.timings.reference_s, r.timings.total_s
     );
 }
 
@@ -279,7 +322,10 @@ fn print_references(config: &SwarmConfig, r: &SwarmReport) {
                 r.ratio_to_bound
                     .map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
             ),
-            None if config.with_optimum => println!("optimum      not computed (stopped)"),
+            None if config.with_optimum => println!(
+                "optimum      not reached within {} s (--reference-seconds)",
+                rata_core::scenario::show(config.reference_seconds)
+            ),
             None => println!("optimum      not computed (--no-optimum)"),
         },
     }

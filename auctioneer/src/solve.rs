@@ -3,6 +3,7 @@ use rata_core::Scenario;
 use rata_core::solvers::bound::{self, Bound};
 use rata_core::solvers::reference;
 use rata_core::solvers::{self, Cancel, Method, SolveError, greedy};
+use rata_core::swarm::ReferenceStatus;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -46,18 +47,27 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let s = match solvers::solve(&scenario, a.method, &options) {
         Ok(s) => s,
         Err(e @ SolveError::OverBudget { .. }) if a.method == Method::Exact => {
-            return Err(Failure::Runtime(beyond_reach(&scenario, &e)));
+            return Err(Failure::Runtime(beyond_reach(&scenario, &e, &options)));
         }
         Err(e) => return Err(Failure::Runtime(format!("{}: {e}", a.method))),
     };
     let seconds = t.elapsed().as_secs_f64();
-    // Every other method is checked against the optimum, or the bound beyond it.
-    let against = (a.method != Method::Exact && !a.no_reference)
-        .then(|| reference::reference(&scenario, &options, &Cancel::never()))
-        .transpose()
-        .map_err(|e| Failure::Runtime(format!("reference: {e}")))?;
+    // Every other method is checked against the optimum, or the bound beyond it, within
+    // --reference-seconds.
+    let checked = a.method != Method::Exact && !a.no_reference && options.reference_seconds > 0.0;
+    let started = Instant::now();
+    let against = checked.then(|| reference::reference(&scenario, &options, &Cancel::never()));
+    let status = against.as_ref().map(|r| {
+        ReferenceStatus::of(
+            r,
+            options.reference_seconds,
+            started.elapsed().as_secs_f64(),
+        )
+    });
+    let against = against.and_then(Result::ok);
     if a.json {
         let mut v = report::solution_json(&scenario, a.method.name(), &s, seconds);
+        v["reference"] = serde_json::json!(status);
         if let Some(r) = &against {
             report::reference_json(&mut v, r, s.min_log_success());
         }
@@ -82,14 +92,26 @@ pub fn run(a: Args) -> Result<(), Failure> {
     );
     if let Some(r) = &against {
         println!("{}", report::reference_line(r, s.min_log_success()));
+    } else if checked {
+        println!(
+            "optimum     not reached within {} s (--reference-seconds)",
+            rata_core::scenario::show(options.reference_seconds)
+        );
     }
     Ok(())
 }
 
-/// exact over its budget: the refusal, and the certified bound instead.
-fn beyond_reach(scenario: &Scenario, e: &SolveError) -> String {
-    let reached = greedy::reached(scenario);
-    let b = bound::certify(scenario, reached, &Cancel::never());
+/// exact over its budget: the refusal, and the certified bound instead (within
+/// --reference-seconds, greedy's start included).
+fn beyond_reach(
+    scenario: &Scenario,
+    e: &SolveError,
+    options: &rata_core::solvers::Options,
+) -> String {
+    let seconds = options.reference_seconds.max(0.001);
+    let cancel = Cancel::never().within(std::time::Duration::from_secs_f64(seconds));
+    let reached = greedy::reached_within(scenario, &cancel);
+    let b = bound::certify(scenario, reached, &cancel);
     format!(
         "exact: {e}\ncertified bound: the optimum's min success is at most {} (ln {}), by {}; \
          greedy reaches {} (--method greedy)",

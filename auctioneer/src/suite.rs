@@ -95,14 +95,21 @@ pub fn run(a: Args) -> Result<(), Failure> {
                 Ok(s) => s,
                 // Beyond exact reach: its certified bound in place of the optimum.
                 Err(SolveError::OverBudget { .. }) if method == Method::Exact => {
-                    let r = reference::reference(&inst.scenario, &options, &Cancel::never())
-                        .map_err(fail)?;
+                    let r = match reference::reference(&inst.scenario, &options, &Cancel::never()) {
+                        Ok(r) => Some(r),
+                        // Not even the bound within --reference-seconds: said, not fatal.
+                        Err(SolveError::OutOfTime { .. }) => None,
+                        Err(e) => return Err(fail(e)),
+                    };
                     let seconds = t.elapsed().as_secs_f64();
                     let mut v = json!({"scenario": inst.scenario.name, "method": "exact",
-                        "seconds": seconds});
-                    report::reference_json(&mut v, &r, r.min_log_success());
+                        "seconds": seconds, "reference": if r.is_some() { "bound" } else { "not_reached" }});
+                    if let Some(r) = &r {
+                        report::reference_json(&mut v, r, r.min_log_success());
+                    }
                     row.min_success.push(f64::NAN);
-                    row.bound.push(Some(r.min_log_success().exp()));
+                    row.bound
+                        .push(r.as_ref().map(|r| r.min_log_success().exp()));
                     row.seconds.push(seconds);
                     row.methods.insert(method.name().into(), v);
                     continue;

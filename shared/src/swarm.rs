@@ -10,8 +10,8 @@ mod resources;
 mod zenoh_run;
 
 pub use report::{
-    BoundReport, GroundTruth, Latency, Reference, RobotLine, RoundCost, SwarmReport, Timings,
-    Verdict,
+    BoundReport, GroundTruth, Latency, Reached, Reference, ReferenceStatus, RobotLine, RoundCost,
+    SwarmReport, Timings, Verdict,
 };
 pub use resources::Usage;
 
@@ -96,6 +96,8 @@ pub struct SwarmConfig {
     pub stages: Stages,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
+    /// Seconds the references may take (`--reference-seconds`; 0: none).
+    pub reference_seconds: f64,
     /// Robots that die mid-run (fault injection): (robot id, messages it handles first).
     pub faults: Vec<(u32, u32)>,
     /// How the auctioneer waits for bids: woken by events, or busy-polling (robots always
@@ -147,6 +149,7 @@ impl SwarmConfig {
             bid_delay: Duration::ZERO,
             stages: Stages::RESTARTS,
             with_optimum: true,
+            reference_seconds: crate::solvers::DEFAULT_REFERENCE_SECONDS,
             wait: crate::bench::Wait::Event,
             faults: Vec::new(),
             zenoh: ZenohSettings::default(),
@@ -402,15 +405,12 @@ pub fn run(
     )?;
     let auction_done = Instant::now();
     let usage = tracker.usage.finish();
-    (tracker.progress)(Progress::Referencing);
-    Ok(SwarmReport::new(
-        config,
-        &auctioneer.outcome(),
-        usage,
-        started,
-        auction_done,
-        &crate::solvers::Cancel::on(interrupted),
-    ))
+    let mut report = SwarmReport::new(config, &auctioneer.outcome(), usage, started, auction_done);
+    if config.with_optimum && report.verdict == Verdict::Complete {
+        (tracker.progress)(Progress::Referencing);
+        report.add_references(config, interrupted);
+    }
+    Ok(report)
 }
 
 /// Runs the auction over one transport: robots up, the auction driven to its end, robots

@@ -30,6 +30,8 @@ const THRESHOLD_STEPS: usize = 40;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bound {
     pub min_log_success: f64,
+    /// Bisection steps done (each either proved its threshold unreachable or not).
+    pub steps: u32,
 }
 
 impl Bound {
@@ -241,12 +243,19 @@ pub fn certify(scenario: &Scenario, reached: f64, cancel: &Cancel) -> Bound {
         // Nothing reached: start from a value far below any finite log-success.
         lo = unreachable.min(0.0) - 1e6;
     }
+    let mut steps = 0;
     for _ in 0..THRESHOLD_STEPS {
         if cancel.is_set() || unreachable - lo <= 1e-6 * (1.0 + unreachable.abs()) {
             break;
         }
         let t = 0.5 * (lo + unreachable);
-        if proves_unreachable(scenario, t, cancel) {
+        // A step cut short by the deadline proved nothing: it is not counted.
+        let proved = proves_unreachable(scenario, t, cancel);
+        if cancel.is_set() && !proved {
+            break;
+        }
+        steps += 1;
+        if proved {
             unreachable = t;
         } else {
             lo = t;
@@ -254,5 +263,6 @@ pub fn certify(scenario: &Scenario, reached: f64, cancel: &Cancel) -> Bound {
     }
     Bound {
         min_log_success: unreachable,
+        steps,
     }
 }

@@ -136,6 +136,18 @@ pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
 /// The min ln P_m the species-level greedy reaches: a value the optimum is known to reach,
 /// where a bisection towards it starts.
 pub fn reached(scenario: &Scenario) -> f64 {
-    let x = solve(scenario, Stages::ALL);
-    crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))
+    reached_within(scenario, &super::Cancel::never())
+}
+
+/// `reached`, or minus infinity if `cancel` stops greedy first.
+pub fn reached_within(scenario: &Scenario, cancel: &super::Cancel) -> f64 {
+    let roster = crate::coalition::Roster::prior(scenario);
+    let start = vec![crate::coalition::Slot::Out; roster.num_robots()];
+    match run_rounds(&roster, start, Stages::ALL, cancel) {
+        Some(a) => {
+            let x = to_assignment(&roster, &a.slots);
+            crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))
+        }
+        None => f64::NEG_INFINITY,
+    }
 }

@@ -17,19 +17,57 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Stops a long computation from outside (Ctrl-C): solvers look at it between steps.
+/// Stops a long computation from outside (Ctrl-C) or at a deadline (a time budget):
+/// solvers look at it between steps.
 #[derive(Clone, Copy)]
-pub struct Cancel<'a>(Option<&'a AtomicBool>);
+pub struct Cancel<'a> {
+    flag: Option<&'a AtomicBool>,
+    deadline: Option<std::time::Instant>,
+}
 
 impl<'a> Cancel<'a> {
+    /// Never set.
     pub fn never() -> Cancel<'static> {
-        Cancel(None)
+        Cancel {
+            flag: None,
+            deadline: None,
+        }
     }
+    /// Set once `flag` is.
     pub fn on(flag: &'a AtomicBool) -> Self {
-        Cancel(Some(flag))
+        Cancel {
+            flag: Some(flag),
+            deadline: None,
+        }
     }
+    /// Also set once `budget` has passed from now.
+    pub fn within(self, budget: std::time::Duration) -> Self {
+        let at = std::time::Instant::now().checked_add(budget);
+        Cancel {
+            deadline: match (self.deadline, at) {
+                (Some(d), Some(a)) => Some(d.min(a)),
+                (d, a) => d.or(a),
+            },
+            ..self
+        }
+    }
+    /// Whether the computation must stop now.
     pub fn is_set(&self) -> bool {
-        self.0.is_some_and(|f| f.load(Ordering::Relaxed))
+        self.interrupted() || self.timed_out()
+    }
+    /// Whether the flag (not the deadline) stopped it.
+    pub fn interrupted(&self) -> bool {
+        self.flag.is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+    /// Whether the deadline has passed.
+    pub fn timed_out(&self) -> bool {
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    }
+    /// Time left before the deadline (None: no deadline).
+    pub fn left(&self) -> Option<std::time::Duration> {
+        self.deadline
+            .map(|d| d.saturating_duration_since(std::time::Instant::now()))
     }
 }
 
@@ -128,7 +166,13 @@ pub struct Options {
     pub starts: usize,
     /// The most a solve may be estimated to cost (see `cost`).
     pub budget: cost::Budget,
+    /// Wall-clock seconds the reference (optimum or bound) of an allocation may take; 0:
+    /// no reference.
+    pub reference_seconds: f64,
 }
+
+/// The references' default time budget (`--reference-seconds`).
+pub const DEFAULT_REFERENCE_SECONDS: f64 = 10.0;
 
 impl Default for Options {
     fn default() -> Self {
@@ -137,6 +181,7 @@ impl Default for Options {
             seed: 0,
             starts: 20,
             budget: cost::Budget::default(),
+            reference_seconds: DEFAULT_REFERENCE_SECONDS,
         }
     }
 }
@@ -153,6 +198,8 @@ pub enum SolveError {
     TooLarge { states: f64 },
     /// Stopped from outside before it finished.
     Cancelled,
+    /// Its time budget ran out before it had an answer.
+    OutOfTime { seconds: f64 },
 }
 
 impl fmt::Display for SolveError {
@@ -175,6 +222,9 @@ impl fmt::Display for SolveError {
                  vectors (prod of count+1 over species), at most 2^32"
             ),
             SolveError::Cancelled => write!(f, "cancelled"),
+            SolveError::OutOfTime { seconds } => {
+                write!(f, "not reached within {seconds} s (--reference-seconds)")
+            }
         }
     }
 }
@@ -255,4 +305,23 @@ pub fn solve_with(
         Method::Random => baselines::random(scenario, options.seed),
     };
     Ok(Solution::new(scenario, assignment))
+}
+
+#[cfg(test)]
+mod cancel_tests {
+    use super::Cancel;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    #[test]
+    fn a_deadline_sets_it_and_a_flag_is_told_apart() {
+        let flag = AtomicBool::new(false);
+        let c = Cancel::on(&flag).within(Duration::from_secs(3600));
+        assert!(!c.is_set() && !c.timed_out() && c.left().unwrap() > Duration::from_secs(3599));
+        // The nearer deadline wins.
+        let c = c.within(Duration::ZERO);
+        assert!(c.is_set() && c.timed_out() && !c.interrupted());
+        flag.store(true, Ordering::Relaxed);
+        assert!(Cancel::on(&flag).interrupted() && Cancel::never().left().is_none());
+    }
 }

@@ -28,20 +28,39 @@ impl Reference {
 }
 
 /// The optimum if `exact` fits the budget, else the bound, bisected up from the centralized
-/// greedy's value. Cancelled only if `cancel` is set.
+/// greedy's value, all within `options.reference_seconds` (which must be more than 0). With
+/// that deadline, exact is tried only if its
+/// estimate takes at most half the time left, and the bound is bisected until the deadline:
+/// `OutOfTime` if not one step of it was done in time. `Cancelled` if `cancel`'s flag is set.
 pub fn reference(
     scenario: &Scenario,
     options: &Options,
     cancel: &Cancel,
 ) -> Result<Reference, SolveError> {
-    match super::solve_with(scenario, Method::Exact, options, cancel) {
-        Ok(s) => return Ok(Reference::Optimum(s)),
-        Err(SolveError::Cancelled) => return Err(SolveError::Cancelled),
-        Err(_) => {}
+    let cancel = &cancel.within(std::time::Duration::from_secs_f64(
+        options.reference_seconds,
+    ));
+    let budget = cancel.left();
+    let exact_fits = cancel.left().is_none_or(|left| {
+        super::cost::estimate(scenario, Method::Exact, options).seconds <= 0.5 * left.as_secs_f64()
+    });
+    if exact_fits {
+        match super::solve_with(scenario, Method::Exact, options, cancel) {
+            Ok(s) => return Ok(Reference::Optimum(s)),
+            Err(SolveError::Cancelled) if cancel.interrupted() => {
+                return Err(SolveError::Cancelled);
+            }
+            Err(_) => {}
+        }
     }
-    let b = bound::certify(scenario, greedy::reached(scenario), cancel);
-    if cancel.is_set() {
+    let reached = greedy::reached_within(scenario, cancel);
+    let b = bound::certify(scenario, reached, cancel);
+    if cancel.interrupted() {
         return Err(SolveError::Cancelled);
+    }
+    if b.steps == 0 && cancel.timed_out() {
+        let seconds = budget.map_or(0.0, |b| (b.as_secs_f64() * 10.0).round() / 10.0);
+        return Err(SolveError::OutOfTime { seconds });
     }
     Ok(Reference::Bound(b))
 }

@@ -9,9 +9,10 @@ use crate::objective::min_log;
 use crate::protocol::Outcome;
 use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
 use crate::solvers::bound::Bound;
-use crate::solvers::{self, Cancel, Options, greedy, reference};
+use crate::solvers::{self, Cancel, Options, SolveError, greedy, reference};
 use serde::Serialize;
-use std::time::Instant;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct RobotLine {
@@ -227,6 +228,8 @@ pub struct SwarmReport {
     pub task_success: Vec<f64>,
     pub min_success: f64,
     pub min_log_success: f64,
+    /// What the references reached within `--reference-seconds` (null: not computed).
+    pub reference: Option<ReferenceStatus>,
     /// The exact species-level optimum (null if not computed, stopped, or beyond reach).
     pub optimum: Option<Reference>,
     pub ratio_to_optimum: Option<f64>,
@@ -254,6 +257,9 @@ pub struct SwarmReport {
     pub bid_compute_us: Latency,
     pub round_cost: RoundCost,
     pub usage: Usage,
+    /// The robots' roster and slots, for the references.
+    #[serde(skip)]
+    basis: Option<Box<(Roster, Vec<Slot>)>>,
 }
 
 fn secs(a: Option<Instant>, b: Option<Instant>) -> f64 {
@@ -264,13 +270,13 @@ fn secs(a: Option<Instant>, b: Option<Instant>) -> f64 {
 }
 
 impl SwarmReport {
+    /// The auction's report, with no references yet (see `add_references`).
     pub(super) fn new(
         config: &SwarmConfig,
         outcome: &Outcome,
         usage: Usage,
         started: Instant,
         auction_done: Instant,
-        cancel: &Cancel,
     ) -> Self {
         let sc = &config.scenario;
         let roster: &Roster = &outcome.roster;
@@ -279,7 +285,7 @@ impl SwarmReport {
         let took_part = outcome.registered;
         let left = outcome.slots.iter().filter(|s| **s != Slot::Gone).count();
         let of = outcome.slots.len();
-        let mut verdict = match &outcome.stopped {
+        let verdict = match &outcome.stopped {
             Some(reason) => Verdict::Stopped(reason.clone()),
             None if took_part == 0 => Verdict::NoRobots,
             None if left == 0 => Verdict::AllDropped,
@@ -289,51 +295,27 @@ impl SwarmReport {
             },
             None => Verdict::Complete,
         };
-        // References only for an auction that ran: a stopped run is compared with nothing.
-        let compare = config.with_optimum && verdict == Verdict::Complete;
-        let greedy = compare
-            .then(|| central_greedy(roster, &outcome.slots, config, cancel))
-            .flatten();
-        let reference = compare
-            .then(|| reference::reference(sc, &Options::default(), cancel).ok())
-            .flatten();
-        let reference_done = Instant::now();
-        if compare && cancel.is_set() {
-            // Stopped while the references were computed: what they had is dropped.
-            verdict = Verdict::Stopped(REFERENCES_STOPPED.into());
-        }
-        let (greedy, reference) = match verdict {
-            Verdict::Complete => (greedy, reference),
-            _ => (None, None),
-        };
-        let ratio = reference.as_ref().and_then(|r| r.ratio(min_log));
-        let (optimum, bound) = match reference {
-            Some(reference::Reference::Optimum(s)) => (Some(Reference::optimum(&s)), None),
-            Some(reference::Reference::Bound(b)) => (None, Some(BoundReport::of(&b))),
-            None => (None, None),
-        };
-        let stopped = match &verdict {
-            Verdict::Stopped(reason) => Some(reason.clone()),
-            _ => None,
-        };
+        let total_s = auction_done
+            .saturating_duration_since(started)
+            .as_secs_f64();
         SwarmReport {
             scenario: sc.name.clone(),
             transport: config.transport.name().into(),
             knowledge: config.knowledge.name().into(),
             seed: config.seed,
             run: format!("{:016x}", config.run),
-            verdict,
             robots: robot_lines(sc, roster, &outcome.slots),
             assignment: greedy::to_assignment(roster, &outcome.slots),
             task_success: board.task_log_success.iter().map(|l| l.exp()).collect(),
             min_success: min_log.exp(),
             min_log_success: min_log,
-            ratio_to_optimum: ratio.filter(|_| optimum.is_some()),
-            ratio_to_bound: ratio.filter(|_| bound.is_some()),
-            optimum,
-            bound,
-            greedy_agrees: greedy.as_ref().map(|(_, slots)| *slots == outcome.slots),
-            greedy: greedy.map(|(r, _)| r),
+            reference: None,
+            ratio_to_optimum: None,
+            ratio_to_bound: None,
+            optimum: None,
+            bound: None,
+            greedy_agrees: None,
+            greedy: None,
             ground_truth: ground_truth(sc, &board, outcome),
             stages: outcome.stages.name().into(),
             rounds: outcome.rounds,
@@ -342,21 +324,111 @@ impl SwarmReport {
             dropped: outcome.dropped.clone(),
             rejected_messages: outcome.rejected.clone(),
             ignored_messages: outcome.ignored.clone(),
-            stopped,
+            stopped: match &verdict {
+                Verdict::Stopped(reason) => Some(reason.clone()),
+                _ => None,
+            },
+            verdict,
             timings: Timings {
                 startup_s: secs(Some(started), outcome.registered_at),
                 auction_s: secs(outcome.first_round_at, outcome.final_at),
-                reference_s: reference_done
-                    .saturating_duration_since(auction_done)
-                    .as_secs_f64(),
-                total_s: reference_done
-                    .saturating_duration_since(started)
-                    .as_secs_f64(),
+                reference_s: 0.0,
+                total_s,
             },
             latency_us: Latency::of(&outcome.latency_us),
             bid_compute_us: Latency::of(&outcome.compute_us),
             round_cost: RoundCost::of(&outcome.round_timings),
             usage,
+            basis: Some(Box::new((roster.clone(), outcome.slots.clone()))),
+        }
+    }
+
+    /// Sets the centralized references beside the auction's allocation, all within the
+    /// run's `reference_seconds`: the greedy twin over the same robots first, then the exact
+    /// optimum or its certified bound. Only for a complete run (a stopped or degraded one
+    /// is compared with nothing). Ctrl-C (`interrupted`) stops them, and the run.
+    pub fn add_references(&mut self, config: &SwarmConfig, interrupted: &AtomicBool) {
+        let Some((roster, slots)) = self.basis.as_deref() else {
+            return;
+        };
+        let budget = config.reference_seconds;
+        if self.verdict != Verdict::Complete || budget <= 0.0 {
+            return;
+        }
+        let started = Instant::now();
+        let cancel = Cancel::on(interrupted).within(Duration::from_secs_f64(budget));
+        let greedy = central_greedy(roster, slots, config, &cancel);
+        let options = Options {
+            reference_seconds: cancel.left().map_or(0.0, |d| d.as_secs_f64()),
+            ..Options::default()
+        };
+        let reference = if options.reference_seconds > 0.0 {
+            reference::reference(&config.scenario, &options, &cancel)
+        } else {
+            Err(SolveError::OutOfTime { seconds: budget })
+        };
+        let seconds = started.elapsed().as_secs_f64();
+        self.timings.reference_s = seconds;
+        self.timings.total_s += seconds;
+        if cancel.interrupted() {
+            // Stopped while the references were computed: what they had is dropped.
+            self.verdict = Verdict::Stopped(REFERENCES_STOPPED.into());
+            self.stopped = Some(REFERENCES_STOPPED.into());
+            return;
+        }
+        self.greedy_agrees = greedy.as_ref().map(|(_, g)| g == slots);
+        self.greedy = greedy.map(|(r, _)| r);
+        self.reference = Some(ReferenceStatus::of(&reference, budget, seconds));
+        let ratio = reference
+            .as_ref()
+            .ok()
+            .and_then(|r| r.ratio(self.min_log_success));
+        match reference {
+            Ok(reference::Reference::Optimum(s)) => {
+                self.optimum = Some(Reference::optimum(&s));
+                self.ratio_to_optimum = ratio;
+            }
+            Ok(reference::Reference::Bound(b)) => {
+                self.bound = Some(BoundReport::of(&b));
+                self.ratio_to_bound = ratio;
+            }
+            Err(_) => {}
+        }
+    }
+}
+
+/// What the references reached within their time budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reached {
+    /// The exact optimum.
+    Optimum,
+    /// A certified bound on it (the optimum was beyond the budget).
+    Bound,
+    /// Neither, within the budget.
+    NotReached,
+}
+
+/// The reference an allocation was checked against, and what it cost.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReferenceStatus {
+    pub reached: Reached,
+    /// `--reference-seconds`.
+    pub budget_s: f64,
+    pub seconds: f64,
+}
+
+impl ReferenceStatus {
+    pub fn of(r: &Result<reference::Reference, SolveError>, budget_s: f64, seconds: f64) -> Self {
+        let reached = match r {
+            Ok(reference::Reference::Optimum(_)) => Reached::Optimum,
+            Ok(reference::Reference::Bound(_)) => Reached::Bound,
+            Err(_) => Reached::NotReached,
+        };
+        ReferenceStatus {
+            reached,
+            budget_s,
+            seconds,
         }
     }
 }
