@@ -618,7 +618,7 @@ fn a_hard_limit_too_low_for_the_swarm_is_refused_with_the_number_needed() {
     assert_eq!(out.stdout, b"");
     assert_eq!(
         String::from_utf8_lossy(&out.stderr).trim(),
-        "error: 500 robots over iceoryx2: needs about 5506 open files, and the hard limit is \
+        "error: 500 robots over iceoryx2: needs about 5006 open files, and the hard limit is \
          2048 (raise it: ulimit -Hn, or /etc/security/limits.conf)"
     );
 }

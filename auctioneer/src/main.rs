@@ -58,7 +58,7 @@ pub enum Failure {
 fn main() -> ExitCode {
     rata_core::transport::runtime::private_umask();
     rata_core::transport::runtime::exit_on_sigbus(
-        "rata (its robots end with it; `rata clean` removes what is left)",
+        "error: rata (its robots end with it; `rata clean` removes what is left)",
     );
     let cli = Cli::parse();
     let result = match cli.command {

@@ -381,6 +381,7 @@ pub fn run(
         registered: 0,
         started: false,
         usage,
+        heartbeat: None,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
     let drive: Driver = match config.transport {
@@ -438,13 +439,23 @@ fn run_processes(
     // this one's included (its lock comes first), are never touched.
     ipc::cleanup_stale();
     let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
+    // iceoryx2 can hang on a segment a robot killed mid-creation left half-made: while the
+    // auctioneer does not step, such segments are removed (see `ipc::Unsticker`).
+    let unsticker = ipc::Unsticker::start(config.run);
+    tracker.heartbeat = Some(unsticker.heartbeat());
     let dims = ipc::Dimensions {
         robots: species.len(),
         tasks: config.scenario.num_tasks(),
         traits: config.scenario.num_traits(),
     };
-    let mut link = ipc::AuctioneerLink::create(config.run, dims)
-        .map_err(|e| SwarmError::Run(e.to_string()))?;
+    let mut link = match ipc::AuctioneerLink::create(config.run, dims) {
+        Ok(link) => link,
+        Err(e) => {
+            // Nothing of a run that could not start stays behind.
+            ipc::remove_run_files_when_alone(config.run, Duration::ZERO);
+            return Err(SwarmError::Run(e.to_string()));
+        }
+    };
     link.set_spin(auctioneer_spin(config));
     listening(config, species.len(), secret, &lock, tracker)?;
     let failure = spawn_and_drive(
@@ -469,6 +480,7 @@ fn run_processes(
             Duration::ZERO
         },
     );
+    drop(unsticker);
     drop(lock);
     failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
 }
@@ -515,7 +527,8 @@ fn spawn_and_drive(
     let mut failure = None;
     if !config.attach {
         for (id, &s) in species.iter().enumerate() {
-            match spawn_robot(config, id as u32, s, secret) {
+            tracker.beat();
+            match spawn_robot(config, id as u32, s, secret, children.group()) {
                 Ok(child) => children.push(child),
                 Err(e) => {
                     let message = format!("spawn {}: {e}", config.agent.display());
@@ -553,8 +566,8 @@ fn spawn_and_drive(
     failure
 }
 
-/// Spawns robot `id`: its own process group (a terminal's Ctrl-C reaches only the
-/// auctioneer, which stops the robots in order), none of our descriptors (iceoryx2 opens
+/// Spawns robot `id`: into the swarm's process group `group` (0: a new one; see
+/// `children`), none of our descriptors (iceoryx2 opens
 /// them without close-on-exec), and its keys through a pipe on its standard input.
 ///
 /// Our descriptors are marked close-on-exec here, in this process, rather than in the child
@@ -566,13 +579,14 @@ fn spawn_robot(
     id: u32,
     species: u16,
     secret: &RunSecret,
+    group: i32,
 ) -> std::io::Result<Child> {
     runtime::cloexec_above_stderr()?;
     let mut child = Command::new(&config.agent)
         .args(agent_args(config, id, species, "-", true))
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
-        .process_group(0)
+        .process_group(group)
         .spawn()?;
     let mut stdin = child.stdin.take().expect("piped stdin");
     // A robot that died already cannot take its keys (a broken pipe): its exit is noticed
@@ -659,10 +673,19 @@ struct Tracker<'a> {
     registered: usize,
     started: bool,
     usage: resources::Watch,
+    /// Beaten at each step of the driver (iceoryx2: see `ipc::Unsticker`).
+    heartbeat: Option<ipc::Heartbeat>,
 }
 
 impl Tracker<'_> {
+    fn beat(&self) {
+        if let Some(h) = &self.heartbeat {
+            h.beat();
+        }
+    }
+
     fn update(&mut self, a: &Auctioneer) {
+        self.beat();
         self.usage.sample_now_and_then();
         if a.registered() != self.registered {
             self.registered = a.registered();

@@ -28,10 +28,10 @@ impl Reference {
 }
 
 /// The optimum if `exact` fits the budget, else the bound, bisected up from the centralized
-/// greedy's value, all within `options.reference_seconds` (which must be more than 0). With
-/// that deadline, exact is tried only if its
-/// estimate takes at most half the time left, and the bound is bisected until the deadline:
-/// `OutOfTime` if not one step of it was done in time. `Cancelled` if `cancel`'s flag is set.
+/// greedy's value, all within `options.reference_seconds` (which must be more than 0). Exact
+/// is tried only if its estimate takes at most half of that time, and is stopped at 60% of
+/// it should it overrun; the bound is bisected until the deadline. `OutOfTime` if not one
+/// step of the bound was done in time; `Cancelled` if `cancel`'s flag is set.
 pub fn reference(
     scenario: &Scenario,
     options: &Options,
@@ -45,7 +45,12 @@ pub fn reference(
         super::cost::estimate(scenario, Method::Exact, options).seconds <= 0.5 * left.as_secs_f64()
     });
     if exact_fits {
-        match super::solve_with(scenario, Method::Exact, options, cancel) {
+        // Exact may overrun its estimate: it gets 60% of the time, the bound the rest.
+        let exact_cancel = match budget {
+            Some(left) => cancel.within(left.mul_f64(0.6)),
+            None => *cancel,
+        };
+        match super::solve_with(scenario, Method::Exact, options, &exact_cancel) {
             Ok(s) => return Ok(Reference::Optimum(s)),
             Err(SolveError::Cancelled) if cancel.interrupted() => {
                 return Err(SolveError::Cancelled);

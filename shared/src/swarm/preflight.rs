@@ -13,11 +13,16 @@ const TASK_MARGIN: u64 = 64;
 
 /// Bytes of /dev/shm a run of `robots` robots uses at its peak over iceoryx2: per robot
 /// its reports segment, its connections, its wake-up event and its node's files (about
-/// 43 KB, measured 8.7 MB at 200 robots, 43 MB at 1000, 87.5 MB at 2000), the rounds' slots
-/// (N bytes each, 24 samples per group of 16 robots: 1.9 N^2) and the roster's samples.
+/// 43 KB), the rounds' slots (N bytes each, 24 samples per group of 16 robots: 1.9 N^2) and
+/// the roster's samples. Measured peaks, the auctioneer's segments reserved up front: 22.2 MB
+/// at 500 robots, 45.4 MB at 1000, 94.3 MB at 2000 (this gives 22.3, 45.5, 94.7).
 pub fn shm_needed(robots: u64) -> u64 {
     43_000 * robots + robots * robots * 19 / 10 + 560 * robots
 }
+
+/// Free /dev/shm a run asks for beyond its estimate: the estimate is the measured peak,
+/// and whatever else uses /dev/shm meanwhile takes its share.
+const SHM_MARGIN: f64 = 1.05;
 
 fn shm_free() -> Option<u64> {
     // SAFETY: statvfs fills the struct we hand it.
@@ -39,7 +44,7 @@ pub fn check(config: &SwarmConfig, robots: u64) -> Result<(), SwarmError> {
     if config.transport == TransportKind::Iceoryx2 {
         let needed = shm_needed(robots);
         if let Some(free) = shm_free()
-            && free < needed
+            && (free as f64) < needed as f64 * SHM_MARGIN
         {
             return Err(refuse(format!(
                 "needs about {} of /dev/shm, {} free (free some, or mount it larger)",

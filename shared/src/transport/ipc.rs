@@ -71,10 +71,9 @@ const LOAN_PATIENCE: Duration = Duration::from_secs(2);
 const MIN_WAIT: Duration = Duration::from_millis(1);
 /// Descriptors the auctioneer of `robots` robots holds at most: per robot its connections,
 /// the robot's data segment, its wake service and notifier (measured 9.4 per robot at 200,
-/// 1000 and 2000 robots: 18708 at 2000), the pidfd its swarm watches the robot's process
-/// by, and a few hundred besides.
+/// 1000 and 2000 robots: 18708 at 2000), and a few hundred besides.
 pub fn files_needed(robots: u64) -> u64 {
-    256 + robots * 21 / 2
+    256 + robots * 19 / 2
 }
 
 type Ipc = ipc::Service;
@@ -574,6 +573,7 @@ impl Endpoint {
             .listener_builder()
             .create()
             .map_err(|e| fail("reports listener")(&e))?;
+        reserve_segments(run)?;
         Ok(Endpoint {
             out: broadcast,
             inbox: Receiver::new(subscribers, listener, true),
@@ -660,6 +660,40 @@ fn reports_sender(
         ],
         event: Some(EventId::new(g)),
     })
+}
+
+/// Backs every segment of `run` that exists now with real pages of /dev/shm (the auctioneer
+/// calls it once its services are up, before any robot joins, so they are all its own).
+/// iceoryx2's segments are sparse: their pages are taken as they are first written, and a
+/// write into a page a full /dev/shm cannot give raises SIGBUS, which would end the
+/// auctioneer mid-run with its files left behind. Reserved up front, a full /dev/shm fails
+/// the run's start instead, with a word.
+fn reserve_segments(run: u64) -> Result<(), TransportError> {
+    use std::os::fd::AsRawFd;
+    let prefix = run_prefix(run);
+    let entries =
+        std::fs::read_dir("/dev/shm").map_err(|e| TransportError(format!("/dev/shm: {e}")))?;
+    for e in entries.flatten() {
+        if !e.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let Ok(file) = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(e.path())
+        else {
+            continue;
+        };
+        let len = file.metadata().map_or(0, |m| m.len()) as libc::off_t;
+        // SAFETY: posix_fallocate on an open descriptor of ours.
+        let rc = unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, len) };
+        if rc == libc::ENOSPC {
+            return Err(TransportError(
+                "/dev/shm is full: no room for the run's shared-memory segments".into(),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A robot's way into a run: its node, made once, and its services, opened once they exist
@@ -897,6 +931,121 @@ pub fn remove_files_of_absent_run(run: u64) {
     }
 }
 
+/// Removes the segments of `run` that their creator left half-made: empty, not yet readable
+/// (iceoryx2 makes a segment readable only once it is initialized), and older than
+/// `older_than`. A process killed or frozen between creating a segment and sizing it leaves
+/// such a file, and iceoryx2 0.10 retries opening an empty segment forever (its wait has no
+/// timeout for that case): whoever opens it next (the auctioneer connecting to a killed
+/// robot's port, a cleanup of the dead run) hangs until the file is gone. Creation takes
+/// microseconds, so a file that old is stuck. Returns how many went.
+pub fn remove_stuck_segments(run: u64, older_than: Duration) -> usize {
+    use std::os::unix::fs::MetadataExt;
+    let prefix = run_prefix(run);
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
+    let now = std::time::SystemTime::now();
+    let mut removed = 0;
+    for e in entries.flatten() {
+        if !e.file_name().to_string_lossy().starts_with(&prefix) {
+            continue;
+        }
+        let Ok(meta) = e.metadata() else { continue };
+        let age = meta
+            .modified()
+            .ok()
+            .and_then(|t| now.duration_since(t).ok())
+            .unwrap_or(Duration::ZERO);
+        let readable = meta.mode() & 0o400 != 0;
+        if meta.is_file()
+            && meta.len() == 0
+            && !readable
+            && age >= older_than
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Unsticks a process's own iceoryx2 calls: while it lives, and whenever `heartbeat` (the
+/// milliseconds of `epoch` at the caller's last step) is more than a second old, removes
+/// the run's stuck segments (see `remove_stuck_segments`). A healthy driver steps at least
+/// every 25 ms, so this costs nothing then.
+pub struct Unsticker {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    heartbeat: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    epoch: Instant,
+}
+
+/// How long a driver may go without a step before its run's stuck segments are looked for.
+const STALL: Duration = Duration::from_secs(1);
+
+impl Unsticker {
+    pub fn start(run: u64) -> Self {
+        use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let heartbeat = std::sync::Arc::new(AtomicU64::new(0));
+        let epoch = Instant::now();
+        let thread = {
+            let (stop, heartbeat) = (stop.clone(), heartbeat.clone());
+            std::thread::Builder::new()
+                .name("unsticker".into())
+                .stack_size(64 << 10)
+                .spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        std::thread::sleep(Duration::from_millis(250));
+                        let last = Duration::from_millis(heartbeat.load(Ordering::Relaxed));
+                        if epoch.elapsed().saturating_sub(last) > STALL {
+                            remove_stuck_segments(run, STALL);
+                        }
+                    }
+                })
+                .ok()
+        };
+        Unsticker {
+            stop,
+            thread,
+            heartbeat,
+            epoch,
+        }
+    }
+
+    /// What the driver beats at each step.
+    pub fn heartbeat(&self) -> Heartbeat {
+        Heartbeat {
+            at: self.heartbeat.clone(),
+            epoch: self.epoch,
+        }
+    }
+}
+
+/// A driver's steps, as an `Unsticker` watches them.
+#[derive(Clone)]
+pub struct Heartbeat {
+    at: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    epoch: Instant,
+}
+
+impl Heartbeat {
+    /// The driver took a step.
+    pub fn beat(&self) {
+        let ms = self.epoch.elapsed().as_millis() as u64;
+        self.at.store(ms, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl Drop for Unsticker {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 /// What a cleanup removed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cleaned {
@@ -915,6 +1064,8 @@ pub fn cleanup_stale() -> Cleaned {
     quiet_logs();
     let mut cleaned = Cleaned::default();
     for dead in runtime::dead_runs() {
+        // Nothing of a dead run is being made: whatever is half-made is stuck.
+        remove_stuck_segments(dead.run, Duration::ZERO);
         cleaned.dead_nodes += clean_dead_nodes(dead.run).1;
         cleaned.files += remove_files_of(dead.run);
         cleaned.files += dead.finish();
@@ -924,6 +1075,7 @@ pub fn cleanup_stale() -> Cleaned {
         if runtime::has_lock(run) {
             continue;
         }
+        remove_stuck_segments(run, STALL);
         let (alive, dead) = clean_dead_nodes(run);
         cleaned.dead_nodes += dead;
         if alive == 0 {
@@ -933,4 +1085,41 @@ pub fn cleanup_stale() -> Cleaned {
         }
     }
     cleaned
+}
+
+#[cfg(test)]
+mod stuck_tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    fn make(run: u64, name: &str, bytes: &[u8], mode: u32, age_s: u64) -> PathBuf {
+        let path = PathBuf::from(format!("/dev/shm/{}{name}", run_prefix(run)));
+        std::fs::write(&path, bytes).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+        let then = std::time::SystemTime::now() - Duration::from_secs(age_s);
+        let f = std::fs::OpenOptions::new().write(true).open(&path);
+        // Root opens a 0200 file for writing either way; set its age through the handle.
+        if let Ok(f) = f {
+            f.set_modified(then).unwrap();
+        }
+        path
+    }
+
+    #[test]
+    fn only_empty_unreadable_segments_past_their_age_are_stuck() {
+        let run = 0x5eed_0000_0000_0000 | u64::from(std::process::id());
+        let stuck = make(run, "a.connection", b"", 0o200, 10);
+        let young = make(run, "b.connection", b"", 0o200, 0);
+        let ready = make(run, "c.connection", b"", 0o600, 10);
+        let sized = make(run, "d.data", b"x", 0o200, 10);
+        assert_eq!(remove_stuck_segments(run, Duration::from_secs(5)), 1);
+        assert!(!stuck.exists());
+        assert!(young.exists() && ready.exists() && sized.exists());
+        // A dead run's are all stuck, however young.
+        assert_eq!(remove_stuck_segments(run, Duration::ZERO), 1);
+        assert!(!young.exists());
+        for p in [ready, sized] {
+            std::fs::remove_file(p).unwrap();
+        }
+    }
 }
