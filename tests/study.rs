@@ -32,7 +32,7 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
     let dir = scratch("families");
     for family in Family::ALL {
         let name = family.name();
-        let extra: &[&str] = if family == Family::Swarm {
+        let extra: &[&str] = if family.takes_robots() {
             &["--robots", "150"]
         } else {
             &[]
@@ -65,10 +65,18 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                 Family::ManyTasks => s == 3 && u == 3 && (4..=10).contains(&m),
                 Family::SingleTrait => s == 3 && u == 1 && m == 3,
                 Family::Swarm => s == 4 && u == 3 && m == 5 && sc.num_robots() == 150,
+                Family::Contested => s == 3 && u == 3 && m == 5 && sc.num_robots() == 150,
                 _ => s == 3 && u == 3 && m == 3,
             };
             assert!(shape_ok, "{name}: {s} species, {u} traits, {m} tasks");
-            for sp in &sc.species {
+            for (k, sp) in sc.species.iter().enumerate() {
+                if family == Family::Contested {
+                    // Strong in its own trait alone.
+                    let mut want = (vec![0.8; 3], vec![0.8; 3]);
+                    (want.0[k], want.1[k]) = (4.0, 0.3);
+                    assert_eq!((sp.count, &sp.mean, &sp.variance), (50, &want.0, &want.1));
+                    continue;
+                }
                 if family != Family::Swarm {
                     assert!((5..=15).contains(&sp.count), "{name}: {}", sp.count);
                 }
@@ -98,6 +106,14 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                         .all(|r| *r >= 1.5 * fair * 0.999 && *r <= 3.0 * fair * 1.001),
                     Family::Tight => total >= 0.9 * cap * 0.999 && total <= cap * 1.001,
                     Family::Swarm => col.iter().all(|r| *r <= 0.85 * 1.5 * fair * 1.001),
+                    // 0.83-0.9 of the capacity, each task 0.6, 1.0 or 1.4 shares of it.
+                    Family::Contested => {
+                        total >= 0.83 * cap * 0.999
+                            && total <= 0.9 * cap * 1.001
+                            && col.iter().all(|r| {
+                                *r >= total * 0.6 / 6.2 * 0.999 && *r <= total * 1.4 / 3.8 * 1.001
+                            })
+                    }
                     _ => total <= 0.8 * cap * 1.001,
                 };
                 assert!(ok, "{name} trait {j}: {col:?}, capacity {cap}");
@@ -114,7 +130,7 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
     assert_eq!(o.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&o.stderr)
-            .contains("--robots: only the swarm family takes it, got 9")
+            .contains("--robots: only the swarm and contested families take it, got 9")
     );
     let o = rata(&["generate", "--family", "big", "--count", "3"]);
     assert_eq!(o.status.code(), Some(2));

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// paper, tight, desperate, many-species, many-tasks, single-trait or swarm (see the README)
+    /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm or contested (see
+    /// the README)
     #[arg(long)]
     family: Family,
     /// Instances to draw
@@ -12,7 +13,7 @@ pub struct Args {
     count: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Robots per instance (swarm family only)
+    /// Robots per instance (swarm and contested families only)
     #[arg(long)]
     robots: Option<u32>,
     /// Write the suite here (written whole, then renamed into place); default stdout
@@ -30,21 +31,21 @@ pub fn run(a: Args) -> Result<(), Failure> {
             a.count
         )));
     }
-    let robots = match (a.family, a.robots) {
-        (Family::Swarm, Some(n)) if !(4..=rata_core::swarm::MAX_ROBOTS).contains(&n) => {
+    let robots = match (a.family.takes_robots(), a.robots) {
+        (true, Some(n)) if !(4..=rata_core::swarm::MAX_ROBOTS).contains(&n) => {
             return Err(Failure::BadInput(format!(
                 "--robots: must be 4 to {}, got {n}",
                 rata_core::swarm::MAX_ROBOTS
             )));
         }
-        (Family::Swarm, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),
-        (_, Some(n)) => {
+        (true, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),
+        (false, Some(n)) => {
             return Err(Failure::BadInput(format!(
-                "--robots: only the swarm family takes it, got {n} with --family {}",
+                "--robots: only the swarm and contested families take it, got {n} with --family {}",
                 a.family
             )));
         }
-        (_, None) => 0,
+        (false, None) => 0,
     };
     let suite = generate::suite(a.family, a.count, a.seed, robots).map_err(Failure::Runtime)?;
     let text = serde_json::to_string_pretty(&suite).expect("JSON") + "\n";

@@ -26,10 +26,11 @@ pub enum Family {
     ManyTasks,
     SingleTrait,
     Swarm,
+    Contested,
 }
 
 impl Family {
-    pub const ALL: [Family; 7] = [
+    pub const ALL: [Family; 8] = [
         Family::Paper,
         Family::Tight,
         Family::Desperate,
@@ -37,6 +38,7 @@ impl Family {
         Family::ManyTasks,
         Family::SingleTrait,
         Family::Swarm,
+        Family::Contested,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -47,6 +49,7 @@ impl Family {
             Family::ManyTasks => "many-tasks",
             Family::SingleTrait => "single-trait",
             Family::Swarm => "swarm",
+            Family::Contested => "contested",
         }
     }
     /// What the family is, for `--help` and the README.
@@ -59,7 +62,15 @@ impl Family {
             Family::ManyTasks => "3 species, 3 traits, 4-10 tasks",
             Family::SingleTrait => "3 species, 1 trait, 3 tasks",
             Family::Swarm => "--robots N over 4 species, 3 traits, 5 tasks, 0.85 of capacity",
+            Family::Contested => {
+                "--robots N over 3 species each strong in one of 3 traits, 5 tasks, 0.83-0.9 of capacity"
+            }
         }
+    }
+
+    /// Whether the family's instances take `--robots`.
+    pub fn takes_robots(self) -> bool {
+        matches!(self, Family::Swarm | Family::Contested)
     }
 }
 
@@ -100,10 +111,14 @@ pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenari
         Family::ManyTasks => (3, 3, rng.random_range(4..=10)),
         Family::SingleTrait => (3, 1, 3),
         Family::Swarm => (4, 3, 5),
+        Family::Contested => (3, 3, 5),
         _ => (3, 3, 3),
     };
-    let mut species: Vec<Species> = (0..s).map(|k| paper_species(&mut rng, k, u)).collect();
-    if family == Family::Swarm {
+    let mut species: Vec<Species> = match family {
+        Family::Contested => (0..s).map(|k| contested_species(k, u)).collect(),
+        _ => (0..s).map(|k| paper_species(&mut rng, k, u)).collect(),
+    };
+    if family.takes_robots() {
         let per = robots / s as u32;
         for (k, sp) in species.iter_mut().enumerate() {
             sp.count = per + u32::from((k as u32) < robots % s as u32);
@@ -152,6 +167,22 @@ fn paper_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
     }
 }
 
+/// A contested swarm's species: strong in its own trait (mean 4.0, variance 0.3), weak and
+/// noisy in the others (0.8, 0.8), so every task competes for each species' strength.
+fn contested_species(k: usize, traits: usize) -> Species {
+    let strong = |j: usize| j == k % traits;
+    Species {
+        name: format!("species-{}", k + 1),
+        count: 1,
+        mean: (0..traits)
+            .map(|j| if strong(j) { 4.0 } else { 0.8 })
+            .collect(),
+        variance: (0..traits)
+            .map(|j| if strong(j) { 0.3 } else { 0.8 })
+            .collect(),
+    }
+}
+
 /// One trait's requirements over the tasks, from the swarm's expected capacity in it.
 fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: usize) -> Vec<f64> {
     let fair = capacity / tasks as f64;
@@ -165,6 +196,15 @@ fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: us
         Family::Tight => {
             let total = capacity * rng.random_range(0.9..1.0);
             split(rng, total, tasks, 0.0)
+        }
+        // 0.83-0.9 of the capacity, each task 0.6, 1.0 or 1.4 shares of it.
+        Family::Contested => {
+            let total = capacity * rng.random_range(0.83..0.9);
+            let shares: Vec<f64> = (0..tasks)
+                .map(|_| [0.6, 1.0, 1.4][rng.random_range(0..3)])
+                .collect();
+            let sum: f64 = shares.iter().sum();
+            shares.iter().map(|f| total * f / sum).collect()
         }
         _ => {
             let total = capacity * rng.random_range(0.3..0.8);
@@ -219,7 +259,7 @@ pub fn suite(
     Ok(serde_json::json!({
         "description": format!(
             "rata generate --family {family} --count {count} --seed {seed}{}: {}",
-            if family == Family::Swarm { format!(" --robots {robots}") } else { String::new() },
+            if family.takes_robots() { format!(" --robots {robots}") } else { String::new() },
             family.describe()
         ),
         "instances": instances,
