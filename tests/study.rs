@@ -393,6 +393,8 @@ fn robots_dropped_mid_auction_are_counted_and_the_auctions_complete() {
         "iceoryx2",
         "--samples",
         "100",
+        "--jobs",
+        "2",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = read_rows(&out.join("results.csv"));
@@ -406,6 +408,12 @@ fn robots_dropped_mid_auction_are_counted_and_the_auctions_complete() {
             ""
         };
         assert_eq!(r[col("dropped")], want, "{r:?}");
+        // Two swarms at once in this process, each seeing its own robots die: no drop
+        // waits for the 1 s bid timeout (a cell with one would take longer than that).
+        if r[col("method")] == "auction" {
+            let seconds: f64 = r[col("seconds")].parse().unwrap();
+            assert!(seconds < 1.0, "a drop noticed late: {r:?}");
+        }
     }
     let o = rata(&[
         "study",

@@ -930,3 +930,35 @@ fn rata_solve_checks_against_a_reference_within_its_budget() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn a_dev_shm_too_small_for_the_swarm_is_refused_before_any_robot_starts() {
+    // A private 12 MB tmpfs on /dev/shm (a mount namespace: the machine's is untouched).
+    let root = rata_core::transport::runtime::uid() == 0;
+    if !rata_tests::can_run(
+        root,
+        "needs root for a mount namespace with a small /dev/shm",
+    ) {
+        return;
+    }
+    let script = format!(
+        "mount -t tmpfs -o size=12m tmpfs /dev/shm || exit 97; {} run --scenario {} --no-optimum --json; rc=$?; echo \"files $(find /dev/shm -type f | wc -l)\" >&2; exit $rc",
+        bin("rata").display(),
+        scenario_path("swarm-500x5x3.toml").display()
+    );
+    let out = std::process::Command::new("unshare")
+        .args(["-m", "sh", "-c", &script])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(out.stdout, b"", "no report: nothing ran");
+    assert!(
+        err.contains(
+            "error: 500 robots over iceoryx2: needs about 22 MB of /dev/shm, 13 MB free \
+             (free some, or mount it larger)"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("files 0"), "nothing left: {err}");
+}
