@@ -37,7 +37,7 @@ SCENARIOS = {  # robots: file
 }
 FAULTS = ["none", "kill", "stop-robots", "stop-auctioneer", "slow-robot", "small-shm",
           "fill-shm"]
-LIMIT = 180  # seconds a run may take before it counts as hung
+LIMIT = 300  # seconds a run may take before it counts as hung
 
 
 def shm_needed(n):
@@ -105,7 +105,9 @@ def one_run(i, rng, rata, work):
     moment = rng.uniform(0.05, 1.5)
     note = ""
     if fault == "slow-robot":
-        victim, delay = rng.randrange(n), rng.choice([200, 1500])
+        # Under the bid timeout (every bid 50 ms late: the auction takes up to a minute of
+        # rounds) or over it (dropped at its first bid).
+        victim, delay = rng.randrange(n), rng.choice([50, 1500])
         wrapper = work / f"slow-{i}.sh"
         wrapper.write_text(
             "#!/bin/sh\n"

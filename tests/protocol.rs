@@ -682,14 +682,20 @@ fn searched_from(
     .slots
 }
 
-#[test]
-fn an_assigned_robot_that_never_confirms_the_final_allocation_is_dropped_and_it_is_repaired() {
+/// The undisturbed auction's outcome, and the same auction with the first assigned robot
+/// frozen at the final allocation (its acknowledgement never arrives), run until it waits.
+fn frozen_at_the_final() -> (rata_core::protocol::Outcome, Swarm) {
     let mut plain = Swarm::new(vec![], Stages::ALL);
     plain.pump();
-    let before = plain.auctioneer.outcome();
     let mut s = Swarm::new(vec![], Stages::ALL);
     s.freeze_at_final = 1;
     s.pump();
+    (plain.auctioneer.outcome(), s)
+}
+
+#[test]
+fn an_assigned_robot_that_never_confirms_the_final_allocation_is_dropped_and_it_is_repaired() {
+    let (before, mut s) = frozen_at_the_final();
     assert!(!s.auctioneer.is_done(), "waits for the frozen robot");
     let frozen = s.mute_acks[0] as usize;
     assert_eq!(before.slots[frozen].task(), Some(0));
@@ -782,12 +788,7 @@ fn repairs_stop_after_three_and_the_last_allocation_counts_only_robots_that_conf
 
 #[test]
 fn a_robot_lost_before_confirming_leaves_the_allocation_at_once_and_it_is_repaired() {
-    let mut plain = Swarm::new(vec![], Stages::ALL);
-    plain.pump();
-    let before = plain.auctioneer.outcome();
-    let mut s = Swarm::new(vec![], Stages::ALL);
-    s.freeze_at_final = 1;
-    s.pump();
+    let (before, mut s) = frozen_at_the_final();
     let lost = s.mute_acks[0];
     s.auctioneer
         .robot_lost(s.now, lost, "robot process exited (signal: 9 (SIGKILL))");
