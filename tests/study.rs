@@ -408,13 +408,11 @@ fn robots_dropped_mid_auction_are_counted_and_the_auctions_complete() {
             ""
         };
         assert_eq!(r[col("dropped")], want, "{r:?}");
-        // Two swarms at once in this process, each seeing its own robots die: no drop
-        // waits for the 1 s bid timeout (a cell with one would take longer than that).
-        if r[col("method")] == "auction" {
-            let seconds: f64 = r[col("seconds")].parse().unwrap();
-            assert!(seconds < 1.0, "a drop noticed late: {r:?}");
-        }
     }
+    // (Two swarms at once in this process, `--jobs 2`: that each sees its own robots die at
+    // once, not at the bid timeout, is checked exactly, reason by reason, in
+    // swarm.rs's swarms_in_one_process_each_notice_their_own_killed_robot_at_once; a cell's
+    // seconds include the start-up and vary with the load.)
     let o = rata(&[
         "study",
         "--suite",
