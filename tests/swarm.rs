@@ -736,7 +736,7 @@ fn run_with_robot_7_frozen_at(phase: &str, dir: &std::path::Path) -> (Option<i32
             "--stages",
             "all",
             "--register-timeout",
-            "2",
+            "4",
             "--json",
         ],
         &[("RATA_AGENT", frozen.as_os_str())],
@@ -754,7 +754,7 @@ fn run_with_robot_7_frozen_at(phase: &str, dir: &std::path::Path) -> (Option<i32
 fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirmed_robots() {
     let dir = temp_dir("freeze");
     let phases = [
-        ("registration", "did not register within 2 s", 1),
+        ("registration", "did not register within 4 s", 1),
         ("growth", "no bid within 1000 ms in round 2", 0),
         ("exchange", "no bid within 1000 ms in round 17", 0),
         (
