@@ -56,7 +56,14 @@ pub fn run(a: Args) -> Result<(), Failure> {
     // --reference-seconds.
     let checked = a.method != Method::Exact && !a.no_reference && options.reference_seconds > 0.0;
     let started = Instant::now();
-    let against = checked.then(|| reference::reference(&scenario, &options, &Cancel::never()));
+    let against = checked.then(|| {
+        reference::reference_above(
+            &scenario,
+            &options,
+            &Cancel::never(),
+            Some(s.min_log_success()),
+        )
+    });
     let status = against.as_ref().map(|r| {
         ReferenceStatus::of(
             r,

@@ -37,6 +37,18 @@ pub fn reference(
     options: &Options,
     cancel: &Cancel,
 ) -> Result<Reference, SolveError> {
+    reference_above(scenario, options, cancel, None)
+}
+
+/// `reference`, with the bound's bisection started from `reached`, the min ln P of an
+/// allocation of this scenario already in hand (the method being checked), instead of
+/// running greedy for it: the bound then gets the whole budget.
+pub fn reference_above(
+    scenario: &Scenario,
+    options: &Options,
+    cancel: &Cancel,
+    reached: Option<f64>,
+) -> Result<Reference, SolveError> {
     let cancel = &cancel.within(std::time::Duration::from_secs_f64(
         options.reference_seconds,
     ));
@@ -58,7 +70,7 @@ pub fn reference(
             Err(_) => {}
         }
     }
-    let reached = greedy::reached_within(scenario, cancel);
+    let reached = reached.unwrap_or_else(|| greedy::reached_within(scenario, cancel));
     let b = bound::certify(scenario, reached, cancel);
     if cancel.interrupted() {
         return Err(SolveError::Cancelled);
