@@ -559,3 +559,48 @@ fn the_robot_binary_checks_its_flags_with_exit_2() {
         assert!(err.contains(want), "{extra:?}: {err:?} lacks {want:?}");
     }
 }
+
+#[test]
+fn a_robot_hit_by_sigbus_says_shared_memory_ran_out_and_exits_71() {
+    // A robot waiting to join a run that never comes; SIGBUS is what a write into a page of
+    // a full /dev/shm raises, and its handler is what this checks.
+    let dir = std::env::temp_dir().join(format!("rata-sigbus-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let keys = dir.join("keys");
+    std::fs::write(&keys, format!("{}\n{}\n", "ab".repeat(32), "cd".repeat(32))).unwrap();
+    let robot = std::process::Command::new(rata_tests::bin("rata-agent"))
+        .args(["--run", "5b05", "--robot", "3", "--species", "0"])
+        .args(["--mean", "1", "--variance", "1", "--join-timeout", "60"])
+        .arg("--key-file")
+        .arg(&keys)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    rata_tests::kill(robot.id(), "-BUS");
+    let out = robot.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(71));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        "rata-agent 3: shared memory ran out (/dev/shm is full): exiting\n"
+    );
+    // How its auctioneer reports such an exit.
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(
+        rata_core::transport::runtime::exit_reason(std::process::ExitStatus::from_raw(71 << 8)),
+        "robot ran out of shared memory (/dev/shm is full)"
+    );
+    // What the robot made for the run it waited for goes with `rata clean`.
+    assert!(rata(&["clean"]).status.success());
+    let left = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .contains("_0000000000005b05_")
+        })
+        .count();
+    assert_eq!(left, 0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
