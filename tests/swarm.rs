@@ -962,3 +962,34 @@ fn a_dev_shm_too_small_for_the_swarm_is_refused_before_any_robot_starts() {
     );
     assert!(err.contains("files 0"), "nothing left: {err}");
 }
+
+#[test]
+fn an_auctioneer_hit_by_sigbus_says_so_and_takes_its_runs_files_with_it() {
+    let run = run_id("sigbus-auctioneer");
+    let mut w = spawn_rata(&[
+        "run",
+        "--run-id",
+        &run,
+        "--stages",
+        "all",
+        "--bid-delay-ms",
+        "30",
+        "--no-optimum",
+        "--json",
+    ]);
+    w.wait_for("auction started", RUN_LIMIT);
+    kill(w.child.id(), "-BUS");
+    let (status, _) = w.finish(RUN_LIMIT);
+    assert_eq!(status.code(), Some(71));
+    let said = w.stderr.join("\n");
+    assert!(
+        said.contains("error: rata (its robots end with it; `rata clean` removes what is left): shared memory ran out (/dev/shm is full): exiting"),
+        "{said}"
+    );
+    // Its robots end with it (PR_SET_PDEATHSIG); its files went in the handler.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !robots_of(&run).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert_nothing_left(&run);
+}

@@ -439,6 +439,7 @@ fn run_processes(
     // this one's included (its lock comes first), are never touched.
     ipc::cleanup_stale();
     let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
+    let hosted = ipc::host_run(config.run);
     // iceoryx2 can hang on a segment a robot killed mid-creation left half-made: while the
     // auctioneer does not step, such segments are removed (see `ipc::Unsticker`).
     let unsticker = ipc::Unsticker::start(config.run);
@@ -481,6 +482,7 @@ fn run_processes(
         },
     );
     drop(unsticker);
+    drop(hosted);
     drop(lock);
     failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
 }

@@ -96,6 +96,15 @@ fn root_dir() -> Result<PathBuf, TransportError> {
     Ok(dir)
 }
 
+/// Registers `run` as hosted by this process: should it die of SIGBUS, its files go with it
+/// (see `last_words`).
+pub fn host_run(run: u64) -> Option<super::last_words::Hosted> {
+    let runs = runtime::user_root().ok()?.join("runs");
+    root_dir()
+        .ok()
+        .map(|root| super::last_words::host(run, &root, &runs))
+}
+
 /// The configuration every process of run `run` uses.
 pub fn config(run: u64) -> Result<Config, TransportError> {
     let mut c = Config::default();

@@ -4,6 +4,7 @@
 pub mod channels;
 pub mod dying;
 pub mod ipc;
+pub mod last_words;
 pub mod runtime;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;

@@ -345,7 +345,8 @@ pub const EXIT_SHM_EXHAUSTED: i32 = 71;
 static SIGBUS_MESSAGE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
 
 extern "C" fn on_sigbus(_: libc::c_int) {
-    // Async-signal-safe only: write(2) and _exit(2).
+    // Async-signal-safe only: the hosted runs' files (system calls), write(2), _exit(2).
+    super::last_words::remove_hosted_runs_files();
     if let Some(m) = SIGBUS_MESSAGE.get() {
         // SAFETY: writing a buffer that lives for the whole process.
         unsafe {
