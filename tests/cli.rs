@@ -209,12 +209,15 @@ fn ctrl_c_while_the_references_are_computed_stops_at_once() {
 fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
     // 100 robots: exact (thresholds) within the budget; greedy is at 0.98 of it.
     let sc = scenario_path("swarm-100x5x3.toml");
+    // A budget the references meet whatever the load, so the values below are exact.
     let v = rata_json(&[
         "solve",
         "--scenario",
         sc.to_str().unwrap(),
         "--method",
         "greedy",
+        "--reference-seconds",
+        "300",
         "--json",
     ]);
     let optimum = v["optimum"]["min_log_success"].as_f64().unwrap();
@@ -228,12 +231,15 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
 
     // 500 robots: beyond the budget, so the certified bound, and greedy's ratio to it.
     let sc = scenario_path("swarm-500x5x3.toml");
+    // A budget the references meet whatever the load, so the values below are exact.
     let v = rata_json(&[
         "solve",
         "--scenario",
         sc.to_str().unwrap(),
         "--method",
         "greedy",
+        "--reference-seconds",
+        "300",
         "--json",
     ]);
     assert!(v["optimum"].is_null());
@@ -250,7 +256,13 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
     );
 
     // exact itself refuses there, and says what it can certify.
-    let out = rata(&["solve", "--scenario", sc.to_str().unwrap()]);
+    let out = rata(&[
+        "solve",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--reference-seconds",
+        "300",
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -531,6 +531,9 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
         scenario_path("swarm-500x5x3.toml").to_str().unwrap(),
         "--run-id",
         &run,
+        // A budget the bound meets whatever the load, so its ratio below is exact.
+        "--reference-seconds",
+        "300",
         "--json",
     ]);
     // The desktop default: soft 1024, the hard limit higher (rata raises its soft limit).
