@@ -791,14 +791,12 @@ fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirm
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn an_auctioneer_stopped_past_the_bid_timeout_and_continued_loses_no_robot() {
-    let plain = rata_json(&["run", "--stages", "all", "--no-optimum", "--json"]);
-    let run = run_id("stopped-auctioneer");
+/// The default swarm, one local search, every bid 30 ms late, its auction under way.
+fn slow_run_started(run: &str) -> rata_tests::Watched {
     let mut w = spawn_rata(&[
         "run",
         "--run-id",
-        &run,
+        run,
         "--stages",
         "all",
         "--bid-delay-ms",
@@ -807,6 +805,14 @@ fn an_auctioneer_stopped_past_the_bid_timeout_and_continued_loses_no_robot() {
         "--json",
     ]);
     w.wait_for("auction started", RUN_LIMIT);
+    w
+}
+
+#[test]
+fn an_auctioneer_stopped_past_the_bid_timeout_and_continued_loses_no_robot() {
+    let plain = rata_json(&["run", "--stages", "all", "--no-optimum", "--json"]);
+    let run = run_id("stopped-auctioneer");
+    let mut w = slow_run_started(&run);
     kill(w.child.id(), "-STOP");
     std::thread::sleep(Duration::from_millis(2500));
     kill(w.child.id(), "-CONT");
@@ -969,18 +975,7 @@ fn a_dev_shm_too_small_for_the_swarm_is_refused_before_any_robot_starts() {
 #[test]
 fn an_auctioneer_hit_by_sigbus_says_so_and_takes_its_runs_files_with_it() {
     let run = run_id("sigbus-auctioneer");
-    let mut w = spawn_rata(&[
-        "run",
-        "--run-id",
-        &run,
-        "--stages",
-        "all",
-        "--bid-delay-ms",
-        "30",
-        "--no-optimum",
-        "--json",
-    ]);
-    w.wait_for("auction started", RUN_LIMIT);
+    let mut w = slow_run_started(&run);
     kill(w.child.id(), "-BUS");
     let (status, _) = w.finish(RUN_LIMIT);
     assert_eq!(status.code(), Some(71));
