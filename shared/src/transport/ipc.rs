@@ -898,6 +898,7 @@ fn remove_files_of(run: u64) -> usize {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
+        let before = removed;
         for e in entries.flatten() {
             if run_of(&e.file_name().to_string_lossy(), &prefix) == Some(run)
                 && e.path().is_file()
@@ -906,9 +907,12 @@ fn remove_files_of(run: u64) -> usize {
                 removed += 1;
             }
         }
-        // A node's directory goes with its last file (iceoryx2 leaves it when a node's
-        // creation fails part-way, as when /dev/shm is full). Fails while it holds any.
-        if dir.parent().and_then(|p| p.file_name()) == Some("nodes".as_ref()) {
+        // A node's directory goes with its last file of this run (iceoryx2 leaves it when a
+        // node's creation fails part-way, as when /dev/shm is full); never an empty one
+        // that held none: another run's node may have made it an instant ago and not yet
+        // written its first file.
+        let nodes = dir.parent().and_then(|p| p.file_name()) == Some("nodes".as_ref());
+        if nodes && removed > before {
             let _ = std::fs::remove_dir(&dir);
         }
     }

@@ -103,7 +103,7 @@ pub fn remove_hosted_runs_files() {
             // SAFETY: a NUL-terminated path that lives for the whole process.
             let fd = unsafe { libc::open(dir.as_ptr(), libc::O_RDONLY | libc::O_DIRECTORY) };
             if fd >= 0 {
-                unlink_in(fd, names, k == NODES);
+                let _ = unlink_in(fd, names, k == NODES);
                 // SAFETY: closing the descriptor just opened.
                 unsafe { libc::close(fd) };
             }
@@ -112,14 +112,16 @@ pub fn remove_hosted_runs_files() {
 }
 
 /// Unlinks the files of `dir` whose names start with `prefix`; with `nodes`, also looks
-/// one level into its subdirectories and removes those left empty.
-fn unlink_in(dir: libc::c_int, prefix: &[u8], nodes: bool) {
+/// one level into its subdirectories and removes those it emptied (never one that held
+/// none of the run's: another run's node may be making it). Returns how many it unlinked.
+fn unlink_in(dir: libc::c_int, prefix: &[u8], nodes: bool) -> usize {
+    let mut unlinked = 0;
     let mut buf = [0u8; 4096];
     loop {
         // SAFETY: getdents64 fills at most `buf.len()` bytes of `buf`.
         let n = unsafe { libc::syscall(libc::SYS_getdents64, dir, buf.as_mut_ptr(), buf.len()) };
         if n <= 0 {
-            return;
+            return unlinked;
         }
         let mut at = 0usize;
         while at < n as usize {
@@ -131,15 +133,19 @@ fn unlink_in(dir: libc::c_int, prefix: &[u8], nodes: bool) {
             let name_ptr = name.as_ptr() as *const libc::c_char;
             if name[..end].starts_with(prefix) {
                 // SAFETY: a NUL-terminated name inside `buf`, relative to `dir`.
-                unsafe { libc::unlinkat(dir, name_ptr, 0) };
+                if unsafe { libc::unlinkat(dir, name_ptr, 0) } == 0 {
+                    unlinked += 1;
+                }
             } else if nodes && kind == libc::DT_DIR && name[0] != b'.' {
                 // SAFETY: as above; the subdirectory is closed before the next entry.
                 unsafe {
                     let sub = libc::openat(dir, name_ptr, libc::O_RDONLY | libc::O_DIRECTORY);
                     if sub >= 0 {
-                        unlink_in(sub, prefix, false);
+                        let emptied = unlink_in(sub, prefix, false);
                         libc::close(sub);
-                        libc::unlinkat(dir, name_ptr, libc::AT_REMOVEDIR);
+                        if emptied > 0 {
+                            libc::unlinkat(dir, name_ptr, libc::AT_REMOVEDIR);
+                        }
                     }
                 }
             }
@@ -166,6 +172,8 @@ mod tests {
         let run = 0x1a57_0000_0000_0000 | u64::from(std::process::id());
         let root = std::env::temp_dir().join(format!("rata-last-words-{}", std::process::id()));
         std::fs::create_dir_all(root.join("nodes/123")).unwrap();
+        // Another run's node, made an instant ago: no file yet.
+        std::fs::create_dir_all(root.join("nodes/456")).unwrap();
         std::fs::create_dir_all(root.join("services")).unwrap();
         std::fs::create_dir_all(root.join("runs")).unwrap();
         let mine = super::super::ipc::run_prefix(run);
@@ -193,7 +201,11 @@ mod tests {
         }
         assert!(
             !root.join("nodes/123").exists(),
-            "the empty node directory goes"
+            "the emptied node directory goes"
+        );
+        assert!(
+            root.join("nodes/456").exists(),
+            "another run's new node stays"
         );
         assert!(std::path::Path::new(&other).exists());
         std::fs::remove_file(other).unwrap();
