@@ -549,8 +549,8 @@ fn spawn_and_drive(
             a.robot_lost(Instant::now(), id, "robot's session ended");
         }
         // A robot process that exited before the end is lost: no need to wait for its bid
-        // timeout. (One waitpid on the swarm's group per step: see `children`.) A clean exit follows an
-        // acknowledgement that may still be in flight.
+        // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
+        // clean exit follows an acknowledgement that may still be in flight.
         for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
             a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
         }
