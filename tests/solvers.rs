@@ -206,13 +206,13 @@ fn thresholds_equal_the_dynamic_program_on_medium_instances() {
     }
     assert_eq!(cases, 400);
     // Deterministic: the bound's tightness on these (small counts leave an integrality gap
-    // the prices can't close; at swarm scale it closes, see the README).
+    // the prices can't always close; docs/design/references.md).
     assert_eq!(
         (within[1] + within[2], within[2]),
-        (250, 238),
+        (399, 396),
         "worst {worst}"
     );
-    assert!((worst - 0.5065).abs() < 1e-4, "{worst}");
+    assert!((worst - 0.98478).abs() < 1e-5, "{worst}");
     // Both routes even break the ties alike on all of these.
     assert_eq!(ties_broken_differently, 0);
 }
@@ -350,4 +350,109 @@ fn restarts_close_most_of_greedys_gap_on_hard_families() {
         }
         assert_eq!((one, restarts), counts, "{family}");
     }
+}
+
+/// The bound and what it certifies, from greedy-restarts' allocation: never below any
+/// allocation a method finds, and its own allocation fits the counts and reaches what the
+/// bound says.
+fn certify_at_scale(sc: &Scenario) -> (f64, f64) {
+    let never = solvers::Cancel::never();
+    let restarts = solvers::solve(sc, Method::GreedyRestarts, &Options::default()).unwrap();
+    let (b, own) = bound::certify_and_allocate(sc, restarts.min_log_success(), &never);
+    let mut found = vec![restarts.min_log_success()];
+    for method in [Method::Greedy, Method::GreedyGrowth, Method::Random] {
+        found.push(
+            solvers::solve(sc, method, &Options::default())
+                .unwrap()
+                .min_log_success(),
+        );
+    }
+    if let Some(own) = &own {
+        own.assignment.check(sc).unwrap();
+        assert_eq!(own.min_log_success(), b.reached);
+        found.push(own.min_log_success());
+    }
+    for f in found {
+        assert!(
+            b.min_log_success >= f,
+            "bound {} below {f}",
+            b.min_log_success
+        );
+    }
+    (b.min_log_success, b.reached)
+}
+
+#[test]
+fn the_bound_certifies_swarms_to_a_tenth_of_a_percent() {
+    use rata_core::study::generate::{Family, instance};
+    // Where exact runs (100 robots of 4 species, both models): the optimum, within 0.01%.
+    for k in 0..4 {
+        let sc = instance(Family::Swarm, 1, k, 100);
+        let optimum = solvers::solve(&sc, Method::Exact, &Options::default())
+            .unwrap()
+            .min_log_success();
+        let (b, reached) = certify_at_scale(&sc);
+        assert!(
+            b >= optimum && reached <= optimum,
+            "{reached} <= {optimum} <= {b}"
+        );
+        assert!(
+            b - optimum < 1e-4,
+            "instance {k}: bound {b}, optimum {optimum}"
+        );
+    }
+    // Beyond it: the certificate (the bound's allocation over the bound) at 500 robots of 4
+    // species and 1002 contested ones, both models.
+    let sc = rata_core::scenario::load(&rata_tests::scenario_path("swarm-500x5x3.toml"))
+        .unwrap()
+        .scenario;
+    let mut scale = vec![sc, instance(Family::Swarm, 1, 1, 500)];
+    scale.extend((0..2).map(|k| instance(Family::Contested, 1, k, 1002)));
+    for sc in &scale {
+        let (b, reached) = certify_at_scale(sc);
+        assert!(
+            b - reached <= bound::CERTIFIED_GAP,
+            "{}: {reached} .. {b}",
+            sc.name
+        );
+    }
+}
+
+#[test]
+fn the_bound_stops_at_its_deadline_on_a_huge_scenario() {
+    // 64 species, traits and tasks: one bisection step prices 64 tasks over 64 species,
+    // minutes of branch and bound if the searches did not look at the deadline.
+    let mut rng = StdRng::seed_from_u64(64);
+    let mut sc = Scenario {
+        name: "huge".into(),
+        traits: (0..64).map(|u| format!("u{u}")).collect(),
+        variance_model: VarianceModel::Independent,
+        species: Vec::new(),
+        tasks: Vec::new(),
+    };
+    sc.species = (0..64)
+        .map(|s| Species {
+            name: format!("s{s}"),
+            count: 3,
+            mean: (0..64).map(|_| rng.random_range(0.0..2.0)).collect(),
+            variance: (0..64).map(|_| rng.random_range(0.0..1.0)).collect(),
+        })
+        .collect();
+    sc.tasks = (0..64)
+        .map(|m| Task {
+            name: format!("t{m}"),
+            requirement: (0..64).map(|_| Some(rng.random_range(0.0..4.0))).collect(),
+        })
+        .collect();
+    let flag = std::sync::atomic::AtomicBool::new(false);
+    let cancel = solvers::Cancel::on(&flag).within(std::time::Duration::from_secs(1));
+    let start = std::time::Instant::now();
+    let b = bound::certify(&sc, f64::NEG_INFINITY, &cancel);
+    // A generous margin over the second: a branch-and-bound search checks every 256 boxes.
+    assert!(
+        start.elapsed().as_secs_f64() < 10.0,
+        "{:?}",
+        start.elapsed()
+    );
+    assert!(cancel.timed_out() && !cancel.interrupted(), "{b:?}");
 }

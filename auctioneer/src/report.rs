@@ -46,9 +46,11 @@ pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
             ratio.map_or(String::new(), |x| format!("; ratio {x:.4}"))
         ),
         Reference::Bound(b) => format!(
-            "bound       {} on the optimum (certified, {}; exact is beyond the budget){}",
+            "bound       {} on the optimum (certified, {}; exact is beyond the budget; \
+             an allocation reaches {}){}",
             prob(b.min_log_success.exp()),
             Bound::METHOD,
+            prob(b.reached.exp()),
             ratio.map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
         ),
     }

@@ -316,9 +316,11 @@ fn print_references(config: &SwarmConfig, r: &SwarmReport) {
         ),
         None => match &r.bound {
             Some(b) => println!(
-                "bound        {} on the optimum (certified, {}; exact is beyond the budget){}",
+                "bound        {} on the optimum (certified, {}; exact is beyond the budget; \
+                 an allocation reaches {}){}",
                 report::prob(b.min_success),
                 b.method,
+                report::prob(b.reached_min_success),
                 r.ratio_to_bound
                     .map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
             ),

@@ -121,10 +121,18 @@ fn beyond_reach(
     let b = bound::certify(scenario, reached, &cancel);
     format!(
         "exact: {e}\ncertified bound: the optimum's min success is at most {} (ln {}), by {}; \
-         greedy reaches {} (--method greedy)",
+         greedy reaches {} (--method greedy){}",
         report::prob(b.min_log_success.exp()),
         report::log(b.min_log_success),
         Bound::METHOD,
         report::prob(reached.exp()),
+        if b.reached > reached {
+            format!(
+                ", an allocation from the bound's coalitions {}",
+                report::prob(b.reached.exp())
+            )
+        } else {
+            String::new()
+        },
     )
 }

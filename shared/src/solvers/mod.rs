@@ -7,6 +7,7 @@ pub mod dp;
 pub mod exact;
 pub mod greedy;
 pub mod lattice;
+pub mod polish;
 pub mod reference;
 pub mod relaxed;
 pub mod threshold;

@@ -27,11 +27,20 @@ impl Reference {
     }
 }
 
-/// The optimum if `exact` fits the budget, else the bound, bisected up from the centralized
-/// greedy's value, all within `options.reference_seconds` (which must be more than 0). Exact
-/// is tried only if its estimate takes at most half of that time, and is stopped at 60% of
-/// it should it overrun; the bound is bisected until the deadline. `OutOfTime` if not one
-/// step of the bound was done in time; `Cancelled` if `cancel`'s flag is set.
+/// Exact estimated to take at most this long runs first; beyond it the bound runs first,
+/// and exact only if the bound's certificate is not already tight.
+const CHEAP_EXACT_SECONDS: f64 = 1.0;
+
+/// The optimum, or a certified bound on it, within `options.reference_seconds` (which must
+/// be more than 0):
+/// - exact first where its estimate is at most `CHEAP_EXACT_SECONDS` and half the budget,
+///   stopped at 60% of the budget should it overrun;
+/// - otherwise the bound first (bisected up from the centralized greedy's value), and then
+///   exact only if the bound is not within `bound::CERTIFIED_GAP` of an allocation it has
+///   in hand and exact's estimate takes at most half of what is left.
+///
+/// `OutOfTime` if not one step of the bound was done in time; `Cancelled` if `cancel`'s
+/// flag is set.
 pub fn reference(
     scenario: &Scenario,
     options: &Options,
@@ -53,31 +62,57 @@ pub fn reference_above(
         options.reference_seconds,
     ));
     let budget = cancel.left();
-    let exact_fits = cancel.left().is_none_or(|left| {
-        super::cost::estimate(scenario, Method::Exact, options).seconds <= 0.5 * left.as_secs_f64()
-    });
-    if exact_fits {
-        // Exact may overrun its estimate: it gets 60% of the time, the bound the rest.
-        let exact_cancel = match budget {
-            Some(left) => cancel.within(left.mul_f64(0.6)),
-            None => *cancel,
-        };
-        match super::solve_with(scenario, Method::Exact, options, &exact_cancel) {
-            Ok(s) => return Ok(Reference::Optimum(s)),
-            Err(SolveError::Cancelled) if cancel.interrupted() => {
-                return Err(SolveError::Cancelled);
-            }
-            Err(_) => {}
-        }
+    let exact_seconds = super::cost::estimate(scenario, Method::Exact, options).seconds;
+    let fits_half = |c: &Cancel| {
+        c.left()
+            .is_none_or(|l| exact_seconds <= 0.5 * l.as_secs_f64())
+    };
+    if exact_seconds <= CHEAP_EXACT_SECONDS
+        && fits_half(cancel)
+        && let Some(r) = exact_within(scenario, options, cancel, 0.6)?
+    {
+        return Ok(r);
     }
     let reached = reached.unwrap_or_else(|| greedy::reached_within(scenario, cancel));
-    let b = bound::certify(scenario, reached, cancel);
+    // Where exact may follow, the bound leaves it the time exact is estimated to need.
+    let exact_may_follow = exact_seconds > CHEAP_EXACT_SECONDS && fits_half(cancel);
+    let bound_cancel = match cancel.left() {
+        Some(left) if exact_may_follow => cancel.within(left.mul_f64(0.5)),
+        _ => *cancel,
+    };
+    let b = bound::certify(scenario, reached, &bound_cancel);
     if cancel.interrupted() {
         return Err(SolveError::Cancelled);
+    }
+    let tight = b.min_log_success - b.reached <= bound::CERTIFIED_GAP;
+    if !tight
+        && exact_may_follow
+        && fits_half(cancel)
+        && let Some(r) = exact_within(scenario, options, cancel, 0.9)?
+    {
+        return Ok(r);
     }
     if b.steps == 0 && cancel.timed_out() {
         let seconds = budget.map_or(0.0, |b| (b.as_secs_f64() * 10.0).round() / 10.0);
         return Err(SolveError::OutOfTime { seconds });
     }
     Ok(Reference::Bound(b))
+}
+
+/// Exact within `share` of the time left: the optimum, or None if it did not finish.
+fn exact_within(
+    scenario: &Scenario,
+    options: &Options,
+    cancel: &Cancel,
+    share: f64,
+) -> Result<Option<Reference>, SolveError> {
+    let exact_cancel = match cancel.left() {
+        Some(left) => cancel.within(left.mul_f64(share)),
+        None => *cancel,
+    };
+    match super::solve_with(scenario, Method::Exact, options, &exact_cancel) {
+        Ok(s) => Ok(Some(Reference::Optimum(s))),
+        Err(SolveError::Cancelled) if cancel.interrupted() => Err(SolveError::Cancelled),
+        Err(_) => Ok(None),
+    }
 }

@@ -48,6 +48,10 @@ pub struct BoundReport {
     pub min_success: f64,
     pub min_log_success: f64,
     pub method: String,
+    /// Min success of the best allocation the bound was computed beside (the one checked,
+    /// greedy's, or one built from the bound's own coalitions): the optimum lies between it
+    /// and `min_success`.
+    pub reached_min_success: f64,
 }
 
 impl BoundReport {
@@ -56,6 +60,7 @@ impl BoundReport {
             min_success: b.min_log_success.exp(),
             min_log_success: b.min_log_success,
             method: Bound::METHOD.into(),
+            reached_min_success: b.reached.exp(),
         }
     }
 }

@@ -1,0 +1,339 @@
+//! One task's coalitions at a threshold: the cheapest one at given species prices, by
+//! best-first branch and bound over boxes of robot-count vectors.
+
+use super::log_phi_bounds;
+use crate::model::{Scenario, VarianceModel};
+use crate::normal::log_phi;
+use crate::solvers::Cancel;
+use crate::success::variance_weight;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Boxes one search may open before it answers with the lower bound it has. Searches at
+/// 2000 robots of 4 species close in a few thousand (measured).
+pub(super) const NODES_PER_SEARCH: usize = 200_000;
+
+/// The cheapest coalition at some prices, as far as the search got.
+#[derive(Debug, Clone)]
+pub(super) struct Priced {
+    /// A lower bound on min w.x over the coalitions x <= N with ln P_m(x) >= t.
+    pub lower: f64,
+    /// A coalition reaching t at cost `lower`: the minimum, if the search closed.
+    pub point: Option<Vec<u32>>,
+}
+
+/// One task's coalitions: ln P_m in floating point, and bounds on it over boxes of
+/// robot-count vectors.
+pub(super) struct Coalitions {
+    model: VarianceModel,
+    /// The required traits: requirement, and each species' mean and variance in it.
+    traits: Vec<(f64, Vec<f64>, Vec<f64>)>,
+}
+
+impl Coalitions {
+    pub fn new(scenario: &Scenario, task: usize) -> Self {
+        let traits = scenario.tasks[task]
+            .requirement
+            .iter()
+            .enumerate()
+            .filter_map(|(u, req)| {
+                let of = |f: fn(&crate::model::Species) -> &Vec<f64>| {
+                    scenario.species.iter().map(|sp| f(sp)[u]).collect()
+                };
+                req.map(|r| (r, of(|sp| &sp.mean), of(|sp| &sp.variance)))
+            })
+            .collect();
+        Coalitions {
+            model: scenario.variance_model,
+            traits,
+        }
+    }
+
+    /// A lower bound on ln P_m(x) (within 7e-5 a trait), or some value below `floor` once
+    /// that is certain: each trait's term is at most 0, so the running sum only falls, and a
+    /// trait whose z is under `z_floor` (where ln Phi = floor) alone puts it below.
+    fn log_success(&self, x: &[u32], floor: f64, z_floor: f64) -> f64 {
+        let mut total = 0.0;
+        for (req, mean, var) in &self.traits {
+            let m: f64 = mean.iter().zip(x).map(|(mu, &n)| mu * f64::from(n)).sum();
+            let v: f64 = var
+                .iter()
+                .zip(x)
+                .map(|(v, &n)| v * weight(self.model, n))
+                .sum();
+            total += trait_bound(m, v, *req, z_floor, log_phi_bounds::below);
+            if total < floor {
+                return total;
+            }
+        }
+        total
+    }
+
+    /// An upper bound on ln P_m over every coalition lo <= x <= hi, trait by trait: the
+    /// largest mean, over the smallest spread when that mean covers the requirement and the
+    /// largest spread when it falls short (ln Phi rises with z). Like `log_success`, it may
+    /// stop early with any value below `floor`.
+    pub fn upper(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
+        let mut total = 0.0;
+        for (req, mean, var) in &self.traits {
+            let (mut m, mut var_lo, mut var_hi) = (0.0, 0.0, 0.0);
+            for s in 0..mean.len() {
+                m += mean[s] * f64::from(if mean[s] > 0.0 { hi[s] } else { lo[s] });
+                var_lo += var[s] * weight(self.model, lo[s]);
+                var_hi += var[s] * weight(self.model, hi[s]);
+            }
+            // Rounding slack: the exact sums (`fixed`) may differ from these in the last bits.
+            m += 1e-12 * (1.0 + m.abs());
+            let v = if m >= *req { var_lo } else { var_hi };
+            total += trait_bound(m, v, *req, z_floor, log_phi_bounds::above);
+            if total < floor {
+                return total;
+            }
+        }
+        total
+    }
+
+    /// The cheapest coalition with ln P_m >= t at prices `w`, to within `PRICING_SLACK` of
+    /// w.N: a lower bound on min w.x over the coalitions that reach t, and the cheapest
+    /// coalition found that reaches t (with a looser bound, or none, if `NODES_PER_SEARCH`
+    /// boxes or `cancel` stopped it first). `None` if no coalition reaches t.
+    ///
+    /// Every coalition that reaches t is, at every step, in an open box, or costs at least
+    /// `bar` (the cheapest found less the slack), so min(cheapest open box, bar) is a lower
+    /// bound throughout.
+    pub fn min_cost(&self, w: &[f64], t: f64, counts: &[u32], cancel: &Cancel) -> Option<Priced> {
+        let floor = t - 1e-9 * (1.0 + t.abs());
+        let z_floor = z_where(floor);
+        let near = PRICING_SLACK * cost(w, counts);
+        let reaches = |x: &[u32]| self.log_success(x, t, z_floor) >= t;
+        let mut open = BinaryHeap::new();
+        let root = Node::new(vec![0; counts.len()], counts.to_vec(), w);
+        if self.upper(&root.lo, &root.hi, floor, z_floor) < floor {
+            return None;
+        }
+        open.push(root);
+        let mut best: Option<(f64, Vec<u32>)> = None;
+        let bar =
+            |best: &Option<(f64, Vec<u32>)>| best.as_ref().map_or(f64::INFINITY, |b| b.0 - near);
+        let answer = |lower: f64, best: Option<(f64, Vec<u32>)>| Priced {
+            lower: lower.min(bar(&best)),
+            point: best.map(|b| b.1),
+        };
+        for i in 0..NODES_PER_SEARCH {
+            // Past the deadline: what is open still bounds the minimum.
+            if i % 256 == 255 && cancel.is_set() {
+                break;
+            }
+            let Some(mut node) = open.pop() else {
+                // Every box discarded: by `upper` alone (none reaches t), or by cost.
+                return best.is_some().then(|| answer(f64::INFINITY, best));
+            };
+            if node.cost >= bar(&best) {
+                return Some(answer(node.cost, best));
+            }
+            for x in node.candidates(w, &reaches) {
+                let c = cost(w, &x);
+                if best.as_ref().is_none_or(|(b, _)| c < *b) {
+                    best = Some((c, x));
+                }
+            }
+            if node.cost >= bar(&best) {
+                return Some(answer(node.cost, best));
+            }
+            node.clip(w, bar(&best));
+            if node.width == 0 {
+                continue;
+            }
+            for (lo, hi) in node.split(w) {
+                let mut child = Node::new(lo, hi, w);
+                child.clip(w, bar(&best));
+                if child.cost < bar(&best)
+                    && self.upper(&child.lo, &child.hi, floor, z_floor) >= floor
+                {
+                    open.push(child);
+                }
+            }
+        }
+        // With nothing open, every box was discarded: by `upper` alone (then nothing reaches
+        // t, and an infinite lower bound says so), or by cost (then `best` settles it).
+        let lower = open.peek().map_or(f64::INFINITY, |n| n.cost);
+        Some(answer(lower, best))
+    }
+}
+
+/// How far above the cheapest a coalition may cost for a search to stop, as a share of
+/// w.N: a coalition priced this close serves the program as well, and the lower bound that
+/// comes with it keeps the proof exact.
+const PRICING_SLACK: f64 = 1e-5;
+
+fn cost(w: &[f64], x: &[u32]) -> f64 {
+    x.iter().zip(w).map(|(&n, &p)| p * f64::from(n)).sum()
+}
+
+/// One trait's term in ln P by `bound` (above or below ln Phi), -inf if z is under
+/// `z_floor`.
+#[inline]
+fn trait_bound(mean: f64, var: f64, req: f64, z_floor: f64, bound: fn(f64) -> f64) -> f64 {
+    if var > 0.0 {
+        let z = (mean - req) / var.sqrt();
+        if z < z_floor {
+            f64::NEG_INFINITY
+        } else {
+            bound(z)
+        }
+    } else if mean >= req {
+        0.0
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// The z below which ln Phi(z) < floor (a little under, so that no z at or above it is
+/// refused): by bisection, ln Phi rising with z.
+fn z_where(floor: f64) -> f64 {
+    if floor >= 0.0 {
+        return f64::INFINITY;
+    }
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    if log_phi(lo) >= floor {
+        return f64::NEG_INFINITY;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if log_phi(mid) >= floor {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo - 1e-9 * (1.0 + lo.abs())
+}
+
+fn weight(model: VarianceModel, x: u32) -> f64 {
+    variance_weight(model, x) as f64
+}
+
+/// A box of coalitions, ordered cheapest corner first, then smallest (deepest) first.
+struct Node {
+    cost: f64,
+    width: u64,
+    lo: Vec<u32>,
+    hi: Vec<u32>,
+}
+
+impl Node {
+    fn new(lo: Vec<u32>, hi: Vec<u32>, w: &[f64]) -> Self {
+        Node {
+            cost: cost(w, &lo),
+            width: lo.iter().zip(&hi).map(|(a, b)| u64::from(b - a)).sum(),
+            lo,
+            hi,
+        }
+    }
+
+    /// Coalitions in the box worth trying: the low corner, the low corner with the species
+    /// that cost nothing at their most (as cheap), and the first point on the diagonal from
+    /// the low to the high corner that reaches t (by bisection), if the high corner does.
+    fn candidates(&self, w: &[f64], reaches: &impl Fn(&[u32]) -> bool) -> Vec<Vec<u32>> {
+        let free = self.free_corner(w);
+        let mut found: Vec<Vec<u32>> = [&self.lo, &free]
+            .into_iter()
+            .filter(|x| reaches(x))
+            .cloned()
+            .collect();
+        if found.is_empty() && self.width > 0 && reaches(&self.hi) {
+            let at = |k: u32, of: u32| -> Vec<u32> {
+                let span = |s: usize| u64::from(self.hi[s] - self.lo[s]);
+                (0..self.lo.len())
+                    .map(|s| self.lo[s] + (span(s) * u64::from(k)).div_ceil(u64::from(of)) as u32)
+                    .collect()
+            };
+            let (mut lo, mut hi) = (0u32, 64u32);
+            while hi - lo > 1 {
+                let mid = (lo + hi) / 2;
+                if reaches(&at(mid, 64)) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            found.push(at(hi, 64));
+        }
+        found
+    }
+
+    /// Narrows the box to the coalitions in it that cost less than `bar`: a priced species
+    /// can add at most (bar - w.lo) / w_s robots to the low corner.
+    fn clip(&mut self, w: &[f64], bar: f64) {
+        if !bar.is_finite() {
+            return;
+        }
+        let room = bar - self.cost;
+        for (s, &p) in w.iter().enumerate() {
+            if p > 0.0 {
+                // Rounded up a little: a box a robot too wide is still a valid box.
+                let most = (room / p * (1.0 + 1e-9) + 1e-9).floor();
+                if most < f64::from(self.hi[s] - self.lo[s]) {
+                    self.hi[s] = self.lo[s] + most.max(0.0) as u32;
+                }
+            }
+        }
+        self.width = self
+            .lo
+            .iter()
+            .zip(&self.hi)
+            .map(|(a, b)| u64::from(b - a))
+            .sum();
+    }
+
+    /// The low corner with every species of price 0 at its most.
+    fn free_corner(&self, w: &[f64]) -> Vec<u32> {
+        let mut x = self.lo.clone();
+        for (s, &p) in w.iter().enumerate() {
+            if p == 0.0 {
+                x[s] = self.hi[s];
+            }
+        }
+        x
+    }
+
+    /// Halve the box along the species whose range costs most, a cheap species' range
+    /// counting as a quarter of an average one's: left whole, a species that costs nothing
+    /// would keep every box's bound as loose as its whole range makes it.
+    fn split(&self, w: &[f64]) -> [(Vec<u32>, Vec<u32>); 2] {
+        let floor = 0.25 * w.iter().sum::<f64>() / w.len() as f64;
+        let span = |s: usize| f64::from(self.hi[s] - self.lo[s]);
+        let key = |s: usize| ((w[s] + floor) * span(s), span(s));
+        let s = (0..self.lo.len())
+            .filter(|&s| self.hi[s] > self.lo[s])
+            .max_by(|&a, &b| key(a).partial_cmp(&key(b)).unwrap_or(Ordering::Equal))
+            .expect("a box of width > 0 has a free species");
+        let mid = self.lo[s] + (self.hi[s] - self.lo[s]) / 2;
+        let (mut low_hi, mut high_lo) = (self.hi.clone(), self.lo.clone());
+        low_hi[s] = mid;
+        high_lo[s] = mid + 1;
+        [(self.lo.clone(), low_hi), (high_lo, self.hi.clone())]
+    }
+}
+
+impl PartialEq for Node {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Node {}
+impl PartialOrd for Node {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Node {
+    // BinaryHeap pops the greatest: the greatest here is the cheapest, then the narrowest.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .cost
+            .total_cmp(&self.cost)
+            .then(other.width.cmp(&self.width))
+            .then_with(|| other.lo.cmp(&self.lo))
+    }
+}

@@ -1,0 +1,190 @@
+//! A certified upper bound on the max-min optimum where the exact methods can't reach: prices
+//! on species (Lagrangian duality on the robot counts).
+//!
+//! For a threshold t let F_m(t) be the coalitions x <= N with ln P_m(x) >= t. If t were
+//! reachable, some x_1..x_M with x_m in F_m(t) would have sum_m x_m <= N, so for every price
+//! vector w >= 0, sum_m w.x_m <= w.N. Hence one w with sum_m min_{x in F_m(t)} w.x > w.N proves
+//! that no allocation reaches t: the optimum's min ln P is below t.
+//!
+//! Each min_{x in F_m(t)} w.x is bounded from below by best-first branch and bound over boxes
+//! of robot-count vectors (`coalitions`): a box is discarded only if an upper bound on ln P_m
+//! over it is below t, so what is left bounds the minimum from below even when the node
+//! budget stops the search early. The prices come from column generation (`prices`), the
+//! threshold from bisection. Nothing here is a heuristic *claim*: a step either proves
+//! infeasibility or proves nothing.
+
+mod coalitions;
+mod log_phi_bounds;
+mod prices;
+
+use super::polish::polish;
+use super::{Cancel, Solution};
+use crate::model::{Assignment, Scenario};
+use coalitions::Coalitions;
+use prices::{Pool, Verdict};
+
+/// Bisection steps over the threshold.
+const THRESHOLD_STEPS: usize = 40;
+
+/// A certified upper bound on the optimum's min ln P_m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    pub min_log_success: f64,
+    /// Bisection steps done (each either proved its threshold unreachable or not).
+    pub steps: u32,
+    /// The min ln P_m of the best allocation in hand: the one the bound was given, or one
+    /// built from its own coalitions if better. The optimum lies between the two.
+    pub reached: f64,
+}
+
+impl Bound {
+    pub const METHOD: &'static str = "species prices";
+}
+
+/// A certified upper bound on the optimum's min ln P_m, given a value some allocation is
+/// known to reach (`reached`, e.g. greedy's): bisection between it and the bound every task
+/// has on its own with all the robots.
+pub fn certify(scenario: &Scenario, reached: f64, cancel: &Cancel) -> Bound {
+    certify_and_allocate(scenario, reached, cancel).0
+}
+
+/// Bisection stops once the bound is this close (in ln P) to an allocation in hand: the
+/// certified ratio is then at least e^-1e-4 = 0.9999.
+pub const CERTIFIED_GAP: f64 = 1e-4;
+
+/// `certify`, and the best allocation the bound's coalitions led to, if one beats
+/// `reached`: wherever a mix of priced coalitions fits the counts, allocations made from
+/// the mix (`allocate`), `polish`ed. Where the bound is tight this is close to the optimum, and the
+/// bisection stops once the bound is within `CERTIFIED_GAP` of it.
+pub fn certify_and_allocate(
+    scenario: &Scenario,
+    reached: f64,
+    cancel: &Cancel,
+) -> (Bound, Option<Solution>) {
+    let counts = scenario.counts();
+    let zero = vec![0; counts.len()];
+    let alone = (0..scenario.num_tasks())
+        .map(|task| {
+            let all = Coalitions::new(scenario, task);
+            all.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY)
+        })
+        .fold(0.0, f64::min);
+    let mut unreachable = alone;
+    let mut lo = reached.min(alone);
+    if lo == f64::NEG_INFINITY {
+        // Nothing reached: start from a value far below any finite log-success.
+        lo = unreachable.min(0.0) - 1e6;
+    }
+    let mut pool = Pool::new(scenario.num_tasks());
+    let mut steps = 0;
+    let mut best: Option<Solution> = None;
+    for _ in 0..THRESHOLD_STEPS {
+        let have = best
+            .as_ref()
+            .map_or(reached, |b| b.min_log_success().max(reached));
+        if cancel.is_set()
+            || unreachable - lo <= 1e-6 * (1.0 + unreachable.abs())
+            || unreachable - have <= CERTIFIED_GAP
+        {
+            break;
+        }
+        let t = 0.5 * (lo + unreachable);
+        let verdict = prices::prove_unreachable(scenario, t, &mut pool, cancel);
+        if verdict == Verdict::Fits
+            && let Some(found) = allocate(scenario, &pool, t, cancel)
+            && found.min_log_success() > have
+        {
+            lo = lo.max(found.min_log_success().min(unreachable));
+            best = Some(found);
+        }
+        // A step cut short by the deadline proved nothing: it is not counted.
+        if cancel.is_set() && verdict != Verdict::Unreachable {
+            break;
+        }
+        steps += 1;
+        if verdict == Verdict::Unreachable {
+            unreachable = t;
+        } else {
+            lo = lo.max(t);
+        }
+    }
+    let best = best.filter(|b| b.min_log_success() > reached);
+    let bound = Bound {
+        min_log_success: unreachable,
+        steps,
+        reached: best.as_ref().map_or(reached, Solution::min_log_success),
+    };
+    (bound, best)
+}
+
+/// The best allocation from the mix of the pool's coalitions that reach t and fit the
+/// counts: one of each task's mixed coalitions, for every choice that fits (at most
+/// `CHOICES`: a basic mix has at most species + tasks coalitions, so a few tasks mix two),
+/// and the mix's mean rounded down and to the nearest; each then polished.
+fn allocate(scenario: &Scenario, pool: &Pool, t: f64, cancel: &Cancel) -> Option<Solution> {
+    let mix = prices::mixture(pool, t, &scenario.counts())?;
+    let mut starts = choices(scenario, &mix);
+    starts.extend(rounded(scenario, &mix));
+    starts
+        .into_iter()
+        .filter(|x| x.check(scenario).is_ok())
+        .map(|x| Solution::new(scenario, polish(scenario, &x, cancel)))
+        .max_by(|a, b| crate::objective::cmp_leximin(&a.task_log_success, &b.task_log_success))
+}
+
+/// The mix's mean, rounded down, and rounded to the nearest within each species' count
+/// (largest remainders first).
+fn rounded(scenario: &Scenario, mix: &prices::Mix) -> [Assignment; 2] {
+    let (tasks, species) = (scenario.num_tasks(), scenario.num_species());
+    let (mut down, mut nearest) = (
+        Assignment::empty(tasks, species),
+        Assignment::empty(tasks, species),
+    );
+    for s in 0..species {
+        let mean: Vec<f64> = mix
+            .iter()
+            .map(|used| used.iter().map(|(w, x)| w * f64::from(x[s])).sum())
+            .collect();
+        let floor: Vec<u32> = mean.iter().map(|k| (k + 1e-9).floor() as u32).collect();
+        let mut left = scenario.species[s].count.saturating_sub(floor.iter().sum());
+        let mut order: Vec<usize> = (0..tasks).collect();
+        order.sort_by(|&a, &b| {
+            (mean[b] - f64::from(floor[b])).total_cmp(&(mean[a] - f64::from(floor[a])))
+        });
+        for (m, &k) in floor.iter().enumerate() {
+            down.set(m, s, k);
+            nearest.set(m, s, k);
+        }
+        for m in order {
+            if left > 0 && mean[m] - f64::from(floor[m]) > 0.5 {
+                nearest.add(m, s, 1);
+                left -= 1;
+            }
+        }
+    }
+    [down, nearest]
+}
+
+/// Choices of one mixed coalition per task tried at most.
+const CHOICES: usize = 256;
+
+/// The allocations that take one of each task's mixed coalitions and fit the counts.
+fn choices(scenario: &Scenario, mix: &prices::Mix) -> Vec<Assignment> {
+    let counts = scenario.counts();
+    let total: usize = mix.iter().map(Vec::len).product();
+    let mut out = Vec::new();
+    for mut code in 0..total.min(CHOICES) {
+        let mut x = Assignment::empty(scenario.num_tasks(), counts.len());
+        for (m, used) in mix.iter().enumerate() {
+            let (_, pick) = &used[code % used.len()];
+            code /= used.len();
+            for (s, &k) in pick.iter().enumerate() {
+                x.set(m, s, k);
+            }
+        }
+        if (0..counts.len()).all(|s| x.used(s) <= counts[s]) {
+            out.push(x);
+        }
+    }
+    out
+}
