@@ -1,15 +1,13 @@
 //! `rata bench hop` and `rata bench swarm`: latency down to the IPC floor.
 
 use crate::{Failure, output, plots};
-use indicatif::{ProgressBar, ProgressStyle};
 use rata_core::bench::hop::{self, Hop, HopTransport};
 use rata_core::bench::swarm::{self as bench_swarm, SwarmRow};
 use rata_core::bench::{self, Wait};
 use rata_core::swarm::TransportKind;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 
 #[derive(clap::Subcommand)]
 pub enum Command {
@@ -248,11 +246,7 @@ fn hop_command(a: HopArgs) -> Result<(), Failure> {
             }
         }
     }
-    let bar = ProgressBar::new(configs.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} [{elapsed}<{eta}] {msg}")
-            .expect("template"),
-    );
+    let bar = crate::console::progress_bar(configs.len() as u64, "", false);
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
@@ -354,12 +348,7 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             rata_core::swarm::MAX_ROBOTS
         )));
     }
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-            .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
-    }
+    let interrupted = crate::console::interrupted_flag()?;
     let load_before = bench::load();
     // The hops the floor is made of, measured in this run: each transport and wait mode,
     // 64 bytes (a bid is about that).
@@ -398,11 +387,7 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             }
         }
     }
-    let bar = ProgressBar::new(runs.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} runs [{elapsed}<{eta}] {msg}")
-            .expect("template"),
-    );
+    let bar = crate::console::progress_bar(runs.len() as u64, "runs", false);
     let mut rows: Vec<Value> = Vec::new();
     let mut flat: Vec<SwarmRow> = Vec::new();
     for (n, t, w, r) in runs {

@@ -56,13 +56,6 @@ pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
     }
 }
 
-/// The `p` quantile of sorted values, interpolated between the two nearest.
-pub fn quantile(sorted: &[f64], p: f64) -> f64 {
-    let pos = p * (sorted.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
-}
-
 /// A name as the terminal may show it: control characters escaped (a scenario's names are
 /// the user's input, and a raw escape sequence would reach the terminal).
 pub fn name(s: &str) -> String {

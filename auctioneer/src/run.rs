@@ -3,8 +3,6 @@ use rata_core::bidding::Stages;
 use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::swarm::{self, Progress, SwarmConfig, SwarmError, SwarmReport, TransportKind};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 #[derive(clap::Args)]
@@ -161,12 +159,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let config = config(&a)?;
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-            .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
-    }
+    let interrupted = crate::console::interrupted_flag()?;
     let mut progress = |p: Progress| match p {
         Progress::Listening { run, key_files } if config.attach => {
             say(format_args!(

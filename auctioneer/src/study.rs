@@ -2,15 +2,12 @@
 //! methods, into DIR/results.csv, DIR/summary.json and DIR/plots/.
 
 use crate::{Failure, input, output, plots};
-use indicatif::{ProgressBar, ProgressStyle};
 use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::scenario::{self, Instance};
 use rata_core::study::{self, Condition, Plan, Settings, StudyMethod, rows, summary};
 use rata_core::swarm::TransportKind;
 use serde_json::json;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The paper's 100 instances, built in (`rata study --paper` needs no file).
 const PAPER_SUITE: &str = include_str!("../../scenarios/iros2021-numerical.json");
@@ -181,17 +178,8 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let todo = plan.todo(&rows::keys(&all));
     let done = rows::keys(&all);
 
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-            .map_err(|e| Failure::Runtime(format!("signal handler: {e}")))?;
-    }
-    let bar = ProgressBar::new(todo.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} cells [{elapsed}<{eta}] {msg}")
-            .expect("valid template"),
-    );
+    let interrupted = crate::console::interrupted_flag()?;
+    let bar = crate::console::progress_bar(todo.len() as u64, "cells", false);
     if !all.is_empty() {
         eprintln!(
             "resuming: {} rows kept, {} cells to run",

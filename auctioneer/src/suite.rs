@@ -1,7 +1,7 @@
 use crate::{Failure, input, report};
-use indicatif::{ProgressBar, ProgressStyle};
 use rata_core::scenario::{self, Instance};
 use rata_core::solvers::{self, Cancel, Method, SolveError, reference};
+use rata_core::stats::Summary;
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -40,18 +40,7 @@ struct Row {
 /// Mean, median, 5th percentile and minimum, over the values that are there (not NaN); NaN
 /// if none is.
 fn summary(values: &[f64]) -> [f64; 4] {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
-    if v.is_empty() {
-        return [f64::NAN; 4];
-    }
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| report::quantile(&v, p);
-    [
-        v.iter().sum::<f64>() / v.len() as f64,
-        q(0.5),
-        q(0.05),
-        v[0],
-    ]
+    Summary::of(values).map_or([f64::NAN; 4], |s| [s.mean, s.median, s.p5, s.min])
 }
 
 fn paper_min(instance: &Instance, key: &str) -> Option<f64> {
@@ -68,15 +57,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         )));
     }
     let options = a.solver.options()?;
-    let bar = if a.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(instances.len() as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} {msg} [{elapsed}<{eta}]")
-            .expect("valid template"),
-    );
+    let bar = crate::console::progress_bar(instances.len() as u64, "", a.json);
 
     let mut rows = Vec::with_capacity(instances.len());
     for inst in &instances {

@@ -14,6 +14,7 @@ pub mod objective;
 pub mod restarts;
 pub mod scenario;
 pub mod solvers;
+pub mod stats;
 pub mod study;
 pub mod success;
 

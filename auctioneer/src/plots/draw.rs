@@ -151,7 +151,7 @@ fn boxes<DB: DrawingBackend>(
         v.sort_by(f64::total_cmp);
         let (x, w) = (i as f64, 0.3);
         let [lo, q1, med, q3, hi] =
-            [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| crate::report::quantile(&v, p));
+            [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| rata_core::stats::quantile(&v, p));
         // Ours and the paper's side by side share a hue, the paper's lighter.
         let c = if paired { color(i / 2) } else { color(i) };
         let fill = if paired && i % 2 == 1 { 0.12 } else { 0.35 };

@@ -3,19 +3,13 @@
 
 use super::Row;
 use crate::montecarlo::wilson95;
+use crate::stats::Summary;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 
-/// Mean, median, 5th percentile and minimum; null when empty.
+/// Mean, median, 5th percentile and minimum (`stats::Summary`); null when empty.
 pub fn stats(values: &[f64]) -> Value {
-    if values.is_empty() {
-        return Value::Null;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    json!({"n": v.len(), "mean": v.iter().sum::<f64>() / v.len() as f64, "median": q(0.5),
-           "p5": q(0.05), "min": v[0]})
+    Summary::of(values).map_or(Value::Null, |s| json!(s))
 }
 
 pub type Group = (String, String, u64, String);
