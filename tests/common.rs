@@ -47,6 +47,21 @@ pub fn bin(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// Path of one of rata-core's examples, built in the test's own profile.
+pub fn example(name: &str) -> PathBuf {
+    let dir = profile_dir();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(repo())
+        .args(["build", "--quiet", "-p", "rata-core", "--example", name]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cmd.arg("--release");
+    }
+    let status = cmd.status().expect("run cargo build");
+    assert!(status.success(), "cargo build of example {name} failed");
+    dir.join("examples").join(name)
+}
+
 /// Runs `rata` with arguments; returns its output.
 pub fn rata(args: &[&str]) -> Output {
     Command::new(bin("rata"))
