@@ -15,8 +15,9 @@ fn main() -> Result<(), String> {
     };
     // Set it (from a Ctrl-C handler, say) to stop the auction at its next round.
     let stop = AtomicBool::new(false);
-    let mut report = swarm::run(&config, &stop, &mut |_| {}).map_err(|e| e.to_string())?;
-    report.add_references(&config, &stop);
+    // The auction, then the references (the greedy twin, the exact optimum) within the
+    // config's budget.
+    let report = swarm::run(&config, &stop, &mut |_| {}).map_err(|e| e.to_string())?;
     println!("assignment  {} (tasks x species)", report.assignment);
     println!("min success {:.4}", report.min_success);
     match report.ratio_to_optimum {
