@@ -2,6 +2,8 @@
 
 use super::Figure;
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -250,11 +252,9 @@ fn lines<DB: DrawingBackend>(
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
 ) -> Result<(), String> {
-    let xmax = series
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|q| q.0))
-        .fold(0.0f64, f64::max)
-        .max(1e-3);
+    let xs = || series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let xmax = xs().fold(0.0f64, f64::max).max(1e-3);
+    let xmin = xs().fold(f64::INFINITY, f64::min);
     let ymax = series
         .iter()
         .flat_map(|(_, p)| p.iter().map(|q| q.1))
@@ -262,17 +262,66 @@ fn lines<DB: DrawingBackend>(
     // Shares fill 0..1; anything else (microseconds, milliseconds) its own range.
     let share = ymax <= 1.0;
     let top = if share { 1.02 } else { ymax * 1.1 };
-    let mut chart = ChartBuilder::on(root)
+    let mut builder = ChartBuilder::on(root);
+    builder
         .caption(title, (FONT, 26))
         .margin(20)
         .x_label_area_size(60)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0f64..xmax * 1.05, 0f64..top)
-        .map_err(fail)?;
+        .y_label_area_size(80);
+    // Sizes that span a decade or more (15, 100, 1000 robots) on a log axis.
+    if xmin > 0.0 && xmax / xmin >= 10.0 {
+        let chart = builder
+            // From below the decade under the smallest size, so that its tick shows.
+            .build_cartesian_2d((xmin * 0.6..xmax * 1.25).log_scale(), 0f64..top)
+            .map_err(fail)?;
+        draw_lines(chart, x_label, y_label, series, share)
+    } else {
+        let chart = builder
+            .build_cartesian_2d(0f64..xmax * 1.05, 0f64..top)
+            .map_err(fail)?;
+        draw_lines(chart, x_label, y_label, series, share)
+    }
+}
+
+/// The mesh, the lines and the legend of `lines`, on either x axis.
+fn draw_lines<'a, DB, X>(
+    mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    share: bool,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    // Whole numbers where every x is one (robot counts).
+    let whole = series
+        .iter()
+        .all(|(_, p)| p.iter().all(|q| q.0.fract() == 0.0));
+    let x_format = |x: &f64| {
+        if whole {
+            format!("{x:.0}")
+        } else {
+            // Tick values as a person writes them: 0.25, not 0.25000000000000006.
+            let t = format!("{x:.3}");
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        }
+    };
+    // Shares with two decimals; microseconds and milliseconds whole.
+    let y_format = |y: &f64| {
+        if share {
+            format!("{y:.2}")
+        } else {
+            format!("{y:.0}")
+        }
+    };
     chart
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&x_format)
+        .y_label_formatter(&y_format)
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .draw()
