@@ -25,41 +25,42 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
+/// `cargo build --quiet ARGS` in the test's own profile (release or debug); panics naming
+/// `what` if it fails.
+fn build_in_profile(args: &[&str], what: &str) {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(repo())
+        .args(["build", "--quiet"])
+        .args(args);
+    if profile_dir().file_name().is_some_and(|n| n == "release") {
+        cmd.arg("--release");
+    }
+    let status = cmd.status().expect("run cargo build");
+    assert!(status.success(), "cargo build of {what} failed");
+}
+
 /// Path of a workspace binary (`rata` or `rata-agent`), built once per test process in the
 /// test's own profile: `cargo test` builds only the test targets, not other packages' binaries.
 pub fn bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
-    let dir = profile_dir();
     BUILT.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.current_dir(repo())
-            .args(["build", "--quiet", "-p", "rata", "-p", "rata-agent"]);
-        if dir.file_name().is_some_and(|n| n == "release") {
-            cmd.arg("--release");
-        }
+        let mut args = vec!["-p", "rata", "-p", "rata-agent"];
         if cfg!(feature = "zenoh") {
-            cmd.args(["--features", "rata-core/zenoh"]);
+            args.extend(["--features", "rata-core/zenoh"]);
         }
-        let status = cmd.status().expect("run cargo build");
-        assert!(status.success(), "cargo build of the binaries failed");
+        build_in_profile(&args, "the binaries");
     });
-    dir.join(name)
+    profile_dir().join(name)
 }
 
 /// Path of one of rata-core's examples, built in the test's own profile.
 pub fn example(name: &str) -> PathBuf {
-    let dir = profile_dir();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.current_dir(repo())
-        .args(["build", "--quiet", "-p", "rata-core", "--example", name]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    let status = cmd.status().expect("run cargo build");
-    assert!(status.success(), "cargo build of example {name} failed");
-    dir.join("examples").join(name)
+    build_in_profile(
+        &["-p", "rata-core", "--example", name],
+        &format!("example {name}"),
+    );
+    profile_dir().join("examples").join(name)
 }
 
 /// Runs `rata` with arguments; returns its output.

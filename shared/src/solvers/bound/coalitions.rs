@@ -213,6 +213,11 @@ fn weight(model: VarianceModel, x: u32) -> f64 {
     variance_weight(model, x) as f64
 }
 
+/// Robots a box spans, over all species.
+fn width(lo: &[u32], hi: &[u32]) -> u64 {
+    lo.iter().zip(hi).map(|(a, b)| u64::from(b - a)).sum()
+}
+
 /// A box of coalitions, ordered cheapest corner first, then smallest (deepest) first.
 struct Node {
     cost: f64,
@@ -225,7 +230,7 @@ impl Node {
     fn new(lo: Vec<u32>, hi: Vec<u32>, w: &[f64]) -> Self {
         Node {
             cost: cost(w, &lo),
-            width: lo.iter().zip(&hi).map(|(a, b)| u64::from(b - a)).sum(),
+            width: width(&lo, &hi),
             lo,
             hi,
         }
@@ -236,28 +241,34 @@ impl Node {
     /// the low to the high corner that reaches t (by bisection), if the high corner does.
     fn candidates(&self, w: &[f64], reaches: &impl Fn(&[u32]) -> bool) -> Vec<Vec<u32>> {
         let free = self.free_corner(w);
-        let mut found: Vec<Vec<u32>> = [&self.lo, &free]
-            .into_iter()
-            .filter(|x| reaches(x))
-            .cloned()
-            .collect();
+        // Without a free species the free corner is the low corner: tried once.
+        let corners = if free == self.lo {
+            vec![free]
+        } else {
+            vec![self.lo.clone(), free]
+        };
+        let mut found: Vec<Vec<u32>> = corners.into_iter().filter(|x| reaches(x)).collect();
         if found.is_empty() && self.width > 0 && reaches(&self.hi) {
-            let at = |k: u32, of: u32| -> Vec<u32> {
-                let span = |s: usize| u64::from(self.hi[s] - self.lo[s]);
+            // The point k/64 of the way along the diagonal, rounded up.
+            const STEPS: u64 = 64;
+            let at = |k: u64| -> Vec<u32> {
                 (0..self.lo.len())
-                    .map(|s| self.lo[s] + (span(s) * u64::from(k)).div_ceil(u64::from(of)) as u32)
+                    .map(|s| {
+                        let span = u64::from(self.hi[s] - self.lo[s]);
+                        self.lo[s] + (span * k).div_ceil(STEPS) as u32
+                    })
                     .collect()
             };
-            let (mut lo, mut hi) = (0u32, 64u32);
+            let (mut lo, mut hi) = (0, STEPS);
             while hi - lo > 1 {
                 let mid = (lo + hi) / 2;
-                if reaches(&at(mid, 64)) {
+                if reaches(&at(mid)) {
                     hi = mid;
                 } else {
                     lo = mid;
                 }
             }
-            found.push(at(hi, 64));
+            found.push(at(hi));
         }
         found
     }
@@ -278,12 +289,7 @@ impl Node {
                 }
             }
         }
-        self.width = self
-            .lo
-            .iter()
-            .zip(&self.hi)
-            .map(|(a, b)| u64::from(b - a))
-            .sum();
+        self.width = width(&self.lo, &self.hi);
     }
 
     /// The low corner with every species of price 0 at its most.

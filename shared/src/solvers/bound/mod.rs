@@ -54,7 +54,7 @@ pub const CERTIFIED_GAP: f64 = 1e-4;
 
 /// `certify`, and the best allocation the bound's coalitions led to, if one beats
 /// `reached`: wherever a mix of priced coalitions fits the counts, allocations made from
-/// the mix (`allocate`), `polish`ed. Where the bound is tight this is close to the optimum, and the
+/// the mix (`allocate`). Where the bound is tight this is close to the optimum, and the
 /// bisection stops once the bound is within `CERTIFIED_GAP` of it.
 pub fn certify_and_allocate(
     scenario: &Scenario,
@@ -63,11 +63,12 @@ pub fn certify_and_allocate(
 ) -> (Bound, Option<Solution>) {
     let counts = scenario.counts();
     let zero = vec![0; counts.len()];
-    let alone = (0..scenario.num_tasks())
-        .map(|task| {
-            let all = Coalitions::new(scenario, task);
-            all.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY)
-        })
+    let tasks: Vec<Coalitions> = (0..scenario.num_tasks())
+        .map(|task| Coalitions::new(scenario, task))
+        .collect();
+    let alone = tasks
+        .iter()
+        .map(|c| c.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
         .fold(0.0, f64::min);
     let mut unreachable = alone;
     let mut lo = reached.min(alone);
@@ -77,11 +78,10 @@ pub fn certify_and_allocate(
     }
     let mut pool = Pool::new(scenario.num_tasks());
     let mut steps = 0;
+    // Only ever an allocation better than `reached`.
     let mut best: Option<Solution> = None;
     for _ in 0..THRESHOLD_STEPS {
-        let have = best
-            .as_ref()
-            .map_or(reached, |b| b.min_log_success().max(reached));
+        let have = best.as_ref().map_or(reached, Solution::min_log_success);
         if cancel.is_set()
             || unreachable - lo <= 1e-6 * (1.0 + unreachable.abs())
             || unreachable - have <= CERTIFIED_GAP
@@ -89,7 +89,7 @@ pub fn certify_and_allocate(
             break;
         }
         let t = 0.5 * (lo + unreachable);
-        let verdict = prices::prove_unreachable(scenario, t, &mut pool, cancel);
+        let verdict = prices::prove_unreachable(scenario, &tasks, t, &mut pool, cancel);
         if verdict == Verdict::Fits
             && let Some(found) = allocate(scenario, &pool, t, cancel)
             && found.min_log_success() > have
@@ -108,7 +108,6 @@ pub fn certify_and_allocate(
             lo = lo.max(t);
         }
     }
-    let best = best.filter(|b| b.min_log_success() > reached);
     let bound = Bound {
         min_log_success: unreachable,
         steps,
@@ -127,13 +126,12 @@ fn allocate(scenario: &Scenario, pool: &Pool, t: f64, cancel: &Cancel) -> Option
     starts.extend(rounded(scenario, &mix));
     starts
         .into_iter()
-        .filter(|x| x.check(scenario).is_ok())
         .map(|x| Solution::new(scenario, polish(scenario, &x, cancel)))
         .max_by(|a, b| crate::objective::cmp_leximin(&a.task_log_success, &b.task_log_success))
 }
 
 /// The mix's mean, rounded down, and rounded to the nearest within each species' count
-/// (largest remainders first).
+/// (largest remainders first): both fit the counts.
 fn rounded(scenario: &Scenario, mix: &prices::Mix) -> [Assignment; 2] {
     let (tasks, species) = (scenario.num_tasks(), scenario.num_species());
     let (mut down, mut nearest) = (
@@ -182,7 +180,7 @@ fn choices(scenario: &Scenario, mix: &prices::Mix) -> Vec<Assignment> {
                 x.set(m, s, k);
             }
         }
-        if (0..counts.len()).all(|s| x.used(s) <= counts[s]) {
+        if x.check(scenario).is_ok() {
             out.push(x);
         }
     }

@@ -73,15 +73,13 @@ pub(super) enum Verdict {
 /// Does some price vector prove that no allocation gives every task ln P >= t?
 pub(super) fn prove_unreachable(
     scenario: &Scenario,
+    tasks: &[Coalitions],
     t: f64,
     pool: &mut Pool,
     cancel: &Cancel,
 ) -> Verdict {
     let counts = scenario.counts();
     let n: Vec<f64> = counts.iter().map(|&c| f64::from(c.max(1))).collect();
-    let tasks: Vec<Coalitions> = (0..scenario.num_tasks())
-        .map(|task| Coalitions::new(scenario, task))
-        .collect();
     // Without a column for every task the program is unbounded: start from prices inverse
     // to the counts (scarce species dear), w.N = 1.
     let mut w = master(pool, t, &n)
@@ -93,7 +91,7 @@ pub(super) fn prove_unreachable(
         }
         let mut need = 0.0;
         let mut added = false;
-        for (task, priced) in price_all(&tasks, &w, t, &counts, cancel)
+        for (task, priced) in price_all(tasks, &w, t, &counts, cancel)
             .into_iter()
             .enumerate()
         {
