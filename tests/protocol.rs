@@ -492,14 +492,23 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     let swap = Bid {
         robot: 0,
         action: Action::SwapWith(7),
+        count: 1,
         value: vec![-1.0, -1.0],
     };
     let leave = Bid {
         robot: 0,
         action: Action::MoveTo(Slot::Out),
+        count: 1,
         value: vec![-1.0, -1.0],
     };
-    for bid in [swap, leave] {
+    // Groups the board does not have: more robots than the swarm, and none.
+    let join = |count| Bid {
+        robot: 0,
+        action: Action::MoveTo(Slot::Task(0)),
+        count,
+        value: vec![-1.0, -1.0],
+    };
+    for bid in [swap, leave, join(1000), join(0)] {
         s.report_as(
             0,
             0,
@@ -514,6 +523,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     let wrong_value = Bid {
         robot: 0,
         action: Action::MoveTo(Slot::Task(0)),
+        count: 1,
         value: vec![-0.5, -0.25],
     };
     s.report_as(
@@ -547,6 +557,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     let nan = Bid {
         robot: 0,
         action: Action::MoveTo(Slot::Task(0)),
+        count: 1,
         value: vec![f64::NAN, 0.0],
     };
     s.report_as(
@@ -561,7 +572,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     let r = s.auctioneer.outcome().rejected;
     assert_eq!(
         (r.invalid, r.wrong_round, r.unexpected, r.non_finite),
-        (3, 1, 1, 1),
+        (5, 1, 1, 1),
         "{r:?}"
     );
 }

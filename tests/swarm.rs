@@ -595,7 +595,7 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     assert!(v["optimum"].is_null() && v["greedy_agrees"] == json!(true));
     assert_eq!(v["bound"]["method"], "species prices");
     let ratio = v["ratio_to_bound"].as_f64().unwrap();
-    assert!((ratio - 0.99797).abs() < 1e-5, "{ratio}");
+    assert!((ratio - 0.99993).abs() < 1e-5, "{ratio}");
     assert_nothing_left(&run);
 }
 

@@ -12,7 +12,7 @@ pub struct Args {
     /// Scenario file (.toml or .json); default: the built-in emergency-response scenario
     #[arg(long)]
     scenario: Option<PathBuf>,
-    /// exact, greedy, greedy-growth, greedy-moves, relaxed, risk-neutral, risk-averse, random
+    /// exact, greedy (one local search), greedy-restarts (the auction's default twin), greedy-growth, greedy-moves, relaxed, risk-neutral, risk-averse, random
     #[arg(long, default_value = "exact")]
     method: Method,
     #[command(flatten)]
@@ -109,7 +109,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
 }
 
 /// exact over its budget: the refusal, and the certified bound instead (within
-/// --reference-seconds, greedy's start included).
+/// --reference-seconds, greedy-restarts' start included).
 fn beyond_reach(
     scenario: &Scenario,
     e: &SolveError,
@@ -117,11 +117,11 @@ fn beyond_reach(
 ) -> String {
     let seconds = options.reference_seconds.max(0.001);
     let cancel = Cancel::never().within(std::time::Duration::from_secs_f64(seconds));
-    let reached = greedy::reached_within(scenario, &cancel);
+    let reached = greedy::reached_within(scenario, greedy::Stages::RESTARTS, &cancel);
     let b = bound::certify(scenario, reached, &cancel);
     format!(
         "exact: {e}\ncertified bound: the optimum's min success is at most {} (ln {}), by {}; \
-         greedy reaches {} (--method greedy){}",
+         greedy-restarts reaches {} (--method greedy-restarts){}",
         report::prob(b.min_log_success.exp()),
         report::log(b.min_log_success),
         Bound::METHOD,

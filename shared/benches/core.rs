@@ -157,6 +157,7 @@ fn bench_wire(c: &mut Criterion) {
         bids: vec![Bid {
             robot: 11,
             action: Action::SwapWith(1200),
+            count: 1,
             value: vec![-0.5, -0.4, -0.3, -0.2, -0.1],
         }],
         compute_us: 40,

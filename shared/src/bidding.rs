@@ -6,7 +6,7 @@
 //! action improves the allocation, and by how much against another action, is decided by
 //! the one or two tasks it touches: that is what keeps every step here cheap.
 
-use crate::coalition::{Board, Roster, Slot, SwapBounds, representatives};
+use crate::coalition::{Board, Roster, Slot, SwapBounds, group_members, representatives};
 use crate::objective::{cmp_sorted, rank};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -113,23 +113,37 @@ pub enum Action {
     SwapWith(u32),
 }
 
-/// A robot's offer: an action and the allocation's sorted task log-successes after it.
+/// A robot's offer: an action for a group of `count` robots of its class in its slot (it
+/// and the next `count - 1` by id: `coalition::group_members`; a swap trades them for as
+/// many of the partner's), and the allocation's sorted task log-successes after it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Bid {
     pub robot: u32,
     pub action: Action,
+    pub count: u32,
     pub value: Vec<f64>,
 }
 
-impl Bid {
-    /// Robots a bid involves.
-    pub fn robots(&self) -> impl Iterator<Item = u32> {
-        let other = match self.action {
-            Action::SwapWith(j) => Some(j),
-            Action::MoveTo(_) => None,
-        };
-        std::iter::once(self.robot).chain(other)
+/// Robots a group action involves on `slots` (the bidder's group, then the partner's), or
+/// None if either group is short of `count`.
+pub fn involved(
+    roster: &Roster,
+    slots: &[Slot],
+    robot: usize,
+    action: Action,
+    count: u32,
+) -> Option<Vec<usize>> {
+    let mut robots = group_members(roster, slots, robot, count)?;
+    if let Action::SwapWith(j) = action {
+        robots.extend(group_members(roster, slots, j as usize, count)?);
     }
+    Some(robots)
+}
+
+/// The group sizes a bid may offer: 1, 2, 4, ... up to `available`. Powers of two reach any
+/// count in a logarithmic number of awards, and cost a robot that many candidates per action.
+pub fn group_counts(available: u32) -> impl Iterator<Item = u32> {
+    std::iter::successors(Some(1u32), |k| k.checked_mul(2)).take_while(move |&k| k <= available)
 }
 
 /// The one or two tasks an action changes and their log-successes after it.
@@ -146,6 +160,11 @@ impl Change {
     /// Whether the allocation after this change beats the one before it (leximin over the
     /// touched tasks only: the others are shared).
     pub fn improves(&self, board: &Board) -> bool {
+        self.improves_on(&board.task_log_success)
+    }
+
+    /// Same, on the task log-successes `values`.
+    fn improves_on(&self, values: &[f64]) -> bool {
         let pair = |f: &dyn Fn((usize, f64)) -> f64| {
             let mut v = [f64::INFINITY; 2];
             for (k, e) in self.entries().enumerate() {
@@ -156,7 +175,7 @@ impl Change {
             }
             v
         };
-        let before = pair(&|(m, _)| board.task_log_success[m]);
+        let before = pair(&|(m, _)| values[m]);
         let after = pair(&|(_, v)| v);
         cmp_sorted(&after, &before) == Ordering::Greater
     }
@@ -170,8 +189,13 @@ impl Change {
 
     /// Same, into `values` (a search reuses one buffer for thousands of candidates).
     pub fn leximin_into(&self, board: &Board, values: &mut Vec<f64>) {
+        self.leximin_on(&board.task_log_success, values)
+    }
+
+    /// Same, from the task log-successes `before`.
+    fn leximin_on(&self, before: &[f64], values: &mut Vec<f64>) {
         values.clear();
-        values.extend(board.task_log_success.iter().map(|&x| rank(x)));
+        values.extend(before.iter().map(|&x| rank(x)));
         for (m, v) in self.entries() {
             values[m] = rank(v);
         }
@@ -179,13 +203,13 @@ impl Change {
     }
 }
 
-/// Whether `action` by `robot` can be taken on `board` at all.
-pub fn possible(board: &Board, robot: usize, action: Action) -> bool {
+/// Whether `action` by a group of `count` led by `robot` can be taken on `board` at all.
+pub fn possible(roster: &Roster, board: &Board, robot: usize, action: Action, count: u32) -> bool {
     let here = board.slots[robot];
     if here == Slot::Gone {
         return false;
     }
-    match action {
+    let shape = match action {
         Action::MoveTo(Slot::Gone) => false,
         Action::MoveTo(to) => {
             to != here && to.task().is_none_or(|t| t < board.task_log_success.len())
@@ -197,7 +221,8 @@ pub fn possible(board: &Board, robot: usize, action: Action) -> bool {
                 && board.slots[j] != Slot::Gone
                 && board.slots[j] != here
         }
-    }
+    };
+    shape && involved(roster, &board.slots, robot, action, count).is_some()
 }
 
 /// Whether `phase` allows `action` from a robot in `here`.
@@ -210,41 +235,37 @@ pub fn allowed(phase: Phase, here: Slot, action: Action) -> bool {
     }
 }
 
-/// What `action` by `robot` does to the tasks it touches (it must be `possible`). The
-/// robots' bids and the auctioneer's checks of them both come from here, so a claimed value
-/// and its check are bit-identical.
-pub fn change_of(roster: &Roster, board: &Board, robot: usize, action: Action) -> Change {
+/// What `action` by a group of `count` led by `robot` does to the tasks it touches (it
+/// must be `possible`). The robots' bids and the auctioneer's checks of them both come
+/// from here, so a claimed value and its check are bit-identical.
+pub fn change_of(
+    roster: &Roster,
+    board: &Board,
+    robot: usize,
+    action: Action,
+    count: u32,
+) -> Change {
     let here = board.slots[robot];
     let (partner, there) = match action {
         Action::MoveTo(to) => (None, to),
-        Action::SwapWith(j) => (Some(j as usize), board.slots[j as usize]),
+        Action::SwapWith(j) => (Some((j as usize, count)), board.slots[j as usize]),
     };
-    let eval = |slot: Slot, out: usize, into: Option<usize>| {
+    let me = (robot, count);
+    let eval = |slot: Slot, out: Option<(usize, u32)>, into: Option<(usize, u32)>| {
         slot.task().map(|m| {
             (
                 m,
-                roster.value_with(m, &board.coalitions[m], Some(out), into),
+                roster.value_with_groups(m, &board.coalitions[m], out, into),
             )
         })
     };
-    // Leaving `here` (a partner coming in), and arriving `there` (the partner leaving it).
-    let at_here = here.task().map(|m| {
-        (
-            m,
-            roster.value_with(m, &board.coalitions[m], Some(robot), partner),
-        )
-    });
-    let at_there = match partner {
-        Some(j) => eval(there, j, Some(robot)),
-        None => there.task().map(|m| {
-            (
-                m,
-                roster.value_with(m, &board.coalitions[m], None, Some(robot)),
-            )
-        }),
-    };
+    // Leaving `here` (the partner's group coming in), and arriving `there` (the partner's
+    // group leaving it).
     Change {
-        tasks: [at_here, at_there],
+        tasks: [
+            eval(here, Some(me), partner),
+            eval(there, partner, Some(me)),
+        ],
     }
 }
 
@@ -262,13 +283,7 @@ pub fn bids_per_robot(phase: Phase) -> usize {
     }
 }
 
-/// Robot `me`'s best improving bid on `board` in `phase`, or None.
-/// Candidates in a fixed order (moves by slot, then swaps by partner id); a later candidate
-/// replaces an earlier only if strictly better, so the bid is deterministic. Swaps are tried
-/// with `partners` (ascending): one per (slot, belief), the lowest id, as `representatives`
-/// gives them and as an exchange round's bidders are (interchangeable partners give equal
-/// values), and only those above `me` (each pair once, searched by its lower id). The
-/// search is linear in the partners (each costs its two tasks' traits).
+/// Robot `me`'s best improving bid on `board` in `phase`, or None (see `best_bids`).
 pub fn best_bid(
     roster: &Roster,
     board: &Board,
@@ -279,7 +294,18 @@ pub fn best_bid(
     best_bids(roster, board, me, phase, partners, 1).pop()
 }
 
-/// Robot `me`'s `k` best improving bids, best first (see `best_bid`).
+/// Robot `me`'s `k` best improving bids, best first, for distinct actions (each with its
+/// best group size). `me` is the lowest robot of its class in its slot, as every bidder
+/// is: its group may be as large as its class there (`Board::group_size`).
+///
+/// Candidates in a fixed order (moves by slot, then swaps by partner id; group sizes
+/// ascending within each); a later candidate replaces an earlier only if strictly better,
+/// so the bid is deterministic. Swaps are tried with `partners` (ascending): one per (slot,
+/// belief), the lowest id, as `representatives` gives them and as an exchange round's
+/// bidders are (interchangeable partners give equal values), and only those above `me`
+/// (each pair once, searched by its lower id). Single swaps are bounded first (tangents: a
+/// square root per trait); group swaps, which only classes of several robots have, are
+/// evaluated exactly.
 pub fn best_bids(
     roster: &Roster,
     board: &Board,
@@ -292,44 +318,30 @@ pub fn best_bids(
     if here == Slot::Gone || k == 0 {
         return Vec::new();
     }
-    // The k best so far, best first; a candidate enters only if strictly better than the
-    // last of them (or while fewer than k), so ties keep the earlier candidate.
-    let mut best: Vec<(Action, Vec<f64>)> = Vec::with_capacity(k + 1);
-    let consider = |best: &mut Vec<(Action, Vec<f64>)>, action: Action, change: Change| {
-        if !change.improves(board) {
-            return;
+    let swaps = match phase {
+        Phase::Growth => {
+            let available = board.group_size(roster, me);
+            return growth_bid(roster, board, available, me)
+                .into_iter()
+                .collect();
         }
-        let value = change.leximin(board);
-        if best.len() == k && cmp_sorted(&value, &best[k - 1].1) != Ordering::Greater {
-            return;
-        }
-        let at = best.partition_point(|(_, b)| cmp_sorted(b, &value) != Ordering::Less);
-        best.insert(at, (action, value));
-        best.truncate(k);
+        Phase::Exchange { swaps } => swaps,
     };
-
-    let (moves, swaps) = match phase {
-        Phase::Growth => (here == Slot::Out, false),
-        Phase::Exchange { swaps } => (true, swaps),
-    };
-    if moves {
-        let tasks = (0..roster.num_tasks()).map(|m| Slot::Task(m as u16));
-        let out = (phase != Phase::Growth).then_some(Slot::Out);
-        for to in tasks.chain(out) {
-            if to != here {
-                let action = Action::MoveTo(to);
-                consider(&mut best, action, change_of(roster, board, me, action));
+    let mut best = Best::new(k);
+    let tasks = (0..roster.num_tasks()).map(|m| Slot::Task(m as u16));
+    for to in tasks.chain(std::iter::once(Slot::Out)) {
+        if to != here {
+            let action = Action::MoveTo(to);
+            let change = change_of(roster, board, me, action, 1);
+            if let Some(single) = best.consider(board, action, 1, change) {
+                let most = group_limit(board.group_size(roster, me));
+                consider_groups(&mut best, roster, board, me, action, most, Some(single));
             }
         }
     }
     if swaps {
-        // Every partner is first bounded (tangents: a square root per trait), the worse of
-        // the two tasks first (if even its bound gets worse, the swap cannot improve the
-        // allocation); only a partner whose bounds can improve it and beat the k-th best so
-        // far is evaluated exactly.
         let bounds = SwapBounds::new(roster, board, me);
-        let values = &board.task_log_success;
-        let mut scratch = Vec::with_capacity(values.len());
+        let mut scratch = Vec::with_capacity(board.task_log_success.len());
         // Each pair once: the lower id of the two bids for it (the pair's value is the
         // same from either side), halving the search of a round.
         let start = partners.partition_point(|&j| j as usize <= me);
@@ -338,66 +350,278 @@ pub fn best_bids(
             if there == here || roster.interchangeable(me, j) {
                 continue;
             }
-            let here_first = match (here.task(), there.task()) {
-                (Some(a), Some(b)) => rank(values[a]) <= rank(values[b]),
-                (a, _) => a.is_some(),
-            };
-            let bound_of = |first: bool| {
-                let (slot, mine) = if first == here_first {
-                    (here, true)
-                } else {
-                    (there, false)
-                };
-                slot.task().map(|m| {
-                    (
-                        m,
-                        if mine {
-                            bounds.here(m, j)
-                        } else {
-                            bounds.there(m, j)
-                        },
-                    )
-                })
-            };
-            let first = bound_of(true);
-            if let Some((m, v)) = first
-                && rank(v) < rank(values[m])
-            {
-                continue;
-            }
-            let bound = Change {
-                tasks: [first, bound_of(false)],
-            };
-            if !bound.improves(board) {
-                continue;
-            }
-            if best.len() == k {
-                bound.leximin_into(board, &mut scratch);
-                if cmp_sorted(&scratch, &best[k - 1].1) != Ordering::Greater {
-                    continue;
+            let action = Action::SwapWith(j as u32);
+            let single = match single_swap_bound(&bounds, board, &best, me, j, &mut scratch) {
+                SingleSwap::CannotImprove => continue,
+                SingleSwap::BelowBar => None,
+                SingleSwap::Open => {
+                    let change = change_of(roster, board, me, action, 1);
+                    match best.consider(board, action, 1, change) {
+                        Some(value) => Some(value),
+                        None => continue,
+                    }
                 }
-            }
-            let exact = |slot: Slot, out: usize, into: usize| {
-                slot.task().map(|m| {
-                    (
-                        m,
-                        roster.value_with(m, &board.coalitions[m], Some(out), Some(into)),
-                    )
-                })
             };
-            let change = Change {
-                tasks: [exact(here, me, j), exact(there, j, me)],
-            };
-            consider(&mut best, Action::SwapWith(j as u32), change);
+            let both = board
+                .group_size(roster, me)
+                .min(board.group_size(roster, j));
+            let most = group_limit(both);
+            consider_groups(&mut best, roster, board, me, action, most, single);
         }
     }
-    best.into_iter()
-        .map(|(action, value)| Bid {
+    best.into_bids(me)
+}
+
+/// The k best candidates so far, best first, one per action.
+struct Best {
+    k: usize,
+    entries: Vec<(Action, u32, Vec<f64>)>,
+}
+
+impl Best {
+    fn new(k: usize) -> Self {
+        Best {
+            k,
+            entries: Vec::with_capacity(k + 1),
+        }
+    }
+
+    /// The value a candidate must beat to enter, if the list is full.
+    fn bar(&self) -> Option<&[f64]> {
+        (self.entries.len() == self.k).then(|| self.entries[self.k - 1].2.as_slice())
+    }
+
+    /// A candidate enters only if it improves the board and is strictly better than the
+    /// last kept (while fewer than k, than nothing) and than the same action's kept entry,
+    /// which it then replaces: ties keep the earlier candidate. Its value if it improves
+    /// the board (whether or not it entered).
+    fn consider(
+        &mut self,
+        board: &Board,
+        action: Action,
+        count: u32,
+        change: Change,
+    ) -> Option<Vec<f64>> {
+        if !change.improves(board) {
+            return None;
+        }
+        let value = change.leximin(board);
+        self.offer(action, count, value.clone());
+        Some(value)
+    }
+
+    /// `consider` for an improving candidate of value `value`.
+    fn offer(&mut self, action: Action, count: u32, value: Vec<f64>) {
+        if let Some(p) = self.entries.iter().position(|(a, _, _)| *a == action) {
+            if cmp_sorted(&value, &self.entries[p].2) != Ordering::Greater {
+                return;
+            }
+            self.entries.remove(p);
+        } else if self
+            .bar()
+            .is_some_and(|bar| cmp_sorted(&value, bar) != Ordering::Greater)
+        {
+            return;
+        }
+        let at = self
+            .entries
+            .partition_point(|(_, _, b)| cmp_sorted(b, &value) != Ordering::Less);
+        self.entries.insert(at, (action, count, value));
+        self.entries.truncate(self.k);
+    }
+
+    fn into_bids(self, me: usize) -> Vec<Bid> {
+        self.entries
+            .into_iter()
+            .map(|(action, count, value)| Bid {
+                robot: me as u32,
+                action,
+                count,
+                value,
+            })
+            .collect()
+    }
+}
+
+/// Exchange offers groups only where a class has at least this many robots in a slot: below
+/// it, rounds are few anyway, and the single-robot search is kept as it was (measured: with
+/// groups from 4 robots up, restarts left 2 of 100 desperate instances short of 0.99 of the
+/// optimum where single robots leave none; from 16 up, the paper's and the hard families'
+/// results are the single-robot search's, robot for robot).
+pub const GROUP_MIN_CLASS: u32 = 16;
+
+/// The largest group a class of `size` robots in a slot offers.
+fn group_limit(size: u32) -> u32 {
+    if size >= GROUP_MIN_CLASS { size } else { 1 }
+}
+
+/// Groups of 2, 4, ... robots taking `action`, up to `most`, while each improves the board
+/// and beats the group half its size (`previous`: the single's value, where known). A
+/// group that does no better than half of it ends the doubling: the value of moving k
+/// robots between two tasks rises, then falls, with k.
+fn consider_groups(
+    best: &mut Best,
+    roster: &Roster,
+    board: &Board,
+    me: usize,
+    action: Action,
+    most: u32,
+    mut previous: Option<Vec<f64>>,
+) {
+    for count in group_counts(most).skip(1) {
+        let change = change_of(roster, board, me, action, count);
+        if !change.improves(board) {
+            return;
+        }
+        let value = change.leximin(board);
+        if previous
+            .as_ref()
+            .is_some_and(|p| cmp_sorted(&value, p) != Ordering::Greater)
+        {
+            return;
+        }
+        best.offer(action, count, value.clone());
+        previous = Some(value);
+    }
+}
+
+/// What the bounds say of a single swap.
+enum SingleSwap {
+    /// Not even its bound improves the allocation: neither does any group swap of the pair
+    /// (one more robot each way only moves further the same way).
+    CannotImprove,
+    /// It may improve the allocation, but its bound cannot beat the k-th best so far.
+    BelowBar,
+    /// Worth evaluating exactly.
+    Open,
+}
+
+/// A single swap of `me` with `j`, by its bounds: the worse of the two tasks first (if even
+/// its bound gets worse, the swap cannot improve the allocation), then both, then against
+/// the k-th best so far.
+fn single_swap_bound(
+    bounds: &SwapBounds,
+    board: &Board,
+    best: &Best,
+    me: usize,
+    j: usize,
+    scratch: &mut Vec<f64>,
+) -> SingleSwap {
+    let (here, there) = (board.slots[me], board.slots[j]);
+    let values = &board.task_log_success;
+    let here_first = match (here.task(), there.task()) {
+        (Some(a), Some(b)) => rank(values[a]) <= rank(values[b]),
+        (a, _) => a.is_some(),
+    };
+    let bound_of = |first: bool| {
+        if first == here_first {
+            here.task().map(|m| (m, bounds.here(m, j)))
+        } else {
+            there.task().map(|m| (m, bounds.there(m, j)))
+        }
+    };
+    let first = bound_of(true);
+    if let Some((m, v)) = first
+        && rank(v) < rank(values[m])
+    {
+        return SingleSwap::CannotImprove;
+    }
+    let bound = Change {
+        tasks: [first, bound_of(false)],
+    };
+    if !bound.improves(board) {
+        return SingleSwap::CannotImprove;
+    }
+    match best.bar() {
+        Some(bar) => {
+            bound.leximin_into(board, scratch);
+            if cmp_sorted(scratch, bar) != Ordering::Greater {
+                SingleSwap::BelowBar
+            } else {
+                SingleSwap::Open
+            }
+        }
+        None => SingleSwap::Open,
+    }
+}
+
+/// Growth's groups: a class sends 1 / (GROWTH_SHARE x tasks) of its robots still out at
+/// once (a power of two), while that is at least GROWTH_GROUP_MIN; fewer go one at a time.
+/// Measured at 100 to 2000 robots of the `swarm` family: 2 keeps rounds at 2000 robots
+/// within 3x those at 100 (8: 7x) with the restarts at the same quality.
+const GROWTH_SHARE: u32 = 2;
+const GROWTH_GROUP_MIN: u32 = 4;
+
+/// Growth: robot `me` (unassigned, the lowest of its class out) joins the task a single
+/// robot of its class improves most. While its class out (`available`) is large, a group
+/// goes: a share of them (`GROWTH_SHARE`), doubled further while, with 2k - 1 of them
+/// there, one more would still choose that task. The share shrinks with the robots left,
+/// so the last joins are single, and the rounds grow with the log of the class, not with
+/// it; a swarm of small classes grows one robot at a time, as at the paper's scale.
+fn growth_bid(roster: &Roster, board: &Board, available: u32, me: usize) -> Option<Bid> {
+    if board.slots[me] != Slot::Out {
+        return None;
+    }
+    let join = |m: usize, have: u32| {
+        let c = &board.coalitions[m];
+        let into = |k: u32| (k > 0).then_some((me, k));
+        let before = roster.value_with_groups(m, c, None, into(have));
+        let after = roster.value_with_groups(m, c, None, into(have + 1));
+        (before, after)
+    };
+    let singles: Vec<f64> = (0..roster.num_tasks()).map(|m| join(m, 0).1).collect();
+    // The best single join on the task values `values`, with task m's join worth `m_after`.
+    let best_single = |values: &[f64], m: usize, m_after: f64| {
+        let mut best: Option<(usize, Vec<f64>)> = None;
+        let mut scratch = Vec::with_capacity(values.len());
+        for (t, &single) in singles.iter().enumerate() {
+            let after = if t == m { m_after } else { single };
+            let change = Change {
+                tasks: [Some((t, after)), None],
+            };
+            if !change.improves_on(values) {
+                continue;
+            }
+            change.leximin_on(values, &mut scratch);
+            if best
+                .as_ref()
+                .is_none_or(|(_, b)| cmp_sorted(&scratch, b) == Ordering::Greater)
+            {
+                best = Some((t, scratch.clone()));
+            }
+        }
+        best.map(|(t, _)| t)
+    };
+    let values = &board.task_log_success;
+    let m = best_single(values, usize::MAX, 0.0)?;
+    let share = available / (GROWTH_SHARE * roster.num_tasks() as u32);
+    if share < GROWTH_GROUP_MIN {
+        // Few robots left (or few to begin with): one at a time, as the paper-scale auction.
+        let action = Action::MoveTo(Slot::Task(m as u16));
+        return Some(Bid {
             robot: me as u32,
             action,
-            value,
-        })
-        .collect()
+            count: 1,
+            value: change_of(roster, board, me, action, 1).leximin(board),
+        });
+    }
+    let mut count = group_counts(share).last().unwrap_or(1);
+    while count * 2 <= available {
+        let (before, after) = join(m, 2 * count - 1);
+        let mut there = values.clone();
+        there[m] = before;
+        if best_single(&there, m, after) != Some(m) {
+            break;
+        }
+        count *= 2;
+    }
+    let action = Action::MoveTo(Slot::Task(m as u16));
+    Some(Bid {
+        robot: me as u32,
+        action,
+        count,
+        value: change_of(roster, board, me, action, count).leximin(board),
+    })
 }
 
 /// Who bids in a round, in id order (in an exchange round, also the swap partners). Growth: the lowest unassigned id of each species (it
@@ -440,44 +664,111 @@ pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid])
     let disjoint = phase == Phase::Growth;
     let mut awards = Vec::new();
     for bid in order {
-        if bid.robots().any(|r| moved[r as usize]) {
-            continue;
-        }
         let robot = bid.robot as usize;
-        if !possible(&working, robot, bid.action) {
+        if !possible(roster, &working, robot, bid.action, bid.count) {
             continue;
         }
-        let change = change_of(roster, &working, robot, bid.action);
+        let robots =
+            involved(roster, &working.slots, robot, bid.action, bid.count).expect("possible");
+        if robots.iter().any(|&r| moved[r]) {
+            continue;
+        }
+        let change = change_of(roster, &working, robot, bid.action, bid.count);
         if disjoint && change.entries().any(|(m, _)| touched[m]) {
             continue;
         }
         if change.improves(&working) {
             change.entries().for_each(|(m, _)| touched[m] = true);
-            apply(roster, &mut working, robot, bid.action);
-            bid.robots().for_each(|r| moved[r as usize] = true);
+            apply(roster, &mut working, robot, bid.action, bid.count);
+            robots.into_iter().for_each(|r| moved[r] = true);
             awards.push(bid.clone());
         }
     }
     awards
 }
 
-/// Carries out `action` of `robot` on `board`.
-pub fn apply(roster: &Roster, board: &mut Board, robot: usize, action: Action) {
-    match action {
-        Action::MoveTo(to) => board.move_robot(roster, robot, to),
+/// Carries out `action` of the group of `count` led by `robot` on `board` (it must be
+/// `possible`); each task changed is scored once.
+pub fn apply(roster: &Roster, board: &mut Board, robot: usize, action: Action, count: u32) {
+    let mine = group_members(roster, &board.slots, robot, count).expect("possible");
+    let changes: Vec<(usize, Slot)> = match action {
+        Action::MoveTo(to) => mine.into_iter().map(|i| (i, to)).collect(),
         Action::SwapWith(j) => {
+            let theirs = group_members(roster, &board.slots, j as usize, count).expect("possible");
             let (a, b) = (board.slots[robot], board.slots[j as usize]);
-            // Through Out, so each task sees one leave and one join.
-            board.move_robot(roster, robot, Slot::Out);
-            board.move_robot(roster, j as usize, a);
-            board.move_robot(roster, robot, b);
+            let to_b = mine.into_iter().map(|i| (i, b));
+            to_b.chain(theirs.into_iter().map(|i| (i, a))).collect()
         }
-    }
+    };
+    board.set_changes(roster, &changes);
 }
 
 /// Applies a round's awards (in the order they were accepted).
 pub fn apply_awards(roster: &Roster, board: &mut Board, awards: &[Bid]) {
     for bid in awards {
-        apply(roster, board, bid.robot as usize, bid.action);
+        apply(roster, board, bid.robot as usize, bid.action, bid.count);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::VarianceModel;
+    use crate::study::generate::{Family, instance};
+
+    /// A group's action equals its robots' single moves, bit for bit, in value and board;
+    /// and a group is possible only as large as its class in its slot.
+    #[test]
+    fn a_group_moves_as_its_robots_one_by_one() {
+        for model in [VarianceModel::Independent, VarianceModel::Correlated] {
+            let mut sc = instance(Family::Swarm, 1, 0, 200);
+            sc.variance_model = model;
+            let roster = Roster::prior(&sc);
+            // Species 0 (ids 0..50) at task 0, the rest of species 1 (ids 50..100) out.
+            let slots: Vec<Slot> = (0..roster.num_robots())
+                .map(|i| if i < 50 { Slot::Task(0) } else { Slot::Out })
+                .collect();
+            let board = Board::compute(&roster, slots);
+            assert_eq!(board.group_size(&roster, 0), 50);
+            assert!(possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 50));
+            assert!(!possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 51));
+            assert!(!possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 0));
+            for (action, count) in [
+                (Action::MoveTo(Slot::Task(1)), 16),
+                (Action::MoveTo(Slot::Out), 32),
+                (Action::SwapWith(50), 8),
+            ] {
+                let predicted = change_of(&roster, &board, 0, action, count);
+                let mut grouped = board.clone();
+                apply(&roster, &mut grouped, 0, action, count);
+                let mut one_by_one = board.clone();
+                let mine = involved(&roster, &board.slots, 0, action, count).unwrap();
+                let (a, b) = match action {
+                    Action::MoveTo(to) => (to, to),
+                    Action::SwapWith(j) => (board.slots[j as usize], board.slots[0]),
+                };
+                for (k, &i) in mine.iter().enumerate() {
+                    let to = if k < count as usize { a } else { b };
+                    one_by_one.move_robot(&roster, i, to);
+                }
+                assert_eq!(grouped, one_by_one, "{model:?} {action:?} x{count}");
+                assert_eq!(grouped, Board::compute(&roster, grouped.slots.clone()));
+                for (m, v) in predicted.entries() {
+                    assert_eq!(v.to_bits(), grouped.task_log_success[m].to_bits());
+                }
+            }
+        }
+    }
+
+    /// At swarm scale growth sends groups, and the auction's rounds grow with the log of
+    /// the swarm: the `swarm` family's first instance at 100 and at 2000 robots (one robot
+    /// per award, 101 and 1969 rounds).
+    #[test]
+    fn rounds_grow_with_the_log_of_the_swarm() {
+        let rounds = |n| {
+            let roster = Roster::prior(&instance(Family::Swarm, 1, 0, n));
+            crate::solvers::greedy::solve_roster(&roster, Stages::ALL).rounds
+        };
+        assert_eq!((rounds(100), rounds(2000)), (101, 246));
     }
 }

@@ -330,6 +330,29 @@ impl Roster {
         }
     }
 
+    /// How `k` robots of `robot`'s class change a coalition's variance sum for trait `u`
+    /// when they join one that has `n` robots of their species: k times the variance
+    /// (independent), or (n+k)^2 - n^2 = k(2n+k) times it (correlated). The same sum as k
+    /// joins one by one, exactly: a group's value equals the board after it, bit for bit.
+    #[inline]
+    fn group_variance_step(&self, robot: usize, n: u32, k: u32, u: usize) -> Fixed {
+        if k == 1 {
+            return self.variance_step(robot, n, u);
+        }
+        let var = self.fixed_belief(robot).1[u];
+        match self.variance_model {
+            VarianceModel::Independent => var.times(k as u64),
+            VarianceModel::Correlated => var.times(k as u64 * (2 * n as u64 + k as u64)),
+        }
+    }
+
+    /// The mean sum of `k` robots of `robot`'s class for trait `u`.
+    #[inline]
+    fn group_mean(&self, robot: usize, k: u32, u: usize) -> Fixed {
+        let mean = self.fixed_belief(robot).0[u];
+        if k == 1 { mean } else { mean.times(k as u64) }
+    }
+
     /// An empty coalition (exactly 0 in every trait).
     pub fn empty_coalition(&self) -> Coalition {
         Coalition {
@@ -379,20 +402,34 @@ impl Roster {
         out: Option<usize>,
         into: Option<usize>,
     ) -> f64 {
-        let out_species = out.map(|i| self.species(i) as usize);
+        self.value_with_groups(m, c, out.map(|i| (i, 1)), into.map(|j| (j, 1)))
+    }
+
+    /// Same, with groups: `(robot, k)` stands for k robots of that robot's class (all of
+    /// one class are interchangeable, so which k does not matter), leaving and joining.
+    pub fn value_with_groups(
+        &self,
+        m: usize,
+        c: &Coalition,
+        out: Option<(usize, u32)>,
+        into: Option<(usize, u32)>,
+    ) -> f64 {
+        let out_species = out.map(|(i, _)| self.species(i) as usize);
         let mut total = 0.0;
         for (u, req) in self.requirement[m].iter().enumerate() {
             let Some(req) = *req else { continue };
             let (mut mean, mut var) = (c.mean[u], c.variance[u]);
-            if let (Some(i), Some(s)) = (out, out_species) {
-                mean -= self.fixed_belief(i).0[u];
-                var -= self.variance_step(i, c.species[s] - 1, u);
+            let mut left = 0;
+            if let (Some((i, k)), Some(s)) = (out, out_species) {
+                mean -= self.group_mean(i, k, u);
+                var -= self.group_variance_step(i, c.species[s] - k, k, u);
+                left = k;
             }
-            if let Some(j) = into {
+            if let Some((j, k)) = into {
                 let s = self.species(j) as usize;
-                let n = c.species[s] - u32::from(out_species == Some(s));
-                mean += self.fixed_belief(j).0[u];
-                var += self.variance_step(j, n, u);
+                let n = c.species[s] - if out_species == Some(s) { left } else { 0 };
+                mean += self.group_mean(j, k, u);
+                var += self.group_variance_step(j, n, k, u);
             }
             total += trait_log_success(mean.to_f64(), var.to_f64(), req);
             if total == f64::NEG_INFINITY {
@@ -663,6 +700,9 @@ pub struct Board {
     pub slots: Vec<Slot>,
     pub coalitions: Vec<Coalition>,
     pub task_log_success: Vec<f64>,
+    /// Robots per (class, slot), class-major over Out then the tasks: the largest group the
+    /// lowest robot of a class in a slot may lead (see `group_size`).
+    class_slot: Vec<u32>,
 }
 
 impl Board {
@@ -677,10 +717,33 @@ impl Board {
         let task_log_success = (0..roster.num_tasks())
             .map(|m| roster.value(m, &coalitions[m]))
             .collect();
+        let mut class_slot = vec![0; roster.classes.len() * (roster.num_tasks() + 1)];
+        for (i, slot) in slots.iter().enumerate() {
+            if let Some(at) = class_slot_index(roster, i, *slot) {
+                class_slot[at] += 1;
+            }
+        }
         Board {
             slots,
             coalitions,
             task_log_success,
+            class_slot,
+        }
+    }
+
+    /// Robots of `robot`'s class in its slot: the group it may lead if it is the lowest of
+    /// them, as bidders are (0 if it is gone).
+    pub fn group_size(&self, roster: &Roster, robot: usize) -> u32 {
+        class_slot_index(roster, robot, self.slots[robot]).map_or(0, |at| self.class_slot[at])
+    }
+
+    /// Robot `robot` goes from `from` to `to` in the class counts.
+    fn count_move(&mut self, roster: &Roster, robot: usize, from: Slot, to: Slot) {
+        if let Some(at) = class_slot_index(roster, robot, from) {
+            self.class_slot[at] -= 1;
+        }
+        if let Some(at) = class_slot_index(roster, robot, to) {
+            self.class_slot[at] += 1;
         }
     }
 
@@ -696,6 +759,7 @@ impl Board {
         if let Some(m) = to.task() {
             roster.join(&mut self.coalitions[m], robot);
         }
+        self.count_move(roster, robot, from, to);
         self.slots[robot] = to;
         for m in [from.task(), to.task()].into_iter().flatten() {
             self.task_log_success[m] = roster.value(m, &self.coalitions[m]);
@@ -726,6 +790,7 @@ impl Board {
                 roster.join(&mut self.coalitions[m], i);
                 changed[m] = true;
             }
+            self.count_move(roster, i, from, to);
             self.slots[i] = to;
         }
         for (m, c) in changed.into_iter().enumerate() {
@@ -765,6 +830,29 @@ pub fn representatives(roster: &Roster, slots: &[Slot]) -> Vec<u32> {
         }
     }
     out
+}
+
+/// Robots that move together in one award: `lead` and the next `count - 1` robots by id of
+/// its class in its slot (interchangeable with it, so the lowest ones stand for any).
+/// None if there are not that many.
+pub fn group_members(
+    roster: &Roster,
+    slots: &[Slot],
+    lead: usize,
+    count: u32,
+) -> Option<Vec<usize>> {
+    let (class, slot) = (roster.class_of[lead], slots[lead]);
+    let members: Vec<usize> = std::iter::once(lead)
+        .chain((lead + 1..slots.len()).filter(|&i| roster.class_of[i] == class && slots[i] == slot))
+        .take(count as usize)
+        .collect();
+    (count >= 1 && members.len() == count as usize).then_some(members)
+}
+
+/// Where robot `robot` in `slot` counts in a board's class counts (None if gone).
+fn class_slot_index(roster: &Roster, robot: usize, slot: Slot) -> Option<usize> {
+    let s = slot.index()? as usize;
+    Some(roster.class_of[robot] as usize * (roster.num_tasks() + 1) + s)
 }
 
 #[cfg(test)]

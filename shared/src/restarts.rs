@@ -32,17 +32,25 @@ pub const MAX_RESTARTS: u32 = 1024;
 /// The most bid work an auction may spend, its first search included, before restarts
 /// stop, in candidate evaluations: a round costs its bidders times (their moves plus their
 /// swap partners). The first search is never cut. The hard families need up to about 5e5
-/// (many species: 700 rounds of about 24 bidders); a thousand robots of four species get
-/// about 1400 rounds of restarts; a thousand robots of their own beliefs (measured
-/// knowledge) spend a million in one exchange round, so their auction is one search.
+/// (many species: 700 rounds of about 24 bidders); a thousand robots of their own beliefs
+/// (measured knowledge) spend a million in one exchange round, so their auction is one
+/// search (its rounds' bids are a thousand robots' each: 3 s at most at 1000 robots).
 pub const WORK_BUDGET: u64 = 1_000_000;
-/// The most rounds an auction may run, its first search included, before restarts stop,
-/// weighted by the robots taking part (a round's messages, board updates and award checks
-/// grow with the swarm, and so do the rounds a restart needs to converge). The families
-/// (at most 90 robots) need at most about 2400 rounds, 2.2e5; a thousand robots of four
-/// species get about 300 rounds of restarts (their first search is about 1000), two
-/// thousand none.
-pub const ROUND_BUDGET: u64 = 1_300_000;
+/// The most rounds an auction may run, its first search included, before restarts stop:
+/// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.
+///
+/// A round over iceoryx2 costs more with the swarm (measured in one run on 2 cores: 0.4 ms
+/// at 100 robots, 0.6 ms at 1000, 1.2 ms at 2000), while a restart's search takes tens of
+/// rounds at any size (robots move in groups of 1, 2, 4, ...). So small swarms get many
+/// rounds: the hard families (at most 90 robots) need up to about 2400, and 1600 leaves 2
+/// of 100 desperate instances short of 0.99 of the optimum where 14000 leaves none. At
+/// 1000 robots and more the floor holds: 1600 rounds keep the auction within 1 s at 1000
+/// robots and 3 s at 2000 (about 0.9 s and 1.9 s), where unbudgeted searches run to about
+/// 2900 rounds at 2000 robots of the `swarm` family; 1600 keep its four instances measured
+/// at 0.996 of the optimum or better.
+pub const ROUND_BUDGET: u64 = 1600;
+/// See `ROUND_BUDGET`.
+pub const ROBOT_ROUNDS: u64 = 1_300_000;
 /// Every species-to-task map is a start while there are at most this many (see
 /// `matching_starts`): 3 species on 3 tasks make 27, where the desperate family's optima
 /// pool species (measured on 200 instances: the 2M one-to-one maps alone leave 5 below 0.99
@@ -235,8 +243,9 @@ pub struct Restarts {
     restarts: u32,
     /// Bid work spent (see `WORK_BUDGET`).
     work: u64,
-    /// Rounds times robots taking part (see `ROUND_BUDGET`).
-    robot_rounds: u64,
+    /// Rounds run, and how many may be (see `ROUND_BUDGET`).
+    rounds: u64,
+    round_budget: u64,
 }
 
 impl Default for Restarts {
@@ -256,7 +265,8 @@ impl Restarts {
             failing: 0,
             restarts: 0,
             work: 0,
-            robot_rounds: 0,
+            rounds: 0,
+            round_budget: ROUND_BUDGET,
         }
     }
 
@@ -266,22 +276,22 @@ impl Restarts {
     }
 
     /// A round with `bidders` bidders is about to start (`tasks` tasks, `robots` taking
-    /// part): false if the
-    /// budget is spent (the search then ends without it), else its work is charged. The
-    /// first search is charged too, never cut: one that spent the budget alone gets no
-    /// restarts.
+    /// part): false if the budget is spent (the search then ends without it), else its
+    /// work is charged. The first search is charged too, never cut: one that spent the
+    /// budget alone gets no restarts.
     pub fn admit_round(&mut self, bidders: usize, tasks: usize, robots: usize) -> bool {
         if self.stage != Stage::First && self.spent() {
             return false;
         }
         let b = bidders as u64;
         self.work = self.work.saturating_add(b * (b + tasks as u64 + 1));
-        self.robot_rounds = self.robot_rounds.saturating_add(robots as u64);
+        self.rounds += 1;
+        self.round_budget = ROUND_BUDGET.max(ROBOT_ROUNDS / robots.max(1) as u64);
         true
     }
 
     fn spent(&self) -> bool {
-        self.work >= WORK_BUDGET || self.robot_rounds >= ROUND_BUDGET
+        self.work >= WORK_BUDGET || self.rounds >= self.round_budget
     }
 
     /// The best allocation found so far.

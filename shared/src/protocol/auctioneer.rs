@@ -970,8 +970,8 @@ fn bid_is_consistent(
         && bid.value.len() == roster.num_tasks()
         && stages.runs(phase)
         && allowed(phase, board.slots[robot], bid.action)
-        && possible(board, robot, bid.action)
-        && change_of(roster, board, robot, bid.action).leximin(board) == bid.value
+        && possible(roster, board, robot, bid.action, bid.count)
+        && change_of(roster, board, robot, bid.action, bid.count).leximin(board) == bid.value
 }
 
 impl std::fmt::Debug for Auctioneer {

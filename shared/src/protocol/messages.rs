@@ -137,7 +137,7 @@ pub fn control_capacity(robots: usize) -> usize {
 pub fn report_capacity(tasks: usize, traits: usize) -> usize {
     let (m, u) = (tasks, traits);
     let register = 1 + 3 + 2 * (9 + 8 * u);
-    let bid = 1 + 5 + 9 + crate::bidding::EXCHANGE_BIDS * (5 + 6 + 9 + 8 * m) + 5;
+    let bid = 1 + 5 + 9 + crate::bidding::EXCHANGE_BIDS * (5 + 6 + 5 + 9 + 8 * m) + 5;
     let ack = 1 + 5 + 9 + 8 * u;
     FRAME + register.max(bid).max(ack)
 }
@@ -333,6 +333,7 @@ mod tests {
                     Bid {
                         robot: u32::MAX,
                         action: Action::SwapWith(u32::MAX),
+                        count: u32::MAX,
                         value: vec![f64::MIN; m],
                     };
                     crate::bidding::EXCHANGE_BIDS

@@ -314,7 +314,8 @@ impl Robot {
                     Phase::Exchange { swaps: true } => bidders.ids(),
                     _ => Vec::new(),
                 };
-                let bids = best_bids(roster, board, me, phase, &partners, bids_per_robot(phase));
+                let k = bids_per_robot(phase);
+                let bids = best_bids(roster, board, me, phase, &partners, k);
                 let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
                     round,

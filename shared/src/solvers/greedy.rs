@@ -133,17 +133,17 @@ pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
     to_assignment(&roster, &solve_roster(&roster, stages).slots)
 }
 
-/// The min ln P_m the species-level greedy reaches: a value the optimum is known to reach,
-/// where a bisection towards it starts.
+/// The min ln P_m the species-level greedy (one search) reaches: a value the optimum is
+/// known to reach, where a bisection towards it starts.
 pub fn reached(scenario: &Scenario) -> f64 {
-    reached_within(scenario, &super::Cancel::never())
+    reached_within(scenario, Stages::ALL, &super::Cancel::never())
 }
 
-/// `reached`, or minus infinity if `cancel` stops greedy first.
-pub fn reached_within(scenario: &Scenario, cancel: &super::Cancel) -> f64 {
+/// `reached` with these stages, or minus infinity if `cancel` stops greedy first.
+pub fn reached_within(scenario: &Scenario, stages: Stages, cancel: &super::Cancel) -> f64 {
     let roster = crate::coalition::Roster::prior(scenario);
     let start = vec![crate::coalition::Slot::Out; roster.num_robots()];
-    match run_rounds(&roster, start, Stages::ALL, cancel) {
+    match run_rounds(&roster, start, stages, cancel) {
         Some(a) => {
             let x = to_assignment(&roster, &a.slots);
             crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))

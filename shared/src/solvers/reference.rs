@@ -73,7 +73,8 @@ pub fn reference_above(
     {
         return Ok(r);
     }
-    let reached = reached.unwrap_or_else(|| greedy::reached_within(scenario, cancel));
+    let reached =
+        reached.unwrap_or_else(|| greedy::reached_within(scenario, greedy::Stages::ALL, cancel));
     // Where exact may follow, the bound leaves it the time exact is estimated to need.
     let exact_may_follow = exact_seconds > CHEAP_EXACT_SECONDS && fits_half(cancel);
     let bound_cancel = match cancel.left() {
