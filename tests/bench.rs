@@ -145,3 +145,74 @@ fn swarm_sweeps_transports_and_modes_into_csv_json_and_plots() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Two instances per family at 60 robots over iceoryx2: each auction's rounds and its ratio
+/// to the exact optimum (deterministic: the same allocation on every run), the summary's
+/// lines and the plots.
+#[test]
+fn quality_sets_each_auction_against_the_optimum_and_plots_it() {
+    let dir = scratch("quality");
+    let out = rata(&[
+        "bench",
+        "quality",
+        "--families",
+        "swarm,contested",
+        "--robots",
+        "60",
+        "--count",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    // family, instance, stages, rounds, restarts, reference, ratio (to 6 places)
+    let got: Vec<String> = rows
+        .iter()
+        .map(|r| {
+            let ratio: f64 = r[13].parse().unwrap();
+            format!(
+                "{} {} {} {} {} {} {ratio:.6}",
+                r[0], r[2], r[4], r[5], r[6], r[10]
+            )
+        })
+        .collect();
+    assert_eq!(
+        got,
+        [
+            "swarm 0 all 64 0 optimum 1.000000",
+            "swarm 0 restarts 559 74 optimum 1.000000",
+            "swarm 1 all 73 0 optimum 0.949849",
+            "swarm 1 restarts 555 74 optimum 1.000000",
+            "contested 0 all 62 0 optimum 1.000000",
+            "contested 0 restarts 546 74 optimum 1.000000",
+            "contested 1 all 72 0 optimum 1.000000",
+            "contested 1 restarts 536 74 optimum 1.000000",
+        ]
+    );
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let lines = summary["lines"].as_array().unwrap();
+    let at_099: Vec<u64> = lines
+        .iter()
+        .map(|l| l["at_099"].as_u64().unwrap())
+        .collect();
+    assert_eq!(at_099, [1, 2, 2, 2]);
+    assert_eq!(lines[1]["rounds_max"], 559);
+    machine_is_recorded(&summary["machine"]);
+    for name in ["quality-median", "quality-min"] {
+        assert!(png_size(&dir.join("plots").join(format!("{name}.png"))).0 > 400);
+        assert!(dir.join("plots").join(format!("{name}.svg")).exists());
+    }
+    assert!(loose_files().is_empty(), "{:?}", loose_files());
+    let _ = std::fs::remove_dir_all(&dir);
+}

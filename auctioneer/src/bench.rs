@@ -1,4 +1,5 @@
-//! `rata bench hop` and `rata bench swarm`: latency down to the IPC floor.
+//! `rata bench hop` and `rata bench swarm`: latency down to the IPC floor; `rata bench
+//! quality` (in `quality`): the auction against the optimum at swarm scale.
 
 use crate::{Failure, output, plots};
 use rata_core::bench::hop::{self, Hop, HopTransport};
@@ -15,6 +16,8 @@ pub enum Command {
     Hop(HopArgs),
     /// Sweep the swarm over robot counts, transports and wait modes
     Swarm(SwarmArgs),
+    /// The auction against the optimum (or its certified bound) per family and swarm size
+    Quality(crate::quality::QualityArgs),
     /// The far side of `bench hop` (started by it)
     #[command(hide = true)]
     HopPeer(PeerArgs),
@@ -98,6 +101,7 @@ pub fn run(c: Command) -> Result<(), Failure> {
     match c {
         Command::Hop(a) => hop_command(a),
         Command::Swarm(a) => swarm_command(a),
+        Command::Quality(a) => crate::quality::run(a),
         Command::HopPeer(a) => {
             // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's death signal.
             unsafe {

@@ -7,6 +7,7 @@ mod generate;
 mod input;
 mod output;
 mod plots;
+mod quality;
 mod report;
 mod run;
 mod solve;

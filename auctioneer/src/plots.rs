@@ -428,3 +428,53 @@ fn emergency_bars() -> Result<Vec<(String, [f64; 3], Value)>, Failure> {
     }
     Ok(out)
 }
+
+/// `rata bench quality`'s plots: the auction's ratio to the reference (the optimum, or its
+/// certified bound) against the swarm's size, median and least over the instances, a line
+/// per family and stages.
+pub fn quality_plots(
+    dir: &Path,
+    lines: &[rata_core::bench::quality::QualityLine],
+) -> Result<(), Failure> {
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for l in lines {
+        let k = (l.family.clone(), l.stages.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let series = |pick: fn(&rata_core::stats::Summary) -> f64| {
+        keys.iter()
+            .map(|(family, stages)| {
+                let name = if stages == "all" {
+                    "one search"
+                } else {
+                    "restarts"
+                };
+                let pts = lines
+                    .iter()
+                    .filter(|l| &l.family == family && &l.stages == stages)
+                    .filter_map(|l| l.ratio.map(|r| (l.robots as f64, pick(&r))))
+                    .collect();
+                (format!("{family}, {name}"), pts)
+            })
+            .collect()
+    };
+    let figures = vec![
+        Figure::Lines {
+            name: "quality-median".into(),
+            title: "The auction's min success over the optimum's (or its bound's), median".into(),
+            x_label: "robots".into(),
+            y_label: "ratio to the reference".into(),
+            series: series(|s| s.median),
+        },
+        Figure::Lines {
+            name: "quality-min".into(),
+            title: "The auction's min success over the optimum's (or its bound's), least".into(),
+            x_label: "robots".into(),
+            y_label: "ratio to the reference".into(),
+            series: series(|s| s.min),
+        },
+    ];
+    write_all(dir, &figures).map(|_| ())
+}

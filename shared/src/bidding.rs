@@ -730,9 +730,27 @@ mod tests {
                 .collect();
             let board = Board::compute(&roster, slots);
             assert_eq!(board.group_size(&roster, 0), 50);
-            assert!(possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 50));
-            assert!(!possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 51));
-            assert!(!possible(&roster, &board, 0, Action::MoveTo(Slot::Task(1)), 0));
+            assert!(possible(
+                &roster,
+                &board,
+                0,
+                Action::MoveTo(Slot::Task(1)),
+                50
+            ));
+            assert!(!possible(
+                &roster,
+                &board,
+                0,
+                Action::MoveTo(Slot::Task(1)),
+                51
+            ));
+            assert!(!possible(
+                &roster,
+                &board,
+                0,
+                Action::MoveTo(Slot::Task(1)),
+                0
+            ));
             for (action, count) in [
                 (Action::MoveTo(Slot::Task(1)), 16),
                 (Action::MoveTo(Slot::Out), 32),

@@ -39,15 +39,15 @@ pub const WORK_BUDGET: u64 = 1_000_000;
 /// The most rounds an auction may run, its first search included, before restarts stop:
 /// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.
 ///
-/// A round over iceoryx2 costs more with the swarm (measured in one run on 2 cores: 0.4 ms
-/// at 100 robots, 0.6 ms at 1000, 1.2 ms at 2000), while a restart's search takes tens of
-/// rounds at any size (robots move in groups of 1, 2, 4, ...). So small swarms get many
-/// rounds: the hard families (at most 90 robots) need up to about 2400, and 1600 leaves 2
-/// of 100 desperate instances short of 0.99 of the optimum where 14000 leaves none. At
-/// 1000 robots and more the floor holds: 1600 rounds keep the auction within 1 s at 1000
-/// robots and 3 s at 2000 (about 0.9 s and 1.9 s), where unbudgeted searches run to about
-/// 2900 rounds at 2000 robots of the `swarm` family; 1600 keep its four instances measured
-/// at 0.996 of the optimum or better.
+/// A restart's search takes tens of rounds at any size (robots move in groups of 1, 2, 4,
+/// ...), but a round over iceoryx2 costs more with the swarm (measured on 2 cores, restarts
+/// of `scenarios/swarm-Nx5x3.toml`: 0.5 ms at 100 robots, 1.0 ms at 1000, 1.4 ms at 2000).
+/// Small swarms get many rounds: the hard families (at most 90 robots) need up to about
+/// 2400, and 1600 leaves 2 of 100 desperate instances short of 0.99 of the optimum where
+/// 14000 leaves none. From about 800 robots on the floor holds: 1600 rounds take 1.4-1.6 s
+/// at 1000 robots and 2.2 s at 2000; unbudgeted searches run to about 2900 rounds at 2000
+/// robots of the `swarm` family, and 500 rounds left one of four instances at 0.969 of the
+/// optimum where 1600 keep all four at 0.996 or better.
 pub const ROUND_BUDGET: u64 = 1600;
 /// See `ROUND_BUDGET`.
 pub const ROBOT_ROUNDS: u64 = 1_300_000;

@@ -2,10 +2,10 @@
 //! the two nearest order statistics (R's type 7, numpy's default), so the same values get
 //! the same median in `rata suite`, `summary.json` and the plots.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Mean, median, 5th percentile and minimum of a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub n: usize,
     pub mean: f64,

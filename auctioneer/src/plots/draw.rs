@@ -259,9 +259,20 @@ fn lines<DB: DrawingBackend>(
         .iter()
         .flat_map(|(_, p)| p.iter().map(|q| q.1))
         .fold(0.0f64, f64::max);
-    // Shares fill 0..1; anything else (microseconds, milliseconds) its own range.
+    let ymin = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.1))
+        .fold(f64::INFINITY, f64::min);
+    // Shares fill 0..1, or from just below the least where all are near 1 (ratios to an
+    // optimum: 0.95 and 0.999 would sit on one line from 0); anything else (microseconds,
+    // milliseconds) its own range.
     let share = ymax <= 1.0;
-    let top = if share { 1.02 } else { ymax * 1.1 };
+    let top = if share { 1.002 } else { ymax * 1.1 };
+    let bottom = if share && ymin >= 0.8 {
+        ((ymin - 0.01) * 100.0).floor() / 100.0
+    } else {
+        0.0
+    };
     let mut builder = ChartBuilder::on(root);
     builder
         .caption(title, (FONT, 26))
@@ -272,12 +283,12 @@ fn lines<DB: DrawingBackend>(
     if xmin > 0.0 && xmax / xmin >= 10.0 {
         let chart = builder
             // From below the decade under the smallest size, so that its tick shows.
-            .build_cartesian_2d((xmin * 0.6..xmax * 1.25).log_scale(), 0f64..top)
+            .build_cartesian_2d((xmin * 0.6..xmax * 1.25).log_scale(), bottom..top)
             .map_err(fail)?;
         draw_lines(chart, x_label, y_label, series, share)
     } else {
         let chart = builder
-            .build_cartesian_2d(0f64..xmax * 1.05, 0f64..top)
+            .build_cartesian_2d(0f64..xmax * 1.05, bottom..top)
             .map_err(fail)?;
         draw_lines(chart, x_label, y_label, series, share)
     }
@@ -308,9 +319,14 @@ where
             t.trim_end_matches('0').trim_end_matches('.').to_string()
         }
     };
-    // Shares with two decimals; microseconds and milliseconds whole.
+    // Shares with two decimals (three on an axis zoomed to less than 0.2, where two would
+    // repeat labels); microseconds and milliseconds whole.
+    let y_range = chart.y_range();
+    let fine = y_range.end - y_range.start < 0.2;
     let y_format = |y: &f64| {
-        if share {
+        if share && fine {
+            format!("{y:.3}")
+        } else if share {
             format!("{y:.2}")
         } else {
             format!("{y:.0}")

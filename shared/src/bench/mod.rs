@@ -1,9 +1,11 @@
-//! Latency benchmarks (`rata bench`): a two-party ping-pong per transport (`hop`) and sweeps
-//! of the whole swarm (`swarm`), with the machine they ran on recorded beside the numbers.
+//! Benchmarks (`rata bench`): a two-party ping-pong per transport (`hop`), sweeps of the
+//! whole swarm (`swarm`) and the auction against the optimum at swarm scale (`quality`),
+//! with the machine they ran on recorded beside the numbers.
 
 pub mod hop;
 #[cfg(feature = "zenoh")]
 mod hop_zenoh;
+pub mod quality;
 pub mod swarm;
 
 use serde::Serialize;

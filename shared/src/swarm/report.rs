@@ -367,8 +367,13 @@ impl SwarmReport {
             reference_seconds: cancel.left().map_or(0.0, |d| d.as_secs_f64()),
             ..Options::default()
         };
+        // The bound's bisection starts from the auction's own allocation (an allocation of
+        // the scenario, whatever the robots believed): the certificate is then at least the
+        // auction's ratio, and no greedy runs again for a start.
+        let auction = crate::success::assignment_log_success(&config.scenario, &self.assignment);
+        let reached = Some(crate::objective::min_log(&auction));
         let reference = if options.reference_seconds > 0.0 {
-            reference::reference(&config.scenario, &options, &cancel)
+            reference::reference_above(&config.scenario, &options, &cancel, reached)
         } else {
             Err(SolveError::OutOfTime { seconds: budget })
         };

@@ -1,0 +1,172 @@
+//! The auction's quality at swarm scale: per instance of a family and size, the swarm run
+//! once with restarts (and its references: the exact optimum, or the certified bound) and
+//! once as one local search, each set against the same reference.
+
+use crate::bidding::Stages;
+use crate::stats::Summary;
+use crate::study::generate::{self, Family};
+use crate::swarm::{self, SwarmConfig, SwarmReport, TransportKind, Verdict};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::AtomicBool;
+
+/// One auction of one instance.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct QualityRow {
+    pub family: String,
+    pub robots: u32,
+    pub instance: usize,
+    pub model: String,
+    /// `all` (one local search) or `restarts`.
+    pub stages: String,
+    pub rounds: u32,
+    pub restarts: u32,
+    pub messages: u64,
+    pub auction_s: f64,
+    pub min_log_success: f64,
+    /// `optimum`, `bound` or `not_reached`.
+    pub reference: String,
+    /// The optimum's min ln P, or the bound on it.
+    pub reference_min_log_success: f64,
+    /// Where the reference is the bound: the best allocation it had in hand over it (the
+    /// optimum lies between the two); 1 for the optimum.
+    pub certificate: f64,
+    /// Min success over the reference's: the ratio to the optimum, or a certified lower
+    /// bound on it.
+    pub ratio: f64,
+}
+
+/// What one sweep point is.
+pub struct Instance {
+    pub family: Family,
+    pub robots: u32,
+    pub index: usize,
+    pub seed: u64,
+}
+
+/// How the sweep runs its swarms.
+pub struct Setup<'a> {
+    pub transport: TransportKind,
+    pub reference_seconds: f64,
+    pub agent: &'a std::path::Path,
+}
+
+/// Both auctions of one instance: restarts first (with the references), then one search.
+pub fn run(
+    at: &Instance,
+    setup: &Setup,
+    interrupted: &AtomicBool,
+) -> Result<Vec<QualityRow>, String> {
+    let scenario = generate::instance(at.family, at.seed, at.index, at.robots);
+    let model = format!("{:?}", scenario.variance_model).to_lowercase();
+    let auction = |stages: Stages, references: bool| {
+        let mut config = SwarmConfig::new(scenario.clone(), 0);
+        config.transport = setup.transport;
+        config.stages = stages;
+        config.agent = setup.agent.to_path_buf();
+        config.with_optimum = references;
+        config.reference_seconds = setup.reference_seconds;
+        let r = swarm::run(&config, interrupted, &mut |_| {}).map_err(|e| e.to_string())?;
+        if r.verdict != Verdict::Complete {
+            return Err(format!("{}: {:?}", scenario.name, r.verdict));
+        }
+        Ok(r)
+    };
+    let restarts = auction(Stages::RESTARTS, true)?;
+    let (reference, value, certificate) = reference_of(&restarts);
+    let one = auction(Stages::ALL, false)?;
+    let row = |r: &SwarmReport| QualityRow {
+        family: at.family.name().into(),
+        robots: at.robots,
+        instance: at.index,
+        model: model.clone(),
+        stages: r.stages.clone(),
+        rounds: r.rounds,
+        restarts: r.restarts,
+        messages: r.messages,
+        auction_s: r.timings.auction_s,
+        min_log_success: r.min_log_success,
+        reference: reference.into(),
+        reference_min_log_success: value,
+        certificate,
+        ratio: (r.min_log_success - value).exp().min(1.0),
+    };
+    Ok(vec![row(&one), row(&restarts)])
+}
+
+/// What the run's references reached: its name, its min ln P and its certificate.
+fn reference_of(r: &SwarmReport) -> (&'static str, f64, f64) {
+    match (&r.optimum, &r.bound) {
+        (Some(o), _) => ("optimum", o.min_log_success, 1.0),
+        (None, Some(b)) => {
+            let cert = if b.min_success > 0.0 {
+                (b.reached_min_success / b.min_success).min(1.0)
+            } else {
+                1.0
+            };
+            ("bound", b.min_log_success, cert)
+        }
+        (None, None) => ("not_reached", f64::NAN, f64::NAN),
+    }
+}
+
+/// The rows as CSV, a header first.
+pub fn csv(rows: &[QualityRow]) -> Result<Vec<u8>, String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| e.to_string())?;
+    }
+    w.into_inner().map_err(|e| e.to_string())
+}
+
+/// One line of the table: a family, a size and the auction's stages, over its instances.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct QualityLine {
+    pub family: String,
+    pub robots: u32,
+    pub stages: String,
+    pub instances: usize,
+    /// Instances at 0.99 of the reference or better.
+    pub at_099: usize,
+    pub ratio: Option<Summary>,
+    pub rounds: Option<Summary>,
+    pub rounds_max: u32,
+    pub messages: Option<Summary>,
+    pub auction_s: Option<Summary>,
+    /// The references' certificates (1 where the optimum was reached).
+    pub certificate: Option<Summary>,
+}
+
+/// The table of `rows`: a line per family, size and stages, in the order they first come.
+pub fn lines(rows: &[QualityRow]) -> Vec<QualityLine> {
+    let mut keys: Vec<(String, u32, String)> = Vec::new();
+    for r in rows {
+        let k = (r.family.clone(), r.robots, r.stages.clone());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(family, robots, stages)| {
+            let of: Vec<&QualityRow> = rows
+                .iter()
+                .filter(|r| r.family == family && r.robots == robots && r.stages == stages)
+                .collect();
+            let summary = |f: &dyn Fn(&QualityRow) -> f64| {
+                Summary::of(&of.iter().map(|r| f(r)).collect::<Vec<_>>())
+            };
+            QualityLine {
+                instances: of.len(),
+                at_099: of.iter().filter(|r| r.ratio >= 0.99).count(),
+                ratio: summary(&|r| r.ratio),
+                rounds: summary(&|r| r.rounds as f64),
+                rounds_max: of.iter().map(|r| r.rounds).max().unwrap_or(0),
+                messages: summary(&|r| r.messages as f64),
+                auction_s: summary(&|r| r.auction_s),
+                certificate: summary(&|r| r.certificate),
+                family,
+                robots,
+                stages,
+            }
+        })
+        .collect()
+}
