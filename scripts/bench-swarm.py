@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """A thin caller of `rata bench swarm`: the sweep from 15 to 2000 robots over iceoryx2 and
 channels (event wait), repeated, with a host-speed check before and after (this VM's host
-load changes), printed as the README's markdown table of medians.
+load changes), printed as a markdown table of medians (docs/design/swarm.md).
 
 Usage: scripts/bench-swarm.py [--repeat N] [--sizes 15,100,...] [--rata PATH] [--out DIR]
 
-Everything is measured by `rata bench swarm` (see the README, "Benchmarks"); this only runs
+Everything is measured by `rata bench swarm` (see docs/guide.md); this only runs
 it, times a fixed computation around it, and formats the medians. Builds nothing: run
 `cargo build --release` first."""
 import argparse

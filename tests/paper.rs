@@ -130,7 +130,7 @@ fn greedy_is_near_the_optimum_on_the_papers_instances() {
         optimal +=
             usize::from(cmp_leximin(&g.task_log_success, &e.task_log_success) == Ordering::Equal);
     }
-    // Deterministic: the counts the README states.
+    // Deterministic: the counts docs/results.md states.
     assert_eq!((near, min_optimal, optimal), (98, 95, 94));
 }
 

@@ -323,7 +323,7 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
 
 /// Restarts against one local search and the optimum on two hard families (100 instances
 /// each, seed 1): never worse than one search, and at 0.99 of the optimum's success (or
-/// better) on the counts the README states.
+/// better) on the counts docs/design/restarts.md states.
 #[test]
 fn restarts_close_most_of_greedys_gap_on_hard_families() {
     use rata_core::study::generate::{Family, instance};

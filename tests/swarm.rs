@@ -119,7 +119,7 @@ fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
             near += usize::from(report.min_success >= 0.99 * optimum.min_success);
             optimal += usize::from(report.min_log_success == optimum.min_log_success);
         }
-        // A deterministic computation: the counts the README states.
+        // A deterministic computation: the counts docs/design/restarts.md states.
         assert_eq!((optimal, near), counts, "{stages}");
     }
 }

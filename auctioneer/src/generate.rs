@@ -5,7 +5,7 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm or contested (see
-    /// the README)
+    /// docs/guide.md)
     #[arg(long)]
     family: Family,
     /// Instances to draw

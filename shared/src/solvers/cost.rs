@@ -1,5 +1,5 @@
 //! What a solver will cost before it runs: an estimate of its time and memory from the
-//! scenario's dimensions, each method's model calibrated on this machine (README: the
+//! scenario's dimensions, each method's model calibrated on this machine (docs/design/exact.md: the
 //! estimates beside measured times). A solve whose estimate exceeds the budget is refused
 //! with the estimate, rather than started and left running for hours.
 

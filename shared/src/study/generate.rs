@@ -52,7 +52,7 @@ impl Family {
             Family::Contested => "contested",
         }
     }
-    /// What the family is, for `--help` and the README.
+    /// What the family is, for `--help` and the guide.
     pub fn describe(self) -> &'static str {
         match self {
             Family::Paper => "the paper's generator: 3 species, 3 traits, 3 tasks",

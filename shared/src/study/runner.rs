@@ -71,7 +71,7 @@ impl Condition {
     }
 }
 
-/// One row of `results.csv` (see the README for each column).
+/// One row of `results.csv` (see docs/guide.md for each column).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Row {
     pub instance: String,
