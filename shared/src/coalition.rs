@@ -128,6 +128,12 @@ pub struct Roster {
     /// partners reads them in a stream, where a belief's two allocations scattered over the
     /// heap leave a robot process waiting on memory.
     flat: Vec<f64>,
+    /// Per class, its index among the classes of two robots or more (`u32::MAX` for a
+    /// class of one): only those are counted per slot on a board, so a swarm of robots with
+    /// their own beliefs (measured knowledge: a class each) carries no counts at all.
+    group_class: Vec<u32>,
+    /// How many classes have two robots or more.
+    group_classes: usize,
 }
 
 impl From<Roster> for RosterWire {
@@ -209,6 +215,21 @@ impl Roster {
             .iter()
             .flat_map(|b| b.mean.iter().chain(&b.variance).copied())
             .collect();
+        let mut members = vec![0u32; classes.len()];
+        for &c in &class_of {
+            members[c as usize] += 1;
+        }
+        let mut group_classes = 0;
+        let group_class = members
+            .iter()
+            .map(|&n| {
+                if n < 2 {
+                    return u32::MAX;
+                }
+                group_classes += 1;
+                group_classes as u32 - 1
+            })
+            .collect();
         Roster {
             variance_model,
             num_species,
@@ -219,6 +240,8 @@ impl Roster {
             species_of,
             max_value,
             flat,
+            group_class,
+            group_classes,
         }
     }
 
@@ -717,7 +740,7 @@ impl Board {
         let task_log_success = (0..roster.num_tasks())
             .map(|m| roster.value(m, &coalitions[m]))
             .collect();
-        let mut class_slot = vec![0; roster.classes.len() * (roster.num_tasks() + 1)];
+        let mut class_slot = vec![0; roster.group_classes * (roster.num_tasks() + 1)];
         for (i, slot) in slots.iter().enumerate() {
             if let Some(at) = class_slot_index(roster, i, *slot) {
                 class_slot[at] += 1;
@@ -734,7 +757,14 @@ impl Board {
     /// Robots of `robot`'s class in its slot: the group it may lead if it is the lowest of
     /// them, as bidders are (0 if it is gone).
     pub fn group_size(&self, roster: &Roster, robot: usize) -> u32 {
-        class_slot_index(roster, robot, self.slots[robot]).map_or(0, |at| self.class_slot[at])
+        match (
+            self.slots[robot],
+            class_slot_index(roster, robot, self.slots[robot]),
+        ) {
+            (Slot::Gone, _) => 0,
+            (_, Some(at)) => self.class_slot[at],
+            (_, None) => 1,
+        }
     }
 
     /// Robot `robot` goes from `from` to `to` in the class counts.
@@ -849,10 +879,12 @@ pub fn group_members(
     (count >= 1 && members.len() == count as usize).then_some(members)
 }
 
-/// Where robot `robot` in `slot` counts in a board's class counts (None if gone).
+/// Where robot `robot` in `slot` counts in a board's class counts (None if it is gone, or
+/// the only robot of its class).
 fn class_slot_index(roster: &Roster, robot: usize, slot: Slot) -> Option<usize> {
     let s = slot.index()? as usize;
-    Some(roster.class_of[robot] as usize * (roster.num_tasks() + 1) + s)
+    let g = roster.group_class[roster.class_of[robot] as usize];
+    (g != u32::MAX).then(|| g as usize * (roster.num_tasks() + 1) + s)
 }
 
 #[cfg(test)]
@@ -920,6 +952,34 @@ mod tests {
         assert!(serde_json::from_str::<Roster>(&ragged).is_err());
         let bad_class = json.replacen("\"class_of\":[0", "\"class_of\":[7", 1);
         assert!(serde_json::from_str::<Roster>(&bad_class).is_err());
+    }
+
+    /// Class counts only for classes of two robots or more: robots of their own beliefs
+    /// (measured knowledge) carry none, and each is a group of one.
+    #[test]
+    fn only_classes_of_several_robots_are_counted_per_slot() {
+        let sc = emergency_response();
+        let prior = Roster::prior(&sc);
+        let board = Board::compute(&prior, vec![Slot::Out; 15]);
+        assert_eq!(board.class_slot.len(), 2 * 3);
+        assert_eq!(board.group_size(&prior, 0), 6);
+        let own: Vec<Belief> = (0..15)
+            .map(|i| Belief {
+                species: (i >= 7) as u16,
+                mean: vec![1.0 + i as f64, 1.0],
+                variance: vec![0.5, 0.5],
+            })
+            .collect();
+        let measured = Roster::new(&sc, own);
+        let mut board = Board::compute(&measured, vec![Slot::Out; 15]);
+        assert!(board.class_slot.is_empty());
+        board.move_robot(&measured, 3, Slot::Task(1));
+        board.move_robot(&measured, 4, Slot::Gone);
+        let sizes: Vec<u32> = [0, 3, 4]
+            .iter()
+            .map(|&i| board.group_size(&measured, i))
+            .collect();
+        assert_eq!(sizes, [1, 1, 0]);
     }
 
     #[test]
