@@ -205,11 +205,17 @@ impl Change {
 
 /// Whether `action` by a group of `count` led by `robot` can be taken on `board` at all.
 pub fn possible(roster: &Roster, board: &Board, robot: usize, action: Action, count: u32) -> bool {
+    possible_shape(board, robot, action)
+        && involved(roster, &board.slots, robot, action, count).is_some()
+}
+
+/// `possible` but for the groups' sizes: the slots and robots the action names.
+fn possible_shape(board: &Board, robot: usize, action: Action) -> bool {
     let here = board.slots[robot];
     if here == Slot::Gone {
         return false;
     }
-    let shape = match action {
+    match action {
         Action::MoveTo(Slot::Gone) => false,
         Action::MoveTo(to) => {
             to != here && to.task().is_none_or(|t| t < board.task_log_success.len())
@@ -221,8 +227,7 @@ pub fn possible(roster: &Roster, board: &Board, robot: usize, action: Action, co
                 && board.slots[j] != Slot::Gone
                 && board.slots[j] != here
         }
-    };
-    shape && involved(roster, &board.slots, robot, action, count).is_some()
+    }
 }
 
 /// Whether `phase` allows `action` from a robot in `here`.
@@ -406,27 +411,27 @@ impl Best {
             return None;
         }
         let value = change.leximin(board);
-        self.offer(action, count, value.clone());
+        self.offer(action, count, &value);
         Some(value)
     }
 
-    /// `consider` for an improving candidate of value `value`.
-    fn offer(&mut self, action: Action, count: u32, value: Vec<f64>) {
+    /// `consider` for an improving candidate of value `value` (copied only if it enters).
+    fn offer(&mut self, action: Action, count: u32, value: &[f64]) {
         if let Some(p) = self.entries.iter().position(|(a, _, _)| *a == action) {
-            if cmp_sorted(&value, &self.entries[p].2) != Ordering::Greater {
+            if cmp_sorted(value, &self.entries[p].2) != Ordering::Greater {
                 return;
             }
             self.entries.remove(p);
         } else if self
             .bar()
-            .is_some_and(|bar| cmp_sorted(&value, bar) != Ordering::Greater)
+            .is_some_and(|bar| cmp_sorted(value, bar) != Ordering::Greater)
         {
             return;
         }
         let at = self
             .entries
-            .partition_point(|(_, _, b)| cmp_sorted(b, &value) != Ordering::Less);
-        self.entries.insert(at, (action, count, value));
+            .partition_point(|(_, _, b)| cmp_sorted(b, value) != Ordering::Less);
+        self.entries.insert(at, (action, count, value.to_vec()));
         self.entries.truncate(self.k);
     }
 
@@ -480,7 +485,7 @@ fn consider_groups(
         {
             return;
         }
-        best.offer(action, count, value.clone());
+        best.offer(action, count, &value);
         previous = Some(value);
     }
 }
@@ -595,25 +600,19 @@ fn growth_bid(roster: &Roster, board: &Board, available: u32, me: usize) -> Opti
     let values = &board.task_log_success;
     let m = best_single(values, usize::MAX, 0.0)?;
     let share = available / (GROWTH_SHARE * roster.num_tasks() as u32);
-    if share < GROWTH_GROUP_MIN {
-        // Few robots left (or few to begin with): one at a time, as the paper-scale auction.
-        let action = Action::MoveTo(Slot::Task(m as u16));
-        return Some(Bid {
-            robot: me as u32,
-            action,
-            count: 1,
-            value: change_of(roster, board, me, action, 1).leximin(board),
-        });
-    }
-    let mut count = group_counts(share).last().unwrap_or(1);
-    while count * 2 <= available {
-        let (before, after) = join(m, 2 * count - 1);
-        let mut there = values.clone();
-        there[m] = before;
-        if best_single(&there, m, after) != Some(m) {
-            break;
+    // Few robots left (or few to begin with): one at a time, as the paper-scale auction.
+    let mut count = 1;
+    if share >= GROWTH_GROUP_MIN {
+        count = group_counts(share).last().unwrap_or(1);
+        while count * 2 <= available {
+            let (before, after) = join(m, 2 * count - 1);
+            let mut there = values.clone();
+            there[m] = before;
+            if best_single(&there, m, after) != Some(m) {
+                break;
+            }
+            count *= 2;
         }
-        count *= 2;
     }
     let action = Action::MoveTo(Slot::Task(m as u16));
     Some(Bid {
@@ -665,11 +664,12 @@ pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid])
     let mut awards = Vec::new();
     for bid in order {
         let robot = bid.robot as usize;
-        if !possible(roster, &working, robot, bid.action, bid.count) {
+        if !possible_shape(&working, robot, bid.action) {
             continue;
         }
-        let robots =
-            involved(roster, &working.slots, robot, bid.action, bid.count).expect("possible");
+        let Some(robots) = involved(roster, &working.slots, robot, bid.action, bid.count) else {
+            continue;
+        };
         if robots.iter().any(|&r| moved[r]) {
             continue;
         }
@@ -679,7 +679,7 @@ pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid])
         }
         if change.improves(&working) {
             change.entries().for_each(|(m, _)| touched[m] = true);
-            apply(roster, &mut working, robot, bid.action, bid.count);
+            move_involved(roster, &mut working, robot, bid.action, &robots);
             robots.into_iter().for_each(|r| moved[r] = true);
             awards.push(bid.clone());
         }
@@ -690,14 +690,26 @@ pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid])
 /// Carries out `action` of the group of `count` led by `robot` on `board` (it must be
 /// `possible`); each task changed is scored once.
 pub fn apply(roster: &Roster, board: &mut Board, robot: usize, action: Action, count: u32) {
-    let mine = group_members(roster, &board.slots, robot, count).expect("possible");
+    let robots = involved(roster, &board.slots, robot, action, count).expect("possible");
+    move_involved(roster, board, robot, action, &robots);
+}
+
+/// Moves the robots `involved` gave for `action` by `robot`: its group to the target slot,
+/// and for a swap the partner's group (the second half) to `robot`'s slot.
+fn move_involved(
+    roster: &Roster,
+    board: &mut Board,
+    robot: usize,
+    action: Action,
+    robots: &[usize],
+) {
     let changes: Vec<(usize, Slot)> = match action {
-        Action::MoveTo(to) => mine.into_iter().map(|i| (i, to)).collect(),
+        Action::MoveTo(to) => robots.iter().map(|&i| (i, to)).collect(),
         Action::SwapWith(j) => {
-            let theirs = group_members(roster, &board.slots, j as usize, count).expect("possible");
             let (a, b) = (board.slots[robot], board.slots[j as usize]);
-            let to_b = mine.into_iter().map(|i| (i, b));
-            to_b.chain(theirs.into_iter().map(|i| (i, a))).collect()
+            let (mine, theirs) = robots.split_at(robots.len() / 2);
+            let to_b = mine.iter().map(|&i| (i, b));
+            to_b.chain(theirs.iter().map(|&i| (i, a))).collect()
         }
     };
     board.set_changes(roster, &changes);
