@@ -34,7 +34,8 @@ pub const MAX_RESTARTS: u32 = 1024;
 /// swap partners). The first search is never cut. The hard families need up to about 5e5
 /// (many species: 700 rounds of about 24 bidders); a thousand robots of their own beliefs
 /// (measured knowledge) spend a million in one exchange round, so their auction is one
-/// search (its rounds' bids are a thousand robots' each: 3 s at most at 1000 robots).
+/// search (its rounds' bids are a thousand robots' each: 3.1-3.9 s at 1000 robots over
+/// iceoryx2 on 2 cores).
 pub const WORK_BUDGET: u64 = 1_000_000;
 /// The most rounds an auction may run, its first search included, before restarts stop:
 /// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.

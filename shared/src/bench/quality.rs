@@ -88,7 +88,7 @@ pub fn run(
         reference: reference.into(),
         reference_min_log_success: value,
         certificate,
-        ratio: (r.min_log_success - value).exp().min(1.0),
+        ratio: crate::solvers::reference::ratio(r.min_log_success, value).unwrap_or(f64::NAN),
     };
     Ok(vec![row(&one), row(&restarts)])
 }

@@ -22,9 +22,15 @@ impl Reference {
     /// min success / the reference's: the ratio to the optimum, or a certified lower bound
     /// on it. None when the reference is 0 (nothing can succeed).
     pub fn ratio(&self, min_log_success: f64) -> Option<f64> {
-        let r = self.min_log_success();
-        (r > f64::NEG_INFINITY).then(|| (min_log_success - r).exp().min(1.0))
+        ratio(min_log_success, self.min_log_success())
     }
+}
+
+/// min success over a reference's, from their ln P: None when the reference's is minus
+/// infinity (nothing can succeed).
+pub fn ratio(min_log_success: f64, reference_min_log_success: f64) -> Option<f64> {
+    let r = reference_min_log_success;
+    (r > f64::NEG_INFINITY).then(|| (min_log_success - r).exp().min(1.0))
 }
 
 /// Exact estimated to take at most this long runs first; beyond it the bound runs first,
