@@ -501,12 +501,21 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
         count: 1,
         value: vec![-1.0, -1.0],
     };
-    // Groups the board does not have: more robots than the swarm, and none.
-    let join = |count| Bid {
-        robot: 0,
-        action: Action::MoveTo(Slot::Task(0)),
-        count,
-        value: vec![-1.0, -1.0],
+    // Groups the board does not have (more robots than the swarm, and none), each claiming
+    // the value the arithmetic gives for that many robots: only the check that the group
+    // exists refuses them (applied, the award would find no such robots).
+    let roster = rata_core::coalition::Roster::prior(&scenario::emergency_response());
+    let board = rata_core::coalition::Board::compute(&roster, vec![Slot::Out; 15]);
+    let join = |count| {
+        let action = Action::MoveTo(Slot::Task(0));
+        let value =
+            rata_core::bidding::change_of(&roster, &board, 0, action, count).leximin(&board);
+        Bid {
+            robot: 0,
+            action,
+            count,
+            value,
+        }
     };
     for bid in [swap, leave, join(1000), join(0)] {
         s.report_as(
