@@ -2,11 +2,12 @@
 //! quality` (in `quality`): the auction against the optimum at swarm scale.
 
 use crate::{Failure, output, plots};
-use rata_core::bench::hop::{self, Hop, HopTransport};
-use rata_core::bench::swarm::{self as bench_swarm, SwarmRow};
-use rata_core::bench::{self, Wait};
+use rata_core::bench::hop::{self, Hop, HopReport, HopResult, HopTransport};
+use rata_core::bench::swarm::{self as bench_swarm, SwarmRow, SwarmSweep, SweepRow};
+use rata_core::bench::{self, Wait, histogram};
 use rata_core::swarm::TransportKind;
-use serde_json::{Value, json};
+use serde_json::Value;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
@@ -149,41 +150,6 @@ fn spawn_peer(h: &Hop) -> impl Fn(u64) -> Result<std::process::Child, String> + 
     }
 }
 
-/// Percentiles of a round-trip histogram (ns) in microseconds.
-fn rtt_json(h: &hdrhistogram::Histogram<u64>) -> Value {
-    let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
-    json!({"p50": us(0.5), "p90": us(0.9), "p99": us(0.99), "p999": us(0.999), "max": h.max() as f64 / 1e3,
-           "mean": h.mean() / 1e3})
-}
-
-/// The HDR histogram's percentile distribution (the `.hgrm` text HdrHistogram's plotter reads).
-fn hgrm(h: &hdrhistogram::Histogram<u64>) -> String {
-    let mut s = String::from("       Value     Percentile TotalCount 1/(1-Percentile)\n\n");
-    for v in h.iter_quantiles(2) {
-        let q = v.quantile_iterated_to();
-        let inv = if q < 1.0 {
-            format!("{:.2}", 1.0 / (1.0 - q))
-        } else {
-            "inf".into()
-        };
-        s += &format!(
-            "{:12.3} {:14.12} {:10} {:>14}\n",
-            v.value_iterated_to() as f64 / 1e3,
-            q,
-            v.count_since_last_iteration(),
-            inv
-        );
-    }
-    s += &format!(
-        "#[Mean = {:.3}, StdDeviation = {:.3}]\n#[Max = {:.3}, Total count = {}]\n#[Unit: microseconds, round trip]\n",
-        h.mean() / 1e3,
-        h.stdev() / 1e3,
-        h.max() as f64 / 1e3,
-        h.len()
-    );
-    s
-}
-
 fn pin_of(pin: &[usize]) -> Result<Option<(usize, usize)>, Failure> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     match pin {
@@ -205,6 +171,43 @@ pub fn measure(h: &Hop) -> Result<hdrhistogram::Histogram<u64>, String> {
 }
 
 fn hop_command(a: HopArgs) -> Result<(), Failure> {
+    let configs = hop_configs(&a)?;
+    let load_before = bench::load();
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
+    }
+    let bar = crate::console::progress_bar(configs.len() as u64, "", false);
+    let mut results = Vec::new();
+    for h in &configs {
+        let what = format!("{} {} {} B", h.transport.name(), h.wait, h.size);
+        bar.set_message(what.clone());
+        let hist = measure(h).map_err(|e| Failure::Runtime(format!("{what}: {e}")))?;
+        if let Some(dir) = &a.out {
+            let file = format!("hop-{}-{}-{}.hgrm", h.transport.name(), h.wait, h.size);
+            output::write_atomically(&dir.join(file), histogram::hgrm(&hist).as_bytes())?;
+        }
+        results.push(HopResult::new(h, &hist));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let doc = HopReport {
+        machine: bench::machine(load_before, bench::load()),
+        results,
+    };
+    if let Some(dir) = &a.out {
+        output::write_json(&dir.join("results.json"), &doc)?;
+    }
+    if a.json {
+        crate::output::print_json(&doc);
+    } else {
+        print_hops(&doc, a.iterations);
+    }
+    Ok(())
+}
+
+/// Every configuration `rata bench hop` measures, after checking the flags.
+fn hop_configs(a: &HopArgs) -> Result<Vec<Hop>, Failure> {
     if a.iterations == 0 || a.iterations > 100_000_000 {
         return Err(Failure::BadInput(format!(
             "--iterations: must be 1 to 1e8, got {}",
@@ -228,108 +231,46 @@ fn hop_command(a: HopArgs) -> Result<(), Failure> {
         )));
     }
     let pin = pin_of(&a.pin)?;
-    let load_before = bench::load();
-    let mut results = Vec::new();
-    let mut configs: Vec<Hop> = Vec::new();
+    let mut configs = Vec::new();
     for &transport in &a.transport {
         for &wait in &a.wait {
             for &size in &a.size {
+                let iceoryx2 = transport == HopTransport::Iceoryx2;
                 configs.push(Hop {
                     transport,
                     wait,
                     size,
                     iterations: a.iterations,
                     warmup: (a.iterations / 10).max(100),
-                    listeners: if transport == HopTransport::Iceoryx2 {
-                        a.listeners
-                    } else {
-                        1
-                    },
+                    listeners: if iceoryx2 { a.listeners } else { 1 },
                     pin,
                 });
             }
         }
     }
-    let bar = crate::console::progress_bar(configs.len() as u64, "", false);
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
-    }
-    for h in &configs {
-        bar.set_message(format!("{} {} {} B", h.transport.name(), h.wait, h.size));
-        let hist = measure(h).map_err(|e| {
-            Failure::Runtime(format!(
-                "{} {} {} B: {e}",
-                h.transport.name(),
-                h.wait,
-                h.size
-            ))
-        })?;
-        if let Some(dir) = &a.out {
-            let f = dir.join(format!(
-                "hop-{}-{}-{}.hgrm",
-                h.transport.name(),
-                h.wait,
-                h.size
-            ));
-            output::write_atomically(&f, hgrm(&hist).as_bytes())?;
-        }
-        results.push(json!({"transport": h.transport.name(), "wait": h.wait, "size": h.size,
-            "iterations": h.iterations, "listeners": h.listeners, "pin": h.pin.map(|(a, b)| vec![a, b]),
-            "rtt_us": rtt_json(&hist)}));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let doc = json!({"machine": bench::machine(load_before, bench::load()), "results": results});
-    if let Some(dir) = &a.out {
-        output::write_atomically(
-            &dir.join("results.json"),
-            (serde_json::to_string_pretty(&doc).expect("JSON") + "\n").as_bytes(),
-        )?;
-    }
-    if a.json {
-        println!("{doc}");
-        return Ok(());
-    }
-    let mut table = vec![
-        [
-            "transport",
-            "wait",
-            "size B",
-            "p50 us",
-            "p90 us",
-            "p99 us",
-            "p99.9 us",
-            "max us",
-        ]
-        .map(String::from)
-        .to_vec(),
-    ];
-    for r in doc["results"].as_array().into_iter().flatten() {
-        let f = |k: &str| format!("{:.2}", r["rtt_us"][k].as_f64().unwrap_or(f64::NAN));
-        table.push(vec![
-            r["transport"].as_str().unwrap_or("").into(),
-            r["wait"].as_str().unwrap_or("").into(),
-            r["size"].to_string(),
-            f("p50"),
-            f("p90"),
-            f("p99"),
-            f("p999"),
-            f("max"),
-        ]);
-    }
-    println!(
-        "round trip, {} iterations per configuration after warm-up",
-        a.iterations
-    );
-    print!("{}", crate::report::table(&table));
-    Ok(())
+    Ok(configs)
 }
 
-/// The floor of a round, from hops measured in the same run: bidders x one-way hop (the
-/// wake-ups of each bidder, one after another) + one hop back + the bid computation.
-fn floor_us(row: &SwarmRow, one_way_us: f64) -> f64 {
-    row.mean_bidders * one_way_us + one_way_us + row.compute_us
+fn print_hops(doc: &HopReport, iterations: u64) {
+    let head = [
+        "transport",
+        "wait",
+        "size B",
+        "p50 us",
+        "p90 us",
+        "p99 us",
+        "p99.9 us",
+        "max us",
+    ];
+    let mut table = vec![head.map(String::from).to_vec()];
+    for r in &doc.results {
+        let t = &r.rtt_us;
+        let mut row = vec![r.transport.into(), r.wait.to_string(), r.size.to_string()];
+        row.extend([t.p50, t.p90, t.p99, t.p999, t.max].map(|x| format!("{x:.2}")));
+        table.push(row);
+    }
+    println!("round trip, {iterations} iterations per configuration after warm-up");
+    print!("{}", crate::report::table(&table));
 }
 
 fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
@@ -342,140 +283,107 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             a.repeat
         )));
     }
-    if let Some(n) = a
-        .robots
-        .iter()
-        .find(|&&n| !(4..=rata_core::swarm::MAX_ROBOTS).contains(&n))
-    {
+    let max = rata_core::swarm::MAX_ROBOTS;
+    if let Some(n) = a.robots.iter().find(|&&n| !(4..=max).contains(&n)) {
         return Err(Failure::BadInput(format!(
-            "--robots: each from 4 to {}, got {n}",
-            rata_core::swarm::MAX_ROBOTS
+            "--robots: each from 4 to {max}, got {n}"
         )));
     }
     let interrupted = crate::console::interrupted_flag()?;
     let load_before = bench::load();
-    // The hops the floor is made of, measured in this run: each transport and wait mode,
-    // 64 bytes (a bid is about that).
-    let mut one_way = std::collections::BTreeMap::new();
-    for &t in &a.transport {
-        for &wait in &a.wait {
-            let transport = match t {
-                TransportKind::Iceoryx2 => HopTransport::Iceoryx2,
-                TransportKind::Channels => HopTransport::Channels,
-                TransportKind::Zenoh => HopTransport::Zenoh,
-            };
-            let h = Hop {
-                transport,
-                wait,
-                size: 64,
-                iterations: a.hop_iterations.max(100),
-                warmup: 200,
-                listeners: 1,
-                pin: None,
-            };
-            let hist = measure(&h).map_err(|e| Failure::Runtime(format!("hop: {e}")))?;
-            one_way.insert(
-                format!("{} {wait}", t.name()),
-                hist.value_at_quantile(0.5) as f64 / 2e3,
-            );
-        }
-    }
+    let one_way = floor_hops(&a)?;
     let agent = crate::run::agent_path();
-    let mut runs = Vec::new();
-    for &n in &a.robots {
-        for &t in &a.transport {
-            for &w in &a.wait {
-                for r in 0..a.repeat {
-                    runs.push((n, t, w, r));
-                }
-            }
-        }
-    }
-    let bar = crate::console::progress_bar(runs.len() as u64, "runs", false);
-    let mut rows: Vec<Value> = Vec::new();
-    let mut flat: Vec<SwarmRow> = Vec::new();
-    for (n, t, w, r) in runs {
-        bar.set_message(format!("{n} robots, {}, {w}", t.name()));
-        let point = bench_swarm::Point {
-            robots: n,
-            transport: t,
-            wait: w,
-            stages: a.stages,
-            repeat: r,
-        };
-        let row = bench_swarm::run(&point, &agent, &interrupted).map_err(Failure::Runtime)?;
+    let points = bench_swarm::points(&a.robots, &a.transport, &a.wait, a.repeat, a.stages);
+    let bar = crate::console::progress_bar(points.len() as u64, "runs", false);
+    let mut results = Vec::new();
+    for point in &points {
+        let (t, w) = (point.transport, point.wait);
+        bar.set_message(format!("{} robots, {}, {w}", point.robots, t.name()));
+        let row = bench_swarm::run(point, &agent, &interrupted).map_err(Failure::Runtime)?;
         if interrupted.load(Ordering::Relaxed) {
             return Err(Failure::Runtime("interrupted".into()));
         }
-        let hop = one_way[&format!("{} {w}", t.name())];
-        let floor = floor_us(&row, hop);
-        let mut v = serde_json::to_value(&row).expect("JSON");
-        v["hop_one_way_us"] = json!(hop);
-        v["floor_us"] = json!(floor);
-        v["round_over_floor"] = json!(row.round_us / floor);
-        rows.push(v);
-        flat.push(row);
+        results.push(SweepRow::new(row, one_way[&bench_swarm::hop_key(t, w)]));
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let doc = json!({"machine": bench::machine(load_before, bench::load()),
-                     "hop_one_way_us": one_way, "results": rows});
+    let doc = SwarmSweep {
+        machine: bench::machine(load_before, bench::load()),
+        hop_one_way_us: one_way,
+        results,
+    };
     if let Some(dir) = &a.out {
-        write_swarm_files(dir, &doc, &flat)?;
+        write_swarm_files(dir, &doc)?;
     }
     if a.json {
-        println!("{doc}");
-        return Ok(());
+        crate::output::print_json(&doc);
+    } else {
+        print_sweep(&doc);
     }
-    let mut table = vec![
-        [
-            "robots",
-            "transport",
-            "wait",
-            "start-up s",
-            "auction ms",
-            "rounds",
-            "bidders",
-            "round us",
-            "compute us",
-            "floor us",
-            "x floor",
-            "p50 us",
-            "p99 us",
-            "cpu s",
-        ]
-        .map(String::from)
-        .to_vec(),
+    Ok(())
+}
+
+/// The one-way hops the floor is made of, measured in this run per transport and wait mode.
+fn floor_hops(a: &SwarmArgs) -> Result<BTreeMap<String, f64>, Failure> {
+    let mut one_way = BTreeMap::new();
+    for &t in &a.transport {
+        for &wait in &a.wait {
+            let h = bench_swarm::floor_hop(t, wait, a.hop_iterations);
+            let hist = measure(&h).map_err(|e| Failure::Runtime(format!("hop: {e}")))?;
+            let us = hist.value_at_quantile(0.5) as f64 / 2e3;
+            one_way.insert(bench_swarm::hop_key(t, wait), us);
+        }
+    }
+    Ok(one_way)
+}
+
+fn print_sweep(doc: &SwarmSweep) {
+    let head = [
+        "robots",
+        "transport",
+        "wait",
+        "start-up s",
+        "auction ms",
+        "rounds",
+        "bidders",
+        "round us",
+        "compute us",
+        "floor us",
+        "x floor",
+        "p50 us",
+        "p99 us",
+        "cpu s",
     ];
-    for v in &rows {
-        let f = |k: &str, d: usize| format!("{:.*}", d, v[k].as_f64().unwrap_or(f64::NAN));
+    let mut table = vec![head.map(String::from).to_vec()];
+    for v in &doc.results {
+        let r = &v.row;
         table.push(vec![
-            v["robots"].to_string(),
-            v["transport"].as_str().unwrap_or("").into(),
-            v["wait"].as_str().unwrap_or("").into(),
-            f("startup_s", 3),
-            format!("{:.1}", v["auction_s"].as_f64().unwrap_or(0.0) * 1e3),
-            v["rounds"].to_string(),
-            f("mean_bidders", 2),
-            f("round_us", 1),
-            f("compute_us", 1),
-            f("floor_us", 1),
-            f("round_over_floor", 2),
-            f("latency_p50_us", 0),
-            f("latency_p99_us", 0),
-            f("cpu_s", 2),
+            r.robots.to_string(),
+            r.transport.clone(),
+            r.wait.clone(),
+            format!("{:.3}", r.startup_s),
+            format!("{:.1}", r.auction_s * 1e3),
+            r.rounds.to_string(),
+            format!("{:.2}", r.mean_bidders),
+            format!("{:.1}", r.round_us),
+            format!("{:.1}", r.compute_us),
+            format!("{:.1}", v.floor_us),
+            format!("{:.2}", v.round_over_floor),
+            format!("{:.0}", r.latency_p50_us),
+            format!("{:.0}", r.latency_p99_us),
+            format!("{:.2}", r.cpu_s),
         ]);
     }
+    let hops: Vec<String> = doc
+        .hop_one_way_us
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.2} us"))
+        .collect();
     println!(
         "one-way hop (64 B, median of the round trip / 2): {}",
-        one_way
-            .iter()
-            .map(|(k, v)| format!("{k} {v:.2} us"))
-            .collect::<Vec<_>>()
-            .join(", ")
+        hops.join(", ")
     );
     print!("{}", crate::report::table(&table));
-    Ok(())
 }
 
 fn replot(dir: &Path) -> Result<(), Failure> {
@@ -491,52 +399,11 @@ fn replot(dir: &Path) -> Result<(), Failure> {
     plots::bench_plots(&dir.join("plots"), &rows)
 }
 
-fn write_swarm_files(dir: &Path, doc: &Value, rows: &[SwarmRow]) -> Result<(), Failure> {
+fn write_swarm_files(dir: &Path, doc: &SwarmSweep) -> Result<(), Failure> {
     std::fs::create_dir_all(dir.join("plots"))
         .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
-    output::write_atomically(
-        &dir.join("results.json"),
-        (serde_json::to_string_pretty(doc).expect("JSON") + "\n").as_bytes(),
-    )?;
-    let results = doc["results"].as_array().expect("results");
-    let columns: Vec<&str> = [
-        "robots",
-        "transport",
-        "wait",
-        "repeat",
-        "startup_s",
-        "auction_s",
-        "rounds",
-        "mean_bidders",
-        "round_us",
-        "compute_us",
-        "communication_us",
-        "hop_one_way_us",
-        "floor_us",
-        "round_over_floor",
-        "latency_p50_us",
-        "latency_p99_us",
-        "messages",
-        "cpu_s",
-        "auctioneer_cpu_s",
-        "robots_cpu_s",
-        "peak_rss_mb",
-        "robot_peak_rss_mb",
-        "peak_shm_mb",
-        "min_success",
-    ]
-    .to_vec();
-    let mut csv = columns.join(",") + "\n";
-    for v in results {
-        let cells: Vec<String> = columns
-            .iter()
-            .map(|c| match &v[*c] {
-                Value::String(s) => s.clone(),
-                other => other.to_string(),
-            })
-            .collect();
-        csv += &(cells.join(",") + "\n");
-    }
-    output::write_atomically(&dir.join("results.csv"), csv.as_bytes())?;
-    plots::bench_plots(&dir.join("plots"), rows)
+    output::write_json(&dir.join("results.json"), doc)?;
+    output::write_atomically(&dir.join("results.csv"), doc.csv().as_bytes())?;
+    let rows: Vec<SwarmRow> = doc.results.iter().map(|r| r.row.clone()).collect();
+    plots::bench_plots(&dir.join("plots"), &rows)
 }

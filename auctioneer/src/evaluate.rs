@@ -1,7 +1,8 @@
 use crate::{Failure, input, report};
+use rata_core::Scenario;
 use rata_core::montecarlo;
+use rata_core::report::EvaluateReport;
 use rata_core::success::assignment_log_success;
-use serde_json::json;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -45,51 +46,59 @@ pub fn run(a: Args) -> Result<(), Failure> {
             rata_core::solvers::cost::show_seconds(budget.seconds)
         )));
     }
-    let analytic: Vec<f64> = assignment_log_success(&scenario, &x)
+    let task_success: Vec<f64> = assignment_log_success(&scenario, &x)
         .iter()
         .map(|l| l.exp())
         .collect();
     let t = Instant::now();
-    let mc = montecarlo::simulate(&scenario, &x, a.samples, a.seed, !a.no_clamp);
+    let monte_carlo = montecarlo::simulate(&scenario, &x, a.samples, a.seed, !a.no_clamp);
     let seconds = t.elapsed().as_secs_f64();
+    let r = EvaluateReport {
+        scenario: scenario.name.clone(),
+        assignment: x,
+        task_success,
+        monte_carlo,
+    };
     if a.json {
-        println!(
-            "{}",
-            json!({"scenario": scenario.name, "assignment": x, "task_success": analytic, "monte_carlo": mc})
-        );
-        return Ok(());
+        crate::output::print_json(&r);
+    } else {
+        print_evaluation(&scenario, &r, !a.no_clamp, seconds);
     }
-    println!("scenario  {}", report::describe(&scenario));
+    Ok(())
+}
+
+fn print_evaluation(scenario: &Scenario, r: &EvaluateReport, clamped: bool, seconds: f64) {
+    let mc = &r.monte_carlo;
+    println!("scenario  {}", report::describe(scenario));
     println!(
-        "monte carlo  {} samples, seed {}, {} ({:.3} s)\n",
-        a.samples,
-        a.seed,
-        if a.no_clamp {
-            "unclamped"
-        } else {
+        "monte carlo  {} samples, seed {}, {} ({seconds:.3} s)\n",
+        mc.samples,
+        mc.seed,
+        if clamped {
             "traits clamped at 0"
+        } else {
+            "unclamped"
         },
-        seconds
     );
     let ci = |c: [f64; 2]| format!("[{:.4}, {:.4}]", c[0], c[1]);
     let extra: Vec<Vec<String>> = (0..scenario.num_tasks())
         .map(|m| {
             vec![
-                report::prob(analytic[m]),
+                report::prob(r.task_success[m]),
                 report::prob(mc.task_rate[m]),
                 ci(mc.task_ci95[m]),
             ]
         })
         .collect();
+    let heads = ["analytic", "sampled", "95% CI"];
     print!(
         "{}",
-        report::allocation_table(&scenario, &x, &["analytic", "sampled", "95% CI"], &extra)
+        report::allocation_table(scenario, &r.assignment, &heads, &extra)
     );
     println!(
         "\nall tasks  analytic {}  sampled {} {}",
-        report::prob(analytic.iter().product()),
+        report::prob(r.task_success.iter().product()),
         report::prob(mc.all_rate),
         ci(mc.all_ci95)
     );
-    Ok(())
 }

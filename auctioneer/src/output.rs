@@ -22,3 +22,17 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
         fail(e)
     })
 }
+
+/// `value` as pretty JSON with a final newline, written atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(value).expect("a report serializes") + "\n";
+    write_atomically(path, text.as_bytes())
+}
+
+/// A report as one line of JSON on stdout (`--json`).
+pub fn print_json(value: &impl serde::Serialize) {
+    println!(
+        "{}",
+        serde_json::to_string(value).expect("a report serializes")
+    );
+}

@@ -2,6 +2,7 @@
 //! renders the same on a machine without fonts).
 
 use crate::Failure;
+use rata_core::bench::swarm::SwarmRow;
 use rata_core::montecarlo;
 use rata_core::scenario::Instance;
 use rata_core::solvers::{self, Method, Options};
@@ -64,21 +65,25 @@ pub fn study_plots(dir: &Path, rows: &[Row]) -> Result<usize, Failure> {
             series: noise,
         });
     }
-    let gap = gap_by_family(rows);
-    if !gap.is_empty() {
-        figures.push(Figure::Bars {
-            name: "gap-per-family".into(),
-            title: "Decentralized (auction) against centralized, per family".into(),
-            y_label: "mean min success / optimum".into(),
-            categories: gap.iter().map(|(f, _)| f.clone()).collect(),
-            series: ["auction", "greedy", "exact"]
-                .iter()
-                .enumerate()
-                .map(|(k, m)| (m.to_string(), gap.iter().map(|(_, v)| v[k]).collect()))
-                .collect(),
-        });
-    }
+    figures.extend(gap_figure(rows));
     write_all(dir, &figures)
+}
+
+/// The auction against its centralized twin and the optimum, per family (None if no
+/// family has all three).
+fn gap_figure(rows: &[Row]) -> Option<Figure> {
+    let gap = gap_by_family(rows);
+    (!gap.is_empty()).then(|| Figure::Bars {
+        name: "gap-per-family".into(),
+        title: "Decentralized (auction) against centralized, per family".into(),
+        y_label: "mean min success / optimum".into(),
+        categories: gap.iter().map(|(f, _)| f.clone()).collect(),
+        series: ["auction", "greedy", "exact"]
+            .iter()
+            .enumerate()
+            .map(|(k, m)| (m.to_string(), gap.iter().map(|(_, v)| v[k]).collect()))
+            .collect(),
+    })
 }
 
 /// Methods in the order the rows first name them, auction first.
@@ -154,7 +159,7 @@ fn gap_by_family(rows: &[Row]) -> Vec<(String, [f64; 3])> {
 
 /// `rata bench swarm`'s plots: latency and auction time against robots, a line per transport
 /// and wait mode, and each configuration's round split into compute and communication.
-pub fn bench_plots(dir: &Path, rows: &[rata_core::bench::swarm::SwarmRow]) -> Result<(), Failure> {
+pub fn bench_plots(dir: &Path, rows: &[SwarmRow]) -> Result<(), Failure> {
     let mut keys: Vec<(String, String)> = Vec::new();
     for r in rows {
         let k = (r.transport.clone(), r.wait.clone());
@@ -162,37 +167,20 @@ pub fn bench_plots(dir: &Path, rows: &[rata_core::bench::swarm::SwarmRow]) -> Re
             keys.push(k);
         }
     }
-    let series =
-        |f: &dyn Fn(&rata_core::bench::swarm::SwarmRow) -> f64| -> Vec<(String, Vec<(f64, f64)>)> {
-            keys.iter()
-                .map(|(t, w)| {
-                    let mut by: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-                    for r in rows.iter().filter(|r| &r.transport == t && &r.wait == w) {
-                        by.entry(r.robots).or_default().push(f(r));
-                    }
-                    let pts = by
-                        .into_iter()
-                        .map(|(n, v)| (n as f64, v.iter().sum::<f64>() / v.len() as f64))
-                        .collect();
-                    (format!("{t}, {w}"), pts)
-                })
-                .collect()
-        };
-    let mut configs: Vec<(u32, String, String)> = Vec::new();
-    for r in rows {
-        let k = (r.robots, r.transport.clone(), r.wait.clone());
-        if !configs.contains(&k) {
-            configs.push(k);
-        }
-    }
-    let mean_of = |k: &(u32, String, String),
-                   f: &dyn Fn(&rata_core::bench::swarm::SwarmRow) -> f64| {
-        let v: Vec<f64> = rows
-            .iter()
-            .filter(|r| r.robots == k.0 && r.transport == k.1 && r.wait == k.2)
-            .map(f)
-            .collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
+    let series = |f: &dyn Fn(&SwarmRow) -> f64| -> Vec<(String, Vec<(f64, f64)>)> {
+        keys.iter()
+            .map(|(t, w)| {
+                let mut by: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+                for r in rows.iter().filter(|r| &r.transport == t && &r.wait == w) {
+                    by.entry(r.robots).or_default().push(f(r));
+                }
+                let pts = by
+                    .into_iter()
+                    .map(|(n, v)| (n as f64, v.iter().sum::<f64>() / v.len() as f64))
+                    .collect();
+                (format!("{t}, {w}"), pts)
+            })
+            .collect()
     };
     let figures = vec![
         Figure::Lines {
@@ -209,37 +197,50 @@ pub fn bench_plots(dir: &Path, rows: &[rata_core::bench::swarm::SwarmRow]) -> Re
             y_label: "auction (ms)".into(),
             series: series(&|r| r.auction_s * 1e3),
         },
-        Figure::Stacked {
-            name: "round-split".into(),
-            title: "Mean round: bid computation and communication (iox2: iceoryx2, chan: channels)"
-                .into(),
-            y_label: "us per round".into(),
-            // Short labels: twelve bars must stay readable.
-            categories: configs
-                .iter()
-                .map(|(n, t, w)| {
-                    format!("{n} {} {w}", if t == "iceoryx2" { "iox2" } else { "chan" })
-                })
-                .collect(),
-            series: vec![
-                (
-                    "bid compute".into(),
-                    configs
-                        .iter()
-                        .map(|k| mean_of(k, &|r| r.compute_us))
-                        .collect(),
-                ),
-                (
-                    "communication".into(),
-                    configs
-                        .iter()
-                        .map(|k| mean_of(k, &|r| r.communication_us))
-                        .collect(),
-                ),
-            ],
-        },
+        round_split(rows),
     ];
     write_all(dir, &figures).map(|_| ())
+}
+
+/// The mean round split into bid computation and communication, a bar per robot count,
+/// transport and wait mode.
+fn round_split(rows: &[SwarmRow]) -> Figure {
+    let mut configs: Vec<(u32, String, String)> = Vec::new();
+    for r in rows {
+        let k = (r.robots, r.transport.clone(), r.wait.clone());
+        if !configs.contains(&k) {
+            configs.push(k);
+        }
+    }
+    let mean_of = |f: &dyn Fn(&SwarmRow) -> f64| -> Vec<f64> {
+        configs
+            .iter()
+            .map(|k| {
+                let v: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.robots == k.0 && r.transport == k.1 && r.wait == k.2)
+                    .map(f)
+                    .collect();
+                v.iter().sum::<f64>() / v.len().max(1) as f64
+            })
+            .collect()
+    };
+    // Short labels: twelve bars must stay readable.
+    let short = |t: &str| if t == "iceoryx2" { "iox2" } else { "chan" };
+    Figure::Stacked {
+        name: "round-split".into(),
+        title: "Mean round: bid computation and communication (iox2: iceoryx2, chan: channels)"
+            .into(),
+        y_label: "us per round".into(),
+        categories: configs
+            .iter()
+            .map(|(n, t, w)| format!("{n} {} {w}", short(t)))
+            .collect(),
+        series: vec![
+            ("bid compute".into(), mean_of(&|r| r.compute_us)),
+            ("communication".into(), mean_of(&|r| r.communication_us)),
+        ],
+    }
 }
 
 /// One figure, before it is drawn.
@@ -318,30 +319,8 @@ pub fn paper_figures(dir: &Path, rows: &[Row], instances: &[Instance]) -> Result
     let (mut task_groups, mut min_groups) = (Vec::new(), Vec::new());
     let mut numbers = serde_json::Map::new();
     for (ours, theirs) in pairs {
-        let (mut task_ours, mut min_ours, mut task_paper, mut min_paper) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for r in rows
-            .iter()
-            .filter(|r| r.method == ours && r.seed == 0 && r.knowledge == "prior")
-        {
-            let Some(inst) = by_name.get(r.instance.as_str()) else {
-                continue;
-            };
-            let x = Assignment::from_rows(
-                &serde_json::from_str::<Vec<Vec<u32>>>(&r.assignment).unwrap_or_default(),
-            )
-            .map_err(Failure::Runtime)?;
-            let p: Vec<f64> = assignment_log_success(&inst.scenario, &x)
-                .iter()
-                .map(|l| l.exp())
-                .collect();
-            min_ours.push(p.iter().copied().fold(1.0, f64::min));
-            task_ours.extend(p);
-            if let Some(pm) = inst.paper.as_ref().and_then(|p| p.get(theirs)) {
-                min_paper.push(pm.task_success.iter().copied().fold(1.0, f64::min));
-                task_paper.extend(pm.task_success.iter().copied());
-            }
-        }
+        let [task_ours, min_ours, task_paper, min_paper] =
+            beside_paper(rows, &by_name, ours, theirs)?;
         if task_ours.is_empty() {
             continue;
         }
@@ -359,7 +338,23 @@ pub fn paper_figures(dir: &Path, rows: &[Row], instances: &[Instance]) -> Result
         min_groups.push((format!("paper {short}"), min_paper));
     }
     let bars = emergency_bars()?;
-    let figures = vec![
+    let figures = paper_set(task_groups, min_groups, &bars);
+    write_all(dir, &figures)?;
+    numbers.insert(
+        "emergency_response".into(),
+        json!(bars.iter().map(|(n, v, x)| json!({"method": n, "task_1": v[0], "task_2": v[1], "both": v[2], "assignment": x})).collect::<Vec<_>>()),
+    );
+    Ok(Value::Object(numbers))
+}
+
+/// The paper's figures: per-task and min success, ours beside the paper's, and the
+/// emergency-response bars.
+fn paper_set(
+    task_groups: Vec<(String, Vec<f64>)>,
+    min_groups: Vec<(String, Vec<f64>)>,
+    bars: &[(String, [f64; 3], Value)],
+) -> Vec<Figure> {
+    vec![
         Figure::Boxes {
             name: "paper-task-success".into(),
             title: "Per-task success, 300 points per method (ours beside the paper's)".into(),
@@ -382,13 +377,42 @@ pub fn paper_figures(dir: &Path, rows: &[Row], instances: &[Instance]) -> Result
                 .map(|(n, v, _)| (n.clone(), v.to_vec()))
                 .collect(),
         },
-    ];
-    write_all(dir, &figures)?;
-    numbers.insert(
-        "emergency_response".into(),
-        json!(bars.iter().map(|(n, v, x)| json!({"method": n, "task_1": v[0], "task_2": v[1], "both": v[2], "assignment": x})).collect::<Vec<_>>()),
-    );
-    Ok(Value::Object(numbers))
+    ]
+}
+
+/// One of our methods (`ours`, the study's rows of seed 0, prior knowledge) beside the
+/// paper's (`theirs`) over the same instances: per-task successes and min successes, ours
+/// then the paper's.
+fn beside_paper(
+    rows: &[Row],
+    by_name: &BTreeMap<&str, &Instance>,
+    ours: &str,
+    theirs: &str,
+) -> Result<[Vec<f64>; 4], Failure> {
+    let [mut task_ours, mut min_ours, mut task_paper, mut min_paper] = [(); 4].map(|_| Vec::new());
+    let mine = rows
+        .iter()
+        .filter(|r| r.method == ours && r.seed == 0 && r.knowledge == "prior");
+    for r in mine {
+        let Some(inst) = by_name.get(r.instance.as_str()) else {
+            continue;
+        };
+        let x = Assignment::from_rows(
+            &serde_json::from_str::<Vec<Vec<u32>>>(&r.assignment).unwrap_or_default(),
+        )
+        .map_err(Failure::Runtime)?;
+        let p: Vec<f64> = assignment_log_success(&inst.scenario, &x)
+            .iter()
+            .map(|l| l.exp())
+            .collect();
+        min_ours.push(p.iter().copied().fold(1.0, f64::min));
+        task_ours.extend(p);
+        if let Some(pm) = inst.paper.as_ref().and_then(|p| p.get(theirs)) {
+            min_paper.push(pm.task_success.iter().copied().fold(1.0, f64::min));
+            task_paper.extend(pm.task_success.iter().copied());
+        }
+    }
+    Ok([task_ours, min_ours, task_paper, min_paper])
 }
 
 /// The paper's bars beside ours: 10,000 Monte Carlo samples of each of its allocations

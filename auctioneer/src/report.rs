@@ -1,41 +1,8 @@
-//! Human-readable tables and the JSON shapes of solve results.
+//! Human-readable tables of allocations and references.
 
 use rata_core::solvers::bound::Bound;
 use rata_core::solvers::reference::Reference;
-use rata_core::swarm;
-use rata_core::{Assignment, Scenario, Solution};
-use serde_json::{Value, json};
-
-/// `{"scenario", "method", "assignment", "task_log_success", "task_success", "min_success",
-/// "min_log_success", "seconds"}`; a -inf log success is JSON null.
-pub fn solution_json(scenario: &Scenario, method: &str, s: &Solution, seconds: f64) -> Value {
-    json!({
-        "scenario": scenario.name,
-        "method": method,
-        "assignment": s.assignment,
-        "task_log_success": s.task_log_success,
-        "task_success": s.task_success(),
-        "min_success": s.min_success(),
-        "min_log_success": s.min_log_success(),
-        "seconds": seconds,
-    })
-}
-
-/// The reference an allocation was checked against, in its JSON document: `optimum` and
-/// `ratio_to_optimum`, or `bound` and `ratio_to_bound` (a certified lower bound on the ratio).
-pub fn reference_json(v: &mut Value, r: &Reference, min_log_success: f64) {
-    let ratio = r.ratio(min_log_success);
-    match r {
-        Reference::Optimum(s) => {
-            v["optimum"] = json!(swarm::Reference::optimum(s));
-            v["ratio_to_optimum"] = json!(ratio);
-        }
-        Reference::Bound(b) => {
-            v["bound"] = json!(swarm::BoundReport::of(b));
-            v["ratio_to_bound"] = json!(ratio);
-        }
-    }
-}
+use rata_core::{Assignment, Scenario};
 
 pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
     let ratio = r.ratio(min_log_success);

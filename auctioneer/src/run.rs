@@ -201,10 +201,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         result.add_references(&config, &interrupted);
     }
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string(&result).map_err(|e| Failure::Runtime(e.to_string()))?
-        );
+        crate::output::print_json(&result);
     } else {
         print_outcome(&config, &result);
     }

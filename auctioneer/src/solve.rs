@@ -1,9 +1,10 @@
 use crate::{Failure, input, report};
-use rata_core::Scenario;
+use rata_core::report::{Against, EstimateReport, SolutionReport, SolveReport};
 use rata_core::solvers::bound::{self, Bound};
-use rata_core::solvers::reference;
-use rata_core::solvers::{self, Cancel, Method, SolveError, greedy};
+use rata_core::solvers::reference::{self, Reference};
+use rata_core::solvers::{self, Cancel, Method, Options, SolveError, greedy};
 use rata_core::swarm::ReferenceStatus;
+use rata_core::{Scenario, Solution};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -32,15 +33,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let scenario = input::scenario(a.scenario.as_deref())?;
     let options = a.solver.options()?;
     if a.estimate {
-        let c = rata_core::solvers::cost::estimate(&scenario, a.method, &options);
-        if a.json {
-            println!(
-                "{}",
-                serde_json::json!({"method": a.method.name(), "seconds": c.seconds, "bytes": c.bytes})
-            );
-        } else {
-            println!("{}: estimated {c}", a.method);
-        }
+        print_estimate(&scenario, a.method, &options, a.json);
         return Ok(());
     }
     let t = Instant::now();
@@ -55,48 +48,26 @@ pub fn run(a: Args) -> Result<(), Failure> {
     // Every other method is checked against the optimum, or the bound beyond it, within
     // --reference-seconds.
     let checked = a.method != Method::Exact && !a.no_reference && options.reference_seconds > 0.0;
-    let started = Instant::now();
-    let against = checked.then(|| {
-        reference::reference_above(
-            &scenario,
-            &options,
-            &Cancel::never(),
-            Some(s.min_log_success()),
-        )
-    });
-    let status = against.as_ref().map(|r| {
-        ReferenceStatus::of(
-            r,
-            options.reference_seconds,
-            started.elapsed().as_secs_f64(),
-        )
-    });
-    let against = against.and_then(Result::ok);
+    let (status, against) = if checked {
+        let (status, r) = check(&scenario, &options, s.min_log_success());
+        (Some(status), r)
+    } else {
+        (None, None)
+    };
     if a.json {
-        let mut v = report::solution_json(&scenario, a.method.name(), &s, seconds);
-        v["reference"] = serde_json::json!(status);
-        if let Some(r) = &against {
-            report::reference_json(&mut v, r, s.min_log_success());
-        }
-        println!("{v}");
+        let r = SolveReport {
+            solution: SolutionReport::new(&scenario, a.method.name(), &s, seconds),
+            reference: status,
+            against: against
+                .as_ref()
+                .map(|r| Against::of(r, s.min_log_success())),
+        };
+        crate::output::print_json(&r);
         return Ok(());
     }
     println!("scenario  {}", report::describe(&scenario));
     println!("method    {} ({:.3} ms)\n", a.method, seconds * 1e3);
-    let extra: Vec<Vec<String>> = s
-        .task_log_success
-        .iter()
-        .map(|&l| vec![report::prob(l.exp()), report::log(l)])
-        .collect();
-    print!(
-        "{}",
-        report::allocation_table(&scenario, &s.assignment, &["success", "ln success"], &extra)
-    );
-    println!(
-        "\nmin success {} (ln {})",
-        report::prob(s.min_success()),
-        report::log(s.min_log_success())
-    );
+    print_solution(&scenario, &s);
     if let Some(r) = &against {
         println!("{}", report::reference_line(r, s.min_log_success()));
     } else if checked {
@@ -108,13 +79,51 @@ pub fn run(a: Args) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The method's estimated time and memory, what the budget is checked against.
+fn print_estimate(scenario: &Scenario, method: Method, options: &Options, json: bool) {
+    let c = rata_core::solvers::cost::estimate(scenario, method, options);
+    if json {
+        crate::output::print_json(&EstimateReport::new(method.name(), &c));
+    } else {
+        println!("{method}: estimated {c}");
+    }
+}
+
+/// The reference of an allocation of min ln P `reached` within --reference-seconds: what
+/// it reached, and the reference if it reached one.
+fn check(
+    scenario: &Scenario,
+    options: &Options,
+    reached: f64,
+) -> (ReferenceStatus, Option<Reference>) {
+    let started = Instant::now();
+    let r = reference::reference_above(scenario, options, &Cancel::never(), Some(reached));
+    let seconds = started.elapsed().as_secs_f64();
+    let status = ReferenceStatus::of(&r, options.reference_seconds, seconds);
+    (status, r.ok())
+}
+
+/// The allocation table with each task's success, and the min.
+fn print_solution(scenario: &Scenario, s: &Solution) {
+    let extra: Vec<Vec<String>> = s
+        .task_log_success
+        .iter()
+        .map(|&l| vec![report::prob(l.exp()), report::log(l)])
+        .collect();
+    print!(
+        "{}",
+        report::allocation_table(scenario, &s.assignment, &["success", "ln success"], &extra)
+    );
+    println!(
+        "\nmin success {} (ln {})",
+        report::prob(s.min_success()),
+        report::log(s.min_log_success())
+    );
+}
+
 /// exact over its budget: the refusal, and the certified bound instead (within
 /// --reference-seconds, greedy-restarts' start included).
-fn beyond_reach(
-    scenario: &Scenario,
-    e: &SolveError,
-    options: &rata_core::solvers::Options,
-) -> String {
+fn beyond_reach(scenario: &Scenario, e: &SolveError, options: &Options) -> String {
     let seconds = options.reference_seconds.max(0.001);
     let cancel = Cancel::never().within(std::time::Duration::from_secs_f64(seconds));
     let reached = greedy::reached_within(scenario, greedy::Stages::RESTARTS, &cancel);

@@ -107,17 +107,38 @@ pub fn paper_instances() -> Vec<Instance> {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    let plan = plan(&a)?;
+    let csv = prepare(&a, &plan)?;
+    let mut all = run_cells(&plan, &csv)?;
+    rows::rewrite_sorted(&csv, &mut all).map_err(Failure::Runtime)?;
+    let dir = &a.out;
+    let mut summary = summary::summary(&all);
+    if a.paper {
+        summary["paper"] = plots::paper_figures(&dir.join("plots"), &all, &plan.instances)?;
+    }
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    plots::study_plots(&dir.join("plots"), &all)?;
+    let written = std::fs::read_dir(dir.join("plots")).map_or(0, |d| d.count());
+    eprintln!(
+        "{} rows in {}, summary.json, {written} plot files in {}",
+        all.len(),
+        csv.display(),
+        dir.join("plots").display()
+    );
+    print_table(&summary);
+    Ok(())
+}
+
+/// The study the flags ask for, after checking them.
+fn plan(a: &Args) -> Result<Plan, Failure> {
+    let bad = |flag: &str, range: &str, v: String| {
+        Failure::BadInput(format!("{flag}: must be {range}, got {v}"))
+    };
     if a.seeds == 0 || a.seeds > 10_000 {
-        return Err(Failure::BadInput(format!(
-            "--seeds: must be 1 to 10000, got {}",
-            a.seeds
-        )));
+        return Err(bad("--seeds", "1 to 10000", a.seeds.to_string()));
     }
     if a.samples == 0 || a.samples > 10_000_000 {
-        return Err(Failure::BadInput(format!(
-            "--samples: must be 1 to 1e7, got {}",
-            a.samples
-        )));
+        return Err(bad("--samples", "1 to 1e7", a.samples.to_string()));
     }
     if a.methods.is_empty() {
         return Err(Failure::BadInput("--methods: name at least one".into()));
@@ -126,14 +147,12 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if jobs == 0 || jobs > 256 {
-        return Err(Failure::BadInput(format!(
-            "--jobs: must be 1 to 256, got {jobs}"
-        )));
+        return Err(bad("--jobs", "1 to 256", jobs.to_string()));
     }
     let plan = Plan {
-        instances: instances(&a)?,
+        instances: instances(a)?,
         seeds: (0..a.seeds).collect(),
-        conditions: conditions(&a)?,
+        conditions: conditions(a)?,
         settings: Settings {
             methods: a.methods.clone(),
             transport: a.transport,
@@ -145,18 +164,20 @@ pub fn run(a: Args) -> Result<(), Failure> {
         },
         jobs,
     };
-    if let Some(small) = plan
-        .instances
-        .iter()
-        .find(|i| i.scenario.num_robots() <= a.drop_robots)
-    {
+    let n = a.drop_robots;
+    if let Some(small) = plan.instances.iter().find(|i| i.scenario.num_robots() <= n) {
         return Err(Failure::BadInput(format!(
-            "--drop-robots: must leave a robot, got {} with {} robots in {}",
-            a.drop_robots,
+            "--drop-robots: must leave a robot, got {n} with {} robots in {}",
             small.scenario.num_robots(),
             small.scenario.name
         )));
     }
+    Ok(plan)
+}
+
+/// The output directory, ready: plots/ made, study.json written, results.csv either absent
+/// or kept with `--resume` under the same settings. Returns results.csv's path.
+fn prepare(a: &Args, plan: &Plan) -> Result<PathBuf, Failure> {
     let dir = &a.out;
     std::fs::create_dir_all(dir.join("plots"))
         .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
@@ -168,16 +189,21 @@ pub fn run(a: Args) -> Result<(), Failure> {
         )));
     }
     if a.resume && csv.exists() {
-        same_settings(&a, &dir.join("study.json"))?;
+        same_settings(a, &dir.join("study.json"))?;
     }
-    let mut all = rows::read(&csv).map_err(Failure::Runtime)?;
     output::write_atomically(
         &dir.join("study.json"),
-        study_json(&a, &plan).to_string().as_bytes(),
+        study_json(a, plan).to_string().as_bytes(),
     )?;
-    let todo = plan.todo(&rows::keys(&all));
-    let done = rows::keys(&all);
+    Ok(csv)
+}
 
+/// Runs the cells results.csv does not hold yet, appending each cell's rows as it ends;
+/// returns every row, kept and new.
+fn run_cells(plan: &Plan, csv: &std::path::Path) -> Result<Vec<study::Row>, Failure> {
+    let mut all = rows::read(csv).map_err(Failure::Runtime)?;
+    let done = rows::keys(&all);
+    let todo = plan.todo(&done);
     let interrupted = crate::console::interrupted_flag()?;
     let bar = crate::console::progress_bar(todo.len() as u64, "cells", false);
     if !all.is_empty() {
@@ -187,18 +213,17 @@ pub fn run(a: Args) -> Result<(), Failure> {
             todo.len()
         );
     }
-    let result = study::run(&plan, &todo, &interrupted, &mut |cell_rows| {
+    let result = study::run(plan, &todo, &interrupted, &mut |cell_rows| {
         let fresh: Vec<_> = cell_rows
             .into_iter()
             .filter(|r| !done.contains(&r.key()))
             .collect();
-        rows::append(&csv, &fresh)?;
-        bar.set_message(
-            fresh
-                .first()
-                .map(|r| r.instance.clone())
-                .unwrap_or_default(),
-        );
+        rows::append(csv, &fresh)?;
+        let name = fresh
+            .first()
+            .map(|r| r.instance.clone())
+            .unwrap_or_default();
+        bar.set_message(name);
         all.extend(fresh);
         bar.inc(1);
         Ok(())
@@ -212,25 +237,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         )),
         _ => Failure::Runtime(e),
     })?;
-    rows::rewrite_sorted(&csv, &mut all).map_err(Failure::Runtime)?;
-    let mut summary = summary::summary(&all);
-    if a.paper {
-        summary["paper"] = plots::paper_figures(&dir.join("plots"), &all, &plan.instances)?;
-    }
-    output::write_atomically(
-        &dir.join("summary.json"),
-        (serde_json::to_string_pretty(&summary).expect("JSON") + "\n").as_bytes(),
-    )?;
-    plots::study_plots(&dir.join("plots"), &all)?;
-    let written = std::fs::read_dir(dir.join("plots")).map_or(0, |d| d.count());
-    eprintln!(
-        "{} rows in {}, summary.json, {written} plot files in {}",
-        all.len(),
-        csv.display(),
-        dir.join("plots").display()
-    );
-    print_table(&summary);
-    Ok(())
+    Ok(all)
 }
 
 /// The flags that shape every row (its key does not hold them): rows made under other

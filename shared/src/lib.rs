@@ -11,12 +11,14 @@ pub mod model;
 pub mod montecarlo;
 pub mod normal;
 pub mod objective;
+pub mod report;
 pub mod restarts;
 pub mod scenario;
 pub mod solvers;
 pub mod stats;
 pub mod study;
 pub mod success;
+pub mod suite;
 
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};
 pub use solvers::{Method, Options, Solution, SolveError};

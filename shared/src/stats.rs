@@ -7,10 +7,15 @@ use serde::{Deserialize, Serialize};
 /// Mean, median, 5th percentile and minimum of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// Values summarized (NaN left out).
     pub n: usize,
+    /// Their mean.
     pub mean: f64,
+    /// Their median.
     pub median: f64,
+    /// Their 5th percentile.
     pub p5: f64,
+    /// The smallest.
     pub min: f64,
 }
 
@@ -28,6 +33,16 @@ impl Summary {
             median: quantile(&v, 0.5),
             p5: quantile(&v, 0.05),
             min: v[0],
+        })
+    }
+    /// `of`, or n = 0 and NaN (JSON null) for the rest if no value is a number.
+    pub fn of_or_nan(values: &[f64]) -> Summary {
+        Summary::of(values).unwrap_or(Summary {
+            n: 0,
+            mean: f64::NAN,
+            median: f64::NAN,
+            p5: f64::NAN,
+            min: f64::NAN,
         })
     }
 }

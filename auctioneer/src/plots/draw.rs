@@ -149,36 +149,44 @@ fn boxes<DB: DrawingBackend>(
         if values.is_empty() {
             continue;
         }
-        let mut v = values.clone();
-        v.sort_by(f64::total_cmp);
-        let (x, w) = (i as f64, 0.3);
-        let [lo, q1, med, q3, hi] =
-            [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| rata_core::stats::quantile(&v, p));
         // Ours and the paper's side by side share a hue, the paper's lighter.
         let c = if paired { color(i / 2) } else { color(i) };
         let fill = if paired && i % 2 == 1 { 0.12 } else { 0.35 };
-        chart
-            .draw_series([
-                Rectangle::new([(x - w, q1), (x + w, q3)], c.mix(fill).filled()),
-                Rectangle::new([(x - w, q1), (x + w, q3)], c.stroke_width(2)),
-            ])
-            .map_err(fail)?;
-        chart
-            .draw_series([
-                PathElement::new(vec![(x - w, med), (x + w, med)], BLACK.stroke_width(3)),
-                PathElement::new(vec![(x, lo), (x, q1)], c.stroke_width(2)),
-                PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(2)),
-                PathElement::new(
-                    vec![(x - w / 2.0, lo), (x + w / 2.0, lo)],
-                    c.stroke_width(2),
-                ),
-                PathElement::new(
-                    vec![(x - w / 2.0, hi), (x + w / 2.0, hi)],
-                    c.stroke_width(2),
-                ),
-            ])
-            .map_err(fail)?;
+        draw_box(&mut chart, i as f64, values, c, fill)?;
     }
+    Ok(())
+}
+
+/// One box at `x`: quartiles filled, the median black, whiskers to the extremes.
+fn draw_box<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x: f64,
+    values: &[f64],
+    c: RGBColor,
+    fill: f64,
+) -> Result<(), String> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let w = 0.3;
+    let [lo, q1, med, q3, hi] =
+        [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| rata_core::stats::quantile(&v, p));
+    chart
+        .draw_series([
+            Rectangle::new([(x - w, q1), (x + w, q3)], c.mix(fill).filled()),
+            Rectangle::new([(x - w, q1), (x + w, q3)], c.stroke_width(2)),
+        ])
+        .map_err(fail)?;
+    let whisker =
+        |y: f64| PathElement::new(vec![(x - w / 2.0, y), (x + w / 2.0, y)], c.stroke_width(2));
+    chart
+        .draw_series([
+            PathElement::new(vec![(x - w, med), (x + w, med)], BLACK.stroke_width(3)),
+            PathElement::new(vec![(x, lo), (x, q1)], c.stroke_width(2)),
+            PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(2)),
+            whisker(lo),
+            whisker(hi),
+        ])
+        .map_err(fail)?;
     Ok(())
 }
 
@@ -294,6 +302,39 @@ fn lines<DB: DrawingBackend>(
     }
 }
 
+/// Tick labels of a line chart: whole numbers where every x is one (robot counts), else
+/// as a person writes them (0.25, not 0.25000000000000006); shares with two decimals (three
+/// on an axis zoomed to less than 0.2, where two would repeat labels), microseconds and
+/// milliseconds whole.
+fn tick_formats(
+    series: &[(String, Vec<(f64, f64)>)],
+    y_range: std::ops::Range<f64>,
+    share: bool,
+) -> (impl Fn(&f64) -> String, impl Fn(&f64) -> String) {
+    let whole = series
+        .iter()
+        .all(|(_, p)| p.iter().all(|q| q.0.fract() == 0.0));
+    let x_format = move |x: &f64| {
+        if whole {
+            format!("{x:.0}")
+        } else {
+            let t = format!("{x:.3}");
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        }
+    };
+    let fine = y_range.end - y_range.start < 0.2;
+    let y_format = move |y: &f64| {
+        if share && fine {
+            format!("{y:.3}")
+        } else if share {
+            format!("{y:.2}")
+        } else {
+            format!("{y:.0}")
+        }
+    };
+    (x_format, y_format)
+}
+
 /// The mesh, the lines and the legend of `lines`, on either x axis.
 fn draw_lines<'a, DB, X>(
     mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
@@ -306,32 +347,7 @@ where
     DB: DrawingBackend + 'a,
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
-    // Whole numbers where every x is one (robot counts).
-    let whole = series
-        .iter()
-        .all(|(_, p)| p.iter().all(|q| q.0.fract() == 0.0));
-    let x_format = |x: &f64| {
-        if whole {
-            format!("{x:.0}")
-        } else {
-            // Tick values as a person writes them: 0.25, not 0.25000000000000006.
-            let t = format!("{x:.3}");
-            t.trim_end_matches('0').trim_end_matches('.').to_string()
-        }
-    };
-    // Shares with two decimals (three on an axis zoomed to less than 0.2, where two would
-    // repeat labels); microseconds and milliseconds whole.
-    let y_range = chart.y_range();
-    let fine = y_range.end - y_range.start < 0.2;
-    let y_format = |y: &f64| {
-        if share && fine {
-            format!("{y:.3}")
-        } else if share {
-            format!("{y:.2}")
-        } else {
-            format!("{y:.0}")
-        }
-    };
+    let (x_format, y_format) = tick_formats(series, chart.y_range(), share);
     chart
         .configure_mesh()
         .x_desc(x_label)

@@ -14,6 +14,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use serde::Serialize;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::time::{Duration, Instant};
@@ -595,4 +596,47 @@ impl IoxSide {
             self.send(seq, hop.size, hop.wait)?;
         }
     }
+}
+
+/// One configuration's round trips, as `rata bench hop --json` reports them.
+#[derive(Debug, Clone, Serialize)]
+pub struct HopResult {
+    /// `iceoryx2`, `channels`, `uds` or `zenoh`.
+    pub transport: &'static str,
+    /// How the receivers waited.
+    pub wait: Wait,
+    /// Message size in bytes.
+    pub size: usize,
+    /// Round trips measured (after warm-up).
+    pub iterations: u64,
+    /// Listeners on the ping's event.
+    pub listeners: usize,
+    /// CPUs of the initiator and the peer, if pinned.
+    pub pin: Option<[usize; 2]>,
+    /// The round trip's percentiles.
+    pub rtt_us: super::histogram::Rtt,
+}
+
+impl HopResult {
+    /// `hop`'s configuration and the round trips measured on it.
+    pub fn new(hop: &Hop, h: &Histogram<u64>) -> Self {
+        HopResult {
+            transport: hop.transport.name(),
+            wait: hop.wait,
+            size: hop.size,
+            iterations: hop.iterations,
+            listeners: hop.listeners,
+            pin: hop.pin.map(|(a, b)| [a, b]),
+            rtt_us: super::histogram::Rtt::of(h),
+        }
+    }
+}
+
+/// `rata bench hop --json` (and its results.json).
+#[derive(Debug, Clone, Serialize)]
+pub struct HopReport {
+    /// What it ran on (see `bench::machine`).
+    pub machine: serde_json::Value,
+    /// One per configuration.
+    pub results: Vec<HopResult>,
 }

@@ -2,6 +2,7 @@
 //! whole swarm (`swarm`) and the auction against the optimum at swarm scale (`quality`),
 //! with the machine they ran on recorded beside the numbers.
 
+pub mod histogram;
 pub mod hop;
 #[cfg(feature = "zenoh")]
 mod hop_zenoh;
@@ -63,6 +64,14 @@ pub fn load() -> Option<f64> {
         .ok()
 }
 
+/// The machine's online CPUs. Not `available_parallelism`: a benchmark that pinned itself
+/// to one core would record a one-core machine.
+fn online_cores() -> usize {
+    // SAFETY: sysconf reads a system constant; it has no preconditions.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    usize::try_from(n).unwrap_or(1).max(1)
+}
+
 /// What the numbers were measured on: CPU, cores, kernel, clock source, the clock used,
 /// the load, and the commit of the working directory (if it is a git checkout).
 pub fn machine(load_before: Option<f64>, load_after: Option<f64>) -> Value {
@@ -80,7 +89,7 @@ pub fn machine(load_before: Option<f64>, load_after: Option<f64>) -> Value {
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
     json!({
         "cpu": cpu,
-        "cores": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "cores": online_cores(),
         "kernel": read_trim("/proc/sys/kernel/osrelease"),
         "clocksource": read_trim("/sys/devices/system/clocksource/clocksource0/current_clocksource"),
         "clock": "CLOCK_MONOTONIC (std::time::Instant), nanoseconds",

@@ -3,10 +3,12 @@
 //! first instance of that size (4 species, 5 tasks, 3 traits).
 
 use super::Wait;
+use super::hop::{Hop, HopTransport};
 use crate::model::Scenario;
 use crate::study::generate::{self, Family};
 use crate::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -105,4 +107,145 @@ pub fn run(
         peak_shm_mb: r.usage.peak_shm_mb,
         min_success: r.min_success,
     })
+}
+
+/// The points of a sweep: every robot count, transport, wait mode and repeat.
+pub fn points(
+    robots: &[u32],
+    transports: &[TransportKind],
+    waits: &[Wait],
+    repeat: u32,
+    stages: crate::bidding::Stages,
+) -> Vec<Point> {
+    let mut points = Vec::new();
+    for &n in robots {
+        for &transport in transports {
+            for &wait in waits {
+                for r in 0..repeat {
+                    points.push(Point {
+                        robots: n,
+                        transport,
+                        wait,
+                        stages,
+                        repeat: r,
+                    });
+                }
+            }
+        }
+    }
+    points
+}
+
+/// The hop a round's floor is made of: 64 bytes (a bid is about that) over the transport,
+/// waiting as the swarm does.
+pub fn floor_hop(transport: TransportKind, wait: Wait, iterations: u64) -> Hop {
+    Hop {
+        transport: match transport {
+            TransportKind::Iceoryx2 => HopTransport::Iceoryx2,
+            TransportKind::Channels => HopTransport::Channels,
+            TransportKind::Zenoh => HopTransport::Zenoh,
+        },
+        wait,
+        size: 64,
+        iterations: iterations.max(100),
+        warmup: 200,
+        listeners: 1,
+        pin: None,
+    }
+}
+
+/// The key of a transport and wait mode in `SwarmSweep::hop_one_way_us`.
+pub fn hop_key(transport: TransportKind, wait: Wait) -> String {
+    format!("{} {wait}", transport.name())
+}
+
+/// The floor of a round, from hops measured in the same run: bidders x one-way hop (the
+/// wake-ups of each bidder, one after another) + one hop back + the bid computation.
+pub fn floor_us(row: &SwarmRow, one_way_us: f64) -> f64 {
+    row.mean_bidders * one_way_us + one_way_us + row.compute_us
+}
+
+/// A swarm row beside the floor measured in the same sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRow {
+    /// The run.
+    #[serde(flatten)]
+    pub row: SwarmRow,
+    /// The one-way hop of its transport and wait mode (median round trip / 2).
+    pub hop_one_way_us: f64,
+    /// See [`floor_us`].
+    pub floor_us: f64,
+    /// `round_us` over `floor_us`.
+    pub round_over_floor: f64,
+}
+
+impl SweepRow {
+    /// `row` beside a one-way hop of `one_way_us`.
+    pub fn new(row: SwarmRow, one_way_us: f64) -> Self {
+        let floor = floor_us(&row, one_way_us);
+        SweepRow {
+            round_over_floor: row.round_us / floor,
+            floor_us: floor,
+            hop_one_way_us: one_way_us,
+            row,
+        }
+    }
+}
+
+/// `rata bench swarm --json` (and its results.json).
+#[derive(Debug, Clone, Serialize)]
+pub struct SwarmSweep {
+    /// What it ran on (see `bench::machine`).
+    pub machine: serde_json::Value,
+    /// One-way hop per `hop_key`.
+    pub hop_one_way_us: BTreeMap<String, f64>,
+    /// One per run.
+    pub results: Vec<SweepRow>,
+}
+
+/// The columns of results.csv, in order.
+const CSV_COLUMNS: [&str; 24] = [
+    "robots",
+    "transport",
+    "wait",
+    "repeat",
+    "startup_s",
+    "auction_s",
+    "rounds",
+    "mean_bidders",
+    "round_us",
+    "compute_us",
+    "communication_us",
+    "hop_one_way_us",
+    "floor_us",
+    "round_over_floor",
+    "latency_p50_us",
+    "latency_p99_us",
+    "messages",
+    "cpu_s",
+    "auctioneer_cpu_s",
+    "robots_cpu_s",
+    "peak_rss_mb",
+    "robot_peak_rss_mb",
+    "peak_shm_mb",
+    "min_success",
+];
+
+impl SwarmSweep {
+    /// results.csv: a header and a line per run.
+    pub fn csv(&self) -> String {
+        let mut csv = CSV_COLUMNS.join(",") + "\n";
+        for r in &self.results {
+            let v = serde_json::to_value(r).expect("a row serializes");
+            let cells: Vec<String> = CSV_COLUMNS
+                .iter()
+                .map(|c| match &v[*c] {
+                    serde_json::Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                })
+                .collect();
+            csv += &(cells.join(",") + "\n");
+        }
+        csv
+    }
 }
