@@ -275,3 +275,218 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
         "{err}"
     );
 }
+
+/// The functions of a Rust source and their lengths in lines, from `fn` to its closing
+/// brace. Braces in strings, character literals and comments are skipped.
+fn function_lengths(source: &str) -> Vec<(String, usize)> {
+    let lines: Vec<&str> = source.lines().collect();
+    let mut found = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let code = line.trim_start();
+        let Some(name) = code
+            .split_once("fn ")
+            .filter(|(before, _)| before.split_whitespace().all(|w| FN_PREFIXES.contains(&w)))
+            .map(|(_, after)| after.split(['(', '<']).next().unwrap().to_string())
+        else {
+            continue;
+        };
+        let mut depth = 0i32;
+        let mut opened = false;
+        for (j, l) in lines[i..].iter().enumerate() {
+            for c in code_braces(l) {
+                depth += if c == '{' { 1 } else { -1 };
+                opened = true;
+            }
+            if opened && depth == 0 {
+                found.push((name.clone(), j + 1));
+                break;
+            }
+            if !opened && l.trim_end().ends_with(';') {
+                break; // a declaration without a body
+            }
+        }
+    }
+    found
+}
+
+const FN_PREFIXES: [&str; 6] = [
+    "pub",
+    "pub(crate)",
+    "pub(super)",
+    "const",
+    "async",
+    "unsafe",
+];
+
+/// The braces of one line of code, outside strings, character literals and `//` comments.
+fn code_braces(line: &str) -> Vec<char> {
+    let (mut out, mut in_str, mut prev) = (Vec::new(), false, ' ');
+    let chars: Vec<char> = line.chars().collect();
+    let mut k = 0;
+    while k < chars.len() {
+        let c = chars[k];
+        if in_str {
+            if c == '\\' {
+                k += 1;
+            } else if c == '"' {
+                in_str = false;
+            }
+        } else if c == '"' {
+            in_str = true;
+        } else if c == '/' && prev == '/' {
+            break;
+        } else if c == '\'' && chars.get(k + 2) == Some(&'\'') {
+            k += 2; // '{' or '}'
+        } else if c == '{' || c == '}' {
+            out.push(c);
+        }
+        prev = c;
+        k += 1;
+    }
+    out
+}
+
+#[test]
+fn the_function_scan_measures_what_it_should() {
+    let src = "fn a() {\n    let s = \"}\";\n    let c = '{';\n    // }\n}\npub fn b(x: u8)\n    -> u8 {\n    x\n}\nfn c();\n";
+    assert_eq!(
+        function_lengths(src),
+        [("a".to_string(), 5), ("b".to_string(), 4)]
+    );
+}
+
+#[test]
+fn no_function_of_the_cli_is_over_60_lines() {
+    // The CLI parses, calls rata-core and prints: its work lives in the library.
+    let mut long = Vec::new();
+    let mut dirs = vec![rata_tests::repo().join("auctioneer/src")];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                let source = std::fs::read_to_string(&path).unwrap();
+                for (name, lines) in function_lengths(&source) {
+                    if lines > 60 {
+                        long.push(format!("{} {name}: {lines}", path.display()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(long.is_empty(), "{long:?}");
+}
+
+/// `path` with the segment after `at` (a name the document chooses: a method, a paper's
+/// method, a transport and wait mode) replaced by the placeholder docs/json.md uses.
+fn placeholder(path: &str, at: &str, name: &str) -> String {
+    match path.strip_prefix(at) {
+        Some(rest) => {
+            let tail = rest.split_once('.').map_or("", |(_, t)| t);
+            let sep = if tail.is_empty() { "" } else { "." };
+            format!("{at}{name}{sep}{tail}")
+        }
+        None => path.to_string(),
+    }
+}
+
+#[test]
+fn every_json_document_is_what_docs_json_md_says() {
+    let same = |p: &str| p.to_string();
+    let swarm200 = scenario_path("swarm-200x5x3.toml");
+    let swarm500 = scenario_path("swarm-500x5x3.toml");
+    let paper = scenario_path("iros2021-numerical.json");
+    let (swarm200, swarm500, paper) = (
+        swarm200.to_str().unwrap(),
+        swarm500.to_str().unwrap(),
+        paper.to_str().unwrap(),
+    );
+    // exact (no reference), greedy beside the optimum, greedy beside the bound.
+    let solves = [
+        rata_json(&["solve", "--json"]),
+        rata_json(&["solve", "--method", "greedy", "--json"]),
+        rata_json(&[
+            "solve",
+            "--scenario",
+            swarm200,
+            "--method",
+            "greedy",
+            "--json",
+        ]),
+    ];
+    assert_eq!(solves[2]["reference"]["reached"], "bound");
+    rata_tests::assert_documented("`rata solve --json`", &solves, &same);
+    rata_tests::assert_documented(
+        "`rata solve --estimate --json`",
+        &[rata_json(&["solve", "--estimate", "--json"])],
+        &same,
+    );
+    let evaluate = rata_json(&[
+        "evaluate",
+        "--assignment",
+        "[[6,1],[0,8]]",
+        "--samples",
+        "1000",
+        "--json",
+    ]);
+    rata_tests::assert_documented("`rata evaluate --json`", &[evaluate], &same);
+    // The paper's suite; exact beyond its budget, with the bound in its place.
+    let suites = [
+        rata_json(&[
+            "suite",
+            "--file",
+            paper,
+            "--methods",
+            "exact,greedy",
+            "--json",
+        ]),
+        rata_json(&[
+            "suite",
+            "--file",
+            swarm500,
+            "--methods",
+            "exact,greedy",
+            "--max-seconds",
+            "1",
+            "--json",
+        ]),
+    ];
+    assert_eq!(
+        suites[1]["instances"][0]["methods"]["exact"]["reference"],
+        "bound"
+    );
+    let suite_names = |p: &str| {
+        let p = placeholder(p, "instances[].methods.", "METHOD");
+        let p = placeholder(&p, "instances[].paper.", "PAPER");
+        let p = placeholder(&p, "summary.methods.", "METHOD");
+        placeholder(&p, "summary.paper.", "PAPER")
+    };
+    rata_tests::assert_documented("`rata suite --json`", &suites, &suite_names);
+    let hop = rata_json(&[
+        "bench",
+        "hop",
+        "--iterations",
+        "200",
+        "--size",
+        "64",
+        "--transport",
+        "iceoryx2,channels",
+        "--json",
+    ]);
+    rata_tests::assert_documented("`rata bench hop --json`", &[hop], &same);
+    let sweep = rata_json(&[
+        "bench",
+        "swarm",
+        "--robots",
+        "15",
+        "--transport",
+        "channels",
+        "--wait",
+        "event",
+        "--json",
+    ]);
+    rata_tests::assert_documented("`rata bench swarm --json`", &[sweep], &|p: &str| {
+        placeholder(p, "hop_one_way_us.", "TRANSPORT WAIT")
+    });
+}

@@ -1,5 +1,6 @@
 //! Helpers of rata's integration tests: the built binaries and the repository's data.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -348,4 +349,91 @@ pub fn can_run(ok: bool, what: &str) -> bool {
         eprintln!("skipped: {what}");
     }
     ok
+}
+
+/// The leaf paths of a JSON document, `a.b` for fields and `a[].b` inside arrays of
+/// objects; an empty array is `a[]`.
+pub fn json_paths(v: &serde_json::Value, at: &str, out: &mut BTreeSet<String>) {
+    use serde_json::Value;
+    let join = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match v {
+        Value::Object(m) => m.iter().for_each(|(k, x)| json_paths(x, &join(k), out)),
+        Value::Array(a) if a.iter().any(Value::is_object) => a
+            .iter()
+            .for_each(|x| json_paths(x, &format!("{at}[]"), out)),
+        Value::Array(a) if a.is_empty() => {
+            out.insert(format!("{at}[]"));
+        }
+        _ => {
+            out.insert(at.to_string());
+        }
+    }
+}
+
+/// The paths docs/json.md documents under `## heading`: every `...` in the first column of
+/// the section's table rows.
+pub fn documented_paths(heading: &str) -> BTreeSet<String> {
+    let doc = std::fs::read_to_string(repo().join("docs/json.md")).unwrap();
+    let start = format!("## {heading}\n");
+    let section = doc
+        .split_once(&start)
+        .unwrap_or_else(|| panic!("docs/json.md has no section {heading}"))
+        .1;
+    let section = section.split("\n## ").next().unwrap();
+    section
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .flat_map(|l| {
+            let first = l.split('|').nth(1).unwrap();
+            let paths: Vec<&str> = first.split('`').skip(1).step_by(2).collect();
+            // `a.b.c`, `.d`: a path beginning with a dot continues the cell's first one.
+            let parent = paths[0].rsplit_once('.').map_or("", |(p, _)| p);
+            paths
+                .iter()
+                .map(|p| match p.strip_prefix('.') {
+                    Some(rest) => format!("{parent}.{rest}"),
+                    None => p.to_string(),
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Checks real documents against the section `heading` of docs/json.md both ways: every
+/// path in `docs` is documented, and every documented path is in one of them. `normal`
+/// maps a path onto the documented one it repeats (identity for most documents).
+pub fn assert_documented(
+    heading: &str,
+    docs: &[serde_json::Value],
+    normal: &dyn Fn(&str) -> String,
+) {
+    let documented = documented_paths(heading);
+    let mut seen = BTreeSet::new();
+    for d in docs {
+        json_paths(d, "", &mut seen);
+    }
+    for p in &seen {
+        let n = normal(p);
+        let listed = documented.contains(&n)
+            || (n.ends_with("[]") && documented.iter().any(|d| d.starts_with(&n)));
+        assert!(
+            listed,
+            "{p} is in the output but not under {heading} in docs/json.md"
+        );
+    }
+    for d in &documented {
+        let found = seen
+            .iter()
+            .any(|p| normal(p) == *d || p.starts_with(&format!("{d}.")));
+        assert!(
+            found,
+            "{d} is under {heading} in docs/json.md but in no output"
+        );
+    }
 }

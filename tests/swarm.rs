@@ -1009,48 +1009,9 @@ fn the_library_example_runs_an_auction_in_memory_at_the_optimum() {
     );
 }
 
-/// The leaf paths of a JSON document, `a.b` for fields and `a[].b` inside arrays; an empty
-/// array is `a[]`.
-fn json_paths(v: &Value, at: &str, out: &mut std::collections::BTreeSet<String>) {
-    let join = |k: &str| {
-        if at.is_empty() {
-            k.to_string()
-        } else {
-            format!("{at}.{k}")
-        }
-    };
-    match v {
-        Value::Object(m) => m.iter().for_each(|(k, x)| json_paths(x, &join(k), out)),
-        Value::Array(a) if a.iter().any(Value::is_object) => a
-            .iter()
-            .for_each(|x| json_paths(x, &format!("{at}[]"), out)),
-        Value::Array(a) if a.is_empty() => {
-            out.insert(format!("{at}[]"));
-        }
-        _ => {
-            out.insert(at.to_string());
-        }
-    }
-}
-
 #[test]
 fn the_json_of_rata_run_is_what_docs_json_md_says() {
-    // The documented paths: every `...` in the first column of the rata run table.
-    let doc = std::fs::read_to_string(rata_tests::repo().join("docs/json.md")).unwrap();
-    let table = doc.split("## `rata run --json`").nth(1).unwrap();
-    let documented: std::collections::BTreeSet<String> = table
-        .lines()
-        .filter(|l| l.starts_with("| `"))
-        .flat_map(|l| {
-            let first = l.split('|').nth(1).unwrap();
-            first
-                .split('`')
-                .skip(1)
-                .step_by(2)
-                .map(str::to_string)
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let documented = rata_tests::documented_paths("`rata run --json`");
     // Real reports: the exact optimum; the bound (200 robots of 4 species); a robot dropped.
     let emergency = scenario::emergency_response();
     let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml"))
@@ -1066,7 +1027,7 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
     let mut seen = std::collections::BTreeSet::new();
     for cfg in &configs {
         let report = swarm::run(cfg, &AtomicBool::new(false), &mut |_| {}).unwrap();
-        json_paths(&serde_json::to_value(&report).unwrap(), "", &mut seen);
+        rata_tests::json_paths(&serde_json::to_value(&report).unwrap(), "", &mut seen);
     }
     assert!(seen.contains("bound.min_success") && seen.contains("dropped[].reason"));
     // The growth and exchange rounds repeat round_cost's own fields.
