@@ -820,3 +820,64 @@ fn a_robot_lost_before_confirming_leaves_the_allocation_at_once_and_it_is_repair
     assert_eq!(out.slots, searched_from(&out, start, Stages::ALL));
     assert_eq!(s.finals, 2);
 }
+
+/// The modules of the protocol core, quinn-proto style: the model, the bids and the two
+/// state machines, with no I/O and no clock of their own (time comes in as `now`).
+const PROTOCOL_CORE: [&str; 13] = [
+    "model.rs",
+    "fixed.rs",
+    "normal.rs",
+    "success.rs",
+    "objective.rs",
+    "coalition.rs",
+    "knowledge.rs",
+    "bidding.rs",
+    "restarts.rs",
+    "protocol/messages.rs",
+    "protocol/wire.rs",
+    "protocol/auctioneer.rs",
+    "protocol/robot.rs",
+];
+
+/// What the protocol core may not name outside its unit tests: the drivers, and any way
+/// of doing I/O or starting work of its own.
+const NOT_IN_THE_CORE: [&str; 12] = [
+    "crate::transport",
+    "crate::swarm",
+    "crate::bench",
+    "crate::study",
+    "crate::suite",
+    "iceoryx2::",
+    "zenoh",
+    "std::fs",
+    "std::net",
+    "std::process",
+    "std::thread",
+    "std::io",
+];
+
+#[test]
+fn the_protocol_core_does_no_io_and_reads_the_clock_once() {
+    let src = rata_tests::repo().join("shared/src");
+    let mut clock_reads = Vec::new();
+    for file in PROTOCOL_CORE {
+        let text = std::fs::read_to_string(src.join(file)).unwrap();
+        // Unit tests sit at the end of a module and may use anything.
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for (n, line) in code.lines().enumerate() {
+            let line = line.split("//").next().unwrap();
+            for name in NOT_IN_THE_CORE {
+                assert!(!line.contains(name), "{file}:{}: {name}", n + 1);
+            }
+            if line.contains("Instant::now") || line.contains("SystemTime") {
+                clock_reads.push(format!("{file}:{}", n + 1));
+            }
+        }
+    }
+    // The robot times its own bid computation: a measurement it reports, not a decision.
+    assert_eq!(clock_reads.len(), 1, "{clock_reads:?}");
+    assert!(
+        clock_reads[0].starts_with("protocol/robot.rs:"),
+        "{clock_reads:?}"
+    );
+}
