@@ -217,3 +217,10 @@ fn greedy_from_restarts_reaches_the_optimum_on_all_of_the_papers_instances() {
     }
     assert_eq!((min_optimal, optimal), (100, 100));
 }
+
+#[test]
+fn the_built_in_emergency_response_is_the_scenario_file() {
+    // The protocol core holds the paper's scenario as data; the file is its copy.
+    let file = scenario::load(&scenario_path("emergency-response.toml")).unwrap();
+    assert_eq!(file.scenario, scenario::emergency_response());
+}

@@ -821,34 +821,10 @@ fn a_robot_lost_before_confirming_leaves_the_allocation_at_once_and_it_is_repair
     assert_eq!(s.finals, 2);
 }
 
-/// The modules of the protocol core, quinn-proto style: the model, the bids and the two
-/// state machines, with no I/O and no clock of their own (time comes in as `now`).
-const PROTOCOL_CORE: [&str; 13] = [
-    "model.rs",
-    "fixed.rs",
-    "normal.rs",
-    "success.rs",
-    "objective.rs",
-    "coalition.rs",
-    "knowledge.rs",
-    "bidding.rs",
-    "restarts.rs",
-    "protocol/messages.rs",
-    "protocol/wire.rs",
-    "protocol/auctioneer.rs",
-    "protocol/robot.rs",
-];
-
-/// What the protocol core may not name outside its unit tests: the drivers, and any way
-/// of doing I/O or starting work of its own.
-const NOT_IN_THE_CORE: [&str; 12] = [
-    "crate::transport",
-    "crate::swarm",
-    "crate::bench",
-    "crate::study",
-    "crate::suite",
-    "iceoryx2::",
-    "zenoh",
+/// What the protocol core may not name outside its unit tests: any way of doing I/O or
+/// starting work of its own. (The drivers are out of its reach: rata-proto does not depend
+/// on rata-core, iceoryx2 or zenoh, which the next test checks.)
+const NOT_IN_THE_CORE: [&str; 5] = [
     "std::fs",
     "std::net",
     "std::process",
@@ -856,21 +832,39 @@ const NOT_IN_THE_CORE: [&str; 12] = [
     "std::io",
 ];
 
+/// The Rust files under `dir`, recursively.
+fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            files.extend(rust_files(&path));
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            files.push(path);
+        }
+    }
+    files.sort();
+    files
+}
+
 #[test]
 fn the_protocol_core_does_no_io_and_reads_the_clock_once() {
-    let src = rata_tests::repo().join("shared/src");
+    let src = rata_tests::repo().join("shared/proto/src");
+    let files = rust_files(&src);
+    assert!(files.len() >= 14, "{files:?}");
     let mut clock_reads = Vec::new();
-    for file in PROTOCOL_CORE {
-        let text = std::fs::read_to_string(src.join(file)).unwrap();
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        let name = file.strip_prefix(&src).unwrap().display().to_string();
         // Unit tests sit at the end of a module and may use anything.
         let code = text.split("#[cfg(test)]").next().unwrap();
         for (n, line) in code.lines().enumerate() {
             let line = line.split("//").next().unwrap();
-            for name in NOT_IN_THE_CORE {
-                assert!(!line.contains(name), "{file}:{}: {name}", n + 1);
+            for forbidden in NOT_IN_THE_CORE {
+                assert!(!line.contains(forbidden), "{name}:{}: {forbidden}", n + 1);
             }
             if line.contains("Instant::now") || line.contains("SystemTime") {
-                clock_reads.push(format!("{file}:{}", n + 1));
+                clock_reads.push(format!("{name}:{}", n + 1));
             }
         }
     }
@@ -880,4 +874,24 @@ fn the_protocol_core_does_no_io_and_reads_the_clock_once() {
         clock_reads[0].starts_with("protocol/robot.rs:"),
         "{clock_reads:?}"
     );
+}
+
+#[test]
+fn the_protocol_core_depends_on_no_transport_and_no_driver() {
+    let manifest =
+        std::fs::read_to_string(rata_tests::repo().join("shared/proto/Cargo.toml")).unwrap();
+    let deps = manifest
+        .split("[dependencies]")
+        .nth(1)
+        .unwrap()
+        .split("\n[")
+        .next()
+        .unwrap();
+    for name in ["rata-core", "iceoryx2", "zenoh", "crossbeam", "libc"] {
+        assert!(
+            !deps.lines().any(|l| l.trim_start().starts_with(name)),
+            "rata-proto depends on {name}"
+        );
+    }
+    assert!(deps.contains("bincode") && deps.contains("serde"), "{deps}");
 }

@@ -20,9 +20,6 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// An error message line longer than this is cut (a parser may quote a whole line).
 const MAX_ERROR_LINE: usize = 160;
 
-/// The built-in default: the paper's emergency-response scenario.
-pub const EMERGENCY_RESPONSE_TOML: &str = include_str!("../../scenarios/emergency-response.toml");
-
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
     Io {
@@ -175,15 +172,7 @@ fn read(path: &Path) -> Result<String, ScenarioError> {
     Ok(text)
 }
 
-/// A number as an error message shows it: as written for ordinary magnitudes, in e
-/// notation for huge or tiny ones (1e300 rather than 301 digits).
-pub fn show(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
-}
+pub use crate::model::show;
 
 /// Cuts every line of an error message to `MAX_ERROR_LINE` characters.
 pub fn shorten(message: &str) -> String {
@@ -281,12 +270,7 @@ pub fn to_json(sc: &Scenario) -> serde_json::Value {
         "variance_model": sc.variance_model, "species": species, "tasks": tasks})
 }
 
-/// The built-in emergency-response scenario.
-pub fn emergency_response() -> Scenario {
-    from_toml_str(EMERGENCY_RESPONSE_TOML, "built-in emergency-response")
-        .expect("the built-in scenario is valid")
-        .scenario
-}
+pub use crate::model::emergency_response;
 
 /// Loads a suite: a JSON file `{"instances": [scenario, ...]}` (parsed once, straight into
 /// its instances), or a single scenario file.

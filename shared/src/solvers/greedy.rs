@@ -9,12 +9,8 @@ use crate::coalition::{Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
 use crate::restarts::Restarts;
 
-pub use crate::bidding::Stages;
-
-/// Rounds at most in one local search; each strictly improves a finite objective, so this is only a guard.
-pub fn max_rounds(robots: usize) -> u32 {
-    (16 * robots as u32).max(64) + 1000
-}
+pub use crate::bidding::{Stages, max_rounds};
+pub use crate::coalition::to_assignment;
 
 /// The outcome of a robot-level greedy run.
 #[derive(Debug, Clone, PartialEq)]
@@ -116,17 +112,6 @@ fn local_search(
     Some(rounds)
 }
 
-/// Counts robots per task and species.
-pub fn to_assignment(roster: &Roster, slots: &[Slot]) -> Assignment {
-    let mut x = Assignment::empty(roster.num_tasks(), roster.num_species as usize);
-    for (i, slot) in slots.iter().enumerate() {
-        if let Some(m) = slot.task() {
-            x.add(m, roster.species(i) as usize, 1);
-        }
-    }
-    x
-}
-
 /// Species-level greedy: robots know their species' prior.
 pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
     let roster = Roster::prior(scenario);
@@ -149,5 +134,23 @@ pub fn reached_within(scenario: &Scenario, stages: Stages, cancel: &super::Cance
             crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))
         }
         None => f64::NEG_INFINITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::generate::{Family, instance};
+
+    /// At swarm scale growth sends groups, and the auction's rounds grow with the log of
+    /// the swarm: the `swarm` family's first instance at 100 and at 2000 robots (one robot
+    /// per award, 101 and 1969 rounds).
+    #[test]
+    fn rounds_grow_with_the_log_of_the_swarm() {
+        let rounds = |n| {
+            let roster = Roster::prior(&instance(Family::Swarm, 1, 0, n));
+            solve_roster(&roster, Stages::ALL).rounds
+        };
+        assert_eq!((rounds(100), rounds(2000)), (101, 246));
     }
 }

@@ -11,7 +11,6 @@ use crate::bidding::{
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::model::{Scenario, VarianceModel};
 use crate::restarts::Restarts;
-use crate::solvers::greedy;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -750,7 +749,7 @@ impl Auctioneer {
         if self.slots.iter().all(|s| *s == Slot::Gone) {
             return self.finish(now);
         }
-        if self.search_rounds >= greedy::max_rounds(self.num_robots()) {
+        if self.search_rounds >= crate::bidding::max_rounds(self.num_robots()) {
             return self.end_search(now);
         }
         let asked_ids = bidders(roster, board, phase);

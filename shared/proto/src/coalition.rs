@@ -7,7 +7,7 @@
 //! coalition of prior beliefs scores exactly as the species-level solvers score it.
 
 use crate::fixed::{Fixed, MAX_AGGREGATE, fixed_all};
-use crate::model::{Scenario, VarianceModel};
+use crate::model::{Assignment, Scenario, VarianceModel};
 use crate::success::trait_log_success;
 use serde::{Deserialize, Serialize};
 
@@ -887,10 +887,21 @@ fn class_slot_index(roster: &Roster, robot: usize, slot: Slot) -> Option<usize> 
     (g != u32::MAX).then(|| g as usize * (roster.num_tasks() + 1) + s)
 }
 
+/// Counts robots per task and species.
+pub fn to_assignment(roster: &Roster, slots: &[Slot]) -> Assignment {
+    let mut x = Assignment::empty(roster.num_tasks(), roster.num_species as usize);
+    for (i, slot) in slots.iter().enumerate() {
+        if let Some(m) = slot.task() {
+            x.add(m, roster.species(i) as usize, 1);
+        }
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::emergency_response;
+    use crate::model::emergency_response;
     use crate::success::task_log_success;
 
     #[test]
@@ -930,7 +941,7 @@ mod tests {
                 assert_eq!(caught_up, board);
             }
             // And a coalition of prior beliefs scores as the species-level formula does.
-            let x = crate::solvers::greedy::to_assignment(&roster, &board.slots);
+            let x = to_assignment(&roster, &board.slots);
             for m in 0..2 {
                 assert_eq!(
                     board.task_log_success[m],

@@ -59,7 +59,7 @@ pub fn check_obs_noise(obs_noise: f64) -> Result<(), String> {
     if !(obs_noise.is_finite() && obs_noise > 0.0 && obs_noise <= MAX_OBS_NOISE) {
         return Err(format!(
             "--obs-noise: must be finite, > 0 and at most {MAX_OBS_NOISE:e}, got {}",
-            crate::scenario::show(obs_noise)
+            crate::model::show(obs_noise)
         ));
     }
     Ok(())

@@ -191,3 +191,39 @@ impl Serialize for Assignment {
         self.rows().serialize(s)
     }
 }
+
+/// A number as an error message shows it: as written for ordinary magnitudes, in e
+/// notation for huge or tiny ones (1e300 rather than 301 digits).
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// The emergency-response scenario of the paper (its Robotarium experiment): two species,
+/// two traits, two tasks, variances as printed in its text. `scenarios/emergency-response.toml`
+/// holds the same, and a test checks that the two agree.
+pub fn emergency_response() -> Scenario {
+    let species = |name: &str, count, mean: [f64; 2], variance: [f64; 2]| Species {
+        name: name.into(),
+        count,
+        mean: mean.to_vec(),
+        variance: variance.to_vec(),
+    };
+    let task = |name: &str, requirement: [f64; 2]| Task {
+        name: name.into(),
+        requirement: requirement.map(Some).to_vec(),
+    };
+    Scenario {
+        name: "emergency-response".into(),
+        traits: vec!["water".into(), "payload".into()],
+        variance_model: VarianceModel::Independent,
+        species: vec![
+            species("species-1", 6, [2.0, 1.0], [0.5, 1.0]),
+            species("species-2", 9, [1.0, 2.0], [1.0, 0.5]),
+        ],
+        tasks: vec![task("task-1", [11.0, 0.0]), task("task-2", [0.0, 14.0])],
+    }
+}

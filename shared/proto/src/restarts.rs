@@ -385,7 +385,7 @@ impl Restarts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::emergency_response;
+    use crate::model::emergency_response;
 
     #[test]
     fn no_start_moves_a_robot_that_is_gone_and_the_search_ends() {
