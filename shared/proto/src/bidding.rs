@@ -17,24 +17,31 @@ pub enum Phase {
     /// Unassigned robots join their best task.
     Growth,
     /// Any robot moves (to another task or out) or swaps with another.
-    Exchange { swaps: bool },
+    Exchange {
+        /// Swaps are allowed (a stage of their own: see `Stages`).
+        swaps: bool,
+    },
 }
 
 /// Which stages an auction runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Stages {
+    /// Exchange may move a robot to another task or out.
     pub moves: bool,
+    /// Exchange may swap two robots' slots.
     pub swaps: bool,
     /// Once a local search has converged, start others from new boards (`restarts`).
     pub restarts: bool,
 }
 
 impl Stages {
+    /// Growth alone: unassigned robots join tasks, nothing moves after.
     pub const GROWTH: Stages = Stages {
         moves: false,
         swaps: false,
         restarts: false,
     };
+    /// Growth, then moves (no swaps).
     pub const MOVES: Stages = Stages {
         moves: true,
         swaps: false,
@@ -56,6 +63,7 @@ impl Stages {
     /// The names `--stages` takes, fastest first.
     pub const NAMES: [&'static str; 4] = ["growth", "moves", "all", "restarts"];
 
+    /// The stages' name, as `--stages` takes it.
     pub fn name(self) -> &'static str {
         match (self.moves, self.swaps, self.restarts) {
             (_, _, true) => "restarts",
@@ -65,6 +73,7 @@ impl Stages {
         }
     }
 
+    /// The stages of a `--stages` name, if it is one.
     pub fn by_name(name: &str) -> Option<Stages> {
         [Stages::GROWTH, Stages::MOVES, Stages::ALL, Stages::RESTARTS]
             .into_iter()
@@ -105,6 +114,7 @@ impl std::str::FromStr for Stages {
     }
 }
 
+/// What a bid offers to do with the bidder's group.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Action {
     /// Go to a slot (a task, or out).
@@ -118,9 +128,13 @@ pub enum Action {
 /// many of the partner's), and the allocation's sorted task log-successes after it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Bid {
+    /// The bidder: the lowest id of its group.
     pub robot: u32,
+    /// What the group does.
     pub action: Action,
+    /// Robots in the group (1, 2, 4, ...: `group_counts`).
     pub count: u32,
+    /// The allocation's task log-successes after the action, sorted ascending (leximin order).
     pub value: Vec<f64>,
 }
 
@@ -149,6 +163,7 @@ pub fn group_counts(available: u32) -> impl Iterator<Item = u32> {
 /// The one or two tasks an action changes and their log-successes after it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Change {
+    /// Each changed task and its log-success after the action.
     pub tasks: [Option<(usize, f64)>; 2],
 }
 

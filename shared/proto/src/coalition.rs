@@ -14,8 +14,11 @@ use serde::{Deserialize, Serialize};
 /// What a robot believes of its own traits (Gaussian, per trait).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Belief {
+    /// The robot's species (index).
     pub species: u16,
+    /// Believed mean per trait.
     pub mean: Vec<f64>,
+    /// Believed variance per trait.
     pub variance: Vec<f64>,
 }
 
@@ -51,12 +54,14 @@ impl Belief {
 pub enum Slot {
     /// In no coalition.
     Out,
+    /// In the coalition of this task.
     Task(u16),
     /// Dropped from the auction (died or stopped answering).
     Gone,
 }
 
 impl Slot {
+    /// The task, for a robot at one.
     pub fn task(self) -> Option<usize> {
         match self {
             Slot::Task(m) => Some(m as usize),
@@ -109,7 +114,9 @@ struct RosterWire {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "RosterWire", into = "RosterWire")]
 pub struct Roster {
+    /// How a coalition's variance grows with its members.
     pub variance_model: VarianceModel,
+    /// Species in the scenario.
     pub num_species: u16,
     /// Per task, the requirement per trait (None: unconstrained).
     pub requirement: Vec<Vec<Option<f64>>>,
@@ -286,18 +293,23 @@ impl Roster {
         )
     }
 
+    /// Tasks.
     pub fn num_tasks(&self) -> usize {
         self.requirement.len()
     }
+    /// Traits.
     pub fn num_traits(&self) -> usize {
         self.requirement.first().map_or(0, Vec::len)
     }
+    /// Robots, registered or not.
     pub fn num_robots(&self) -> usize {
         self.class_of.len()
     }
+    /// What `robot` believes of its traits (its class's belief).
     pub fn belief(&self, robot: usize) -> &Belief {
         &self.classes[self.class_of[robot] as usize]
     }
+    /// `robot`'s species.
     pub fn species(&self, robot: usize) -> u16 {
         self.species_of[robot]
     }
@@ -386,6 +398,7 @@ impl Roster {
         }
     }
 
+    /// Adds `robot` to coalition `c`, exactly (fixed-point sums).
     pub fn join(&self, c: &mut Coalition, robot: usize) {
         let s = self.species(robot) as usize;
         let (mean, _) = self.fixed_belief(robot);
@@ -398,6 +411,7 @@ impl Roster {
         c.size += 1;
     }
 
+    /// Takes `robot` out of coalition `c`, exactly.
     pub fn leave(&self, c: &mut Coalition, robot: usize) {
         let s = self.species(robot) as usize;
         c.species[s] -= 1;
@@ -629,6 +643,7 @@ pub struct SwapBounds<'a> {
 }
 
 impl<'a> SwapBounds<'a> {
+    /// The bounds robot `me` uses to prune its swaps on `board`.
     pub fn new(roster: &'a Roster, board: &'a Board, me: usize) -> Self {
         let tangents = roster.tangents(board);
         let here = board.slots[me]
@@ -710,9 +725,13 @@ impl Roster {
 /// variance under the roster's model), and robots per species.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Coalition {
+    /// Exact sum of the members' trait means, per trait.
     pub mean: Vec<Fixed>,
+    /// Exact aggregate variance per trait, under the roster's variance model.
     pub variance: Vec<Fixed>,
+    /// Members per species.
     pub species: Vec<u32>,
+    /// Members.
     pub size: u32,
 }
 
@@ -720,8 +739,11 @@ pub struct Coalition {
 /// and its log-success. Only `slots` travels: the rest follows from it and the roster.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Board {
+    /// Every robot's slot, by id.
     pub slots: Vec<Slot>,
+    /// Each task's coalition.
     pub coalitions: Vec<Coalition>,
+    /// Each task's ln P_m.
     pub task_log_success: Vec<f64>,
     /// Robots per (class, slot), class-major over Out then the tasks: the largest group the
     /// lowest robot of a class in a slot may lead (see `group_size`).
@@ -830,11 +852,13 @@ impl Board {
         }
     }
 
+    /// The robots at each of `num_tasks` tasks, ascending.
     pub fn members(&self, num_tasks: usize) -> Vec<Vec<usize>> {
         members_by_task(num_tasks, &self.slots)
     }
 }
 
+/// The robots at each of `num_tasks` tasks on `slots`, ascending.
 pub fn members_by_task(num_tasks: usize, slots: &[Slot]) -> Vec<Vec<usize>> {
     let mut members = vec![Vec::new(); num_tasks];
     for (i, slot) in slots.iter().enumerate() {

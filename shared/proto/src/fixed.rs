@@ -25,6 +25,7 @@ pub const MAX_AGGREGATE: f64 = 1e15;
 pub struct Fixed(pub i128);
 
 impl Fixed {
+    /// Zero.
     pub const ZERO: Fixed = Fixed(0);
 
     /// The grid point nearest `v` (finite and >= 0; validation guarantees both). Out of

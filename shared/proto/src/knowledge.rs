@@ -8,16 +8,21 @@ use rand_distr::{Distribution, StandardNormal};
 use std::fmt;
 use std::str::FromStr;
 
+/// What robots know of their own traits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Knowledge {
     /// The belief is the species distribution (the paper's setting).
     Prior,
     /// The robot measured itself with Gaussian noise of this standard deviation; its belief
     /// is the posterior given the species prior and that measurement.
-    Measured { obs_noise: f64 },
+    Measured {
+        /// The noise's standard deviation, the same for every trait.
+        obs_noise: f64,
+    },
 }
 
 impl Knowledge {
+    /// `prior` or `measured`.
     pub fn name(&self) -> &'static str {
         match self {
             Knowledge::Prior => "prior",
@@ -35,7 +40,9 @@ impl fmt::Display for Knowledge {
 /// `prior` or `measured` (the noise comes separately).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KnowledgeKind {
+    /// The species' prior.
     Prior,
+    /// A noisy measurement of its own traits.
     Measured,
 }
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! rata-proto: the protocol core of rata, quinn-proto style. The model (species, traits,
 //! tasks, assignments), exact trait sums and log Phi, coalitions and their boards, bids and
 //! the award rule, restarts, the wire format and the auctioneer's and robot's state

@@ -37,9 +37,12 @@ impl std::str::FromStr for VarianceModel {
     }
 }
 
+/// A robot species: how many robots, and each trait's Gaussian mean and variance per robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Species {
+    /// The species' name, as scenarios and tables show it.
     pub name: String,
+    /// Robots of the species.
     pub count: u32,
     /// Trait means, one per trait.
     pub mean: Vec<f64>,
@@ -47,8 +50,10 @@ pub struct Species {
     pub variance: Vec<f64>,
 }
 
+/// A task: the minimum aggregate of each trait its coalition must reach.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
+    /// The task's name.
     pub name: String,
     /// Minimum aggregate per trait; `None` leaves the trait unconstrained.
     pub requirement: Vec<Option<f64>>,
@@ -64,28 +69,39 @@ impl Task {
     }
 }
 
+/// A scenario: traits, species, tasks and the variance model (the paper's S, U and M).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// The scenario's name.
     pub name: String,
+    /// The traits' names; every per-trait vector has one entry per trait, in this order.
     pub traits: Vec<String>,
+    /// How a coalition's variance grows with its members.
     pub variance_model: VarianceModel,
+    /// The species.
     pub species: Vec<Species>,
+    /// The tasks.
     pub tasks: Vec<Task>,
 }
 
 impl Scenario {
+    /// Traits (U).
     pub fn num_traits(&self) -> usize {
         self.traits.len()
     }
+    /// Species (S).
     pub fn num_species(&self) -> usize {
         self.species.len()
     }
+    /// Tasks (M).
     pub fn num_tasks(&self) -> usize {
         self.tasks.len()
     }
+    /// Robots per species.
     pub fn counts(&self) -> Vec<u32> {
         self.species.iter().map(|s| s.count).collect()
     }
+    /// Robots in all.
     pub fn num_robots(&self) -> u32 {
         self.species.iter().map(|s| s.count).sum()
     }
@@ -99,6 +115,7 @@ pub struct Assignment {
 }
 
 impl Assignment {
+    /// No robot anywhere: `tasks` x `species` zeros.
     pub fn empty(tasks: usize, species: usize) -> Self {
         Assignment {
             species,
@@ -121,18 +138,23 @@ impl Assignment {
         })
     }
 
+    /// Tasks (rows).
     pub fn num_tasks(&self) -> usize {
         self.counts.len().checked_div(self.species).unwrap_or(0)
     }
+    /// Species (columns).
     pub fn num_species(&self) -> usize {
         self.species
     }
+    /// Robots of `species` at `task`.
     pub fn get(&self, task: usize, species: usize) -> u32 {
         self.counts[task * self.species + species]
     }
+    /// Sets the robots of `species` at `task` to `n`.
     pub fn set(&mut self, task: usize, species: usize, n: u32) {
         self.counts[task * self.species + species] = n;
     }
+    /// Adds `delta` (possibly negative) robots of `species` at `task`.
     pub fn add(&mut self, task: usize, species: usize, delta: i64) {
         let c = &mut self.counts[task * self.species + species];
         *c = (*c as i64 + delta) as u32;
@@ -141,6 +163,7 @@ impl Assignment {
     pub fn coalition(&self, task: usize) -> &[u32] {
         &self.counts[task * self.species..(task + 1) * self.species]
     }
+    /// The rows (one per task), as nested vectors.
     pub fn rows(&self) -> Vec<Vec<u32>> {
         self.counts
             .chunks(self.species.max(1))

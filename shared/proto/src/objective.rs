@@ -17,11 +17,13 @@ pub fn rank(x: f64) -> f64 {
 }
 
 impl Leximin {
+    /// The leximin key of per-task log-successes (NaN ranks as minus infinity).
     pub fn new(task_log_success: &[f64]) -> Self {
         let mut v: Vec<f64> = task_log_success.iter().map(|&x| rank(x)).collect();
         v.sort_by(f64::total_cmp);
         Leximin(v)
     }
+    /// The smallest log-success (infinity without tasks).
     pub fn min(&self) -> f64 {
         self.0.first().copied().unwrap_or(f64::INFINITY)
     }

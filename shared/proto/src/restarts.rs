@@ -256,6 +256,7 @@ impl Default for Restarts {
 }
 
 impl Restarts {
+    /// Before the first local search.
     pub fn new() -> Self {
         Restarts {
             stage: Stage::First,

@@ -16,8 +16,10 @@ use serde::Serialize;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+/// How the auctioneer runs one auction.
 #[derive(Clone)]
 pub struct AuctioneerConfig {
+    /// The run's id: frames of other runs are refused.
     pub run: u64,
     /// The run's secret: the robots' keys derive from it.
     pub secret: RunSecret,
@@ -27,10 +29,12 @@ pub struct AuctioneerConfig {
     /// Robots not registered this long after the start are left out, and robots that have
     /// not confirmed the start this long after it went out.
     pub register_timeout: Duration,
+    /// The stages the auction runs.
     pub stages: Stages,
 }
 
 impl AuctioneerConfig {
+    /// The defaults: a 1 s bid timeout, 30 s to register, restarts.
     pub fn new(run: u64, secret: RunSecret) -> Self {
         AuctioneerConfig {
             run,
@@ -68,6 +72,7 @@ pub struct Rejected {
 }
 
 impl Rejected {
+    /// All rejected messages.
     pub fn total(&self) -> u64 {
         self.undecodable
             + self.version
@@ -86,23 +91,33 @@ impl Rejected {
 /// the run was over. Not errors, so not among the rejected.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct Ignored {
+    /// A registration, start confirmation or acknowledgement sent again.
     pub repeats: u64,
+    /// An answer that came after the run was over.
     pub after_end: u64,
 }
 
 /// One completed round: broadcast to last bid, and the slowest robot's computation in it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RoundTiming {
+    /// The round's phase.
     pub phase: Phase,
+    /// Robots asked to bid.
     pub bidders: u32,
+    /// Awards made.
     pub awards: u32,
+    /// Broadcast to its last bid (auctioneer's clock).
     pub round_us: u64,
+    /// The slowest bidder's reported computation.
     pub slowest_compute_us: u64,
 }
 
+/// A robot dropped from a run, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Dropped {
+    /// The robot.
     pub robot: u32,
+    /// Why it was dropped.
     pub reason: String,
     /// Dropped during the auction (it had joined), not before it began.
     #[serde(skip)]
@@ -112,7 +127,9 @@ pub struct Dropped {
 /// Everything a run reports once the auctioneer is done.
 #[derive(Debug, Clone)]
 pub struct Outcome {
+    /// The tasks and every robot's belief, as the start sent them.
     pub roster: Roster,
+    /// The final allocation: every robot's slot.
     pub slots: Vec<Slot>,
     /// Robots that registered.
     pub registered: usize,
@@ -120,17 +137,23 @@ pub struct Outcome {
     pub joined: usize,
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,
+    /// Bidding rounds, over every local search.
     pub rounds: u32,
     /// Local searches after the first (0 without restarts).
     pub restarts: u32,
     /// The stages the auction ran.
     pub stages: Stages,
+    /// Robots dropped, before or during the auction.
     pub dropped: Vec<Dropped>,
     /// Set when the run was stopped before its end.
     pub stopped: Option<String>,
+    /// Messages refused, by reason.
     pub rejected: Rejected,
+    /// Messages authentic but without effect.
     pub ignored: Ignored,
+    /// Messages the auctioneer sent.
     pub messages_sent: u64,
+    /// Messages it received, refused ones included.
     pub messages_received: u64,
     /// Microseconds from a round's broadcast to each bid's arrival.
     pub latency_us: Histogram<u64>,
@@ -138,10 +161,15 @@ pub struct Outcome {
     pub compute_us: Histogram<u64>,
     /// Every completed round: its duration and its slowest bid computation.
     pub round_timings: Vec<RoundTiming>,
+    /// When the auctioneer was made.
     pub created_at: Instant,
+    /// When registration closed, if it did.
     pub registered_at: Option<Instant>,
+    /// When the first round went out.
     pub first_round_at: Option<Instant>,
+    /// When the final allocation went out.
     pub final_at: Option<Instant>,
+    /// When the auctioneer finished.
     pub done_at: Instant,
 }
 
@@ -176,6 +204,9 @@ enum State {
     Done,
 }
 
+/// The auctioneer's state machine: registration, rounds, the final and the dismissal. It
+/// does no I/O: bytes go in through `handle_bytes`, frames come out of `poll_transmit`,
+/// and time comes in as `now`.
 pub struct Auctioneer {
     config: AuctioneerConfig,
     scenario: Scenario,
@@ -295,14 +326,17 @@ impl Auctioneer {
         }
     }
 
+    /// Robots in the run.
     pub fn num_robots(&self) -> usize {
         self.species_of.len()
     }
 
+    /// Robots registered so far.
     pub fn registered(&self) -> usize {
         self.beliefs.iter().filter(|b| b.is_some()).count()
     }
 
+    /// Whether the run is over: dismissed or stopped.
     pub fn is_done(&self) -> bool {
         matches!(self.state, State::Done)
     }
@@ -390,6 +424,8 @@ impl Auctioneer {
         }
     }
 
+    /// Acts on the deadlines that have passed at `now`: registration closing, bids or
+    /// acknowledgements overdue, resends.
     pub fn handle_timeout(&mut self, now: Instant) {
         match &mut self.state {
             State::Registering { deadline } if now >= *deadline => {

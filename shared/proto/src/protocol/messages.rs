@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 pub struct Slots(#[serde(with = "serde_bytes")] pub Vec<u8>);
 
 impl Slots {
+    /// The wire bytes of `slots`.
     pub fn encode(slots: &[Slot]) -> Self {
         Slots(slots.iter().map(|s| s.to_byte()).collect())
     }
@@ -37,10 +38,12 @@ impl Slots {
         self.0.len() == robots && self.0.iter().all(|&b| (b as usize) < tasks || b >= 254)
     }
 
+    /// Robots.
     pub fn len(&self) -> usize {
         self.0.len()
     }
 
+    /// Whether there are no robots.
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
@@ -50,7 +53,9 @@ impl Slots {
 /// smaller. Either way at most an eighth of a byte per robot in the swarm.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Bidders {
+    /// Robot ids, ascending.
     List(Vec<u32>),
+    /// A bit per robot, least significant first.
     Bits(Vec<u8>),
 }
 
@@ -100,6 +105,7 @@ impl Bidders {
         }
     }
 
+    /// Whether robot `id` is asked.
     pub fn contains(&self, id: u32) -> bool {
         match self {
             Bidders::List(ids) => ids.binary_search(&id).is_ok(),
@@ -147,21 +153,36 @@ pub fn report_capacity(tasks: usize, traits: usize) -> usize {
 pub enum Announcement {
     /// Registration is closed: the tasks and every robot's belief (robots that never
     /// registered are Gone in the first round). Answer with Ready.
-    Start { roster: Roster },
+    Start {
+        /// The tasks and every robot's belief.
+        roster: Roster,
+    },
     /// A bidding round on the board of `slots`; `bidders` are asked to bid.
     Round {
+        /// The round's number, counted over the run.
         round: u32,
+        /// Growth or exchange.
         phase: Phase,
+        /// The robots asked to bid.
         bidders: Bidders,
+        /// The board.
         slots: Slots,
     },
     /// The final allocation: acknowledge it with your true traits (again each time it
     /// comes: an acknowledgement may be lost), then wait to be dismissed.
-    Final { round: u32, slots: Slots },
+    Final {
+        /// The round the allocation is final in.
+        round: u32,
+        /// The allocation.
+        slots: Slots,
+    },
     /// The run is over (every acknowledgement is in, or its time is up): exit.
     Dismiss,
     /// Exit now (the run was interrupted or failed).
-    Stop { reason: String },
+    Stop {
+        /// Why.
+        reason: String,
+    },
 }
 
 impl Announcement {
@@ -175,21 +196,31 @@ impl Announcement {
 /// variant's index, then its fields in order): the same variants in the same order.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub enum AnnouncementHead {
+    /// The start.
     Start,
+    /// A round, up to the board.
     Round {
+        /// The round's number.
         round: u32,
+        /// Its phase.
         phase: Phase,
+        /// Who is asked.
         bidders: Bidders,
     },
+    /// The final allocation.
     Final,
+    /// The dismissal.
     Dismiss,
+    /// A stop.
     Stop,
 }
 
 /// Whom a transport wakes for a message (every robot may receive every message).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Wake {
+    /// Every robot.
     All,
+    /// These robots.
     Only(Vec<u32>),
 }
 
@@ -197,19 +228,30 @@ pub enum Wake {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Report {
     /// Here I am, of this species, believing this about my traits.
-    Register { belief: Belief },
+    Register {
+        /// My species and what I believe of my traits.
+        belief: Belief,
+    },
     /// I have the roster; ready to bid.
     Ready,
     /// My best improving bids in `round`, best first (none if I have none; at most
     /// `bids_per_robot` of the round's phase); and how long I took to compute them (for
     /// measuring what a round costs besides communication).
     Bid {
+        /// The round bid in.
         round: u32,
+        /// The bids, best first.
         bids: Vec<Bid>,
+        /// Microseconds the robot spent computing them.
         compute_us: u32,
     },
     /// I accept the final allocation; my true traits, for ground-truth scoring only.
-    Ack { round: u32, true_traits: Vec<f64> },
+    Ack {
+        /// The round of the final allocation acknowledged.
+        round: u32,
+        /// My true traits, one per trait.
+        true_traits: Vec<f64>,
+    },
 }
 
 impl Report {

@@ -18,15 +18,20 @@ use std::time::{Duration, Instant};
 /// repeat waits twice as long, up to the most. Rare: thousands of robots repeating fast
 /// would keep the auctioneer from the registrations that count.
 pub const REGISTER_REPEAT: Duration = Duration::from_secs(1);
+/// The most a registration repeat waits.
 pub const REGISTER_REPEAT_MAX: Duration = Duration::from_secs(8);
 /// After acknowledging the final allocation, how long to wait for the dismissal (it may be
 /// lost) before leaving anyway: the allocation is final either way.
 pub const DISMISS_GRACE: Duration = Duration::from_secs(5);
 
+/// How a robot's part in a run ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RobotExit {
     /// Acknowledged the final allocation.
-    Finished { task: Option<usize> },
+    Finished {
+        /// The robot's task in it (None: unassigned).
+        task: Option<usize>,
+    },
     /// Told to stop.
     Stopped(String),
     /// The auctioneer dropped this robot.
@@ -37,6 +42,9 @@ pub enum RobotExit {
     NotAdmitted,
 }
 
+/// A robot's state machine: it registers, bids when asked, acknowledges the final
+/// allocation and leaves when dismissed. No I/O: bytes go in through `handle_bytes`,
+/// reports come out of `poll_transmit`, and time comes in as `now`.
 pub struct Robot {
     run: u64,
     id: u32,
@@ -61,6 +69,8 @@ pub struct Robot {
 }
 
 impl Robot {
+    /// Robot `id` of run `run`, with its keys, belief and true traits; its registration is
+    /// queued at `now`.
     pub fn new(
         run: u64,
         id: u32,
@@ -89,10 +99,12 @@ impl Robot {
         r
     }
 
+    /// The robot's id.
     pub fn id(&self) -> u32 {
         self.id
     }
 
+    /// How the robot's part ended, once it has.
     pub fn exit(&self) -> Option<&RobotExit> {
         self.exit.as_ref()
     }
@@ -118,6 +130,7 @@ impl Robot {
         matches!(self.outbox.front(), Some(Report::Bid { .. }))
     }
 
+    /// When `handle_timeout` should next be called (none once the robot has exited).
     pub fn poll_timeout(&self) -> Option<Instant> {
         if self.exit.is_some() {
             return None;
@@ -129,6 +142,8 @@ impl Robot {
         }
     }
 
+    /// Acts on the deadlines passed at `now`: a registration repeat, or leaving when the
+    /// dismissal did not come.
     pub fn handle_timeout(&mut self, now: Instant) {
         if self.exit.is_some() {
             return;
@@ -165,6 +180,8 @@ impl Robot {
         }
     }
 
+    /// Takes one frame from the auctioneer, received at `now`: a frame that is not for this
+    /// robot, forged or malformed is counted in `rejected` and otherwise ignored.
     pub fn handle_bytes(&mut self, now: Instant, bytes: &[u8]) {
         if self.exit.is_some() {
             return;

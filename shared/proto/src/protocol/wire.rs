@@ -19,6 +19,7 @@ pub const AUCTIONEER: u32 = u32::MAX;
 const MAGIC: [u8; 2] = *b"RT";
 /// magic, version, run, sender.
 pub const HEADER_LEN: usize = 2 + 2 + 8 + 4;
+/// The keyed tag closing every frame (a truncated BLAKE3 keyed hash).
 pub const TAG_LEN: usize = 16;
 /// Decoding refuses anything claiming more than this (a malformed length prefix must not
 /// make a robot allocate gigabytes).
@@ -50,10 +51,12 @@ impl Key {
         tag
     }
 
+    /// The key as 64 hex digits.
     pub fn to_hex(&self) -> String {
         self.0.iter().map(|b| format!("{b:02x}")).collect()
     }
 
+    /// A key from 64 hex digits (surrounding whitespace allowed).
     pub fn from_hex(text: &str) -> Option<Key> {
         let text = text.trim();
         if text.len() != 64 || !text.is_ascii() {
@@ -84,10 +87,12 @@ impl RunSecret {
         RunSecret(Key(bytes))
     }
 
+    /// The key the auctioneer signs its announcements with.
     pub fn announcements(&self) -> Key {
         Key(blake3::keyed_hash(&self.0.0, b"rata announcements").into())
     }
 
+    /// Robot `id`'s own key, which signs its reports.
     pub fn robot(&self, id: u32) -> Key {
         let mut context = b"rata robot ".to_vec();
         context.extend_from_slice(&id.to_le_bytes());
@@ -106,7 +111,9 @@ impl RunSecret {
 /// A robot's keys.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Credentials {
+    /// Signs this robot's reports.
     pub robot: Key,
+    /// Checks the auctioneer's announcements.
     pub announcements: Key,
 }
 
@@ -116,6 +123,7 @@ impl Credentials {
         format!("{}\n{}\n", self.robot.to_hex(), self.announcements.to_hex())
     }
 
+    /// The keys from their two lines of hex (`to_text`), or None if that is not what `text` is.
     pub fn from_text(text: &str) -> Option<Credentials> {
         let mut lines = text.lines().filter(|l| !l.trim().is_empty());
         let robot = Key::from_hex(lines.next()?)?;
@@ -130,8 +138,11 @@ impl Credentials {
 /// Who sent a frame, and for which run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Header {
+    /// The protocol version.
     pub version: u16,
+    /// The run's id.
     pub run: u64,
+    /// The sender: a robot id, or `AUCTIONEER`.
     pub sender: u32,
 }
 
@@ -140,7 +151,9 @@ pub struct Header {
 pub enum FrameError {
     /// Too short, or not one of ours.
     Malformed,
+    /// Of another protocol version.
     Version(u16),
+    /// Of another run.
     ForeignRun,
     /// The tag does not match (forged, corrupted, or signed with another key).
     Unauthenticated,
@@ -171,6 +184,7 @@ pub fn encode_into<T: Serialize>(message: &T, header: Header, key: &Key, buf: &m
     buf[body_end..].copy_from_slice(&tag);
 }
 
+/// `message` framed: header, bincode body, tag.
 pub fn encode<T: Serialize>(message: &T, header: Header, key: &Key) -> Vec<u8> {
     let mut buf = vec![0; frame_len(message)];
     encode_into(message, header, key, &mut buf);
@@ -181,15 +195,20 @@ pub fn encode<T: Serialize>(message: &T, header: Header, key: &Key) -> Vec<u8> {
 /// iceoryx2, a loaned shared-memory slice: no copy).
 #[derive(Debug, Clone)]
 pub struct Signed<T> {
+    /// The message.
     pub message: T,
+    /// Its header.
     pub header: Header,
+    /// The key it is signed with.
     pub key: Key,
 }
 
 impl<T: Serialize> Signed<T> {
+    /// The frame's length in bytes.
     pub fn len(&self) -> usize {
         frame_len(&self.message)
     }
+    /// Never: a frame has a header and a tag.
     pub fn is_empty(&self) -> bool {
         false
     }
@@ -197,6 +216,7 @@ impl<T: Serialize> Signed<T> {
     pub fn write(&self, buf: &mut [u8]) {
         encode_into(&self.message, self.header, &self.key, buf);
     }
+    /// The frame as bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
         encode(&self.message, self.header, &self.key)
     }
