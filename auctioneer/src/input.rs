@@ -13,7 +13,7 @@ pub fn scenario(path: Option<&Path>) -> Result<Scenario, Failure> {
         None => Ok(scenario::emergency_response()),
         Some(p) => scenario::load(p)
             .map(|i: Instance| i.scenario)
-            .map_err(|e| Failure::BadInput(e.to_string())),
+            .map_err(Failure::from),
     }
 }
 

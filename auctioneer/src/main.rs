@@ -53,8 +53,39 @@ enum Command {
 
 /// A failure: exit status 2 for bad input, 1 for anything else.
 pub enum Failure {
+    /// A flag, file or field the command cannot take (exit status 2).
     BadInput(String),
+    /// Something failed while the command ran (exit status 1).
     Runtime(String),
+}
+
+/// A scenario or suite that does not load is the user's input.
+impl From<rata_core::scenario::ScenarioError> for Failure {
+    fn from(e: rata_core::scenario::ScenarioError) -> Self {
+        Failure::BadInput(e.to_string())
+    }
+}
+
+/// A swarm that cannot run as configured is bad input; one that failed running is not.
+impl From<rata_core::swarm::SwarmError> for Failure {
+    fn from(e: rata_core::swarm::SwarmError) -> Self {
+        match e {
+            rata_core::swarm::SwarmError::Config(m) => Failure::BadInput(m),
+            e => Failure::Runtime(e.to_string()),
+        }
+    }
+}
+
+impl From<rata_core::SolveError> for Failure {
+    fn from(e: rata_core::SolveError) -> Self {
+        Failure::Runtime(e.to_string())
+    }
+}
+
+impl From<rata_core::suite::SuiteError> for Failure {
+    fn from(e: rata_core::suite::SuiteError) -> Self {
+        Failure::Runtime(e.to_string())
+    }
 }
 
 fn main() -> ExitCode {

@@ -425,8 +425,7 @@ fn emergency_bars() -> Result<Vec<(String, [f64; 3], Value)>, Failure> {
     )
     .map_err(|e| Failure::Runtime(e.to_string()))?
     .scenario;
-    let exact = solvers::solve(&sc, Method::Exact, &Options::default())
-        .map_err(|e| Failure::Runtime(e.to_string()))?;
+    let exact = solvers::solve(&sc, Method::Exact, &Options::default())?;
     let mut out = Vec::new();
     for (name, rows) in [
         ("risk-adaptive (exact)", exact.assignment.rows()),

@@ -1,7 +1,7 @@
 use crate::{Failure, input, report};
 use rata_core::bidding::Stages;
 use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
-use rata_core::swarm::{self, Progress, SwarmConfig, SwarmError, SwarmReport, TransportKind};
+use rata_core::swarm::{self, Progress, SwarmConfig, SwarmReport, TransportKind};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -153,7 +153,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         },
         ..SwarmConfig::new(scenario, run)
     };
-    swarm::check(&config).map_err(|e| bad(e.to_string()))?;
+    swarm::check(&config)?;
     Ok(config)
 }
 
@@ -181,11 +181,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         with_optimum: false,
         ..config.clone()
     };
-    let mut result =
-        swarm::run(&auction_only, &interrupted, &mut progress).map_err(|e| match e {
-            SwarmError::Config(m) => Failure::BadInput(m),
-            SwarmError::Run(m) => Failure::Runtime(m),
-        })?;
+    let mut result = swarm::run(&auction_only, &interrupted, &mut progress)?;
     let compare = config.with_optimum && result.verdict == swarm::Verdict::Complete;
     if !a.json {
         print_auction(&config, &result);

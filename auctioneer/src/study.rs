@@ -84,7 +84,7 @@ fn conditions(a: &Args) -> Result<Vec<Condition>, Failure> {
 
 fn instances(a: &Args) -> Result<Vec<Instance>, Failure> {
     let v = match &a.suite {
-        Some(path) => scenario::load_suite(path).map_err(|e| Failure::BadInput(e.to_string()))?,
+        Some(path) => scenario::load_suite(path)?,
         None => paper_instances(),
     };
     if v.is_empty() {

@@ -25,7 +25,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let instances = scenario::load_suite(&a.file).map_err(|e| Failure::BadInput(e.to_string()))?;
+    let instances = scenario::load_suite(&a.file)?;
     if instances.is_empty() {
         return Err(Failure::BadInput(format!(
             "{}: instances: the suite is empty",
@@ -37,8 +37,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let r = suite::run(&instances, &a.methods, &options, &mut |k, name| {
         bar.set_position(k as u64);
         bar.set_message(name.to_string());
-    })
-    .map_err(|e| Failure::Runtime(e.to_string()))?;
+    })?;
     bar.finish_and_clear();
     if a.json {
         crate::output::print_json(&r);

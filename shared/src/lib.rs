@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! rata-core: the model, math, solvers, protocol state machines and transports of rata,
 //! risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar,
 //! IROS 2021).

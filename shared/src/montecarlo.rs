@@ -10,13 +10,21 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, Normal};
 
+/// Sampled success of an assignment: per task and for all tasks at once, with 95% Wilson
+/// intervals.
 #[derive(Debug, Clone, Serialize)]
 pub struct MonteCarlo {
+    /// Worlds sampled.
     pub samples: u64,
+    /// The seed of the sampling.
     pub seed: u64,
+    /// Per task, the share of worlds in which it succeeded.
     pub task_rate: Vec<f64>,
+    /// The share of worlds in which every task succeeded.
     pub all_rate: f64,
+    /// Per task, the 95% Wilson interval of its share.
     pub task_ci95: Vec<[f64; 2]>,
+    /// The 95% Wilson interval of `all_rate`.
     pub all_ci95: [f64; 2],
 }
 
@@ -58,6 +66,9 @@ impl MonteCarlo {
     }
 }
 
+/// Samples `samples` worlds of `x`'s coalitions' traits (per robot under the independent
+/// model, one draw per species per task under the correlated one; clamped at 0 if `clamp`)
+/// and counts the tasks met.
 pub fn simulate(
     scenario: &Scenario,
     x: &Assignment,

@@ -20,20 +20,28 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// An error message line longer than this is cut (a parser may quote a whole line).
 const MAX_ERROR_LINE: usize = 160;
 
+/// Why a scenario or suite could not be loaded; its message names the file or field.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
+    /// The file could not be read.
     Io {
+        /// The file.
         path: String,
+        /// What went wrong.
         message: String,
     },
     /// The file is not valid TOML/JSON or not of the schema's shape (message has line and column).
     Parse {
+        /// The file.
         path: String,
+        /// The parser's message, with line and column.
         message: String,
     },
     /// A field holds a value the model cannot take.
     Invalid {
+        /// The field's path (`species[1].variance[0]`).
         field: String,
+        /// What is wrong with its value.
         message: String,
     },
 }
@@ -61,8 +69,10 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioErro
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PaperMethod {
+    /// The allocation (tasks x species), where the paper gives one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub assignment: Option<Vec<Vec<u32>>>,
+    /// P_m of each task, as the paper reports it.
     pub task_success: Vec<f64>,
 }
 
@@ -123,8 +133,11 @@ struct RawSuite {
 /// A scenario with the results published for it, if any.
 #[derive(Debug, Clone)]
 pub struct Instance {
+    /// The scenario.
     pub scenario: Scenario,
+    /// The paper's results for it.
     pub paper: Option<PaperResults>,
+    /// The family it was generated from (`rata generate`).
     pub family: Option<String>,
 }
 

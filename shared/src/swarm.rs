@@ -20,9 +20,8 @@ use crate::knowledge::{Knowledge, robot_seed, sample_robot};
 use crate::model::{Scenario, VarianceModel};
 use crate::protocol::wire::RunSecret;
 use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
-use crate::transport::{self, Link, channels, ipc, runtime};
+use crate::transport::{self, Link, TransportError, channels, ipc, runtime};
 use children::Children;
-use std::fmt;
 use std::io::Write;
 use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
@@ -37,15 +36,19 @@ const REAP_GRACE: Duration = Duration::from_secs(3);
 /// The longest any duration flag may be.
 pub const MAX_DURATION: Duration = Duration::from_secs(24 * 3600);
 
+/// What carries the swarm's messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TransportKind {
+    /// Robots as processes over iceoryx2 shared memory.
     Iceoryx2,
+    /// Robots as threads over in-process channels: the baseline.
     Channels,
     /// Robots as processes over zenoh (TCP): on this host or others (feature `zenoh`).
     Zenoh,
 }
 
 impl TransportKind {
+    /// The transport's name, as `--transport` takes it.
     pub fn name(self) -> &'static str {
         match self {
             TransportKind::Iceoryx2 => "iceoryx2",
@@ -77,15 +80,22 @@ impl std::str::FromStr for TransportKind {
     }
 }
 
+/// Everything one swarm run needs.
 #[derive(Debug, Clone)]
 pub struct SwarmConfig {
+    /// The scenario.
     pub scenario: Scenario,
+    /// What carries the messages.
     pub transport: TransportKind,
+    /// What the robots know of their own traits.
     pub knowledge: Knowledge,
+    /// Seed of the robots' true traits and measurements.
     pub seed: u64,
     /// The run's id: names its services and files.
     pub run: u64,
+    /// A robot that has not bid this long after a round's broadcast is dropped.
     pub bid_timeout: Duration,
+    /// Robots not registered this long after the spawn are left out.
     pub register_timeout: Duration,
     /// Wait for robots started by hand instead of spawning them (iceoryx2 only).
     pub attach: bool,
@@ -93,6 +103,7 @@ pub struct SwarmConfig {
     pub agent: PathBuf,
     /// Emulated delay before each robot's bid.
     pub bid_delay: Duration,
+    /// The auction's stages.
     pub stages: Stages,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
@@ -114,7 +125,9 @@ pub struct ZenohSettings {
     pub listen: String,
     /// What robots connect to (default: the listen endpoint).
     pub connect: Option<String>,
+    /// The auctioneer's zenoh configuration file (`--zenoh-config`).
     pub config_file: Option<PathBuf>,
+    /// The robots' (`--robot-zenoh-config`).
     pub robot_config_file: Option<PathBuf>,
 }
 
@@ -157,20 +170,18 @@ impl SwarmConfig {
     }
 }
 
-#[derive(Debug)]
+/// Why a swarm run failed: its configuration, or something while it ran.
+#[derive(Debug, thiserror::Error)]
 pub enum SwarmError {
     /// The configuration cannot run (named field, exit status 2).
+    #[error("{0}")]
     Config(String),
     /// Something failed while running.
+    #[error("{0}")]
     Run(String),
-}
-
-impl fmt::Display for SwarmError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SwarmError::Config(m) | SwarmError::Run(m) => f.write_str(m),
-        }
-    }
+    /// The transport failed (its error, and iceoryx2's or zenoh's beneath it, as sources).
+    #[error(transparent)]
+    Transport(#[from] TransportError),
 }
 
 /// What a user watching the run is told as it goes.
@@ -178,13 +189,19 @@ impl fmt::Display for SwarmError {
 pub enum Progress {
     /// Services are up; with `attach`, robots may be started now (each with its key file).
     Listening {
+        /// The run's id.
         run: u64,
+        /// Per robot, the file its keys are in.
         key_files: Vec<PathBuf>,
     },
+    /// Robots have registered.
     Registered {
+        /// So many.
         robots: usize,
+        /// Of so many.
         of: usize,
     },
+    /// The first round is out.
     AuctionStarted,
     /// The auction is over; the references (optimum, greedy) are being computed.
     Referencing,
@@ -225,6 +242,8 @@ fn check_locator(flag: &str, locator: &str) -> Result<(), SwarmError> {
     }
 }
 
+/// Whether `config` can run: robots, durations, transport and fault plan (a named field
+/// if not).
 pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     let n = config.scenario.num_robots();
     if n == 0 {
@@ -454,7 +473,7 @@ fn run_processes(
         Err(e) => {
             // Nothing of a run that could not start stays behind.
             ipc::remove_run_files_when_alone(config.run, Duration::ZERO);
-            return Err(SwarmError::Run(e.to_string()));
+            return Err(e.into());
         }
     };
     link.set_spin(auctioneer_spin(config));
@@ -666,7 +685,7 @@ fn run_threads(
         drop(link);
         driven
     });
-    driven.map_err(|e| SwarmError::Run(e.to_string()))
+    Ok(driven?)
 }
 
 /// Turns auctioneer state changes into progress reports, and samples resource use.

@@ -19,16 +19,21 @@ use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::time::{Duration, Instant};
 
+/// What a hop crosses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HopTransport {
+    /// Two processes over iceoryx2 shared memory.
     Iceoryx2,
+    /// Two threads over crossbeam channels.
     Channels,
+    /// Two processes over a Unix-domain stream socket: the OS reference point.
     Uds,
     /// Two processes over zenoh (TCP on loopback; feature `zenoh`).
     Zenoh,
 }
 
 impl HopTransport {
+    /// The transport's name, as `--transport` takes it.
     pub fn name(self) -> &'static str {
         match self {
             HopTransport::Iceoryx2 => "iceoryx2",
@@ -61,10 +66,15 @@ impl std::str::FromStr for HopTransport {
 /// One configuration of the ping-pong.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hop {
+    /// What it crosses.
     pub transport: HopTransport,
+    /// How each side waits.
     pub wait: Wait,
+    /// Payload bytes.
     pub size: usize,
+    /// Round trips measured.
     pub iterations: u64,
+    /// Round trips before the measured ones.
     pub warmup: u64,
     /// Listeners on the ping's event (iceoryx2, event mode): the peer's and K-1 idle ones.
     pub listeners: usize,
@@ -81,6 +91,8 @@ pub const MIN_SIZE: usize = 8;
 const STOP: u64 = u64::MAX;
 /// How long either side waits for the other before giving up.
 const PATIENCE: Duration = Duration::from_secs(10);
+/// Samples a hop's publisher preallocates: one in flight and the reader's buffer of 2.
+const HOP_SAMPLES: usize = 4;
 
 /// Pins the calling thread to one CPU.
 pub fn pin_to(cpu: usize) -> Result<(), String> {
@@ -373,7 +385,7 @@ fn retry<T>(
             Err(_) if !initiator && Instant::now() < deadline => {
                 std::thread::sleep(Duration::from_millis(2))
             }
-            Err(x) => return Err(format!("iceoryx2: {what}: {x}")),
+            Err(x) => return Err(format!("{what}: {x}")),
         }
     }
 }
@@ -396,44 +408,36 @@ impl IoxSide {
     fn create(hop: &Hop, id: u64, initiator: bool) -> Result<Self, String> {
         let e =
             |what: &'static str| move |x: &dyn std::fmt::Debug| format!("iceoryx2: {what}: {x:?}");
-        let run = id;
-        let config = ipc::config(run).map_err(|x| x.0)?;
-        let node = NodeBuilder::new()
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .map_err(|x| e("node")(&x))?;
+        // The swarm's own builders: the same node configuration, services and ports, so the
+        // floor is measured on what the swarm runs on.
+        let side = if initiator {
+            "hop-initiator"
+        } else {
+            "hop-peer"
+        };
+        let node = ipc::node(id, side, initiator).map_err(|x| x.to_string())?;
         let base = format!("rata/bench/{id:016x}");
-        let name = |s: &str| ServiceName::new(&format!("{base}/{s}")).map_err(|x| e("name")(&x));
         let listeners = hop.listeners.max(1);
         let open = |s: &str| {
+            let name = format!("{base}/{s}");
             retry(initiator, &format!("service {s}"), || {
-                let b = node
-                    .service_builder(&name(s)?)
-                    .publish_subscribe::<[u8]>()
-                    .max_publishers(1)
-                    .max_subscribers(1)
-                    .subscriber_max_buffer_size(2)
-                    .history_size(0);
                 if initiator {
-                    b.create().map_err(|x| format!("{x:?}"))
+                    ipc::byte_service(&node, &name, 1, 1, 2)
                 } else {
-                    b.open().map_err(|x| format!("{x:?}"))
+                    ipc::open_byte_service(&node, &name)
                 }
+                .map_err(|x| x.to_string())
             })
         };
         let event = |s: &str| {
+            let name = format!("{base}/{s}");
             retry(initiator, &format!("event {s}"), || {
-                let b = node
-                    .service_builder(&name(s)?)
-                    .event()
-                    .max_listeners(listeners + 1)
-                    .max_notifiers(2);
                 if initiator {
-                    b.create().map_err(|x| format!("{x:?}"))
+                    ipc::event_service(&node, &name, 2, listeners + 1, 2)
                 } else {
-                    b.open().map_err(|x| format!("{x:?}"))
+                    ipc::open_event_service(&node, &name)
                 }
+                .map_err(|x| x.to_string())
             })
         };
         let (ping, pong, ping_ev, pong_ev, ready) = (
@@ -448,11 +452,8 @@ impl IoxSide {
         } else {
             (&pong, &ping, &pong_ev, &ping_ev)
         };
-        let out = out_svc
-            .publisher_builder()
-            .initial_max_slice_len(hop.size)
-            .create()
-            .map_err(|x| e("publisher")(&x))?;
+        let out = ipc::publisher(out_svc, hop.size, HOP_SAMPLES, "publisher")
+            .map_err(|x| x.to_string())?;
         let inbox = in_svc
             .subscriber_builder()
             .create()

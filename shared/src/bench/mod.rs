@@ -24,6 +24,7 @@ pub enum Wait {
 }
 
 impl Wait {
+    /// The wait mode's name, as `--wait` takes it.
     pub fn name(self) -> &'static str {
         match self {
             Wait::Event => "event",

@@ -12,16 +12,25 @@ use std::sync::atomic::AtomicBool;
 /// One auction of one instance.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct QualityRow {
+    /// The instance's family.
     pub family: String,
+    /// Its robots.
     pub robots: u32,
+    /// Its index in the family.
     pub instance: usize,
+    /// Its variance model.
     pub model: String,
     /// `all` (one local search) or `restarts`.
     pub stages: String,
+    /// Bidding rounds.
     pub rounds: u32,
+    /// Local searches after the first.
     pub restarts: u32,
+    /// Messages the auctioneer sent and received.
     pub messages: u64,
+    /// First broadcast to the final allocation.
     pub auction_s: f64,
+    /// The auction's min ln P.
     pub min_log_success: f64,
     /// `optimum`, `bound` or `not_reached`.
     pub reference: String,
@@ -37,16 +46,23 @@ pub struct QualityRow {
 
 /// What one sweep point is.
 pub struct Instance {
+    /// The family.
     pub family: Family,
+    /// Robots.
     pub robots: u32,
+    /// The instance's index in the family.
     pub index: usize,
+    /// The seed it is drawn with.
     pub seed: u64,
 }
 
 /// How the sweep runs its swarms.
 pub struct Setup<'a> {
+    /// The swarm's transport.
     pub transport: TransportKind,
+    /// The references' budget.
     pub reference_seconds: f64,
+    /// The robot executable.
     pub agent: &'a std::path::Path,
 }
 
@@ -121,16 +137,25 @@ pub fn csv(rows: &[QualityRow]) -> Result<Vec<u8>, String> {
 /// One line of the table: a family, a size and the auction's stages, over its instances.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct QualityLine {
+    /// The family.
     pub family: String,
+    /// Robots.
     pub robots: u32,
+    /// `all` or `restarts`.
     pub stages: String,
+    /// Instances run.
     pub instances: usize,
     /// Instances at 0.99 of the reference or better.
     pub at_099: usize,
+    /// Ratios to the reference.
     pub ratio: Option<Summary>,
+    /// Rounds.
     pub rounds: Option<Summary>,
+    /// The most rounds of any instance.
     pub rounds_max: u32,
+    /// Messages.
     pub messages: Option<Summary>,
+    /// Auction seconds.
     pub auction_s: Option<Summary>,
     /// The references' certificates (1 where the optimum was reached).
     pub certificate: Option<Summary>,

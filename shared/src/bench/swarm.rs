@@ -11,15 +11,24 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
+/// One auction of a sweep, as results.csv has it (docs/json.md lists each field).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SwarmRow {
+    /// Robots.
     pub robots: u32,
+    /// The transport.
     pub transport: String,
+    /// The wait mode.
     pub wait: String,
+    /// The repeat (0-based).
     pub repeat: u32,
+    /// Spawn to every robot registered.
     pub startup_s: f64,
+    /// First broadcast to the final allocation.
     pub auction_s: f64,
+    /// Bidding rounds.
     pub rounds: u32,
+    /// Bidders per round.
     pub mean_bidders: f64,
     /// Mean round, from broadcast to its last bid received (auctioneer's clock).
     pub round_us: f64,
@@ -27,15 +36,25 @@ pub struct SwarmRow {
     pub compute_us: f64,
     /// The rest: hops, wake-ups, decoding and scheduling.
     pub communication_us: f64,
+    /// Broadcast to bid received, median (microseconds).
     pub latency_p50_us: f64,
+    /// The same, 99th percentile.
     pub latency_p99_us: f64,
+    /// Messages the auctioneer sent and received.
     pub messages: u64,
+    /// CPU seconds, auctioneer and robots.
     pub cpu_s: f64,
+    /// The auctioneer's CPU seconds.
     pub auctioneer_cpu_s: f64,
+    /// The robots' CPU seconds.
     pub robots_cpu_s: f64,
+    /// The auctioneer's peak resident memory.
     pub peak_rss_mb: f64,
+    /// The largest robot's peak resident memory.
     pub robot_peak_rss_mb: f64,
+    /// The run's peak use of /dev/shm.
     pub peak_shm_mb: f64,
+    /// The allocation's min success.
     pub min_success: f64,
 }
 
@@ -50,13 +69,19 @@ pub fn scenario(robots: u32) -> Scenario {
 
 /// One auction of the sweep.
 pub struct Point {
+    /// Robots.
     pub robots: u32,
+    /// The transport.
     pub transport: TransportKind,
+    /// The wait mode.
     pub wait: Wait,
+    /// The auction's stages.
     pub stages: crate::bidding::Stages,
+    /// The repeat (0-based).
     pub repeat: u32,
 }
 
+/// Runs one auction of the sweep (the robots from `agent` over iceoryx2) and measures it.
 pub fn run(
     point: &Point,
     agent: &std::path::Path,

@@ -20,6 +20,7 @@ fn shortfall(scenario: &Scenario, m: usize, mean: &[f64]) -> f64 {
         .sum()
 }
 
+/// The risk-neutral baseline: the risk-averse one with lambda = 0.
 pub fn risk_neutral(scenario: &Scenario) -> Result<Assignment, SolveError> {
     risk_averse(scenario, 0.0, &Cancel::never())
 }

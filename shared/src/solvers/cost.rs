@@ -12,14 +12,18 @@ use std::fmt;
 /// Estimated seconds and bytes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cost {
+    /// Wall seconds on this machine.
     pub seconds: f64,
+    /// Peak memory.
     pub bytes: f64,
 }
 
 /// The most a solve may be estimated to take.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Budget {
+    /// Wall seconds.
     pub seconds: f64,
+    /// Memory.
     pub bytes: f64,
 }
 
@@ -34,6 +38,7 @@ impl Default for Budget {
 }
 
 impl Cost {
+    /// Whether the estimate is within `budget`, in time and memory.
     pub fn fits(&self, budget: &Budget) -> bool {
         self.seconds <= budget.seconds && self.bytes <= budget.bytes
     }
@@ -50,6 +55,7 @@ pub fn show_seconds(s: f64) -> String {
     }
 }
 
+/// Bytes the way a person reads them (kB, MB, GB).
 pub fn show_bytes(b: f64) -> String {
     match b {
         b if b < 1e6 => format!("{:.0} kB", b / 1e3),

@@ -18,6 +18,7 @@ pub trait Combine {
     fn width(&self, tasks: usize) -> usize;
     /// out = value of a task scoring `f` together with the later tasks' value `rest`.
     fn combine(&self, f: f64, rest: &[f64], out: &mut [f64]);
+    /// The objective's order on two values (greater is better).
     fn cmp(&self, a: &[f64], b: &[f64]) -> Ordering;
     /// False only if combine(f, rest) surely does not beat `best` (a cheap prune).
     fn may_beat(&self, _f: f64, _rest: &[f64], _best: &[f64]) -> bool {

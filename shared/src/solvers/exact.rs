@@ -14,11 +14,14 @@ use crate::success::{assignment_log_success, task_log_success};
 /// How `solve` reaches the optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Route {
+    /// Over remaining-robot vectors (`dp`): small swarms, many tasks.
     DynamicProgram,
+    /// Per-task thresholds over the lattice (`threshold`): swarm scale.
     Thresholds,
 }
 
 impl Route {
+    /// The route's name, as reports show it.
     pub fn name(self) -> &'static str {
         match self {
             Route::DynamicProgram => "dynamic program",
@@ -32,6 +35,7 @@ pub fn prefers_thresholds(dp: &Cost, thresholds: &Cost) -> bool {
     thresholds.seconds < dp.seconds || !dp.seconds.is_finite()
 }
 
+/// The route `solve` takes: the one estimated faster.
 pub fn route(scenario: &Scenario) -> Route {
     let (dp, th) = (
         cost::exact_by_dynamic_program(scenario),
@@ -44,6 +48,7 @@ pub fn route(scenario: &Scenario) -> Route {
     }
 }
 
+/// The exact optimum (leximin ties), by the faster route.
 pub fn solve(scenario: &Scenario, cancel: &Cancel) -> Result<Assignment, SolveError> {
     match route(scenario) {
         Route::DynamicProgram => by_dynamic_program(scenario, cancel),
@@ -51,6 +56,7 @@ pub fn solve(scenario: &Scenario, cancel: &Cancel) -> Result<Assignment, SolveEr
     }
 }
 
+/// The exact optimum by the dynamic program over remaining-robot vectors.
 pub fn by_dynamic_program(scenario: &Scenario, cancel: &Cancel) -> Result<Assignment, SolveError> {
     dp::solve(
         &scenario.counts(),

@@ -15,7 +15,9 @@ pub use crate::coalition::to_assignment;
 /// The outcome of a robot-level greedy run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotAllocation {
+    /// Every robot's slot at the end.
     pub slots: Vec<Slot>,
+    /// Rounds over every local search.
     pub rounds: u32,
     /// Local searches after the first (with restarts).
     pub restarts: u32,

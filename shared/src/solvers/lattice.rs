@@ -1,9 +1,13 @@
 //! The lattice of robot-count vectors 0 <= x <= counts, indexed in mixed radix so that
 //! idx(r - x) = idx(r) - idx(x): the dynamic program never builds difference vectors.
 
+/// The lattice 0 <= x <= counts, in mixed radix.
 pub struct Lattice {
+    /// The upper corner: robots per species.
     pub counts: Vec<u32>,
+    /// The index step of one robot of each species.
     pub strides: Vec<usize>,
+    /// Points in the lattice.
     pub size: usize,
 }
 
@@ -25,6 +29,7 @@ impl Lattice {
         })
     }
 
+    /// The index of `x`.
     pub fn index(&self, x: &[u32]) -> usize {
         x.iter()
             .zip(&self.strides)
@@ -32,6 +37,7 @@ impl Lattice {
             .sum()
     }
 
+    /// The vector at index `idx`, into `out`.
     pub fn decode(&self, mut idx: usize, out: &mut [u32]) {
         for (k, &c) in self.counts.iter().enumerate() {
             let radix = c as usize + 1;

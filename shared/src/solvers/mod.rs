@@ -75,6 +75,7 @@ impl<'a> Cancel<'a> {
 /// The paper's code's weight of the variance term in its risk-averse baseline.
 pub const DEFAULT_LAMBDA: f64 = 1e-11;
 
+/// A centralized allocation method.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {
     /// The integer optimum of the risk-adaptive max-min problem (leximin ties).
@@ -99,6 +100,7 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the order the CLI lists them.
     pub const ALL: [Method; 9] = [
         Method::Exact,
         Method::Greedy,
@@ -111,6 +113,7 @@ impl Method {
         Method::Random,
     ];
 
+    /// The method's name, as `--method` takes it.
     pub fn name(self) -> &'static str {
         match self {
             Method::Exact => "exact",
@@ -161,7 +164,9 @@ impl FromStr for Method {
 /// Knobs some methods take.
 #[derive(Debug, Clone, Copy)]
 pub struct Options {
+    /// Weight of risk-averse's variance term (`--lambda`).
     pub lambda: f64,
+    /// Seed of random and of relaxed's starting points.
     pub seed: u64,
     /// Starting points of the relaxed method's multi-start search.
     pub starts: usize,
@@ -187,20 +192,30 @@ impl Default for Options {
     }
 }
 
+/// Why a method gave no allocation.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SolveError {
     /// Estimated beyond the budget: refused before it started.
     OverBudget {
+        /// The method refused.
         method: Method,
+        /// Its estimate.
         cost: cost::Cost,
+        /// The budget it exceeds.
         budget: cost::Budget,
     },
     /// More robot-count vectors than the dynamic program can index.
-    TooLarge { states: f64 },
+    TooLarge {
+        /// The vectors it would need.
+        states: f64,
+    },
     /// Stopped from outside before it finished.
     Cancelled,
     /// Its time budget ran out before it had an answer.
-    OutOfTime { seconds: f64 },
+    OutOfTime {
+        /// The budget that ran out.
+        seconds: f64,
+    },
 }
 
 impl fmt::Display for SolveError {
@@ -232,13 +247,17 @@ impl fmt::Display for SolveError {
 
 impl std::error::Error for SolveError {}
 
+/// An allocation and its success per task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
+    /// Robots of each species at each task.
     pub assignment: Assignment,
+    /// ln P_m per task.
     pub task_log_success: Vec<f64>,
 }
 
 impl Solution {
+    /// `assignment` with its success on `scenario`.
     pub fn new(scenario: &Scenario, assignment: Assignment) -> Self {
         let task_log_success = assignment_log_success(scenario, &assignment);
         Solution {
@@ -246,17 +265,21 @@ impl Solution {
             task_log_success,
         }
     }
+    /// min_m ln P_m.
     pub fn min_log_success(&self) -> f64 {
         crate::objective::min_log(&self.task_log_success)
     }
+    /// min_m P_m.
     pub fn min_success(&self) -> f64 {
         self.min_log_success().exp()
     }
+    /// P_m per task.
     pub fn task_success(&self) -> Vec<f64> {
         self.task_log_success.iter().map(|l| l.exp()).collect()
     }
 }
 
+/// Solves `scenario` by `method` within the budget in `options`, or says why not.
 pub fn solve(
     scenario: &Scenario,
     method: Method,

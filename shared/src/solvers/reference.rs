@@ -5,9 +5,12 @@ use super::bound::{self, Bound};
 use super::{Cancel, Method, Options, Solution, SolveError, greedy};
 use crate::model::Scenario;
 
+/// What an allocation is checked against.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reference {
+    /// The exact optimum.
     Optimum(Solution),
+    /// A certified upper bound on it, where the optimum was out of reach.
     Bound(Bound),
 }
 

@@ -163,6 +163,7 @@ pub fn round(scenario: &Scenario, x: &[f64]) -> Assignment {
     a
 }
 
+/// The paper's method: the continuous relaxation from `starts` points (seeded), rounded.
 pub fn solve(scenario: &Scenario, starts: usize, seed: u64) -> Assignment {
     round(scenario, &solve_continuous(scenario, starts, seed))
 }

@@ -17,19 +17,29 @@ use rand::{RngExt, SeedableRng};
 use std::fmt;
 use std::str::FromStr;
 
+/// A family of random instances (`rata generate --family`; docs/guide.md describes each).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Family {
+    /// The paper's sampling ranges.
     Paper,
+    /// Requirements adding up to 0.9-1.0 of the expected capacity per trait.
     Tight,
+    /// Every requirement 1.5-3 fair shares: short in expectation.
     Desperate,
+    /// 4-6 species, otherwise as the paper.
     ManySpecies,
+    /// 4-10 tasks, otherwise as the paper.
     ManyTasks,
+    /// One trait, otherwise as the paper.
     SingleTrait,
+    /// Swarm scale: 4 species, 5 tasks, 3 traits, hundreds to thousands of robots.
     Swarm,
+    /// Swarm scale: 3 species each strong in one trait, tasks contesting them.
     Contested,
 }
 
 impl Family {
+    /// Every family.
     pub const ALL: [Family; 8] = [
         Family::Paper,
         Family::Tight,
@@ -40,6 +50,7 @@ impl Family {
         Family::Swarm,
         Family::Contested,
     ];
+    /// The family's name, as `--family` takes it.
     pub fn name(self) -> &'static str {
         match self {
             Family::Paper => "paper",

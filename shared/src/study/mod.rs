@@ -17,11 +17,17 @@ use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{OnceLock, mpsc};
 
+/// A study: every instance, seed and condition, run by every method.
 pub struct Plan {
+    /// The instances.
     pub instances: Vec<Instance>,
+    /// Seeds of the robots' true traits and measurements.
     pub seeds: Vec<u64>,
+    /// Knowledge conditions.
     pub conditions: Vec<Condition>,
+    /// How every cell runs.
     pub settings: Settings,
+    /// Cells run at once.
     pub jobs: usize,
 }
 

@@ -8,8 +8,10 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
+/// What identifies a row: instance, seed, knowledge, noise (bits), method.
 pub type Key = (String, u64, String, u64, String);
 
+/// The key of `method`'s row for `instance`, `seed` and `c`.
 pub fn key(instance: &str, seed: u64, c: &Condition, method: &str) -> Key {
     (
         instance.to_string(),
@@ -82,6 +84,7 @@ pub fn rewrite_sorted(path: &Path, rows: &mut [Row]) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// The keys of `rows`.
 pub fn keys(rows: &[Row]) -> HashSet<Key> {
     rows.iter().map(Row::key).collect()
 }

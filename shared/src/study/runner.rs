@@ -21,11 +21,14 @@ use std::time::{Duration, Instant};
 /// A study's method: the decentralized auction, or a centralized solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StudyMethod {
+    /// The decentralized auction, over the study's transport.
     Auction,
+    /// A centralized solver.
     Central(Method),
 }
 
 impl StudyMethod {
+    /// The method's name, as `--methods` takes it.
     pub fn name(self) -> &'static str {
         match self {
             StudyMethod::Auction => "auction",
@@ -55,10 +58,12 @@ impl FromStr for StudyMethod {
 /// One knowledge condition: the paper's prior beliefs, or robots that measured themselves.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Condition {
+    /// What the robots know of their traits.
     pub knowledge: Knowledge,
 }
 
 impl Condition {
+    /// Whether the robots measured themselves.
     pub fn measured(&self) -> bool {
         matches!(self.knowledge, Knowledge::Measured { .. })
     }
@@ -74,26 +79,45 @@ impl Condition {
 /// One row of `results.csv` (see docs/guide.md for each column).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Row {
+    /// The instance's name.
     pub instance: String,
+    /// Its family.
     pub family: String,
+    /// The seed.
     pub seed: u64,
+    /// `prior` or `measured`.
     pub knowledge: String,
+    /// The measurement noise (0 under prior knowledge).
     pub obs_noise: f64,
+    /// The method.
     pub method: String,
+    /// min_m P_m under the robots' beliefs.
     pub min_success: f64,
+    /// min_m ln P_m.
     pub min_log_success: f64,
+    /// min success over the optimum's.
     pub ratio_to_optimum: Option<f64>,
+    /// min success over the certified bound's, where exact was beyond its budget.
     pub ratio_to_bound: Option<f64>,
+    /// Monte Carlo: the least task success rate.
     pub truth_min_task_rate: f64,
+    /// Monte Carlo: the rate at which every task succeeded.
     pub truth_all_rate: f64,
+    /// Its 95% Wilson interval, low end.
     pub truth_all_ci_lo: f64,
+    /// High end.
     pub truth_all_ci_hi: f64,
+    /// 1 if the robots' own sampled true traits met every task.
     pub realized_all_met: u8,
+    /// Wall time (for the auction, start-up and auction).
     pub seconds: f64,
+    /// Rounds (the auction's, or greedy's).
     pub rounds: Option<u32>,
+    /// Messages (the auction's).
     pub messages: Option<u64>,
     /// Robots the auction dropped (killed by `--drop-robots`, or failed).
     pub dropped: Option<u32>,
+    /// The allocation, tasks x species, as JSON.
     pub assignment: String,
 }
 
@@ -113,10 +137,13 @@ impl Row {
 /// How every cell of a study runs.
 #[derive(Debug, Clone)]
 pub struct Settings {
+    /// The methods every cell runs.
     pub methods: Vec<StudyMethod>,
+    /// The auction's transport.
     pub transport: TransportKind,
     /// Monte Carlo worlds per allocation for the truth columns.
     pub samples: u64,
+    /// The solvers' options and budgets.
     pub options: Options,
     /// The robot executable, for the iceoryx2 transport.
     pub agent: std::path::PathBuf,

@@ -12,8 +12,10 @@ pub fn stats(values: &[f64]) -> Value {
     Summary::of(values).map_or(Value::Null, |s| json!(s))
 }
 
+/// What a summary line is of: family, knowledge, noise (bits), method.
 pub type Group = (String, String, u64, String);
 
+/// The rows of each summary line.
 pub fn groups(rows: &[Row]) -> BTreeMap<Group, Vec<&Row>> {
     let mut g: BTreeMap<Group, Vec<&Row>> = BTreeMap::new();
     for r in rows {
@@ -29,6 +31,7 @@ pub fn groups(rows: &[Row]) -> BTreeMap<Group, Vec<&Row>> {
     g
 }
 
+/// The document of `summary.json`, from the study's rows.
 pub fn summary(rows: &[Row]) -> Value {
     let groups: Vec<Value> = groups(rows)
         .into_iter()

@@ -15,14 +15,21 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 
+/// How an allocation fares against the robots' true traits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Truth {
+    /// Monte Carlo: the least task success rate.
     pub min_task_rate: f64,
+    /// Monte Carlo: the rate at which every task succeeded.
     pub all_rate: f64,
+    /// Its 95% Wilson interval.
     pub all_ci95: [f64; 2],
+    /// Whether the robots' own sampled true traits met every task.
     pub realized_all_met: bool,
 }
 
+/// The truth of `slots` for `robots` (each one's belief and true traits), by `samples`
+/// Monte Carlo worlds.
 pub fn of(
     sc: &Scenario,
     robots: &[(Belief, Vec<f64>)],

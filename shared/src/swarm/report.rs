@@ -14,19 +14,27 @@ use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
+/// One robot in the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct RobotLine {
+    /// Its id.
     pub id: u32,
+    /// Its species' name.
     pub species: String,
     /// The task's name, or null when unassigned or dropped.
     pub task: Option<String>,
 }
 
+/// A centralized allocation in the report: the optimum or greedy.
 #[derive(Debug, Clone, Serialize)]
 pub struct Reference {
+    /// `exact` or `greedy`.
     pub method: String,
+    /// Its allocation.
     pub assignment: Assignment,
+    /// Its min success.
     pub min_success: f64,
+    /// Its min ln P.
     pub min_log_success: f64,
 }
 
@@ -45,8 +53,11 @@ impl Reference {
 /// A certified upper bound on the optimum's min success (see `solvers::bound`).
 #[derive(Debug, Clone, Serialize)]
 pub struct BoundReport {
+    /// The bound on the optimum's min success.
     pub min_success: f64,
+    /// The same, as ln P.
     pub min_log_success: f64,
+    /// `species prices`.
     pub method: String,
     /// Min success of the best allocation the bound was computed beside (the one checked,
     /// greedy's, or one built from the bound's own coalitions): the optimum lies between it
@@ -55,6 +66,7 @@ pub struct BoundReport {
 }
 
 impl BoundReport {
+    /// The report of `b`.
     pub fn of(b: &Bound) -> Self {
         BoundReport {
             min_success: b.min_log_success.exp(),
@@ -65,14 +77,17 @@ impl BoundReport {
     }
 }
 
+/// Whether the robots' true traits met the tasks.
 #[derive(Debug, Clone, Serialize)]
 pub struct GroundTruth {
     /// Per task: did the members' true traits meet every requirement (null if a member's
     /// traits are unknown: it never acknowledged).
     pub task_met: Vec<Option<bool>>,
+    /// Every task met (null if one is unknown).
     pub all_met: Option<bool>,
 }
 
+/// How long each part of the run took.
 #[derive(Debug, Clone, Serialize)]
 pub struct Timings {
     /// Spawn to every robot registered.
@@ -90,18 +105,26 @@ pub struct Timings {
 /// auctioneer's own work).
 #[derive(Debug, Clone, Serialize)]
 pub struct RoundCost {
+    /// Rounds measured.
     pub rounds: u64,
+    /// Bidders per round.
     pub mean_bidders: f64,
+    /// Awards per round.
     pub mean_awards: f64,
+    /// Mean round (microseconds).
     pub mean_us: f64,
     /// Round durations' median and 99th percentile (a few slow rounds, a robot's first
     /// bid or a descheduled process, weigh on the mean).
     pub p50_us: u64,
+    /// See `p50_us`.
     pub p99_us: u64,
+    /// The slowest bidder's computation, per round (microseconds).
     pub bid_compute_us: f64,
+    /// The rest of a round (microseconds).
     pub communication_us: f64,
     /// The same, for the growth rounds and the exchange rounds apart (null if none).
     pub growth: Option<Box<RoundCost>>,
+    /// See `growth`.
     pub exchange: Option<Box<RoundCost>>,
 }
 
@@ -152,11 +175,16 @@ impl RoundCost {
     }
 }
 
+/// Percentiles of a latency (microseconds).
 #[derive(Debug, Clone, Serialize)]
 pub struct Latency {
+    /// Median.
     pub p50: u64,
+    /// 99th percentile.
     pub p99: u64,
+    /// Largest.
     pub max: u64,
+    /// Samples.
     pub samples: u64,
 }
 
@@ -222,21 +250,33 @@ impl Verdict {
 /// The JSON document of `rata run --json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct SwarmReport {
+    /// The scenario's name.
     pub scenario: String,
+    /// The transport.
     pub transport: String,
+    /// `prior` or `measured`.
     pub knowledge: String,
+    /// Seed of the robots' true traits and measurements.
     pub seed: u64,
+    /// The run's id, 16 hex digits.
     pub run: String,
+    /// Whether the run was the swarm asked for.
     pub verdict: Verdict,
+    /// Robots of each species at each task.
     pub assignment: Assignment,
+    /// Every robot and its task.
     pub robots: Vec<RobotLine>,
+    /// P_m per task, under the robots' beliefs.
     pub task_success: Vec<f64>,
+    /// min_m P_m.
     pub min_success: f64,
+    /// min_m ln P_m.
     pub min_log_success: f64,
     /// What the references reached within `--reference-seconds` (null: not computed).
     pub reference: Option<ReferenceStatus>,
     /// The exact species-level optimum (null if not computed, stopped, or beyond reach).
     pub optimum: Option<Reference>,
+    /// min success over the optimum's.
     pub ratio_to_optimum: Option<f64>,
     /// A certified upper bound on the optimum, where the optimum is beyond the budget.
     pub bound: Option<BoundReport>,
@@ -244,23 +284,35 @@ pub struct SwarmReport {
     pub ratio_to_bound: Option<f64>,
     /// The centralized greedy over the same beliefs and robots (null if not computed).
     pub greedy: Option<Reference>,
+    /// The auction's allocation is greedy's, robot by robot.
     pub greedy_agrees: Option<bool>,
+    /// Whether the robots' true traits met the tasks.
     pub ground_truth: GroundTruth,
     /// The auction's stages (`--stages`).
     pub stages: String,
+    /// Bidding rounds.
     pub rounds: u32,
     /// Local searches after the first (`--stages restarts`).
     pub restarts: u32,
+    /// Messages the auctioneer sent and received.
     pub messages: u64,
+    /// Robots dropped, and why.
     pub dropped: Vec<Dropped>,
+    /// Messages refused, by reason.
     pub rejected_messages: Rejected,
+    /// Messages authentic but without effect.
     pub ignored_messages: Ignored,
+    /// Why the run was stopped (null if it was not).
     pub stopped: Option<String>,
+    /// How long each part took.
     pub timings: Timings,
+    /// Broadcast to bid received, per bidder per round (microseconds).
     pub latency_us: Latency,
     /// Per bid, microseconds the robot spent computing it.
     pub bid_compute_us: Latency,
+    /// What a round costs, split.
     pub round_cost: RoundCost,
+    /// CPU, memory and shared memory used.
     pub usage: Usage,
     /// The robots' roster and slots, for the references.
     #[serde(skip)]
@@ -422,13 +474,16 @@ pub enum Reached {
 /// The reference an allocation was checked against, and what it cost.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReferenceStatus {
+    /// Optimum, bound, or neither.
     pub reached: Reached,
     /// `--reference-seconds`.
     pub budget_s: f64,
+    /// What the references took.
     pub seconds: f64,
 }
 
 impl ReferenceStatus {
+    /// The status of reference `r`, computed in `seconds` of a budget of `budget_s`.
     pub fn of(r: &Result<reference::Reference, SolveError>, budget_s: f64, seconds: f64) -> Self {
         let reached = match r {
             Ok(reference::Reference::Optimum(_)) => Reached::Optimum,

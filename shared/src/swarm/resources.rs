@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 /// How often shared memory is sampled while a run lives.
 const SAMPLE_EVERY: Duration = Duration::from_millis(50);
 
+/// What a run used: shared memory, CPU and resident memory.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Usage {
     /// Growth of /dev/shm's used space during the run, at its peak (MB, 1e6 bytes).

@@ -44,8 +44,7 @@ pub(super) fn run(
     };
     // The lock holds the run's key files (attach mode) in the per-user directory.
     let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
-    let mut link = AuctioneerLink::listen(config.run, species.len(), &endpoint)
-        .map_err(|e| SwarmError::Run(e.to_string()))?;
+    let mut link = AuctioneerLink::listen(config.run, species.len(), &endpoint)?;
     let lost = link.lost_robots();
     listening(&config, species.len(), secret, &lock, tracker)?;
     let failure = spawn_and_drive(

@@ -20,6 +20,7 @@ type Mailbox = Arc<Mutex<VecDeque<Arc<[u8]>>>>;
 /// the latest, not every round it missed.
 pub const MAILBOX: usize = 16;
 
+/// The auctioneer's end of the in-process transport.
 pub struct AuctioneerLink {
     robots: Vec<(Mailbox, Unparker)>,
     from_robots: Receiver<Vec<u8>>,
@@ -41,6 +42,7 @@ impl Drop for AuctioneerLink {
     }
 }
 
+/// A robot thread's end of the in-process transport.
 pub struct RobotLink {
     to_auctioneer: Sender<Vec<u8>>,
     mailbox: Mailbox,
@@ -173,7 +175,7 @@ impl Link for RobotLink {
         // The auctioneer keeps a sender of its own inbox: this fails only once it is gone.
         self.to_auctioneer
             .send(buf)
-            .map_err(|_| TransportError("the auctioneer is gone".into()))
+            .map_err(|_| TransportError::Failed("the auctioneer is gone".into()))
     }
 
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {

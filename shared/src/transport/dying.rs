@@ -8,6 +8,7 @@ use super::{Link, TransportError};
 use crate::protocol::messages::Wake;
 use std::time::Duration;
 
+/// A link that fails (or kills its process) after a set number of messages: fault injection.
 pub struct Dying<'a> {
     inner: &'a mut dyn Link,
     left: u32,
@@ -16,6 +17,8 @@ pub struct Dying<'a> {
 }
 
 impl<'a> Dying<'a> {
+    /// `inner`, dying after `after_messages` messages; by killing the process if
+    /// `kill_process`, else by failing the link.
     pub fn new(inner: &'a mut dyn Link, after_messages: u32, kill_process: bool) -> Self {
         Dying {
             inner,
@@ -28,7 +31,7 @@ impl<'a> Dying<'a> {
         if self.kill_process {
             kill_self();
         }
-        TransportError("killed (fault injection)".into())
+        TransportError::Failed("killed (fault injection)".into())
     }
 }
 

@@ -78,8 +78,14 @@ pub fn files_needed(robots: u64) -> u64 {
 
 type Ipc = ipc::Service;
 
-fn fail(what: &str) -> impl Fn(&dyn std::fmt::Debug) -> TransportError + '_ {
-    move |e| TransportError(format!("iceoryx2: {what}: {e:?}"))
+/// An iceoryx2 error, kept as the source of a transport error saying what failed.
+fn fail<E: std::error::Error + Send + Sync + 'static>(
+    what: &str,
+) -> impl Fn(E) -> TransportError + '_ {
+    move |e| TransportError::Iceoryx2 {
+        what: what.into(),
+        source: Box::new(e),
+    }
 }
 
 /// Every file of run `run` in shared memory starts with this.
@@ -90,9 +96,9 @@ pub fn run_prefix(run: u64) -> String {
 /// iceoryx2's node and service files: the user's directory, `iceoryx2/`.
 fn root_dir() -> Result<PathBuf, TransportError> {
     let dir = runtime::user_root()
-        .map_err(TransportError)?
+        .map_err(TransportError::Failed)?
         .join("iceoryx2");
-    runtime::ensure_private_dir(&dir).map_err(TransportError)?;
+    runtime::ensure_private_dir(&dir).map_err(TransportError::Failed)?;
     Ok(dir)
 }
 
@@ -110,9 +116,8 @@ pub fn config(run: u64) -> Result<Config, TransportError> {
     let mut c = Config::default();
     let root = format!("{}/", root_dir()?.display());
     c.global
-        .set_root_path(&Path::new(root.as_bytes()).map_err(|e| fail("root path")(&e))?);
-    c.global.prefix =
-        FileName::new(run_prefix(run).as_bytes()).map_err(|e| fail("file prefix")(&e))?;
+        .set_root_path(&Path::new(root.as_bytes()).map_err(fail("root path"))?);
+    c.global.prefix = FileName::new(run_prefix(run).as_bytes()).map_err(fail("file prefix"))?;
     c.global.node.cleanup_dead_nodes_on_creation = false;
     c.global.node.cleanup_dead_nodes_on_destruction = false;
     c.global.service.cleanup_dead_nodes_on_open = false;
@@ -123,8 +128,11 @@ fn quiet_logs() {
     iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
 }
 
+/// The iceoryx2 services of a run.
 pub struct ServiceNames {
+    /// The start: the roster, a large message of its own.
     pub roster: String,
+    /// The event robots notify when a report is in.
     pub reports_ready: String,
     base: String,
 }
@@ -144,6 +152,7 @@ impl ServiceNames {
     }
 }
 
+/// The services of run `run`.
 pub fn service_names(run: u64) -> ServiceNames {
     let base = format!("rata/{run:016x}");
     ServiceNames {
@@ -164,8 +173,11 @@ fn group_of(id: u32) -> usize {
 /// The message sizes of a run: robots, tasks and traits.
 #[derive(Debug, Clone, Copy)]
 pub struct Dimensions {
+    /// Robots.
     pub robots: usize,
+    /// Tasks.
     pub tasks: usize,
+    /// Traits.
     pub traits: usize,
 }
 
@@ -176,7 +188,7 @@ impl Dimensions {
 }
 
 fn service_name(s: &str) -> Result<ServiceName, TransportError> {
-    ServiceName::new(s).map_err(|e| fail("service name")(&e))
+    ServiceName::new(s).map_err(fail("service name"))
 }
 
 /// Makes the run's management segment in /dev/shm private. iceoryx2 creates it open to
@@ -197,16 +209,18 @@ fn make_run_segment_private(run: u64) {
     }
 }
 
-fn node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
+/// The node of a run's process `name` (`may_create`: the first of the run, which makes the
+/// run's management segment private). The swarm's sides and the hop benchmark both use it.
+pub(crate) fn node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
     quiet_logs();
-    let name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
+    let name = NodeName::new(name).map_err(fail("node name"))?;
     let node = NodeBuilder::new()
         .name(&name)
         .config(&config(run)?)
         // We handle SIGINT/SIGTERM ourselves; iceoryx2's handlers would swallow them.
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| fail("create node")(&e));
+        .map_err(fail("create node"));
     if may_create {
         make_run_segment_private(run);
     }
@@ -319,7 +333,7 @@ impl Sender {
                     }
                 }
             }
-            reached += sample.send().map_err(|e| fail("send")(&e))?;
+            reached += sample.send().map_err(fail("send"))?;
         }
         let event = self.event;
         let notify = |n: &Notifier<Ipc>| {
@@ -328,7 +342,7 @@ impl Sender {
                 None => n.notify(),
             }
             .map(|_| ())
-            .map_err(|e| fail("notify")(&e))
+            .map_err(fail("notify"))
         };
         match wake {
             Wake::All => self.notifiers.iter().try_for_each(notify)?,
@@ -356,7 +370,7 @@ fn loan(
             {
                 std::thread::sleep(Duration::from_micros(200))
             }
-            Err(e) => return Err(fail("loan")(&e)),
+            Err(e) => return Err(fail("loan")(e)),
         }
     }
 }
@@ -368,7 +382,7 @@ impl Receiver {
         let mut ids = Vec::new();
         match self.listener.try_wait(|a| ids.push(a.id)) {
             Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
-            Err(e) => return Err(fail("listen")(&e)),
+            Err(e) => return Err(fail("listen")(e)),
         }
         ids.into_iter().for_each(|id| self.mark(id, self.by_group));
         if !self.any_dirty {
@@ -379,7 +393,7 @@ impl Receiver {
             if !std::mem::take(&mut self.dirty[g]) {
                 continue;
             }
-            while let Some(sample) = subscriber.receive().map_err(|e| fail("receive")(&e))? {
+            while let Some(sample) = subscriber.receive().map_err(fail("receive"))? {
                 on_message(sample.payload());
             }
         }
@@ -411,7 +425,7 @@ impl Receiver {
             Ok(n) => n,
             // A signal (Ctrl-C, SIGTERM) cut the wait short: the caller looks at its flags.
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => return Ok(()),
-            Err(e) => return Err(fail("wait")(&e)),
+            Err(e) => return Err(fail("wait")(e)),
         };
         ids.into_iter().for_each(|id| self.mark(id, self.by_group));
         if woken == 0 {
@@ -432,7 +446,7 @@ impl Receiver {
         let deadline = Instant::now() + timeout;
         loop {
             for (g, subscriber) in self.subscribers.iter().enumerate() {
-                if subscriber.has_samples().map_err(|e| fail("poll")(&e))? {
+                if subscriber.has_samples().map_err(fail("poll"))? {
                     self.dirty[g] = true;
                     self.any_dirty = true;
                 }
@@ -448,11 +462,13 @@ impl Receiver {
     }
 }
 
-type ByteService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>;
+pub(crate) type ByteService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ()>;
+pub(crate) type EventService = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
 /// Creates a publish-subscribe service of byte slices: no history (a ready handshake
 /// replaces it), and a slow reader loses its oldest samples rather than blocking the writer.
-fn byte_service(
+pub(crate) fn byte_service(
     node: &Node<Ipc>,
     name: &str,
     publishers: usize,
@@ -469,11 +485,50 @@ fn byte_service(
         .history_size(0)
         .enable_safe_overflow(true)
         .create()
-        .map_err(|e| fail(&format!("create {name}"))(&e))
+        .map_err(|e| fail(&format!("create {name}"))(e))
+}
+
+/// Opens a publish-subscribe service of byte slices another process created.
+pub(crate) fn open_byte_service(
+    node: &Node<Ipc>,
+    name: &str,
+) -> Result<ByteService, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[u8]>()
+        .open()
+        .map_err(|e| fail(&format!("open {name}"))(e))
+}
+
+/// Creates an event service: `notifiers` and `listeners` ports at most, over `nodes` nodes.
+pub(crate) fn event_service(
+    node: &Node<Ipc>,
+    name: &str,
+    notifiers: usize,
+    listeners: usize,
+    nodes: usize,
+) -> Result<EventService, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(notifiers)
+        .max_listeners(listeners)
+        .max_nodes(nodes)
+        .create()
+        .map_err(|e| fail(&format!("create {name}"))(e))
+}
+
+/// Opens an event service another process created.
+pub(crate) fn open_event_service(
+    node: &Node<Ipc>,
+    name: &str,
+) -> Result<EventService, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .open()
+        .map_err(|e| fail(&format!("open {name}"))(e))
 }
 
 /// A publisher of slices up to `capacity` bytes in a static segment of `samples` samples.
-fn publisher(
+pub(crate) fn publisher(
     service: &ByteService,
     capacity: usize,
     samples: usize,
@@ -484,7 +539,7 @@ fn publisher(
         .initial_max_slice_len(capacity)
         .override_sample_preallocation(move |_| samples)
         .create()
-        .map_err(|e| fail(what)(&e))
+        .map_err(fail(what))
 }
 
 /// One side of a run: what it sends on, what it receives from, and its node (which must
@@ -549,23 +604,16 @@ impl Endpoint {
             .max_nodes(n + 1)
             .event_id_max_value(groups.max(2))
             .create()
-            .map_err(|e| fail("create reports-ready")(&e))?;
+            .map_err(fail("create reports-ready"))?;
         let broadcast = Sender {
             publishers,
             group: Some(ANNOUNCEMENT_GROUP),
             notifiers: (0..robots as u32)
                 .map(|id| {
-                    let wake = node
-                        .service_builder(&service_name(&names.wake(id))?)
-                        .event()
-                        .max_notifiers(2)
-                        .max_listeners(2)
-                        .max_nodes(4)
-                        .create()
-                        .map_err(|e| fail("create wake")(&e))?;
+                    let wake = event_service(&node, &names.wake(id), 2, 2, 4)?;
                     wake.notifier_builder()
                         .create()
-                        .map_err(|e| fail("wake notifier")(&e))
+                        .map_err(fail("wake notifier"))
                 })
                 .collect::<Result<_, _>>()?,
             event: None,
@@ -575,13 +623,13 @@ impl Endpoint {
             .map(|r| {
                 r.subscriber_builder()
                     .create()
-                    .map_err(|e| fail("reports subscriber")(&e))
+                    .map_err(fail("reports subscriber"))
             })
             .collect::<Result<_, _>>()?;
         let listener = reports_ready
             .listener_builder()
             .create()
-            .map_err(|e| fail("reports listener")(&e))?;
+            .map_err(fail("reports listener"))?;
         reserve_segments(run)?;
         Ok(Endpoint {
             out: broadcast,
@@ -642,16 +690,8 @@ fn reports_sender(
     traits: usize,
 ) -> Result<Sender, TransportError> {
     let g = group_of(id);
-    let reports = node
-        .service_builder(&service_name(&names.reports(g))?)
-        .publish_subscribe::<[u8]>()
-        .open()
-        .map_err(|e| fail("open reports")(&e))?;
-    let ready = node
-        .service_builder(&service_name(&names.reports_ready)?)
-        .event()
-        .open()
-        .map_err(|e| fail("open reports-ready")(&e))?;
+    let reports = open_byte_service(node, &names.reports(g))?;
+    let ready = open_event_service(node, &names.reports_ready)?;
     let capacity = report_capacity(crate::scenario::MAX_DIMENSION, traits);
     Ok(Sender {
         publishers: vec![publisher(
@@ -665,7 +705,7 @@ fn reports_sender(
             ready
                 .notifier_builder()
                 .create()
-                .map_err(|e| fail("reports notifier")(&e))?,
+                .map_err(fail("reports notifier"))?,
         ],
         event: Some(EventId::new(g)),
     })
@@ -680,8 +720,10 @@ fn reports_sender(
 fn reserve_segments(run: u64) -> Result<(), TransportError> {
     use std::os::fd::AsRawFd;
     let prefix = run_prefix(run);
-    let entries =
-        std::fs::read_dir("/dev/shm").map_err(|e| TransportError(format!("/dev/shm: {e}")))?;
+    let entries = std::fs::read_dir("/dev/shm").map_err(|source| TransportError::Io {
+        what: "/dev/shm".into(),
+        source,
+    })?;
     for e in entries.flatten() {
         if !e.file_name().to_string_lossy().starts_with(&prefix) {
             continue;
@@ -697,7 +739,7 @@ fn reserve_segments(run: u64) -> Result<(), TransportError> {
         // SAFETY: posix_fallocate on an open descriptor of ours.
         let rc = unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, len) };
         if rc == libc::ENOSPC {
-            return Err(TransportError(
+            return Err(TransportError::Failed(
                 "/dev/shm is full: no room for the run's shared-memory segments".into(),
             ));
         }
@@ -746,21 +788,12 @@ impl Joiner {
 
     fn try_open(&self) -> Result<(Sender, Receiver), TransportError> {
         let names = service_names(self.run);
-        let open = |name: &str| {
-            self.node
-                .service_builder(&service_name(name)?)
-                .publish_subscribe::<[u8]>()
-                .open()
-                .map_err(|e| fail(&format!("open {name}"))(&e))
-        };
         let group = self.robot as usize / ANNOUNCEMENT_GROUP;
-        let (roster, announcements) = (open(&names.roster)?, open(&names.announcements(group))?);
-        let wake = self
-            .node
-            .service_builder(&service_name(&names.wake(self.robot))?)
-            .event()
-            .open()
-            .map_err(|e| fail("open wake")(&e))?;
+        let (roster, announcements) = (
+            open_byte_service(&self.node, &names.roster)?,
+            open_byte_service(&self.node, &names.announcements(group))?,
+        );
+        let wake = open_event_service(&self.node, &names.wake(self.robot))?;
         // Listen before speaking: announcements sent before we subscribe are lost.
         let subscribers = [roster, announcements]
             .iter()
@@ -768,13 +801,13 @@ impl Joiner {
                 service
                     .subscriber_builder()
                     .create()
-                    .map_err(|e| fail("announcements subscriber")(&e))
+                    .map_err(fail("announcements subscriber"))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let listener = wake
             .listener_builder()
             .create()
-            .map_err(|e| fail("wake listener")(&e))?;
+            .map_err(fail("wake listener"))?;
         let inbox = Receiver::new(subscribers, listener, false);
         Ok((
             reports_sender(&self.node, &names, self.robot, self.traits)?,
@@ -997,6 +1030,7 @@ pub struct Unsticker {
 const STALL: Duration = Duration::from_secs(1);
 
 impl Unsticker {
+    /// Starts watching run `run`'s segments on a thread of its own.
     pub fn start(run: u64) -> Self {
         use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
         let stop = std::sync::Arc::new(AtomicBool::new(false));

@@ -13,19 +13,46 @@ use crate::protocol::messages::Wake;
 use crate::protocol::wire::Signed;
 use crate::protocol::{Auctioneer, Robot};
 use serde::Serialize;
-use std::fmt;
 use std::time::{Duration, Instant};
 
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TransportError(pub String);
+/// Any error, as a source kept inside another.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-impl fmt::Display for TransportError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
+/// A transport failed: what it was doing, and why (the underlying error kept as the source).
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// An iceoryx2 call failed.
+    #[error("iceoryx2: {what}: {source:?}")]
+    Iceoryx2 {
+        /// What the transport was doing.
+        what: String,
+        /// iceoryx2's error.
+        #[source]
+        source: BoxError,
+    },
+    /// A zenoh call failed.
+    #[error("zenoh: {what}: {source}")]
+    Zenoh {
+        /// What the transport was doing.
+        what: String,
+        /// zenoh's error.
+        #[source]
+        source: BoxError,
+    },
+    /// A file of the run (or /dev/shm) could not be read or written.
+    #[error("{what}: {source}")]
+    Io {
+        /// The file or directory.
+        what: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The link failed for a reason of its own (the peer is gone, a fault was injected,
+    /// the runtime directory is unsafe).
+    #[error("{0}")]
+    Failed(String),
 }
-
-impl std::error::Error for TransportError {}
 
 /// One side's connection: the auctioneer's broadcast and inbox, or a robot's.
 pub trait Link {
@@ -72,7 +99,9 @@ pub fn zenoh_robot(
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (run, robot, locator, config_file, timeout);
-        Err(TransportError("this build has no zenoh transport".into()))
+        Err(TransportError::Failed(
+            "this build has no zenoh transport".into(),
+        ))
     }
 }
 

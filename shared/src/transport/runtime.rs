@@ -26,6 +26,7 @@ pub fn private_umask() {
     }
 }
 
+/// The effective user id.
 pub fn uid() -> u32 {
     // SAFETY: geteuid has no preconditions.
     unsafe { libc::geteuid() }
@@ -86,6 +87,7 @@ fn runs_dir(root: &Path) -> Result<PathBuf, String> {
     Ok(dir)
 }
 
+/// The lock file of run `run` under `root`.
 pub fn lock_path(root: &Path, run: u64) -> PathBuf {
     root.join("runs").join(format!("{run:016x}.lock"))
 }
@@ -144,6 +146,7 @@ impl RunLock {
         })
     }
 
+    /// The per-user directory the lock is under.
     pub fn root(&self) -> &Path {
         &self.root
     }
@@ -212,6 +215,7 @@ impl RunWatch {
 /// A run found dead by `dead_runs`: its lock is held here until dropped, so nobody
 /// starts or cleans it meanwhile.
 pub struct DeadRun {
+    /// The run.
     pub run: u64,
     file: File,
     path: PathBuf,

@@ -32,6 +32,7 @@ use zenoh::{Config, Session, Wait};
 pub struct Endpoint {
     /// A zenoh locator, e.g. `tcp/127.0.0.1:7447`.
     pub locator: String,
+    /// A zenoh configuration file to start from (`--zenoh-config`).
     pub config_file: Option<PathBuf>,
 }
 
@@ -42,8 +43,12 @@ const QUEUE: usize = 1 << 16;
 /// on two cores, whose keep-alives were late behind the others' work.
 const LEASE_MS: u64 = 4000;
 
-fn err(what: &str, e: impl std::fmt::Display) -> TransportError {
-    TransportError(format!("zenoh: {what}: {e}"))
+/// A zenoh error, kept as the source of a transport error saying what failed.
+fn err(what: &str, e: impl Into<super::BoxError>) -> TransportError {
+    TransportError::Zenoh {
+        what: what.into(),
+        source: e.into(),
+    }
 }
 
 fn key(run: u64, rest: &str) -> String {
@@ -171,6 +176,8 @@ pub struct AuctioneerLink {
 }
 
 impl AuctioneerLink {
+    /// The auctioneer's side of run `run` for `robots` robots: a router listening at
+    /// `endpoint`, watching the robots' liveliness.
     pub fn listen(run: u64, robots: usize, endpoint: &Endpoint) -> Result<Self, TransportError> {
         let session = open(config(endpoint, "router", true)?, endpoint)?;
         let to_all = declare_publisher(&session, key(run, "to/*"))?;
@@ -310,7 +317,7 @@ impl RobotLink {
                 Some(s) if s.kind() == SampleKind::Put => break,
                 Some(_) => continue,
                 None => {
-                    return Err(TransportError(format!(
+                    return Err(TransportError::Failed(format!(
                         "zenoh: no auctioneer of run {run:016x} at {} within {:.1} s",
                         endpoint.locator,
                         timeout.as_secs_f64()

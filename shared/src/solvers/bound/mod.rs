@@ -29,6 +29,7 @@ const THRESHOLD_STEPS: usize = 40;
 /// A certified upper bound on the optimum's min ln P_m.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bound {
+    /// The bound on the optimum's min ln P_m.
     pub min_log_success: f64,
     /// Bisection steps done (each either proved its threshold unreachable or not).
     pub steps: u32,
@@ -38,6 +39,7 @@ pub struct Bound {
 }
 
 impl Bound {
+    /// The name reports give the bound.
     pub const METHOD: &'static str = "species prices";
 }
 

@@ -11,6 +11,7 @@ use crate::success::{trait_log_success, variance_weight};
 /// How the lattice is split and indexed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Geometry {
+    /// Robots per species.
     pub counts: Vec<u32>,
     /// The species counted along a column.
     pub height_species: usize,
@@ -18,8 +19,11 @@ pub struct Geometry {
     pub height: usize,
     /// The other species, the first varying fastest (rows of the plane are along it).
     pub plane_species: Vec<usize>,
+    /// Per plane species, its count + 1.
     pub radix: Vec<usize>,
+    /// Per plane species, the index step of one robot.
     pub strides: Vec<usize>,
+    /// Points in the plane.
     pub plane_size: usize,
 }
 
@@ -56,6 +60,7 @@ impl Geometry {
         })
     }
 
+    /// Points in the lattice.
     pub fn points(&self) -> usize {
         self.plane_size * self.height
     }
