@@ -1051,3 +1051,35 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
         assert!(found, "{d} is in docs/json.md but in no report");
     }
 }
+
+#[test]
+fn the_two_terminal_attach_example_runs_the_swarm_by_hand() {
+    // scripts/attach-example.sh: the auctioneer with --attach, then every robot started
+    // from the command line it printed.
+    let dir = rata_tests::bin("rata").parent().unwrap().to_path_buf();
+    let out = std::process::Command::new(rata_tests::repo().join("scripts/attach-example.sh"))
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(stderr.contains("started 15 robots by hand"), "{stderr}");
+    let row = |task: &str| {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(task))
+            .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>())
+    };
+    assert_eq!(row("task-1"), Some(vec!["task-1", "6", "1"]), "{stdout}");
+    assert_eq!(row("task-2"), Some(vec!["task-2", "0", "8"]), "{stdout}");
+    assert!(stdout.contains("dropped      none"), "{stdout}");
+    let run = stdout
+        .split("run ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap();
+    assert_nothing_left(run);
+}
