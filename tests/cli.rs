@@ -207,27 +207,45 @@ fn ctrl_c_while_the_references_are_computed_stops_at_once() {
 
 #[test]
 fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
-    // 100 robots: exact (thresholds) within the budget; greedy is at 0.98 of it.
-    let sc = scenario_path("swarm-100x5x3.toml");
-    // A budget the references meet whatever the load, so the values below are exact.
-    let v = rata_json(&[
-        "solve",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--method",
-        "greedy",
-        "--reference-seconds",
-        "300",
-        "--json",
-    ]);
-    let optimum = v["optimum"]["min_log_success"].as_f64().unwrap();
-    assert!(
-        (optimum - -0.618_912_604_733_305).abs() < 1e-12,
-        "{optimum}"
-    );
-    let ratio = v["ratio_to_optimum"].as_f64().unwrap();
-    assert!((ratio - 0.979_998).abs() < 1e-5, "{ratio}");
-    assert!(v["bound"].is_null());
+    // Within reach, whatever the machine (exact is estimated well under a second on either
+    // min-plus kernel): the optimum. A paper instance on which greedy is at 0.91 of it, and
+    // 201 robots of 3 species (exact by thresholds), where greedy reaches it.
+    let dir = rata_tests::temp_dir("cli-reference");
+    let suite: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(scenario_path("iros2021-numerical.json")).unwrap())
+            .unwrap();
+    let mut one = suite["instances"][74].clone();
+    one.as_object_mut().unwrap().remove("paper");
+    let paper74 = dir.join("instance-074.json");
+    std::fs::write(&paper74, one.to_string()).unwrap();
+    let swarm201 = scenario_path("swarm-201x5x3-3sp.toml");
+    for (sc, optimum, ratio) in [
+        (
+            paper74.as_path(),
+            -0.217_562_905_473_557_92,
+            0.913_626_022_609_415_7,
+        ),
+        (swarm201.as_path(), -0.327_533_638_149_424_9, 1.0),
+    ] {
+        // A budget the references meet whatever the load, so the values below are exact.
+        let v = rata_json(&[
+            "solve",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--method",
+            "greedy",
+            "--reference-seconds",
+            "300",
+            "--json",
+        ]);
+        assert_eq!(v["reference"]["reached"], "optimum", "{v}");
+        let got = v["optimum"]["min_log_success"].as_f64().unwrap();
+        assert!((got - optimum).abs() < 1e-12, "{got}");
+        let r = v["ratio_to_optimum"].as_f64().unwrap();
+        assert!((r - ratio).abs() < 1e-12, "{r}");
+        assert!(v["bound"].is_null());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 
     // 500 robots: beyond the budget, so the certified bound, and greedy's ratio to it.
     let sc = scenario_path("swarm-500x5x3.toml");

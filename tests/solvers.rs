@@ -456,3 +456,130 @@ fn the_bound_stops_at_its_deadline_on_a_huge_scenario() {
     );
     assert!(cancel.timed_out() && !cancel.interrupted(), "{b:?}");
 }
+
+/// Runs this long or longer are the ones a budget is about.
+const LONG_S: f64 = 0.01;
+
+/// Per method, the most its time estimate is off from the recorded runs (the larger of
+/// measured / estimated and its inverse), as measured: on runs of `LONG_S` or more, then on
+/// shorter ones (tens of microseconds to a few milliseconds, where the fixed costs the
+/// estimates carry for larger runs dominate). 220 of the 231 long runs are within 2x.
+/// Memory (peak RSS against the estimate) is within 1.3x on every run.
+const TIME_MISS: [(&str, f64, f64); 7] = [
+    ("exact", 2.4, 3.1),
+    ("greedy", 2.0, 2.1),
+    ("greedy-restarts", 2.1, 3.9),
+    ("relaxed", 2.2, 4.1),
+    ("risk-neutral", 2.6, 14.2),
+    ("risk-averse", 2.6, 11.6),
+    ("random", 2.0, 2.3),
+];
+
+/// exact's estimate of the scenario at `path` (seconds, bytes), from `rata solve --estimate`
+/// on the portable kernel and 2 cores, as the recorded runs had.
+fn exact_estimate(path: &std::path::Path, cores: usize) -> (f64, f64) {
+    let mut cmd = if cores > 2 {
+        let mut c = std::process::Command::new("taskset");
+        c.args(["-c", "0,1"]).arg(rata_tests::bin("rata"));
+        c
+    } else {
+        std::process::Command::new(rata_tests::bin("rata"))
+    };
+    let out = cmd
+        .env("RATA_PORTABLE_KERNELS", "1")
+        .args([
+            "solve",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--estimate",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let est = rata_tests::success_json(&out, "rata solve --estimate");
+    (
+        est["seconds"].as_f64().unwrap(),
+        est["bytes"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn the_estimates_hold_against_the_recorded_runs() {
+    // docs/bench/2026-12-18-calibration: every method on the paper's 100 instances and on
+    // the repository's swarm scenarios, measured with the portable min-plus kernel (so the
+    // estimates are taken with it too).
+    let repo = rata_tests::repo();
+    let dir = rata_tests::temp_dir("calibration");
+    let suite: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(repo.join("scenarios/iros2021-numerical.json")).unwrap(),
+    )
+    .unwrap();
+    let file_of = |instance: &str| -> Option<std::path::PathBuf> {
+        let toml = repo.join("scenarios").join(format!("{instance}.toml"));
+        if toml.exists() {
+            return Some(toml);
+        }
+        let one = suite["instances"]
+            .as_array()?
+            .iter()
+            .find(|i| i["name"] == instance)?;
+        let path = dir.join(format!("{instance}.json"));
+        let mut one = one.clone();
+        one.as_object_mut().unwrap().remove("paper");
+        std::fs::write(&path, one.to_string()).unwrap();
+        Some(path)
+    };
+    let mut worst: std::collections::BTreeMap<String, (f64, f64)> = Default::default();
+    let mut checked = 0;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(
+        cores >= 2,
+        "the recorded runs had 2 cores; this machine has {cores}"
+    );
+    for csv in ["paper.csv", "swarm.csv"] {
+        let text =
+            std::fs::read_to_string(repo.join("docs/bench/2026-12-18-calibration").join(csv))
+                .unwrap();
+        for line in text.lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let Some(path) = file_of(f[0]) else { continue };
+            let (method, measured_s, peak) = (f[2], f[4].parse::<f64>().unwrap(), f[6]);
+            let (seconds, bytes) = if method == "exact" {
+                exact_estimate(&path, cores)
+            } else {
+                // The other methods' estimates depend on neither the kernel nor the cores.
+                let sc = rata_core::scenario::load(&path).unwrap().scenario;
+                let c = solvers::cost::estimate(&sc, method.parse().unwrap(), &Options::default());
+                (c.seconds, c.bytes)
+            };
+            let miss = |a: f64, b: f64| (a / b).max(b / a);
+            let time = miss(measured_s, seconds);
+            let memory = miss(peak.parse().unwrap(), bytes);
+            assert!(
+                memory <= 1.3,
+                "{} {method}: memory off by {memory:.2}x",
+                f[0]
+            );
+            let w = worst.entry(method.to_string()).or_insert((0.0, 0.0));
+            if measured_s >= LONG_S {
+                w.0 = f64::max(w.0, time);
+            } else {
+                w.1 = f64::max(w.1, time);
+            }
+            checked += 1;
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(checked, 748);
+    for (method, long, short) in TIME_MISS {
+        let (l, s) = worst[method];
+        assert!(
+            l <= long,
+            "{method}: long runs' time off by {l:.2}x, more than {long}"
+        );
+        assert!(
+            s <= short,
+            "{method}: short runs' time off by {s:.2}x, more than {short}"
+        );
+    }
+}

@@ -141,7 +141,8 @@ fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
         + (scenario.num_tasks() * scenario.num_species() * scenario.num_traits()) as f64 * 60e-9;
     let evaluations = (super::relaxed::MAX_EVALUATIONS as f64).min(250.0);
     Cost {
-        seconds: starts as f64 * evaluations * per_eval,
+        // 1.6: fitted on the paper's instances and the swarm scenarios (scripts/calibrate.py).
+        seconds: 1.6 * starts as f64 * evaluations * per_eval,
         bytes: 1e6 + 8.0 * vars * vars * 4.0,
     }
 }
@@ -166,27 +167,58 @@ pub fn thresholds(scenario: &Scenario) -> Cost {
     let table = points * m * u * 45e-9 / threads;
     let tests = ((points * m).log2().max(1.0) + 2.0 * m) * (m - 1.0).max(1.0);
     let scan = points * m * 1.5e-9 + m * 6e-6;
-    let min_plus = (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * 4e-9 / threads;
+    let min_plus =
+        (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * min_plus_ns() / threads;
+    let table_bytes = points * m * 8.0;
     Cost {
         seconds: 1e-4 + table + tests * (scan + min_plus),
-        bytes: points * m * 8.0 + (1u64 << 25) as f64 + plane * m * 6.0,
+        // Beside the table and the plane's staircases, allocator and thread overhead that
+        // grows with the table to about 16 MB (fitted by scripts/calibrate.py).
+        bytes: table_bytes + table_bytes.min(16e6) + plane * m * 6.0,
+    }
+}
+
+/// Nanoseconds per min-plus step, per kernel: the AVX-512 one (fitted on an Intel Xeon)
+/// and the portable one (fitted on an AMD EPYC without AVX-512, about half as fast).
+fn min_plus_ns() -> f64 {
+    if super::threshold::minplus::uses_avx512() {
+        4e-9
+    } else {
+        8e-9
     }
 }
 
 /// Greedy from restarts: the 2M matching starts and, typically, twice the kicks allowed to
-/// fail in a row, each search about half a first one (it starts near a local optimum).
+/// fail in a row, each search about a quarter of a first one (it starts near a local
+/// optimum: measured 30-45 first searches' worth in all from 17 to 250 robots). From about
+/// 400 robots on, the round budget (`restarts::ROUND_BUDGET`, `ROBOT_ROUNDS`) cuts them:
+/// measured 19, 16 and 7 first searches' worth at 500, 1000 and 2000 robots, which the
+/// fall as 1/N follows within 2x (scripts/calibrate.py).
 fn greedy_restarts(scenario: &Scenario) -> Cost {
     let one = greedy(scenario);
-    let m = scenario.num_tasks() as f64;
-    let searches = 1.0 + 0.5 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64);
+    let (m, n) = (scenario.num_tasks() as f64, scenario.num_robots() as f64);
+    let budgeted = (380.0 / n).min(1.0);
+    let searches = 1.0 + 0.25 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64) * budgeted;
     Cost {
         seconds: one.seconds * searches,
         bytes: one.bytes,
     }
 }
 
-/// Estimated cost of solving `scenario` by `method`.
+/// The resident memory of a `rata solve` process before any solver allocates: 6.4-7.4 MB
+/// peak RSS with `random`, the smallest solver, on every instance measured.
+pub const PROCESS_BYTES: f64 = 7e6;
+
+/// Estimated cost of solving `scenario` by `method`: its time, and the peak resident memory
+/// of a process running it (`PROCESS_BYTES` included).
 pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
+    let mut c = solver(scenario, method, options);
+    c.bytes += PROCESS_BYTES;
+    c
+}
+
+/// The solver's own time and memory.
+fn solver(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
     match method {
         Method::Exact => {
             let (dp, thresholds) = (exact_by_dynamic_program(scenario), thresholds(scenario));
@@ -200,8 +232,9 @@ pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -
         Method::Greedy | Method::GreedyGrowth | Method::GreedyMoves => greedy(scenario),
         Method::GreedyRestarts => greedy_restarts(scenario),
         Method::Relaxed => relaxed(scenario, options.starts),
+        // Dominated by scoring the allocation (30-100 us measured, whatever the size).
         Method::Random => Cost {
-            seconds: 1e-6 + scenario.num_robots() as f64 * 20e-9,
+            seconds: 5e-5 + scenario.num_robots() as f64 * 5e-9,
             bytes: 1e4,
         },
     }
