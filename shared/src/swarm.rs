@@ -182,6 +182,9 @@ pub enum SwarmError {
     /// The transport failed (its error, and iceoryx2's or zenoh's beneath it, as sources).
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// The per-user directory, the run's lock or a key file could not be had.
+    #[error(transparent)]
+    Runtime(#[from] transport::runtime::RuntimeError),
 }
 
 /// What a user watching the run is told as it goes.
@@ -457,7 +460,7 @@ fn run_processes(
     // Whatever dead runs left behind must not get in the way (or stay forever). Live runs,
     // this one's included (its lock comes first), are never touched.
     ipc::cleanup_stale();
-    let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
+    let lock = runtime::RunLock::acquire(config.run)?;
     let hosted = ipc::host_run(config.run);
     // iceoryx2 can hang on a segment a robot killed mid-creation left half-made: while the
     // auctioneer does not step, such segments are removed (see `ipc::Unsticker`).
@@ -519,7 +522,7 @@ fn listening(
     if config.attach {
         for id in 0..robots as u32 {
             let text = secret.credentials(id).to_text();
-            key_files.push(lock.write_key_file(id, &text).map_err(SwarmError::Run)?);
+            key_files.push(lock.write_key_file(id, &text)?);
         }
     }
     (tracker.progress)(Progress::Listening {

@@ -141,7 +141,7 @@ pub fn run(
         }
         HopTransport::Iceoryx2 => {
             // A run of its own: its lock keeps other runs' cleanups away while it lives.
-            let lock = runtime::RunLock::acquire(id)?;
+            let lock = runtime::RunLock::acquire(id).map_err(|e| e.to_string())?;
             let result = (|| {
                 let side = IoxSide::create(hop, id, true)?;
                 let mut child = spawn_peer(id)?;
@@ -207,7 +207,8 @@ pub fn peer(hop: &Hop, id: u64) -> Result<(), String> {
 }
 
 fn socket_path(id: u64) -> Result<std::path::PathBuf, String> {
-    Ok(runtime::user_root()?.join(format!("bench-{id:016x}.sock")))
+    let root = runtime::user_root().map_err(|e| e.to_string())?;
+    Ok(root.join(format!("bench-{id:016x}.sock")))
 }
 
 fn accept_within(

@@ -43,7 +43,7 @@ pub(super) fn run(
         config_file: config.zenoh.config_file.clone(),
     };
     // The lock holds the run's key files (attach mode) in the per-user directory.
-    let lock = runtime::RunLock::acquire(config.run).map_err(SwarmError::Run)?;
+    let lock = runtime::RunLock::acquire(config.run)?;
     let mut link = AuctioneerLink::listen(config.run, species.len(), &endpoint)?;
     let lost = link.lost_robots();
     listening(&config, species.len(), secret, &lock, tracker)?;

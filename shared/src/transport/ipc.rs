@@ -95,10 +95,8 @@ pub fn run_prefix(run: u64) -> String {
 
 /// iceoryx2's node and service files: the user's directory, `iceoryx2/`.
 fn root_dir() -> Result<PathBuf, TransportError> {
-    let dir = runtime::user_root()
-        .map_err(TransportError::Failed)?
-        .join("iceoryx2");
-    runtime::ensure_private_dir(&dir).map_err(TransportError::Failed)?;
+    let dir = runtime::user_root()?.join("iceoryx2");
+    runtime::ensure_private_dir(&dir)?;
     Ok(dir)
 }
 

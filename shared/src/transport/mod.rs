@@ -48,6 +48,9 @@ pub enum TransportError {
         #[source]
         source: std::io::Error,
     },
+    /// The per-user directory or the run's lock could not be had.
+    #[error(transparent)]
+    Runtime(#[from] runtime::RuntimeError),
     /// The link failed for a reason of its own (the peer is gone, a fault was injected,
     /// the runtime directory is unsafe).
     #[error("{0}")]

@@ -32,8 +32,55 @@ pub fn uid() -> u32 {
     unsafe { libc::geteuid() }
 }
 
+/// Why the per-user directory, a run's lock or a key file could not be had.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// A file or directory could not be made, read, opened or renamed.
+    #[error("{}: {doing}{source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// What was being done, as the message says it (`cannot create: `, or empty).
+        doing: &'static str,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A directory that is not private to this user, so not used.
+    #[error("{}: {why}: refusing it", path.display())]
+    NotPrivate {
+        /// The directory.
+        path: PathBuf,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// Another process holds the lock being taken.
+    #[error("{}: cannot lock", path.display())]
+    Locked {
+        /// The lock file.
+        path: PathBuf,
+    },
+    /// The run's lock exists: the run is live, or was killed and not cleaned.
+    #[error("run {run:016x} exists already ({}); pick another --run-id", path.display())]
+    RunExists {
+        /// The run.
+        run: u64,
+        /// Its lock file.
+        path: PathBuf,
+    },
+}
+
+/// An I/O error on `path`, while `doing` what the message says.
+fn io<'a>(path: &'a Path, doing: &'static str) -> impl FnOnce(std::io::Error) -> RuntimeError + 'a {
+    move |source| RuntimeError::Io {
+        path: path.to_path_buf(),
+        doing,
+        source,
+    }
+}
+
 /// The directory this user's runs live in, made if missing, checked always.
-pub fn user_root() -> Result<PathBuf, String> {
+pub fn user_root() -> Result<PathBuf, RuntimeError> {
     let candidate = match std::env::var_os("XDG_RUNTIME_DIR") {
         Some(dir) if Path::new(&dir).is_absolute() && owned_private_dir(Path::new(&dir)) => {
             Path::new(&dir).join("rata")
@@ -53,35 +100,39 @@ fn owned_private_dir(path: &Path) -> bool {
 
 /// Makes `path` (0700) if missing; refuses it unless it is a directory (not a link) owned by
 /// this user with no write access for anyone else.
-pub fn ensure_private_dir(path: &Path) -> Result<(), String> {
+pub fn ensure_private_dir(path: &Path) -> Result<(), RuntimeError> {
     match DirBuilder::new().mode(0o700).create(path) {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(e) => return Err(format!("{}: cannot create: {e}", path.display())),
+        Err(e) => return Err(io(path, "cannot create: ")(e)),
     }
-    let meta = std::fs::symlink_metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let meta = std::fs::symlink_metadata(path).map_err(io(path, ""))?;
+    let refuse = |why: String| {
+        Err(RuntimeError::NotPrivate {
+            path: path.to_path_buf(),
+            why,
+        })
+    };
     if !meta.is_dir() {
-        return Err(format!("{}: not a directory (refusing it)", path.display()));
+        return refuse("not a directory".into());
     }
     if meta.uid() != uid() {
-        return Err(format!(
-            "{}: owned by uid {}, not by this user (uid {}): refusing it",
-            path.display(),
+        return refuse(format!(
+            "owned by uid {}, not by this user (uid {})",
             meta.uid(),
             uid()
         ));
     }
     if meta.mode() & 0o022 != 0 {
-        return Err(format!(
-            "{}: others can write to it (mode {:o}): refusing it",
-            path.display(),
+        return refuse(format!(
+            "others can write to it (mode {:o})",
             meta.mode() & 0o777
         ));
     }
     Ok(())
 }
 
-fn runs_dir(root: &Path) -> Result<PathBuf, String> {
+fn runs_dir(root: &Path) -> Result<PathBuf, RuntimeError> {
     let dir = root.join("runs");
     ensure_private_dir(&dir)?;
     Ok(dir)
@@ -113,7 +164,7 @@ pub struct RunLock {
 
 impl RunLock {
     /// Takes the lock of run `run`; fails if that run exists (live or not yet cleaned).
-    pub fn acquire(run: u64) -> Result<Self, String> {
+    pub fn acquire(run: u64) -> Result<Self, RuntimeError> {
         let root = user_root()?;
         let dir = runs_dir(&root)?;
         let path = lock_path(&root, run);
@@ -125,19 +176,16 @@ impl RunLock {
             .create_new(true)
             .mode(0o600)
             .open(&temp)
-            .map_err(|e| format!("{}: {e}", temp.display()))?;
+            .map_err(io(&temp, ""))?;
         if !flock(&file, libc::LOCK_EX | libc::LOCK_NB) {
             let _ = std::fs::remove_file(&temp);
-            return Err(format!("{}: cannot lock", temp.display()));
+            return Err(RuntimeError::Locked { path: temp });
         }
         if path.exists() {
             let _ = std::fs::remove_file(&temp);
-            return Err(format!(
-                "run {run:016x} exists already ({}); pick another --run-id",
-                path.display()
-            ));
+            return Err(RuntimeError::RunExists { run, path });
         }
-        std::fs::rename(&temp, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::rename(&temp, &path).map_err(io(&path, ""))?;
         Ok(RunLock {
             file,
             path,
@@ -152,7 +200,7 @@ impl RunLock {
     }
 
     /// Writes robot `robot`'s credentials to its key file (0600) for a robot started by hand.
-    pub fn write_key_file(&self, robot: u32, text: &str) -> Result<PathBuf, String> {
+    pub fn write_key_file(&self, robot: u32, text: &str) -> Result<PathBuf, RuntimeError> {
         let path = key_path(&self.root, self.run, robot);
         let mut f = OpenOptions::new()
             .write(true)
@@ -160,9 +208,8 @@ impl RunLock {
             .truncate(true)
             .mode(0o600)
             .open(&path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        f.write_all(text.as_bytes())
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(io(&path, ""))?;
+        f.write_all(text.as_bytes()).map_err(io(&path, ""))?;
         Ok(path)
     }
 }
@@ -408,15 +455,18 @@ mod tests {
         let mode = std::fs::metadata(&dir).unwrap().mode() & 0o777;
         assert_eq!(mode, 0o700);
         std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-        let err = ensure_private_dir(&dir).unwrap_err();
-        assert!(err.contains("others can write to it (mode 777)"), "{err}");
+        let err = ensure_private_dir(&dir).unwrap_err().to_string();
+        assert!(
+            err.ends_with("others can write to it (mode 777): refusing it"),
+            "{err}"
+        );
         std::fs::remove_dir(&dir).unwrap();
         let link = std::env::temp_dir().join(format!("rata-link-{}", std::process::id()));
         std::os::unix::fs::symlink("/tmp", &link).unwrap();
+        let err = ensure_private_dir(&link).unwrap_err();
         assert!(
-            ensure_private_dir(&link)
-                .unwrap_err()
-                .contains("not a directory")
+            matches!(&err, RuntimeError::NotPrivate { why, .. } if why == "not a directory"),
+            "{err}"
         );
         std::fs::remove_file(&link).unwrap();
     }
