@@ -230,54 +230,20 @@ fn main() -> ExitCode {
         variance: a.variance.clone(),
     };
     let (belief, truth) = sample_robot(&species, a.species, knowledge, robot_seed(a.seed, a.robot));
-
-    let quit = Arc::new(AtomicBool::new(false));
-    {
-        let quit = quit.clone();
-        // SIGINT and SIGTERM end the robot cleanly (its shared memory is released on the way out).
-        if let Err(e) = ctrlc::set_handler(move || quit.store(true, Ordering::Relaxed)) {
-            return bad(format!("signal handler: {e}"));
-        }
-    }
-    let parent = std::os::unix::process::parent_id();
-    if a.exit_with_parent {
-        // The kernel ends us the moment the auctioneer that spawned us dies (however it
-        // dies): no robot outlives its run, and none polls for it.
-        // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's death signal.
-        unsafe {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-        }
-    }
-    let parent_gone = || a.exit_with_parent && std::os::unix::process::parent_id() != parent;
+    let quit = match quit_on_signals() {
+        Ok(q) => q,
+        Err(e) => return bad(e),
+    };
+    let parent_gone = watch_parent(a.exit_with_parent);
     if parent_gone() {
         return ExitCode::FAILURE;
     }
-    let started = Instant::now();
-
-    let mut link: Box<dyn transport::Link> = match a.transport {
-        TransportKind::Iceoryx2 => {
-            match join_iceoryx2(&a, run, join_timeout, started, &|| {
-                quit.load(Ordering::Relaxed) || parent_gone()
-            }) {
-                Some(link) => link,
-                None => return ExitCode::from(runtime::EXIT_CANNOT_JOIN as u8),
-            }
-        }
-        TransportKind::Zenoh => match join_zenoh(&a, run, join_timeout) {
-            Ok(link) => link,
-            Err(e) => {
-                eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
-                return ExitCode::from(runtime::EXIT_CANNOT_JOIN as u8);
-            }
-        },
-        TransportKind::Channels => {
-            return bad(
-                "--transport: channels are threads inside `rata run`, not a robot process".into(),
-            );
-        }
+    let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
+    let mut link = match join(&a, run, join_timeout, &should_quit) {
+        Ok(link) => link,
+        Err(code) => return code,
     };
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
-    let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
     let (mut dying, mut freezing);
     let link: &mut dyn transport::Link = match (a.die_after_messages, a.freeze_at) {
         (Some(n), _) => {
@@ -290,25 +256,77 @@ fn main() -> ExitCode {
         }
         (None, None) => link.as_mut(),
     };
-    match transport::drive_robot(
-        &mut robot,
-        link,
-        &should_quit,
-        Duration::from_millis(a.bid_delay_ms),
-    ) {
+    let delay = Duration::from_millis(a.bid_delay_ms);
+    let end = transport::drive_robot(&mut robot, link, &should_quit, delay);
+    exit_status(&robot, end, a.robot)
+}
+
+/// A flag SIGINT and SIGTERM set: the robot then ends cleanly (its shared memory is released
+/// on the way out).
+fn quit_on_signals() -> Result<Arc<AtomicBool>, String> {
+    let quit = Arc::new(AtomicBool::new(false));
+    let flag = quit.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .map_err(|e| format!("signal handler: {e}"))?;
+    Ok(quit)
+}
+
+/// With `exit_with_parent`, the kernel ends us the moment the auctioneer that spawned us
+/// dies (however it dies): no robot outlives its run. The returned check says whether the
+/// parent is gone already (always false without the flag).
+fn watch_parent(exit_with_parent: bool) -> impl Fn() -> bool {
+    let parent = std::os::unix::process::parent_id();
+    if exit_with_parent {
+        // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's death signal.
+        unsafe {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+        }
+    }
+    move || exit_with_parent && std::os::unix::process::parent_id() != parent
+}
+
+/// The robot's link to its run, or the exit status that says why there is none.
+fn join(
+    a: &Args,
+    run: u64,
+    join_timeout: Duration,
+    should_quit: &dyn Fn() -> bool,
+) -> Result<Box<dyn transport::Link>, ExitCode> {
+    let cannot_join = ExitCode::from(runtime::EXIT_CANNOT_JOIN as u8);
+    match a.transport {
+        TransportKind::Iceoryx2 => {
+            join_iceoryx2(a, run, join_timeout, Instant::now(), should_quit).ok_or(cannot_join)
+        }
+        TransportKind::Zenoh => join_zenoh(a, run, join_timeout).map_err(|e| {
+            eprintln!("rata-agent {}: cannot join run {}: {e}", a.robot, a.run);
+            cannot_join
+        }),
+        TransportKind::Channels => Err(bad(
+            "--transport: channels are threads inside `rata run`, not a robot process".into(),
+        )),
+    }
+}
+
+/// Success only for a robot that acknowledged the final allocation.
+fn exit_status(
+    robot: &Robot,
+    end: Result<RobotEnd, transport::TransportError>,
+    id: u32,
+) -> ExitCode {
+    match end {
         Ok(RobotEnd::Exited) => match robot.exit() {
             Some(RobotExit::Finished { .. }) => ExitCode::SUCCESS,
             // Told to stop: the auctioneer says why.
             Some(RobotExit::Stopped(_)) => ExitCode::FAILURE,
             Some(other) => {
-                eprintln!("rata-agent {}: {other:?}", a.robot);
+                eprintln!("rata-agent {id}: {other:?}");
                 ExitCode::FAILURE
             }
             None => ExitCode::FAILURE,
         },
         Ok(RobotEnd::Quit) => ExitCode::FAILURE,
         Err(e) => {
-            eprintln!("rata-agent {}: {e}", a.robot);
+            eprintln!("rata-agent {id}: {e}");
             ExitCode::FAILURE
         }
     }
