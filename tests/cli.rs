@@ -205,6 +205,21 @@ fn ctrl_c_while_the_references_are_computed_stops_at_once() {
     assert_eq!(v["robots"].as_array().unwrap().len(), 1000);
 }
 
+/// `rata solve --method greedy --json` on `sc`, with a budget the references meet whatever
+/// the load, so the values they give are exact.
+fn greedy_checked(sc: &std::path::Path) -> serde_json::Value {
+    rata_json(&[
+        "solve",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--method",
+        "greedy",
+        "--reference-seconds",
+        "300",
+        "--json",
+    ])
+}
+
 #[test]
 fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
     // Within reach, whatever the machine (exact is estimated well under a second on either
@@ -227,17 +242,7 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
         ),
         (swarm201.as_path(), -0.327_533_638_149_424_9, 1.0),
     ] {
-        // A budget the references meet whatever the load, so the values below are exact.
-        let v = rata_json(&[
-            "solve",
-            "--scenario",
-            sc.to_str().unwrap(),
-            "--method",
-            "greedy",
-            "--reference-seconds",
-            "300",
-            "--json",
-        ]);
+        let v = greedy_checked(sc);
         assert_eq!(v["reference"]["reached"], "optimum", "{v}");
         let got = v["optimum"]["min_log_success"].as_f64().unwrap();
         assert!((got - optimum).abs() < 1e-12, "{got}");
@@ -249,17 +254,7 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
 
     // 500 robots: beyond the budget, so the certified bound, and greedy's ratio to it.
     let sc = scenario_path("swarm-500x5x3.toml");
-    // A budget the references meet whatever the load, so the values below are exact.
-    let v = rata_json(&[
-        "solve",
-        "--scenario",
-        sc.to_str().unwrap(),
-        "--method",
-        "greedy",
-        "--reference-seconds",
-        "300",
-        "--json",
-    ]);
+    let v = greedy_checked(&sc);
     assert!(v["optimum"].is_null());
     assert_eq!(v["bound"]["method"], "species prices");
     let bound = v["bound"]["min_success"].as_f64().unwrap();
