@@ -463,16 +463,16 @@ const LONG_S: f64 = 0.01;
 /// Per method, the most its time estimate is off from the recorded runs (the larger of
 /// measured / estimated and its inverse), as measured: on runs of `LONG_S` or more, then on
 /// shorter ones (tens of microseconds to a few milliseconds, where the fixed costs the
-/// estimates carry for larger runs dominate). 220 of the 231 long runs are within 2x.
+/// estimates carry for larger runs dominate). 221 of the 223 long runs are within 2x.
 /// Memory (peak RSS against the estimate) is within 1.3x on every run.
 const TIME_MISS: [(&str, f64, f64); 7] = [
-    ("exact", 2.4, 3.1),
-    ("greedy", 2.0, 2.1),
-    ("greedy-restarts", 2.1, 3.9),
-    ("relaxed", 2.2, 4.1),
-    ("risk-neutral", 2.6, 14.2),
-    ("risk-averse", 2.6, 11.6),
-    ("random", 2.0, 2.3),
+    ("exact", 2.2, 4.6),
+    ("greedy", 2.0, 2.5),
+    ("greedy-restarts", 2.5, 5.6),
+    ("relaxed", 2.0, 6.8),
+    ("risk-neutral", 1.1, 19.4),
+    ("risk-averse", 1.1, 14.5),
+    ("random", 2.0, 2.0),
 ];
 
 /// exact's estimate of the scenario at `path` (seconds, bytes), from `rata solve --estimate`
@@ -506,8 +506,8 @@ fn exact_estimate(path: &std::path::Path, cores: usize) -> (f64, f64) {
 #[test]
 fn the_estimates_hold_against_the_recorded_runs() {
     // docs/bench/2026-12-18-calibration: every method on the paper's 100 instances and on
-    // the repository's swarm scenarios, measured with the portable min-plus kernel (so the
-    // estimates are taken with it too).
+    // the repository's swarm scenarios, measured on a host without AVX-512 (so exact's
+    // estimates are taken on the portable min-plus kernel too).
     let repo = rata_tests::repo();
     let dir = rata_tests::temp_dir("calibration");
     let suite: serde_json::Value = serde_json::from_slice(

@@ -167,24 +167,13 @@ pub fn thresholds(scenario: &Scenario) -> Cost {
     let table = points * m * u * 45e-9 / threads;
     let tests = ((points * m).log2().max(1.0) + 2.0 * m) * (m - 1.0).max(1.0);
     let scan = points * m * 1.5e-9 + m * 6e-6;
-    let min_plus =
-        (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * min_plus_ns() / threads;
+    let min_plus = (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * 4e-9 / threads;
     let table_bytes = points * m * 8.0;
     Cost {
         seconds: 1e-4 + table + tests * (scan + min_plus),
         // Beside the table and the plane's staircases, allocator and thread overhead that
         // grows with the table to about 16 MB (fitted by scripts/calibrate.py).
         bytes: table_bytes + table_bytes.min(16e6) + plane * m * 6.0,
-    }
-}
-
-/// Nanoseconds per min-plus step, per kernel: the AVX-512 one (fitted on an Intel Xeon)
-/// and the portable one (fitted on an AMD EPYC without AVX-512, about half as fast).
-fn min_plus_ns() -> f64 {
-    if super::threshold::minplus::uses_avx512() {
-        4e-9
-    } else {
-        8e-9
     }
 }
 

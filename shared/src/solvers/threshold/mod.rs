@@ -14,7 +14,7 @@
 //! minimum, and so on. If no single task is such a bottleneck (some task must stay at t,
 //! but not always the same one), each is tried in turn and the leximin best kept.
 
-pub(crate) mod minplus;
+mod minplus;
 mod staircase;
 mod table;
 
