@@ -78,11 +78,16 @@ fn gap_figure(rows: &[Row]) -> Option<Figure> {
         title: "Decentralized (auction) against centralized, per family".into(),
         y_label: "mean min success / optimum".into(),
         categories: gap.iter().map(|(f, _)| f.clone()).collect(),
-        series: ["auction", "greedy", "exact"]
-            .iter()
-            .enumerate()
-            .map(|(k, m)| (m.to_string(), gap.iter().map(|(_, v)| v[k]).collect()))
-            .collect(),
+        // The methods as the CLI names them, and what each is.
+        series: [
+            "auction (the swarm)",
+            "greedy (one search, centralized)",
+            "exact (the optimum)",
+        ]
+        .iter()
+        .enumerate()
+        .map(|(k, m)| (m.to_string(), gap.iter().map(|(_, v)| v[k]).collect()))
+        .collect(),
     })
 }
 

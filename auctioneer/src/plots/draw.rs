@@ -399,11 +399,20 @@ fn category_chart<'a, DB: DrawingBackend>(
         .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top)
         .map_err(fail)?;
     let label = category_label(categories);
+    // Shares with two decimals; microseconds and counts whole.
+    let y_format = |y: &f64| {
+        if top > 10.0 {
+            format!("{y:.0}")
+        } else {
+            format!("{y:.2}")
+        }
+    };
     chart
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(n)
         .x_label_formatter(&label)
+        .y_label_formatter(&y_format)
         .x_label_style((FONT, if n > 8 { 13 } else { 16 }))
         .y_label_style((FONT, 16))
         .y_desc(y_label)
