@@ -524,9 +524,12 @@ fn the_estimates_hold_against_the_recorded_runs() {
             .iter()
             .find(|i| i["name"] == instance)?;
         let path = dir.join(format!("{instance}.json"));
-        let mut one = one.clone();
-        one.as_object_mut().unwrap().remove("paper");
-        std::fs::write(&path, one.to_string()).unwrap();
+        // Written once: every method's row of the instance reads the same file.
+        if !path.exists() {
+            let mut one = one.clone();
+            one.as_object_mut().unwrap().remove("paper");
+            std::fs::write(&path, one.to_string()).unwrap();
+        }
         Some(path)
     };
     let mut worst: std::collections::BTreeMap<String, (f64, f64)> = Default::default();

@@ -330,7 +330,7 @@ fn floor_hops(a: &SwarmArgs) -> Result<BTreeMap<String, f64>, Failure> {
         for &wait in &a.wait {
             let h = bench_swarm::floor_hop(t, wait, a.hop_iterations);
             let hist = measure(&h).map_err(|e| Failure::Runtime(format!("hop: {e}")))?;
-            let us = hist.value_at_quantile(0.5) as f64 / 2e3;
+            let us = rata_core::bench::histogram::Rtt::of(&hist).p50 / 2.0;
             one_way.insert(bench_swarm::hop_key(t, wait), us);
         }
     }

@@ -181,22 +181,19 @@ fn solve_one(inst: &Instance, method: Method, options: &Options) -> Result<Entry
         }
         // Beyond exact reach: its certified bound in place of the optimum.
         Err(SolveError::OverBudget { .. }) if method == Method::Exact => {
-            let r = match reference::reference(&inst.scenario, options, &Cancel::never()) {
-                Ok(r) => Some(r),
-                // Not even the bound within --reference-seconds: said, not fatal.
-                Err(SolveError::OutOfTime { .. }) => None,
-                Err(e) => return Err(e),
-            };
+            let r = reference::reference(&inst.scenario, options, &Cancel::never());
+            // Not even the bound within --reference-seconds: said, not fatal.
+            if let Err(e) = &r
+                && !matches!(e, SolveError::OutOfTime { .. })
+            {
+                return Err(e.clone());
+            }
             Ok(Entry::Beyond(BeyondReport {
                 scenario: inst.scenario.name.clone(),
                 method: method.name().into(),
                 seconds: t.elapsed().as_secs_f64(),
-                reference: if r.is_some() {
-                    Reached::Bound
-                } else {
-                    Reached::NotReached
-                },
-                against: r.map(|r| Against::of(&r, r.min_log_success())),
+                reference: Reached::of(&r),
+                against: r.ok().map(|r| Against::of(&r, r.min_log_success())),
             }))
         }
         Err(e) => Err(e),

@@ -471,6 +471,17 @@ pub enum Reached {
     NotReached,
 }
 
+impl Reached {
+    /// What reference `r` is: the optimum, the bound, or (an error) neither.
+    pub fn of(r: &Result<reference::Reference, SolveError>) -> Self {
+        match r {
+            Ok(reference::Reference::Optimum(_)) => Reached::Optimum,
+            Ok(reference::Reference::Bound(_)) => Reached::Bound,
+            Err(_) => Reached::NotReached,
+        }
+    }
+}
+
 /// The reference an allocation was checked against, and what it cost.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReferenceStatus {
@@ -485,13 +496,8 @@ pub struct ReferenceStatus {
 impl ReferenceStatus {
     /// The status of reference `r`, computed in `seconds` of a budget of `budget_s`.
     pub fn of(r: &Result<reference::Reference, SolveError>, budget_s: f64, seconds: f64) -> Self {
-        let reached = match r {
-            Ok(reference::Reference::Optimum(_)) => Reached::Optimum,
-            Ok(reference::Reference::Bound(_)) => Reached::Bound,
-            Err(_) => Reached::NotReached,
-        };
         ReferenceStatus {
-            reached,
+            reached: Reached::of(r),
             budget_s,
             seconds,
         }
