@@ -1019,10 +1019,14 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
         .scenario;
     let mut dropping = channels_config(emergency.clone(), Knowledge::Prior, 0);
     dropping.faults = vec![(3, 3)];
+    let mut traced = channels_config(emergency.clone(), Knowledge::Prior, 0);
+    let trace_dir = rata_tests::temp_dir("json-doc-trace");
+    traced.trace = Some(trace_dir.join("run.json"));
     let configs = [
         channels_config(emergency, Knowledge::Prior, 0),
         channels_config(swarm200, Knowledge::Prior, 0),
         dropping,
+        traced,
     ];
     let mut seen = std::collections::BTreeSet::new();
     for cfg in &configs {
@@ -1050,6 +1054,7 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
             .any(|p| p == d || normal(p) == *d || p.starts_with(&format!("{d}.")));
         assert!(found, "{d} is in docs/json.md but in no report");
     }
+    std::fs::remove_dir_all(&trace_dir).unwrap();
 }
 
 #[test]

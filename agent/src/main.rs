@@ -7,6 +7,7 @@ use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed
 use rata_core::protocol::wire::Credentials;
 use rata_core::protocol::{Robot, RobotExit};
 use rata_core::swarm::{MAX_DURATION, TransportKind};
+use rata_core::trace::{Kind, Recorder, RobotTrace, TrackHeader, record};
 use rata_core::transport::{self, RobotEnd, ipc, runtime};
 use rata_core::{Species, VarianceModel};
 use std::io::Read;
@@ -71,6 +72,10 @@ struct Args {
     /// Exit when the parent process (the auctioneer that spawned us) dies
     #[arg(long)]
     exit_with_parent: bool,
+    /// Record this robot's timeline into this file (new; `rata run --trace` names it and
+    /// merges it)
+    #[arg(long)]
+    trace: Option<std::path::PathBuf>,
     /// iceoryx2 (this host's shared memory) or zenoh (TCP, any host; builds with the
     /// zenoh feature)
     #[arg(long, default_value = "iceoryx2")]
@@ -212,6 +217,7 @@ fn join_zenoh(
 }
 
 fn main() -> ExitCode {
+    let launched = Instant::now();
     runtime::private_umask();
     let a = Args::parse();
     runtime::exit_on_sigbus(&format!("rata-agent {}", a.robot));
@@ -239,7 +245,16 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     }
     let should_quit = || quit.load(Ordering::Relaxed) || parent_gone();
-    let mut link = match join(&a, run, join_timeout, &should_quit) {
+    let mut trace = match a.trace.as_deref().map(|p| recorder(p, &a)).transpose() {
+        Ok(t) => t,
+        Err(e) => return bad(e),
+    };
+    let joining = Instant::now();
+    let joined = join(&a, run, join_timeout, &should_quit);
+    if let Some(t) = &mut trace {
+        startup(t, launched, joining);
+    }
+    let mut link = match joined {
         Ok(link) => link,
         Err(code) => return code,
     };
@@ -257,8 +272,29 @@ fn main() -> ExitCode {
         (None, None) => link.as_mut(),
     };
     let delay = Duration::from_millis(a.bid_delay_ms);
-    let end = transport::drive_robot(&mut robot, link, &should_quit, delay);
+    let end = transport::drive_robot(&mut robot, link, &should_quit, delay, trace.as_mut());
     exit_status(&robot, end, a.robot)
+}
+
+/// This robot's record file, made new and private.
+fn recorder(path: &std::path::Path, a: &Args) -> Result<RobotTrace, String> {
+    let header = TrackHeader {
+        robot: a.robot,
+        species: a.species,
+        pid: std::process::id(),
+    };
+    Recorder::to_file(path, header, record::ROBOT_CAPACITY)
+        .map(RobotTrace::new)
+        .map_err(|e| format!("--trace {}: {e}", path.display()))
+}
+
+/// The robot's start-up: the process began, then it joined the run's services.
+fn startup(t: &mut RobotTrace, launched: Instant, joining: Instant) {
+    let rec = t.recorder();
+    let r = rec.record(Kind::Launched, launched, launched);
+    rec.push(r);
+    let r = rec.record(Kind::Join, joining, Instant::now());
+    rec.push(r);
 }
 
 /// A flag SIGINT and SIGTERM set: the robot then ends cleanly (its shared memory is released

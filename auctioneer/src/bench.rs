@@ -90,6 +90,10 @@ pub struct SwarmArgs {
     /// Write results.csv, results.json and plots/ here
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write each run's timeline into DIR (ROBOTS-TRANSPORT-WAIT-REPEAT.json; see `rata run
+    /// --trace`)
+    #[arg(long, value_name = "DIR")]
+    trace: Option<PathBuf>,
     /// Print one JSON document instead of the table
     #[arg(long)]
     json: bool,
@@ -289,6 +293,10 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             "--robots: each from 4 to {max}, got {n}"
         )));
     }
+    if let Some(dir) = &a.trace {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::BadInput(format!("--trace {}: {e}", dir.display())))?;
+    }
     let interrupted = crate::console::interrupted_flag()?;
     let load_before = bench::load();
     let one_way = floor_hops(&a)?;
@@ -299,7 +307,8 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
     for point in &points {
         let (t, w) = (point.transport, point.wait);
         bar.set_message(format!("{} robots, {}, {w}", point.robots, t.name()));
-        let row = bench_swarm::run(point, &agent, &interrupted).map_err(Failure::Runtime)?;
+        let row = bench_swarm::run(point, &agent, &interrupted, a.trace.as_deref())
+            .map_err(Failure::Runtime)?;
         if interrupted.load(Ordering::Relaxed) {
             return Err(Failure::Runtime("interrupted".into()));
         }

@@ -13,6 +13,7 @@ mod run;
 mod solve;
 mod study;
 mod suite;
+mod trace;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -47,6 +48,11 @@ enum Command {
     Generate(generate::Args),
     /// Run a suite through the auction and the centralized methods: results.csv, summary, plots
     Study(study::Args),
+    /// Read a run's timeline (`rata run --trace FILE`): a summary of where the time went, a plot
+    Trace {
+        #[command(subcommand)]
+        command: trace::Command,
+    },
     /// Remove shared memory left by killed runs (runs whose auctioneer is gone; live runs are untouched)
     Clean,
 }
@@ -102,6 +108,7 @@ fn main() -> ExitCode {
         Command::Generate(a) => generate::run(a),
         Command::Bench { command } => bench::run(command),
         Command::Study(a) => study::run(a),
+        Command::Trace { command } => trace::run(command),
         Command::Clean => {
             let c = rata_core::transport::ipc::cleanup_stale();
             let plural =

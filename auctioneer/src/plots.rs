@@ -15,6 +15,8 @@ use std::path::Path;
 
 #[cfg(feature = "plots")]
 mod draw;
+#[cfg(feature = "plots")]
+mod timeline;
 
 /// The study's plots in `dir`; how many files were written.
 pub fn study_plots(dir: &Path, rows: &[Row]) -> Result<usize, Failure> {
@@ -505,4 +507,29 @@ pub fn quality_plots(
         },
     ];
     write_all(dir, &figures).map(|_| ())
+}
+
+/// The first `rounds` rounds of a trace as `timeline.svg` and `timeline.png` in `dir`.
+pub fn timeline(
+    trace: &rata_core::trace::chrome::TraceFile,
+    dir: &Path,
+    rounds: u32,
+    rows: usize,
+) -> Result<(), Failure> {
+    let t =
+        rata_core::trace::timeline::first_rounds(trace, rounds, rows).map_err(Failure::BadInput)?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Failure::Runtime(format!("--out {}: {e}", dir.display())))?;
+    #[cfg(feature = "plots")]
+    {
+        timeline::draw(dir, &t)
+            .map_err(|e| Failure::Runtime(format!("plot {}: {e}", dir.display())))?;
+        println!("{}", dir.join("timeline.png").display());
+    }
+    #[cfg(not(feature = "plots"))]
+    {
+        let _ = t;
+        eprintln!("rata: built without the plots feature: no plots written");
+    }
+    Ok(())
 }

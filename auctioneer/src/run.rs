@@ -77,6 +77,11 @@ pub struct Args {
     /// optimum or its certified bound); the report says what they reached; 0: none
     #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
     reference_seconds: f64,
+    /// Write the run's timeline to FILE: every process's rounds, bids and start-up in the
+    /// Chrome trace-event format (open it in ui.perfetto.dev or chrome://tracing; read it
+    /// with `rata trace summary` and `rata trace plot`)
+    #[arg(long, value_name = "FILE")]
+    trace: Option<PathBuf>,
     /// Print one JSON document instead of the summary
     #[arg(long)]
     json: bool,
@@ -145,6 +150,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         with_optimum: !a.no_optimum && a.reference_seconds > 0.0,
         reference_seconds: input::reference_seconds(a.reference_seconds)?,
         wait: a.wait,
+        trace: a.trace.clone(),
         zenoh: swarm::ZenohSettings {
             listen: a.listen.clone(),
             connect: a.connect.clone(),
@@ -177,11 +183,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         _ => {}
     };
     // The auction alone first: its outcome is shown before the references start.
-    let auction_only = SwarmConfig {
-        with_optimum: false,
-        ..config.clone()
-    };
-    let mut result = swarm::run(&auction_only, &interrupted, &mut progress)?;
+    let (mut result, mut trace) = swarm::run_auction(&config, &interrupted, &mut progress)?;
     let compare = config.with_optimum && result.verdict == swarm::Verdict::Complete;
     if !a.json {
         print_auction(&config, &result);
@@ -194,12 +196,21 @@ pub fn run(a: Args) -> Result<(), Failure> {
             result.timings.auction_s,
             rata_core::scenario::show(config.reference_seconds)
         ));
-        result.add_references(&config, &interrupted);
+        let traced = trace.as_mut().map(|t| &mut t.auctioneer);
+        result.add_references(&config, &interrupted, traced);
     }
+    swarm::write_trace(&mut result, &config, trace)?;
     if a.json {
         crate::output::print_json(&result);
     } else {
         print_outcome(&config, &result);
+        if let Some(t) = &result.trace {
+            println!(
+                "trace        {} ({:.1} MB; rata trace summary, rata trace plot, or ui.perfetto.dev)",
+                t.file.display(),
+                t.bytes as f64 / 1e6
+            );
+        }
     }
     match result.failure() {
         Some(why) => Err(Failure::Runtime(why)),

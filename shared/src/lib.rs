@@ -21,4 +21,5 @@ pub use rata_proto::{
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};
 pub use solvers::{Method, Options, Solution, SolveError};
 pub mod swarm;
+pub mod trace;
 pub mod transport;

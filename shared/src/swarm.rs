@@ -6,12 +6,13 @@ mod children;
 pub mod preflight;
 mod report;
 mod resources;
+pub mod tracing;
 #[cfg(feature = "zenoh")]
 mod zenoh_run;
 
 pub use report::{
     BoundReport, GroundTruth, Latency, Reached, Reference, ReferenceStatus, RobotLine, RoundCost,
-    SwarmReport, Timings, Verdict,
+    SwarmReport, Timings, TraceWritten, Verdict,
 };
 pub use resources::Usage;
 
@@ -20,6 +21,9 @@ use crate::knowledge::{Knowledge, robot_seed, sample_robot};
 use crate::model::{Scenario, VarianceModel};
 use crate::protocol::wire::RunSecret;
 use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
+use crate::trace::chrome::RobotTrack;
+use crate::trace::record::stretch;
+use crate::trace::{Kind, Recorder, RobotTrace};
 use crate::transport::{self, Link, TransportError, channels, ipc, runtime};
 use children::Children;
 use std::io::Write;
@@ -116,6 +120,8 @@ pub struct SwarmConfig {
     pub wait: crate::bench::Wait,
     /// Zenoh: the auctioneer's endpoint and configuration, and the robots'.
     pub zenoh: ZenohSettings,
+    /// Write the run's timeline here (`--trace`): a Chrome trace-event file.
+    pub trace: Option<PathBuf>,
 }
 
 /// `--listen`, `--connect`, `--zenoh-config`, `--robot-zenoh-config`.
@@ -166,6 +172,7 @@ impl SwarmConfig {
             wait: crate::bench::Wait::Event,
             faults: Vec::new(),
             zenoh: ZenohSettings::default(),
+            trace: None,
         }
     }
 }
@@ -375,19 +382,43 @@ pub fn agent_args(
             args.extend(["--zenoh-config".into(), f.display().to_string()]);
         }
     }
+    if let Some(dir) = tracing::robot_trace_dir(config) {
+        let file = tracing::robot_trace_file(&dir, id);
+        args.extend(["--trace".into(), file.display().to_string()]);
+    }
     if spawned {
         args.push("--exit-with-parent".into());
     }
     args
 }
 
-/// Runs one swarm to its end. `interrupted` stops it cleanly (Ctrl-C), the references'
-/// computation included.
+/// Runs one swarm to its end, references included (if asked), and writes its trace (if
+/// asked). `interrupted` stops it cleanly (Ctrl-C), the references' computation included.
 pub fn run(
     config: &SwarmConfig,
     interrupted: &AtomicBool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<SwarmReport, SwarmError> {
+    let (mut report, mut trace) = run_auction(config, interrupted, progress)?;
+    if config.with_optimum && report.verdict == Verdict::Complete {
+        progress(Progress::Referencing);
+        report.add_references(
+            config,
+            interrupted,
+            trace.as_mut().map(|t| &mut t.auctioneer),
+        );
+    }
+    write_trace(&mut report, config, trace)?;
+    Ok(report)
+}
+
+/// Runs the auction of one swarm, without its references: the report, and the run's trace
+/// still to be written (`write_trace`) once the references are added, if they are.
+pub fn run_auction(
+    config: &SwarmConfig,
+    interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(SwarmReport, Option<tracing::RunTrace>), SwarmError> {
     check(config)?;
     let started = Instant::now();
     let usage = resources::Watch::start(config.run);
@@ -404,6 +435,7 @@ pub fn run(
         started: false,
         usage,
         heartbeat: None,
+        trace: tracing::RunTrace::begin(config)?,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
     let drive: Driver = match config.transport {
@@ -418,22 +450,46 @@ pub fn run(
             ));
         }
     };
-    drive(
+    let driven = drive(
         config,
         &species,
         &secret,
         &mut auctioneer,
         &mut tracker,
         &is_interrupted,
-    )?;
+    );
+    let mut trace = tracker.trace.take();
+    if let Err(e) = driven {
+        // A run that failed leaves no robots' directory behind.
+        if let Some(t) = trace {
+            t.abandon();
+        }
+        return Err(e);
+    }
     let auction_done = Instant::now();
     let usage = tracker.usage.finish();
-    let mut report = SwarmReport::new(config, &auctioneer.outcome(), usage, started, auction_done);
-    if config.with_optimum && report.verdict == Verdict::Complete {
-        (tracker.progress)(Progress::Referencing);
-        report.add_references(config, interrupted);
+    let outcome = auctioneer.outcome();
+    if let Some(t) = &mut trace {
+        t.auctioneer.stretches(&outcome);
     }
-    Ok(report)
+    let report = SwarmReport::new(config, &outcome, usage, started, auction_done);
+    Ok((report, trace))
+}
+
+/// Merges and writes the run's trace, if it has one, and says so in the report.
+pub fn write_trace(
+    report: &mut SwarmReport,
+    config: &SwarmConfig,
+    trace: Option<tracing::RunTrace>,
+) -> Result<(), SwarmError> {
+    if let Some(t) = trace {
+        let bytes = t.finish(config).map_err(SwarmError::Run)?;
+        report.trace = Some(report::TraceWritten {
+            file: config.trace.clone().unwrap_or_default(),
+            bytes,
+        });
+    }
+    Ok(())
 }
 
 /// Runs the auction over one transport: robots up, the auction driven to its end, robots
@@ -471,7 +527,12 @@ fn run_processes(
         tasks: config.scenario.num_tasks(),
         traits: config.scenario.num_traits(),
     };
-    let mut link = match ipc::AuctioneerLink::create(config.run, dims) {
+    let making = Instant::now();
+    let made = ipc::AuctioneerLink::create(config.run, dims);
+    if let Some(t) = &mut tracker.trace {
+        t.auctioneer.span_since(Kind::Services, 0, making, 0);
+    }
+    let mut link = match made {
         Ok(link) => link,
         Err(e) => {
             // Nothing of a run that could not start stays behind.
@@ -549,10 +610,17 @@ fn spawn_and_drive(
 ) -> Option<String> {
     let mut children = Children::new();
     let mut failure = None;
+    let mut trace = tracker.trace.take();
     if !config.attach {
+        let spawning = Instant::now();
         for (id, &s) in species.iter().enumerate() {
             tracker.beat();
-            match spawn_robot(config, id as u32, s, secret, children.group()) {
+            let start = Instant::now();
+            let spawned = spawn_robot(config, id as u32, s, secret, children.group());
+            if let Some(t) = &mut trace {
+                t.auctioneer.span_since(Kind::Spawn, 0, start, id as u32);
+            }
+            match spawned {
                 Ok(child) => children.push(child),
                 Err(e) => {
                     let message = format!("spawn {}: {e}", config.agent.display());
@@ -563,23 +631,34 @@ fn spawn_and_drive(
                 }
             }
         }
+        if let Some(t) = &mut trace {
+            t.auctioneer
+                .span_since(Kind::Stretch, stretch::SPAWN, spawning, 0);
+        }
     }
     tracker.usage.watch_robots(&children.pids());
-    let driven = transport::drive_auctioneer(auctioneer, link, is_interrupted, &mut |a| {
-        tracker.update(a);
-        for id in lost() {
-            a.robot_lost(Instant::now(), id, "robot's session ended");
-        }
-        // A robot process that exited before the end is lost: no need to wait for its bid
-        // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
-        // clean exit follows an acknowledgement that may still be in flight.
-        for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
-            a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
-        }
-    });
+    let driven = transport::drive_auctioneer(
+        auctioneer,
+        link,
+        is_interrupted,
+        &mut |a| {
+            tracker.update(a);
+            for id in lost() {
+                a.robot_lost(Instant::now(), id, "robot's session ended");
+            }
+            // A robot process that exited before the end is lost: no need to wait for its bid
+            // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
+            // clean exit follows an acknowledgement that may still be in flight.
+            for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
+                a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
+            }
+        },
+        trace.as_mut().map(|t| &mut t.auctioneer),
+    );
+    let traced = trace.as_mut().map(|t| &mut t.auctioneer);
     if let Err(e) = &driven {
         auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
-        let _ = transport::flush(auctioneer, link);
+        let _ = transport::flush_traced(auctioneer, link, traced);
         failure.get_or_insert(e.to_string());
     }
     children.reap(REAP_GRACE);
@@ -587,6 +666,7 @@ fn spawn_and_drive(
     // as such, not as rejected.
     let _ = link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes));
     tracker.usage.sample();
+    tracker.trace = trace;
     failure
 }
 
@@ -639,7 +719,10 @@ fn run_threads(
     // of a robot process that exits.
     let died: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
     let mut told = vec![false; species.len()];
+    let mut trace = tracker.trace.take();
+    let tracing = trace.is_some();
     let driven = std::thread::scope(|scope| {
+        let mut robots = Vec::new();
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
             let fault = fault_of(config, id as u32);
             let died = &died[id];
@@ -648,9 +731,10 @@ fn run_threads(
             }
             let (s, abort) = (species[id], &abort);
             let secret = secret.clone();
-            std::thread::Builder::new()
+            let thread = std::thread::Builder::new()
                 .stack_size(256 << 10)
                 .spawn_scoped(scope, move || {
+                    let mut robot_trace = tracing.then(|| RobotTrace::new(Recorder::in_memory()));
                     let mut robot = new_robot(config, id as u32, s, &secret, Instant::now());
                     let quit = || abort.load(Ordering::Relaxed);
                     let mut dying;
@@ -661,33 +745,59 @@ fn run_threads(
                         }
                         None => &mut robot_link,
                     };
-                    if transport::drive_robot(&mut robot, link, &quit, config.bid_delay).is_err() {
+                    let driven = transport::drive_robot(
+                        &mut robot,
+                        link,
+                        &quit,
+                        config.bid_delay,
+                        robot_trace.as_mut(),
+                    );
+                    if driven.is_err() {
                         died.store(true, Ordering::Relaxed);
                     }
+                    robot_trace.map(|t| RobotTrack {
+                        robot: id as u32,
+                        species: tracing::species_name(&config.scenario, s),
+                        pid: std::process::id(),
+                        records: t.into_recorder().into_records(),
+                        lost: 0,
+                    })
                 })
                 .expect("spawn a robot thread");
+            robots.push(thread);
         }
-        let driven = transport::drive_auctioneer(auctioneer, &mut link, is_interrupted, &mut |a| {
-            tracker.update(a);
-            for (id, d) in died.iter().enumerate() {
-                if !told[id] && d.load(Ordering::Relaxed) {
-                    told[id] = true;
-                    a.robot_lost(
-                        Instant::now(),
-                        id as u32,
-                        "robot thread died (fault injection)",
-                    );
+        let driven = transport::drive_auctioneer(
+            auctioneer,
+            &mut link,
+            is_interrupted,
+            &mut |a| {
+                tracker.update(a);
+                for (id, d) in died.iter().enumerate() {
+                    if !told[id] && d.load(Ordering::Relaxed) {
+                        told[id] = true;
+                        a.robot_lost(
+                            Instant::now(),
+                            id as u32,
+                            "robot thread died (fault injection)",
+                        );
+                    }
                 }
-            }
-        });
+            },
+            trace.as_mut().map(|t| &mut t.auctioneer),
+        );
         if driven.is_err() {
             abort.store(true, Ordering::Relaxed);
         }
         let _ = link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes));
         // Robots still waiting (for a dismissal they missed) see their auctioneer go.
         drop(link);
+        let tracks = robots.into_iter().filter_map(|h| h.join().ok().flatten());
+        if let Some(t) = &mut trace {
+            t.threads = tracks.collect();
+        }
         driven
     });
+    tracker.trace = trace;
     Ok(driven?)
 }
 
@@ -699,6 +809,8 @@ struct Tracker<'a> {
     usage: resources::Watch,
     /// Beaten at each step of the driver (iceoryx2: see `ipc::Unsticker`).
     heartbeat: Option<ipc::Heartbeat>,
+    /// The run's timeline, if traced (taken by the driver while it drives).
+    trace: Option<tracing::RunTrace>,
 }
 
 impl Tracker<'_> {

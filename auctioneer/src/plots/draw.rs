@@ -16,7 +16,7 @@ fn fail<E: std::fmt::Debug>(e: E) -> String {
 }
 
 /// The embedded font under the family name plotters asks for.
-fn register_font() {
+pub(super) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let bytes: &'static [u8] = include_bytes!("../../assets/DejaVuSans.ttf");

@@ -81,11 +81,24 @@ pub struct Point {
     pub repeat: u32,
 }
 
-/// Runs one auction of the sweep (the robots from `agent` over iceoryx2) and measures it.
+/// The trace file of one run of a sweep, in `dir`.
+pub fn trace_file(dir: &std::path::Path, point: &Point) -> std::path::PathBuf {
+    dir.join(format!(
+        "{}-{}-{}-{}.json",
+        point.robots,
+        point.transport.name(),
+        point.wait.name(),
+        point.repeat
+    ))
+}
+
+/// Runs one auction of the sweep (the robots from `agent` over iceoryx2) and measures it;
+/// with `trace_dir`, its timeline goes there (`trace_file`).
 pub fn run(
     point: &Point,
     agent: &std::path::Path,
     interrupted: &AtomicBool,
+    trace_dir: Option<&std::path::Path>,
 ) -> Result<SwarmRow, String> {
     let &Point {
         robots,
@@ -100,6 +113,7 @@ pub fn run(
     config.stages = stages;
     config.agent = agent.to_path_buf();
     config.with_optimum = false;
+    config.trace = trace_dir.map(|d| trace_file(d, point));
     let r = swarm::run(&config, interrupted, &mut |_| {}).map_err(|e| e.to_string())?;
     if r.verdict != Verdict::Complete {
         return Err(format!(

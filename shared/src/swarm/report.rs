@@ -10,6 +10,7 @@ use crate::protocol::Outcome;
 use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
 use crate::solvers::bound::Bound;
 use crate::solvers::{self, Cancel, Options, SolveError, greedy, reference};
+use crate::trace::{AuctioneerTrace, Kind, Record, record};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -129,7 +130,8 @@ pub struct RoundCost {
 }
 
 impl RoundCost {
-    fn of(rounds: &[RoundTiming]) -> Self {
+    /// The cost of these rounds, all and by phase.
+    pub fn of(rounds: &[RoundTiming]) -> Self {
         let part = |growth: bool| {
             let some: Vec<RoundTiming> = rounds
                 .iter()
@@ -189,7 +191,8 @@ pub struct Latency {
 }
 
 impl Latency {
-    fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
+    /// The percentiles a histogram holds.
+    pub fn of(h: &hdrhistogram::Histogram<u64>) -> Self {
         let q = |p| {
             if h.is_empty() {
                 0
@@ -314,9 +317,20 @@ pub struct SwarmReport {
     pub round_cost: RoundCost,
     /// CPU, memory and shared memory used.
     pub usage: Usage,
+    /// The timeline written (`--trace`; null without).
+    pub trace: Option<TraceWritten>,
     /// The robots' roster and slots, for the references.
     #[serde(skip)]
     basis: Option<Box<(Roster, Vec<Slot>)>>,
+}
+
+/// The trace file a run wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct TraceWritten {
+    /// Where.
+    pub file: std::path::PathBuf,
+    /// Its size.
+    pub bytes: u64,
 }
 
 fn secs(a: Option<Instant>, b: Option<Instant>) -> f64 {
@@ -396,6 +410,7 @@ impl SwarmReport {
             bid_compute_us: Latency::of(&outcome.compute_us),
             round_cost: RoundCost::of(&outcome.round_timings),
             usage,
+            trace: None,
             basis: Some(Box::new((roster.clone(), outcome.slots.clone()))),
         }
     }
@@ -404,7 +419,12 @@ impl SwarmReport {
     /// run's `reference_seconds`: the greedy twin over the same robots first, then the exact
     /// optimum or its certified bound. Only for a complete run (a stopped or degraded one
     /// is compared with nothing). Ctrl-C (`interrupted`) stops them, and the run.
-    pub fn add_references(&mut self, config: &SwarmConfig, interrupted: &AtomicBool) {
+    pub fn add_references(
+        &mut self,
+        config: &SwarmConfig,
+        interrupted: &AtomicBool,
+        mut trace: Option<&mut AuctioneerTrace>,
+    ) {
         let Some((roster, slots)) = self.basis.as_deref() else {
             return;
         };
@@ -415,6 +435,10 @@ impl SwarmReport {
         let started = Instant::now();
         let cancel = Cancel::on(interrupted).within(Duration::from_secs_f64(budget));
         let greedy = central_greedy(roster, slots, config, &cancel);
+        if let Some(t) = trace.as_deref_mut() {
+            t.span_since(Kind::Reference, record::reference::GREEDY, started, 0);
+        }
+        let referencing = Instant::now();
         let options = Options {
             reference_seconds: cancel.left().map_or(0.0, |d| d.as_secs_f64()),
             ..Options::default()
@@ -429,6 +453,20 @@ impl SwarmReport {
         } else {
             Err(SolveError::OutOfTime { seconds: budget })
         };
+        if let Some(t) = trace {
+            let reached = match &reference {
+                Ok(reference::Reference::Optimum(_)) => 0,
+                Ok(reference::Reference::Bound(_)) => 1,
+                Err(_) => 2,
+            };
+            let r = Record {
+                c: record::reference::OPTIMUM,
+                d: reached,
+                ..t.recorder()
+                    .record(Kind::Reference, referencing, Instant::now())
+            };
+            t.recorder().push(r);
+        }
         let seconds = started.elapsed().as_secs_f64();
         self.timings.reference_s = seconds;
         self.timings.total_s += seconds;

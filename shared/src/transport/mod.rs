@@ -12,6 +12,7 @@ pub mod zenoh;
 use crate::protocol::messages::Wake;
 use crate::protocol::wire::Signed;
 use crate::protocol::{Auctioneer, Robot};
+use crate::trace::{AuctioneerTrace, RobotTrace};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -142,28 +143,33 @@ fn until(deadline: Option<Instant>, now: Instant, poll: Duration) -> Duration {
 
 /// Runs the auctioneer until it is done. `interrupted` is polled at least every 50 ms; once
 /// it answers true the robots are told to stop. `supervise` sees the state after every step
-/// (to report progress, or to tell it of robots known dead).
+/// (to report progress, or to tell it of robots known dead). `trace`, if given, records
+/// every step.
 pub fn drive_auctioneer(
     auctioneer: &mut Auctioneer,
     link: &mut dyn Link,
     interrupted: &dyn Fn() -> bool,
     supervise: &mut dyn FnMut(&mut Auctioneer),
+    mut trace: Option<&mut AuctioneerTrace>,
 ) -> Result<(), TransportError> {
     loop {
         let now = Instant::now();
         if auctioneer.poll_timeout().is_some_and(|t| t <= now) {
             // What came before the deadline counts: a driver descheduled or stopped past
             // it must read what is waiting before it drops robots as silent.
-            link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
+            drain_into(auctioneer, link, trace.as_deref_mut())?;
         }
         let now = Instant::now();
         auctioneer.handle_timeout(now);
         if interrupted() {
             auctioneer.stop(now, "interrupted");
         }
-        flush(auctioneer, link)?;
+        flush_traced(auctioneer, link, trace.as_deref_mut())?;
         supervise(auctioneer);
-        flush(auctioneer, link)?;
+        if let Some(t) = trace.as_deref_mut() {
+            t.stepped(auctioneer, now);
+        }
+        flush_traced(auctioneer, link, trace.as_deref_mut())?;
         if auctioneer.is_done() {
             return Ok(());
         }
@@ -172,14 +178,42 @@ pub fn drive_auctioneer(
             Instant::now(),
             AUCTIONEER_POLL,
         ))?;
-        link.drain(&mut |bytes| auctioneer.handle_bytes(Instant::now(), bytes))?;
+        drain_into(auctioneer, link, trace.as_deref_mut())?;
     }
+}
+
+/// Hands the auctioneer every message that has arrived, each at the moment it is handled.
+pub fn drain_into(
+    auctioneer: &mut Auctioneer,
+    link: &mut dyn Link,
+    mut trace: Option<&mut AuctioneerTrace>,
+) -> Result<(), TransportError> {
+    link.drain(&mut |bytes| {
+        let now = Instant::now();
+        auctioneer.handle_bytes(now, bytes);
+        if let Some(t) = trace.as_deref_mut() {
+            t.handled(auctioneer, bytes, now, Instant::now());
+        }
+    })
 }
 
 /// Sends everything the auctioneer has queued.
 pub fn flush(auctioneer: &mut Auctioneer, link: &mut dyn Link) -> Result<(), TransportError> {
+    flush_traced(auctioneer, link, None)
+}
+
+/// Sends everything the auctioneer has queued, each send recorded in `trace`.
+pub fn flush_traced(
+    auctioneer: &mut Auctioneer,
+    link: &mut dyn Link,
+    mut trace: Option<&mut AuctioneerTrace>,
+) -> Result<(), TransportError> {
     while let Some((signed, wake)) = auctioneer.poll_transmit() {
+        let start = Instant::now();
         send_signed(link, &signed, &wake, signed.message.is_bulk())?;
+        if let Some(t) = trace.as_deref_mut() {
+            t.sent(&signed.message, &wake, auctioneer.num_robots(), start);
+        }
     }
     Ok(())
 }
@@ -194,12 +228,13 @@ pub enum RobotEnd {
 }
 
 /// Runs a robot until it exits. `bid_delay` holds every bid back this long, emulating a
-/// robot's slower computation or link.
+/// robot's slower computation or link. `trace`, if given, records what it does.
 pub fn drive_robot(
     robot: &mut Robot,
     link: &mut dyn Link,
     quit: &dyn Fn() -> bool,
     bid_delay: Duration,
+    mut trace: Option<&mut RobotTrace>,
 ) -> Result<RobotEnd, TransportError> {
     let poll = robot_poll(robot.id());
     let mut next_life_check = Instant::now();
@@ -219,15 +254,35 @@ pub fn drive_robot(
             let Some(signed) = robot.poll_transmit() else {
                 break;
             };
+            let start = Instant::now();
             send_signed(link, &signed, &Wake::All, false)?;
+            if let Some(t) = trace.as_deref_mut() {
+                t.sent(&signed.message, start);
+            }
         }
         if robot.exit().is_some() {
+            if let Some(t) = trace.as_deref_mut() {
+                t.exited();
+            }
             return Ok(RobotEnd::Exited);
         }
         if quit() {
             return Ok(RobotEnd::Quit);
         }
         link.wait(until(robot.poll_timeout(), Instant::now(), poll))?;
-        link.drain(&mut |bytes| robot.handle_bytes(Instant::now(), bytes))?;
+        let woken = Instant::now();
+        let mut messages = 0;
+        link.drain(&mut |bytes| {
+            let now = Instant::now();
+            let before = trace.as_ref().map(|_| RobotTrace::before(robot));
+            robot.handle_bytes(now, bytes);
+            messages += 1;
+            if let (Some(t), Some(before)) = (trace.as_deref_mut(), before) {
+                t.handled(robot, before, now, Instant::now());
+            }
+        })?;
+        if let Some(t) = trace.as_deref_mut().filter(|_| messages > 0) {
+            t.drained(woken, messages);
+        }
     }
 }

@@ -346,6 +346,30 @@ impl Auctioneer {
         self.first_round_at.is_some()
     }
 
+    /// The round out now and when it was decided (its bids' latencies count from then),
+    /// while bidding.
+    pub fn bidding_round(&self) -> Option<(u32, Instant)> {
+        match &self.state {
+            State::Bidding { round, sent_at, .. } => Some((*round, *sent_at)),
+            _ => None,
+        }
+    }
+
+    /// Every round closed so far (what `Outcome::round_timings` will hold).
+    pub fn round_timings(&self) -> &[RoundTiming] {
+        &self.rounds_timed
+    }
+
+    /// Bids accepted so far (each one's latency is recorded).
+    pub fn bids_accepted(&self) -> u64 {
+        self.latency_us.len()
+    }
+
+    /// Local searches after the first, so far.
+    pub fn restarts(&self) -> u32 {
+        self.restarts.as_ref().map_or(0, Restarts::restarts)
+    }
+
     /// The next message to broadcast, signed, and whom to wake for it.
     pub fn poll_transmit(&mut self) -> Option<(Signed<Announcement>, Wake)> {
         let (message, wake) = self.outbox.pop_front()?;

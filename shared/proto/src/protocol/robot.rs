@@ -130,6 +130,21 @@ impl Robot {
         matches!(self.outbox.front(), Some(Report::Bid { .. }))
     }
 
+    /// The reports waiting to be sent, oldest first.
+    pub fn queued(&self) -> impl Iterator<Item = &Report> {
+        self.outbox.iter()
+    }
+
+    /// The bid waiting to be sent, if any: its round and the computation it reported (us).
+    pub fn queued_bid(&self) -> Option<(u32, u32)> {
+        self.outbox.iter().find_map(|r| match r {
+            Report::Bid {
+                round, compute_us, ..
+            } => Some((*round, *compute_us)),
+            _ => None,
+        })
+    }
+
     /// When `handle_timeout` should next be called (none once the robot has exited).
     pub fn poll_timeout(&self) -> Option<Instant> {
         if self.exit.is_some() {
