@@ -62,6 +62,76 @@ fn the_default_swarm_over_zenoh_equals_iceoryx2_robot_by_robot() {
 }
 
 #[test]
+fn robots_as_if_on_other_hosts_hand_their_traces_over_and_their_offsets_are_estimated() {
+    // Each robot records into a directory of its own, as on another host: the auctioneer
+    // finds no file of it and must take the track the robot hands over at its end.
+    let dir = temp_dir("zenoh-trace");
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let prelude = format!(
+        r#"n=$#; prev=""
+for a in "$@"; do
+  if [ "$prev" = "--trace" ]; then a="{}/$(basename "$a")"; fi
+  set -- "$@" "$a"; prev="$a"
+done
+shift $n"#,
+        elsewhere.display()
+    );
+    let remote = agent_wrapper(&dir, "remote-robot", &prelude);
+    let file = dir.join("run.json");
+    let run = run_id("zenoh-trace");
+    let out = Command::new(bin("rata"))
+        .args([
+            "run",
+            "--transport",
+            "zenoh",
+            "--run-id",
+            &run,
+            "--no-optimum",
+            "--json",
+        ])
+        .args(["--trace", file.to_str().unwrap()])
+        .env("RATA_AGENT", &remote)
+        .output()
+        .unwrap();
+    let v = success_json(&out, "rata run --transport zenoh --trace");
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(
+        std::fs::read_dir(&elsewhere).unwrap().count(),
+        15,
+        "each robot's own file"
+    );
+    let trace: Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let robots: Vec<&Value> = trace["traceEvents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["name"] == "process_name" && e["args"]["robot"].is_u64())
+        .collect();
+    assert_eq!(robots.len(), 15, "every robot's track, handed over");
+    for r in robots {
+        let args = &r["args"];
+        assert_eq!(
+            args["clock"],
+            "another host's: shifted by the estimated offset"
+        );
+        assert_eq!(args["exited"], true);
+        let (offset, within) = (
+            args["clock_offset_us"].as_f64().unwrap(),
+            args["clock_uncertainty_us"].as_f64().unwrap(),
+        );
+        // One host, so the true offset is 0 (to the clocks' pairing, under a microsecond):
+        // the estimate is off by at most its uncertainty, half the shortest round trip.
+        assert!(offset.abs() <= within + 1.0, "{args}");
+        assert!(within > 0.0 && within < 5_000.0, "{args}");
+    }
+    let summary = rata_json(&["trace", "summary", file.to_str().unwrap(), "--json"]);
+    assert_eq!(summary["bids"], v["latency_us"]["samples"]);
+    assert_eq!(summary["latency_us"], v["latency_us"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_robot_killed_mid_auction_over_zenoh_is_dropped_within_two_seconds() {
     let dir = temp_dir("kill");
     let slow = agent_wrapper(&dir, "slow-robot-0", SLOW_ROBOT_0);

@@ -7,7 +7,7 @@ use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed
 use rata_core::protocol::wire::Credentials;
 use rata_core::protocol::{Robot, RobotExit};
 use rata_core::swarm::{MAX_DURATION, TransportKind};
-use rata_core::trace::{Kind, Recorder, RobotTrace, TrackHeader, record};
+use rata_core::trace::{Kind, Recorder, RobotTrace, TrackHeader, handover, record};
 use rata_core::transport::{self, RobotEnd, ipc, runtime};
 use rata_core::{Species, VarianceModel};
 use std::io::Read;
@@ -258,6 +258,7 @@ fn main() -> ExitCode {
         Ok(link) => link,
         Err(code) => return code,
     };
+    let robot_key = keys.robot.clone();
     let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
     let (mut dying, mut freezing);
     let link: &mut dyn transport::Link = match (a.die_after_messages, a.freeze_at) {
@@ -273,11 +274,30 @@ fn main() -> ExitCode {
     };
     let delay = Duration::from_millis(a.bid_delay_ms);
     let end = transport::drive_robot(&mut robot, link, &should_quit, delay, trace.as_mut());
+    if let Some(image) = trace.as_mut().and_then(|t| t.recorder().image()) {
+        // Across hosts the auctioneer cannot read our file: it gets the track this way.
+        let sealed = handover::seal(run, a.robot, &robot_key, image);
+        if let Err(e) = link.hand_over_trace(&sealed) {
+            eprintln!("rata-agent {}: trace not handed over: {e}", a.robot);
+        }
+    }
     exit_status(&robot, end, a.robot)
 }
 
-/// This robot's record file, made new and private.
+/// This robot's record file, made new and private (its directory too, if missing: on
+/// another host than the auctioneer's, the directory it names is not there).
 fn recorder(path: &std::path::Path, a: &Args) -> Result<RobotTrace, String> {
+    if let Some(dir) = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.exists())
+    {
+        use std::os::unix::fs::DirBuilderExt;
+        std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(dir)
+            .map_err(|e| format!("--trace {}: {e}", path.display()))?;
+    }
     let header = TrackHeader {
         robot: a.robot,
         species: a.species,

@@ -435,7 +435,7 @@ pub fn run_auction(
         started: false,
         usage,
         heartbeat: None,
-        trace: tracing::RunTrace::begin(config)?,
+        trace: tracing::RunTrace::begin(config, &secret)?,
     };
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
     let drive: Driver = match config.transport {
@@ -761,6 +761,7 @@ fn run_threads(
                         pid: std::process::id(),
                         records: t.into_recorder().into_records(),
                         lost: 0,
+                        same_clock: true,
                     })
                 })
                 .expect("spawn a robot thread");

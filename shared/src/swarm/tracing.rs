@@ -3,10 +3,12 @@
 //! robot started by hand is told it too); at the end the records are merged into FILE and
 //! the directory is removed. A robot that died leaves what it recorded up to its death.
 
-use super::{SwarmConfig, SwarmError, TransportKind};
+use super::{SwarmConfig, SwarmError};
 use crate::model::Scenario;
-use crate::trace::chrome::{self, Clocks, RobotTrack, RunTracks};
-use crate::trace::{AuctioneerTrace, record};
+use crate::protocol::wire::RunSecret;
+use crate::trace::chrome::{self, RobotTrack, RunTracks};
+use crate::trace::{AuctioneerTrace, handover, record};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Where run `config.run`'s robots write their records, if it is traced.
@@ -29,6 +31,9 @@ pub fn robot_trace_file(dir: &Path, id: u32) -> PathBuf {
 pub struct RunTrace {
     out: PathBuf,
     dir: PathBuf,
+    secret: RunSecret,
+    /// Tracks robots handed over through the link (sealed), by robot.
+    pub handed: HashMap<u32, Vec<u8>>,
     /// The auctioneer's.
     pub auctioneer: AuctioneerTrace,
     /// Robot threads' (channels).
@@ -38,7 +43,7 @@ pub struct RunTrace {
 impl RunTrace {
     /// The trace of a run, if `--trace` asks for one: its robots' directory made now
     /// (private), so a path that cannot be written is refused before anything runs.
-    pub fn begin(config: &SwarmConfig) -> Result<Option<Self>, SwarmError> {
+    pub fn begin(config: &SwarmConfig, secret: &RunSecret) -> Result<Option<Self>, SwarmError> {
         let (Some(out), Some(dir)) = (&config.trace, robot_trace_dir(config)) else {
             return Ok(None);
         };
@@ -65,6 +70,8 @@ impl RunTrace {
         Ok(Some(RunTrace {
             out: out.clone(),
             dir,
+            secret: secret.clone(),
+            handed: HashMap::new(),
             auctioneer: AuctioneerTrace::new(config.run),
             threads: Vec::new(),
         }))
@@ -83,43 +90,52 @@ impl RunTrace {
     /// Merges every record into the trace file (its size, in bytes), and removes the
     /// robots' directory.
     pub fn finish(self, config: &SwarmConfig) -> Result<u64, String> {
-        let robots = self.robot_tracks(&config.scenario);
+        let robots = self.robot_tracks(config);
         let _ = std::fs::remove_dir_all(&self.dir);
         let tracks = RunTracks {
             run: config.run,
             pid: std::process::id(),
             auctioneer: self.auctioneer.into_records(),
             robots: robots?,
-            clocks: match config.transport {
-                TransportKind::Zenoh => Clocks::Estimated,
-                _ => Clocks::Shared,
-            },
         };
         let trace = chrome::build(&tracks);
         chrome::write(&self.out, &trace)?;
         Ok(std::fs::metadata(&self.out).map_or(0, |m| m.len()))
     }
 
-    /// Every robot's track: the threads', or the files robot processes wrote (a robot
-    /// that never started has none).
-    fn robot_tracks(&self, scenario: &Scenario) -> Result<Vec<RobotTrack>, String> {
+    /// Every robot's track: the threads', or what robot processes wrote into their files
+    /// or handed over (the fuller of the two; a robot that never started has neither).
+    fn robot_tracks(&self, config: &SwarmConfig) -> Result<Vec<RobotTrack>, String> {
         if !self.threads.is_empty() {
             return Ok(self.threads.clone());
         }
-        let name = |s: u16| species_name(scenario, s);
+        let name = |s: u16| species_name(&config.scenario, s);
         let mut tracks = Vec::new();
-        for id in 0..scenario.num_robots() {
+        for id in 0..config.scenario.num_robots() {
             let path = robot_trace_file(&self.dir, id);
-            if !path.exists() {
-                continue;
-            }
-            let t = record::read_track(&path)?;
+            let local = match path.exists() {
+                true => Some(record::read_track(&path)?),
+                false => None,
+            };
+            let key = self.secret.robot(id);
+            let handed = self
+                .handed
+                .get(&id)
+                .and_then(|h| handover::open(config.run, id, &key, h).ok());
+            // A file here means this host: its clock is ours.
+            let (t, same_clock) = match (local, handed) {
+                (Some(l), Some(h)) if h.records.len() > l.records.len() => (h, true),
+                (Some(l), _) => (l, true),
+                (None, Some(h)) => (h, false),
+                (None, None) => continue,
+            };
             tracks.push(RobotTrack {
                 robot: t.header.robot,
                 species: name(t.header.species),
                 pid: t.header.pid,
                 records: t.records,
                 lost: t.lost,
+                same_clock,
             });
         }
         Ok(tracks)

@@ -8,6 +8,8 @@ use crate::protocol::Auctioneer;
 use crate::protocol::wire::RunSecret;
 use crate::transport::runtime;
 use crate::transport::zenoh::{AuctioneerLink, Endpoint};
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 /// `tcp/HOST:0` becomes `tcp/HOST:PORT` with a port free now (robots must be told one).
 fn resolve_port(locator: &str) -> Result<String, SwarmError> {
@@ -25,6 +27,34 @@ fn resolve_port(locator: &str) -> Result<String, SwarmError> {
         .map_err(|e| SwarmError::Run(format!("--listen {locator}: {e}")))?
         .port();
     Ok(format!("tcp/{host}:{port}"))
+}
+
+/// How long a traced run waits for robots on other hosts to hand their tracks over.
+const HANDOVER_WAIT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Robots on other hosts hand their tracks over as they leave (those spawned here wrote
+/// their files, complete once reaped): waits, up to `HANDOVER_WAIT`, for every robot that
+/// acknowledged the final allocation and left no file here.
+fn wait_for_handovers(
+    acknowledged: &[Option<Vec<f64>>],
+    dir: &std::path::Path,
+    handed: &Mutex<HashMap<u32, Vec<u8>>>,
+) {
+    let remote: Vec<u32> = (0..acknowledged.len() as u32)
+        .filter(|&id| acknowledged[id as usize].is_some())
+        .filter(|&id| !super::tracing::robot_trace_file(dir, id).exists())
+        .collect();
+    let deadline = std::time::Instant::now() + HANDOVER_WAIT;
+    loop {
+        let missing = {
+            let h = handed.lock().expect("not poisoned");
+            remote.iter().any(|id| !h.contains_key(id))
+        };
+        if !missing || std::time::Instant::now() >= deadline {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
 }
 
 pub(super) fn run(
@@ -46,6 +76,7 @@ pub(super) fn run(
     let lock = runtime::RunLock::acquire(config.run)?;
     let mut link = AuctioneerLink::listen(config.run, species.len(), &endpoint)?;
     let lost = link.lost_robots();
+    let handed = link.handed_traces();
     listening(&config, species.len(), secret, &lock, tracker)?;
     let failure = spawn_and_drive(
         &config,
@@ -57,6 +88,11 @@ pub(super) fn run(
         &mut link,
         &mut || std::mem::take(&mut *lost.lock().expect("not poisoned")),
     );
+    if let Some(t) = &mut tracker.trace {
+        let acknowledged = auctioneer.outcome().true_traits;
+        wait_for_handovers(&acknowledged, t.dir(), &handed);
+        t.handed = std::mem::take(&mut *handed.lock().expect("not poisoned"));
+    }
     drop(link);
     drop(lock);
     failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))

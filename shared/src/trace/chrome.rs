@@ -132,16 +132,10 @@ pub struct RobotTrack {
     pub records: Vec<Record>,
     /// Records that did not fit its buffer.
     pub lost: u64,
-}
-
-/// Whether the robots' clocks are the auctioneer's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Clocks {
-    /// One host's CLOCK_MONOTONIC: the records line up as they are.
-    Shared,
-    /// Robots that may be on other hosts (zenoh): each one's offset is estimated from its
-    /// round trips and taken off.
-    Estimated,
+    /// Its clock is the auctioneer's (it ran on this host: its records came from its file
+    /// here, or from its thread). Else it handed them over from another host, and its
+    /// offset, estimated from its round trips, is taken off.
+    pub same_clock: bool,
 }
 
 /// A run's records: the auctioneer's and every robot's.
@@ -155,8 +149,6 @@ pub struct RunTracks {
     pub auctioneer: Vec<Record>,
     /// The robots'.
     pub robots: Vec<RobotTrack>,
-    /// Whether their clocks are the auctioneer's.
-    pub clocks: Clocks,
 }
 
 /// The auctioneer's threads: its steps, the rounds, the run's stretches.
@@ -307,18 +299,12 @@ pub fn build(tracks: &RunTracks) -> TraceFile {
         other_data: Args {
             run: Some(format!("{:016x}", tracks.run)),
             origin_ns: Some(origin),
-            clock: Some(clock_note(tracks.clocks).into()),
+            clock: Some(
+                "this host's CLOCK_MONOTONIC; robots on other hosts shifted by their estimated offsets"
+                    .into(),
+            ),
             ..Args::default()
         },
-    }
-}
-
-fn clock_note(clocks: Clocks) -> &'static str {
-    match clocks {
-        Clocks::Shared => "one host's CLOCK_MONOTONIC, shared by every process",
-        Clocks::Estimated => {
-            "the auctioneer's CLOCK_MONOTONIC; robots' offsets estimated from round trips"
-        }
     }
 }
 
@@ -488,7 +474,7 @@ fn robot_events(
     };
     let label = format!("robot {} ({})", track.robot, track.species);
     let exited = track.records.iter().any(|r| r.kind == Kind::Exit);
-    let correct = tracks.clocks == Clocks::Estimated;
+    let correct = !track.same_clock;
     let meta = Args {
         name: Some(label.clone()),
         robot: Some(track.robot),
@@ -498,9 +484,9 @@ fn robot_events(
         exited: Some(exited),
         clock: Some(
             if correct {
-                "estimated offset"
+                "another host's: shifted by the estimated offset"
             } else {
-                "shared"
+                "this host's (the estimate is only recorded)"
             }
             .into(),
         ),

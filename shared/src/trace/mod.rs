@@ -6,6 +6,7 @@
 
 pub mod chrome;
 pub mod clock;
+pub mod handover;
 pub mod offset;
 pub mod probe;
 pub mod record;

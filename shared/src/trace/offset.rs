@@ -96,6 +96,7 @@ mod tests {
                 rec(Kind::Send, skew + 2_040, skew + 2_041, 2, 0, sent::BID),
             ],
             lost: 0,
+            same_clock: false,
         };
         let auctioneer = vec![
             rec(Kind::Broadcast, 1_000, 1_002, 1, 1, sent::ROUND),

@@ -303,6 +303,23 @@ impl Recorder {
     pub fn lost(&self) -> u64 {
         self.lost
     }
+
+    /// A file's records as the file holds them (header and records), to hand over.
+    pub fn image(&self) -> Option<Vec<u8>> {
+        match &self.sink {
+            Sink::File { map, .. } => {
+                Some(map[..HEADER_BYTES + self.count.min(self.capacity()) * RECORD_BYTES].to_vec())
+            }
+            Sink::Memory(_) => None,
+        }
+    }
+
+    fn capacity(&self) -> usize {
+        match &self.sink {
+            Sink::File { capacity, .. } => *capacity,
+            Sink::Memory(v) => v.len(),
+        }
+    }
 }
 
 /// One robot's track as its file holds it.
@@ -336,16 +353,20 @@ fn records_of(bytes: &[u8]) -> Option<(TrackHeader, Vec<Record>, u64)> {
     Some((header, records, u64_at(LOST_AT)))
 }
 
-/// Reads a robot's track file (whatever it held when its robot ended, or died).
-pub fn read_track(path: &Path) -> Result<Track, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (header, records, lost) =
-        records_of(&bytes).ok_or_else(|| format!("{}: not a rata track file", path.display()))?;
-    Ok(Track {
+/// A track from a track file's bytes.
+pub fn track_of(bytes: &[u8]) -> Option<Track> {
+    let (header, records, lost) = records_of(bytes)?;
+    Some(Track {
         header,
         records,
         lost,
     })
+}
+
+/// Reads a robot's track file (whatever it held when its robot ended, or died).
+pub fn read_track(path: &Path) -> Result<Track, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    track_of(&bytes).ok_or_else(|| format!("{}: not a rata track file", path.display()))
 }
 
 #[cfg(test)]

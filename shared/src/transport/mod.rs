@@ -80,6 +80,12 @@ pub trait Link {
     fn peer_alive(&mut self) -> bool {
         true
     }
+    /// A robot hands its trace (sealed, see `trace::handover`) to the auctioneer at its
+    /// end. Only a link that may cross hosts carries it; on one host the auctioneer reads
+    /// the robot's file.
+    fn hand_over_trace(&mut self, _sealed: &[u8]) -> Result<(), TransportError> {
+        Ok(())
+    }
 }
 
 /// A robot's zenoh link to the auctioneer at `locator` (the `zenoh` feature; an error in

@@ -7,7 +7,9 @@
 //! - `rata/<run>/reports/<robot>`: each robot's reports (the auctioneer subscribes to all);
 //! - `rata/<run>/alive/<auctioneer|robot>`: liveliness tokens, so each side learns at once
 //!   (a closed TCP connection: 1-3 ms; a cut link: after the lease, 4 s here) that the
-//!   other is gone.
+//!   other is gone;
+//! - `rata/<run>/trace/<robot>`: a traced robot's records, handed over once at its end
+//!   (a robot on another host has no file the auctioneer can read).
 //!
 //! The auctioneer is a zenoh router listening on one endpoint; robots are clients
 //! connecting to it (no mesh among robots), multicast and gossip scouting off. A zenoh
@@ -172,6 +174,9 @@ pub struct AuctioneerLink {
     _robots: Subscriber<()>,
     /// Robots whose liveliness token went away, for the driver to drop.
     lost: Arc<Mutex<Vec<u32>>>,
+    _traces: Subscriber<()>,
+    /// Traces robots handed over, by robot (sealed; opened by the trace's merge).
+    traces: Arc<Mutex<std::collections::HashMap<u32, Vec<u8>>>>,
     session: Session,
 }
 
@@ -210,6 +215,22 @@ impl AuctioneerLink {
             .declare_token(key(run, "alive/auctioneer"))
             .wait()
             .map_err(|e| err("declare the auctioneer's liveliness token", e))?;
+        let traces = Arc::new(Mutex::new(std::collections::HashMap::new()));
+        let (store, prefix) = (traces.clone(), key(run, "trace/"));
+        let traces_sub = session
+            .declare_subscriber(key(run, "trace/*"))
+            .callback(move |s: Sample| {
+                let id = s
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(&prefix)
+                    .and_then(|i| i.parse().ok());
+                if let Some(id) = id.filter(|&i: &u32| (i as usize) < robots) {
+                    store.lock().expect("not poisoned").insert(id, bytes(&s));
+                }
+            })
+            .wait()
+            .map_err(|e| err("declare the traces' subscriber", e))?;
         Ok(AuctioneerLink {
             run,
             to_all,
@@ -218,8 +239,15 @@ impl AuctioneerLink {
             _alive: alive,
             _robots: robots_sub,
             lost,
+            _traces: traces_sub,
+            traces,
             session,
         })
+    }
+
+    /// The traces robots have handed over so far (sealed), by robot.
+    pub fn handed_traces(&self) -> Arc<Mutex<std::collections::HashMap<u32, Vec<u8>>>> {
+        self.traces.clone()
     }
 
     /// Where robots whose session ended are reported (taken by the driver).
@@ -267,12 +295,14 @@ impl Link for AuctioneerLink {
 
 /// A robot's side: a client of the auctioneer's router.
 pub struct RobotLink {
+    run: u64,
+    robot: u32,
     reports: Publisher<'static>,
     announcements: Inbox,
     _alive: LivelinessToken,
     auctioneer: Subscriber<FifoChannelHandler<Sample>>,
     auctioneer_gone: bool,
-    _session: Session,
+    session: Session,
 }
 
 impl RobotLink {
@@ -331,12 +361,14 @@ impl RobotLink {
             .wait()
             .map_err(|e| err("declare the robot's liveliness token", e))?;
         Ok(RobotLink {
+            run,
+            robot,
             reports,
             announcements,
             _alive: alive,
             auctioneer,
             auctioneer_gone: false,
-            _session: session,
+            session,
         })
     }
 }
@@ -356,6 +388,14 @@ impl Link for RobotLink {
     }
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.announcements.wait(timeout)
+    }
+    fn hand_over_trace(&mut self, sealed: &[u8]) -> Result<(), TransportError> {
+        let k = key(self.run, &format!("trace/{}", self.robot));
+        self.session
+            .put(k, sealed.to_vec())
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| err("hand over the trace", e))
     }
     fn peer_alive(&mut self) -> bool {
         while let Ok(Some(s)) = self.auctioneer.try_recv() {
