@@ -4,12 +4,13 @@
 its rounds compared. Prints per mode the median auction time, the median per-round time, and
 the traced/untraced ratio of the medians; with --out, one CSV row per run.
 
-Usage: scripts/trace-cost.py [--rata target/release/rata] [--scenario FILE] [--runs 15]
+Usage: scripts/trace-cost.py [--rata target/release/rata] [--scenario FILE] [--transport T] [--runs 15]
        [--out runs.csv]
 """
 import argparse
 import csv
 import json
+import random
 import statistics
 import subprocess
 import sys
@@ -17,8 +18,8 @@ import tempfile
 from pathlib import Path
 
 
-def one(rata, scenario, trace):
-    cmd = [rata, "run", "--no-optimum", "--json"]
+def one(rata, scenario, transport, trace):
+    cmd = [rata, "run", "--no-optimum", "--json", "--transport", transport]
     if scenario:
         cmd += ["--scenario", scenario]
     if trace:
@@ -38,10 +39,23 @@ def one(rata, scenario, trace):
     }
 
 
+def ratio_interval(rows, resamples=2000):
+    """95% bootstrap interval of median(traced auction) / median(untraced auction): runs of
+    the default swarm vary by about 20% each, so the ratio of two medians is itself noisy."""
+    rng = random.Random(0)
+    on = [r["auction_s"] for r in rows if r["traced"]]
+    off = [r["auction_s"] for r in rows if not r["traced"]]
+    ratios = sorted(
+        statistics.median(rng.choices(on, k=len(on))) / statistics.median(rng.choices(off, k=len(off)))
+        for _ in range(resamples))
+    return ratios[int(0.025 * resamples)], ratios[int(0.975 * resamples) - 1]
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rata", default="target/release/rata")
     p.add_argument("--scenario")
+    p.add_argument("--transport", default="iceoryx2")
     p.add_argument("--runs", type=int, default=15, help="runs per mode, alternating")
     p.add_argument("--out")
     a = p.parse_args()
@@ -51,7 +65,7 @@ def main():
         for k in range(a.runs):
             # Alternate which goes first, so drift in the host's state weighs on both.
             for traced in ([False, True] if k % 2 == 0 else [True, False]):
-                rows.append(one(a.rata, a.scenario, trace if traced else None))
+                rows.append(one(a.rata, a.scenario, a.transport, trace if traced else None))
     if len({r["assignment"] for r in rows}) != 1:
         sys.exit("the allocation differs between runs: " + str({r["assignment"] for r in rows}))
     med = {}
@@ -64,7 +78,9 @@ def main():
         print(f"tracing {name:3}: auction {m['auction_s'] * 1e3:8.2f} ms (median of {a.runs}), "
               f"round {m['round_mean_us']:7.1f} us, latency p50 {m['latency_p50_us']:6.0f} us, "
               f"{m['rounds']:.0f} rounds, trace {m['trace_bytes'] / 1e6:.2f} MB")
-    print(f"on / off: auction {med[True]['auction_s'] / med[False]['auction_s']:.3f}, "
+    lo, hi = ratio_interval(rows)
+    print(f"on / off: auction {med[True]['auction_s'] / med[False]['auction_s']:.3f} "
+          f"(95% bootstrap interval {lo:.3f}-{hi:.3f}), "
           f"round {med[True]['round_mean_us'] / med[False]['round_mean_us']:.3f}; "
           f"same allocation in all {len(rows)} runs")
     if a.out:

@@ -224,6 +224,23 @@ pub struct Recorder {
     lost: u64,
 }
 
+/// Bytes of a robot's file written once before the run: the first write to a page of a
+/// shared file mapping faults (on ext4, page_mkwrite reserves a block), and that fault
+/// belongs in the start-up, not on a round's path. 64 KiB holds 2048 records, four times
+/// what a robot of the default swarm writes; the rest stays sparse, so 2000 robots do not
+/// write 4 GiB.
+const PREFAULT_BYTES: usize = 64 << 10;
+
+/// Touches every page of the first `PREFAULT_BYTES` for writing.
+fn prefault(map: &mut MmapMut) {
+    let end = map.len().min(PREFAULT_BYTES);
+    for at in (HEADER_BYTES..end).step_by(4096) {
+        // Volatile: a store of the byte already there must not be optimized away.
+        // SAFETY: `at` is inside the mapping.
+        unsafe { std::ptr::write_volatile(map.as_mut_ptr().add(at), 0) };
+    }
+}
+
 impl Recorder {
     /// Records kept in memory (the auctioneer, robot threads).
     pub fn in_memory() -> Self {
@@ -252,6 +269,7 @@ impl Recorder {
         map[8..12].copy_from_slice(&header.robot.to_le_bytes());
         map[12..14].copy_from_slice(&header.species.to_le_bytes());
         map[16..20].copy_from_slice(&header.pid.to_le_bytes());
+        prefault(&mut map);
         Ok(Recorder {
             clock: Clock::new(),
             sink: Sink::File { map, capacity },
