@@ -354,6 +354,20 @@ fn trace_plot_draws_and_bad_traces_and_paths_are_refused() {
     assert_eq!(&png[1..4], b"PNG");
     let svg = std::fs::read_to_string(plots.join("timeline.svg")).unwrap();
     assert!(svg.contains("auctioneer") && svg.contains("robot 0 (species-1)"));
+    // The same trace draws the same file.
+    let again = dir.join("again");
+    let out = rata(&[
+        "trace",
+        "plot",
+        file.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert_eq!(
+        std::fs::read_to_string(again.join("timeline.svg")).unwrap(),
+        svg
+    );
     let summary = rata(&["trace", "summary", file.to_str().unwrap()]);
     let table = String::from_utf8_lossy(&summary.stdout);
     for phase in [

@@ -101,6 +101,29 @@ pub fn agent_path() -> PathBuf {
     exe.with_file_name("rata-agent")
 }
 
+/// The timeouts and delays: finite, positive where they must be, at most a day.
+fn check_durations(a: &Args) -> Result<(), String> {
+    let day = swarm::MAX_DURATION.as_secs_f64();
+    if !(a.register_timeout.is_finite() && a.register_timeout > 0.0 && a.register_timeout <= day) {
+        return Err(format!(
+            "--register-timeout: must be more than 0 and at most a day (86400 s), got {}",
+            rata_core::scenario::show(a.register_timeout)
+        ));
+    }
+    for (flag, ms, zero_ok) in [
+        ("--bid-timeout", a.bid_timeout, false),
+        ("--bid-delay-ms", a.bid_delay_ms, true),
+    ] {
+        if (!zero_ok && ms == 0) || ms as f64 > day * 1e3 {
+            return Err(format!(
+                "{flag}: must be {} and at most a day (86400000 ms), got {ms}",
+                if zero_ok { "at least 0" } else { "more than 0" }
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn config(a: &Args) -> Result<SwarmConfig, Failure> {
     let bad = |m: String| Failure::BadInput(m);
     let scenario = input::scenario(a.scenario.as_deref())?;
@@ -119,24 +142,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
             .filter(|_| !h.is_empty() && h.len() <= 16)
             .ok_or_else(|| bad(format!("--run-id: expected up to 16 hex digits, got {h:?}")))?,
     };
-    let day = swarm::MAX_DURATION.as_secs_f64();
-    if !(a.register_timeout.is_finite() && a.register_timeout > 0.0 && a.register_timeout <= day) {
-        return Err(bad(format!(
-            "--register-timeout: must be more than 0 and at most a day (86400 s), got {}",
-            rata_core::scenario::show(a.register_timeout)
-        )));
-    }
-    for (flag, ms, zero_ok) in [
-        ("--bid-timeout", a.bid_timeout, false),
-        ("--bid-delay-ms", a.bid_delay_ms, true),
-    ] {
-        if (!zero_ok && ms == 0) || ms as f64 > day * 1e3 {
-            return Err(bad(format!(
-                "{flag}: must be {} and at most a day (86400000 ms), got {ms}",
-                if zero_ok { "at least 0" } else { "more than 0" }
-            )));
-        }
-    }
+    check_durations(a).map_err(bad)?;
     let config = SwarmConfig {
         transport: a.transport,
         knowledge,

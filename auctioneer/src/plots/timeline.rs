@@ -2,6 +2,7 @@
 //! thin line from each round's broadcast to every bid it caused.
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use rata_core::trace::timeline::{SpanKind, Timeline};
 use std::path::Path;
@@ -58,21 +59,9 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, t: &Timeline) -> Res
     let n = t.rows.len();
     let ms = t.length_us >= 2000.0;
     let scale = if ms { 1e-3 } else { 1.0 };
-    let hidden = match t.hidden_robots {
-        0 => String::new(),
-        h => format!(" ({h} more not shown)"),
-    };
-    let title = format!(
-        "Rounds {} to {} of {}, {} robots: the auctioneer and the {} robots that bid in them{hidden}",
-        t.rounds.0,
-        t.rounds.1,
-        t.total_rounds,
-        t.robots,
-        n - 1 + t.hidden_robots,
-    );
     let length = (t.length_us * scale).max(1e-3);
     let mut chart = ChartBuilder::on(&chart_area)
-        .caption(title, (FONT, 24))
+        .caption(title(t), (FONT, 24))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(190)
@@ -101,6 +90,33 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, t: &Timeline) -> Res
         .axis_desc_style((FONT, 17))
         .draw()
         .map_err(fail)?;
+    draw_timeline(&mut chart, t, scale, length * 0.0015)?;
+    legend(&legend_area)
+}
+
+fn title(t: &Timeline) -> String {
+    let hidden = match t.hidden_robots {
+        0 => String::new(),
+        h => format!(" ({h} more not shown)"),
+    };
+    format!(
+        "Rounds {} to {} of {}, {} robots: the auctioneer and the {} robots that bid in them{hidden}",
+        t.rounds.0,
+        t.rounds.1,
+        t.total_rounds,
+        t.robots,
+        t.rows.len() - 1 + t.hidden_robots,
+    )
+}
+
+/// The flows, the spans (at least `min_width` wide) and the bids' receipts, row 0 on top.
+fn draw_timeline<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    t: &Timeline,
+    scale: f64,
+    min_width: f64,
+) -> Result<(), String> {
+    let n = t.rows.len();
     let y_of = |row: usize| (n - 1 - row) as f64;
     let flows = t.flows.iter().map(|f| {
         PathElement::new(
@@ -109,7 +125,6 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, t: &Timeline) -> Res
         )
     });
     chart.draw_series(flows).map_err(fail)?;
-    let min_width = length * 0.0015;
     let mut spans: Vec<_> = t
         .spans
         .iter()
@@ -131,17 +146,11 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, t: &Timeline) -> Res
         .iter()
         .filter(|s| s.kind == SpanKind::BidReceived)
         .map(|s| {
-            let y = y_of(s.row);
-            PathElement::new(
-                vec![
-                    (s.start_us * scale, y - 0.45),
-                    (s.start_us * scale, y + 0.45),
-                ],
-                BLACK.stroke_width(2),
-            )
+            let (x, y) = (s.start_us * scale, y_of(s.row));
+            PathElement::new(vec![(x, y - 0.45), (x, y + 0.45)], BLACK.stroke_width(2))
         });
     chart.draw_series(ticks).map_err(fail)?;
-    legend(&legend_area)
+    Ok(())
 }
 
 fn legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>) -> Result<(), String> {

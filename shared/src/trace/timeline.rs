@@ -167,7 +167,8 @@ pub fn first_rounds(trace: &TraceFile, rounds: u32, max_rows: usize) -> Result<T
     }
     let clip = |t: f64| t.clamp(t0, t1) - t0;
     let mut spans = Vec::new();
-    let mut computes: HashMap<(usize, u32), f64> = HashMap::new();
+    // Ordered, so the same trace draws the same file.
+    let mut computes: BTreeMap<(usize, u32), f64> = BTreeMap::new();
     for e in ev.iter().filter(|e| inside(e)) {
         let (Some(kind), Some(&row)) = (SpanKind::of(e), row_of.get(&(e.pid, e.tid))) else {
             continue;

@@ -133,6 +133,13 @@ impl Inbox {
     }
 }
 
+/// The robot a sample's key names after `prefix` (`.../alive/robot/17`), if it is one of
+/// the run's `robots`.
+fn robot_under(s: &Sample, prefix: &str, robots: usize) -> Option<u32> {
+    let id: u32 = s.key_expr().as_str().strip_prefix(prefix)?.parse().ok()?;
+    ((id as usize) < robots).then_some(id)
+}
+
 fn publish(
     publisher: &Publisher<'static>,
     len: usize,
@@ -197,13 +204,7 @@ impl AuctioneerLink {
             .liveliness()
             .declare_subscriber(key(run, "alive/robot/*"))
             .callback(move |s: Sample| {
-                let id = s
-                    .key_expr()
-                    .as_str()
-                    .strip_prefix(&prefix)
-                    .and_then(|i| i.parse().ok());
-                if let (SampleKind::Delete, Some(id)) = (s.kind(), id)
-                    && (id as usize) < robots
+                if let (SampleKind::Delete, Some(id)) = (s.kind(), robot_under(&s, &prefix, robots))
                 {
                     sink.lock().expect("not poisoned").push(id);
                 }
@@ -220,12 +221,7 @@ impl AuctioneerLink {
         let traces_sub = session
             .declare_subscriber(key(run, "trace/*"))
             .callback(move |s: Sample| {
-                let id = s
-                    .key_expr()
-                    .as_str()
-                    .strip_prefix(&prefix)
-                    .and_then(|i| i.parse().ok());
-                if let Some(id) = id.filter(|&i: &u32| (i as usize) < robots) {
+                if let Some(id) = robot_under(&s, &prefix, robots) {
                     store.lock().expect("not poisoned").insert(id, bytes(&s));
                 }
             })
