@@ -337,14 +337,17 @@ fn trace_plot_draws_and_bad_traces_and_paths_are_refused() {
         text.contains(&format!("trace        {}", file.display())),
         "{text}"
     );
+    let plot = |out: &Path| {
+        rata(&[
+            "trace",
+            "plot",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
     let plots = dir.join("plots");
-    let out = rata(&[
-        "trace",
-        "plot",
-        file.to_str().unwrap(),
-        "--out",
-        plots.to_str().unwrap(),
-    ]);
+    let out = plot(&plots);
     assert!(
         out.status.success(),
         "{}",
@@ -356,14 +359,7 @@ fn trace_plot_draws_and_bad_traces_and_paths_are_refused() {
     assert!(svg.contains("auctioneer") && svg.contains("robot 0 (species-1)"));
     // The same trace draws the same file.
     let again = dir.join("again");
-    let out = rata(&[
-        "trace",
-        "plot",
-        file.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
+    assert!(plot(&again).status.success());
     assert_eq!(
         std::fs::read_to_string(again.join("timeline.svg")).unwrap(),
         svg

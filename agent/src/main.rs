@@ -274,7 +274,12 @@ fn main() -> ExitCode {
     };
     let delay = Duration::from_millis(a.bid_delay_ms);
     let end = transport::drive_robot(&mut robot, link, &should_quit, delay, trace.as_mut());
-    if let Some(image) = trace.as_mut().and_then(|t| t.recorder().image()) {
+    let handing_over = link.carries_traces();
+    if let Some(image) = trace
+        .as_mut()
+        .filter(|_| handing_over)
+        .and_then(|t| t.recorder().image())
+    {
         // Across hosts the auctioneer cannot read our file: it gets the track this way.
         let sealed = handover::seal(run, a.robot, &robot_key, image);
         if let Err(e) = link.hand_over_trace(&sealed) {

@@ -113,10 +113,10 @@ impl RunTrace {
         let mut tracks = Vec::new();
         for id in 0..config.scenario.num_robots() {
             let path = robot_trace_file(&self.dir, id);
-            let local = match path.exists() {
-                true => Some(record::read_track(&path)?),
-                false => None,
-            };
+            let local = path
+                .exists()
+                .then(|| record::read_track(&path))
+                .transpose()?;
             let key = self.secret.robot(id);
             let handed = self
                 .handed

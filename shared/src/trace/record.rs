@@ -325,17 +325,11 @@ impl Recorder {
     /// A file's records as the file holds them (header and records), to hand over.
     pub fn image(&self) -> Option<Vec<u8>> {
         match &self.sink {
+            // `push` never counts past the capacity.
             Sink::File { map, .. } => {
-                Some(map[..HEADER_BYTES + self.count.min(self.capacity()) * RECORD_BYTES].to_vec())
+                Some(map[..HEADER_BYTES + self.count * RECORD_BYTES].to_vec())
             }
             Sink::Memory(_) => None,
-        }
-    }
-
-    fn capacity(&self) -> usize {
-        match &self.sink {
-            Sink::File { capacity, .. } => *capacity,
-            Sink::Memory(v) => v.len(),
         }
     }
 }
@@ -422,6 +416,10 @@ mod tests {
         assert_eq!(track.lost, 1);
         assert_eq!(track.records.len(), 2);
         assert_eq!((track.records[1].round, track.records[1].c), (2, sent::BID));
+        // A full file's image, to hand over, holds the same track and no more.
+        let image = rec.image().unwrap();
+        assert_eq!(image.len(), HEADER_BYTES + 2 * RECORD_BYTES);
+        assert_eq!(track_of(&image).unwrap().records, track.records);
         assert_eq!(rec.into_records().len(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(read_track(&path).is_err());

@@ -80,9 +80,14 @@ pub trait Link {
     fn peer_alive(&mut self) -> bool {
         true
     }
+    /// Whether a robot's trace goes over this link (`hand_over_trace`): only a link that
+    /// may cross hosts carries it; on one host the auctioneer reads the robot's file, and
+    /// the robot need not seal its track for nothing.
+    fn carries_traces(&self) -> bool {
+        false
+    }
     /// A robot hands its trace (sealed, see `trace::handover`) to the auctioneer at its
-    /// end. Only a link that may cross hosts carries it; on one host the auctioneer reads
-    /// the robot's file.
+    /// end, where `carries_traces`.
     fn hand_over_trace(&mut self, _sealed: &[u8]) -> Result<(), TransportError> {
         Ok(())
     }

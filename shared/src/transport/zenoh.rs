@@ -385,6 +385,9 @@ impl Link for RobotLink {
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         self.announcements.wait(timeout)
     }
+    fn carries_traces(&self) -> bool {
+        true
+    }
     fn hand_over_trace(&mut self, sealed: &[u8]) -> Result<(), TransportError> {
         let k = key(self.run, &format!("trace/{}", self.robot));
         self.session
