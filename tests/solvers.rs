@@ -205,14 +205,18 @@ fn thresholds_equal_the_dynamic_program_on_medium_instances() {
         }
     }
     assert_eq!(cases, 400);
-    // Deterministic: the bound's tightness on these (small counts leave an integrality gap
-    // the prices can't always close; docs/design/references.md).
+    // Deterministic: the bound's tightness on these. Prices alone leave an integrality gap
+    // (399 within 1%, 396 within 0.1%, the worst 0.98478); the branch over species-to-task
+    // counts closes it to `BRANCH_GAP` on every one (docs/design/references.md).
     assert_eq!(
         (within[1] + within[2], within[2]),
-        (399, 396),
+        (400, 400),
         "worst {worst}"
     );
-    assert!((worst - 0.98478).abs() < 1e-5, "{worst}");
+    assert!(
+        (worst - (-bound::BRANCH_GAP).exp()).abs() < 1e-12,
+        "{worst}"
+    );
     // Both routes even break the ties alike on all of these.
     assert_eq!(ties_broken_differently, 0);
 }
@@ -383,9 +387,9 @@ fn certify_at_scale(sc: &Scenario) -> (f64, f64) {
 }
 
 #[test]
-fn the_bound_certifies_swarms_to_a_tenth_of_a_percent() {
+fn the_bound_certifies_swarms_to_a_twentieth_of_a_percent() {
     use rata_core::study::generate::{Family, instance};
-    // Where exact runs (100 robots of 4 species, both models): the optimum, within 0.01%.
+    // Where exact runs (100 robots of 4 species, both models): the optimum, within 0.05%.
     for k in 0..4 {
         let sc = instance(Family::Swarm, 1, k, 100);
         let optimum = solvers::solve(&sc, Method::Exact, &Options::default())
@@ -397,7 +401,7 @@ fn the_bound_certifies_swarms_to_a_tenth_of_a_percent() {
             "{reached} <= {optimum} <= {b}"
         );
         assert!(
-            b - optimum < 1e-4,
+            b - optimum <= bound::BRANCH_GAP + 1e-12,
             "instance {k}: bound {b}, optimum {optimum}"
         );
     }
@@ -406,12 +410,17 @@ fn the_bound_certifies_swarms_to_a_tenth_of_a_percent() {
     let sc = rata_core::scenario::load(&rata_tests::scenario_path("swarm-500x5x3.toml"))
         .unwrap()
         .scenario;
-    let mut scale = vec![sc, instance(Family::Swarm, 1, 1, 500)];
+    // 250 robots, instance 0: prices alone certified 0.9954 there (the integrality gap).
+    let mut scale = vec![
+        sc,
+        instance(Family::Swarm, 1, 0, 250),
+        instance(Family::Swarm, 1, 1, 500),
+    ];
     scale.extend((0..2).map(|k| instance(Family::Contested, 1, k, 1002)));
     for sc in &scale {
         let (b, reached) = certify_at_scale(sc);
         assert!(
-            b - reached <= bound::CERTIFIED_GAP,
+            b - reached <= bound::BRANCH_GAP + 1e-12,
             "{}: {reached} .. {b}",
             sc.name
         );

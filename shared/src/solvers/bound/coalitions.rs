@@ -93,25 +93,33 @@ impl Coalitions {
         total
     }
 
-    /// The cheapest coalition with ln P_m >= t at prices `w`, to within `PRICING_SLACK` of
-    /// w.N: a lower bound on min w.x over the coalitions that reach t, and the cheapest
-    /// coalition found that reaches t (with a looser bound, or none, if `NODES_PER_SEARCH`
-    /// boxes or `cancel` stopped it first). `None` if no coalition reaches t.
+    /// The cheapest coalition in the box `within` with ln P_m >= t at prices `w`, to within
+    /// `PRICING_SLACK` of w.N: a lower bound on min w.x over the box's coalitions that reach
+    /// t, and the cheapest coalition found that reaches t (with a looser bound, or none, if
+    /// `NODES_PER_SEARCH` boxes or `cancel` stopped it first). `None` if none reaches t.
     ///
     /// Every coalition that reaches t is, at every step, in an open box, or costs at least
     /// `bar` (the cheapest found less the slack), so min(cheapest open box, bar) is a lower
     /// bound throughout.
-    pub fn min_cost(&self, w: &[f64], t: f64, counts: &[u32], cancel: &Cancel) -> Option<Priced> {
+    pub fn min_cost(
+        &self,
+        w: &[f64],
+        t: f64,
+        within: (&[u32], &[u32]),
+        counts: &[u32],
+        cancel: &Cancel,
+    ) -> Option<Priced> {
         let floor = t - 1e-9 * (1.0 + t.abs());
         let z_floor = z_where(floor);
         let near = PRICING_SLACK * cost(w, counts);
         let reaches = |x: &[u32]| self.log_success(x, t, z_floor) >= t;
-        let mut open = BinaryHeap::new();
-        let root = Node::new(vec![0; counts.len()], counts.to_vec(), w);
-        if self.upper(&root.lo, &root.hi, floor, z_floor) < floor {
+        let mut open = Open::new(counts.len());
+        let mut node = Node::new(within.0.to_vec(), within.1.to_vec(), w);
+        if self.upper(&node.lo, &node.hi, floor, z_floor) < floor {
             return None;
         }
-        open.push(root);
+        open.push(&node);
+        let mut child = node.clone();
         let mut best: Option<(f64, Vec<u32>)> = None;
         let bar =
             |best: &Option<(f64, Vec<u32>)>| best.as_ref().map_or(f64::INFINITY, |b| b.0 - near);
@@ -124,19 +132,19 @@ impl Coalitions {
             if i % 256 == 255 && cancel.is_set() {
                 break;
             }
-            let Some(mut node) = open.pop() else {
+            if !open.pop_into(&mut node) {
                 // Every box discarded: by `upper` alone (none reaches t), or by cost.
                 return best.is_some().then(|| answer(f64::INFINITY, best));
-            };
+            }
             if node.cost >= bar(&best) {
                 return Some(answer(node.cost, best));
             }
-            for x in node.candidates(w, &reaches) {
-                let c = cost(w, &x);
+            node.candidates(w, &reaches, |x| {
+                let c = cost(w, x);
                 if best.as_ref().is_none_or(|(b, _)| c < *b) {
-                    best = Some((c, x));
+                    best = Some((c, x.to_vec()));
                 }
-            }
+            });
             if node.cost >= bar(&best) {
                 return Some(answer(node.cost, best));
             }
@@ -144,19 +152,19 @@ impl Coalitions {
             if node.width == 0 {
                 continue;
             }
-            for (lo, hi) in node.split(w) {
-                let mut child = Node::new(lo, hi, w);
+            for half in [Half::Low, Half::High] {
+                node.split_into(w, half, &mut child);
                 child.clip(w, bar(&best));
                 if child.cost < bar(&best)
                     && self.upper(&child.lo, &child.hi, floor, z_floor) >= floor
                 {
-                    open.push(child);
+                    open.push(&child);
                 }
             }
         }
         // With nothing open, every box was discarded: by `upper` alone (then nothing reaches
         // t, and an infinite lower bound says so), or by cost (then `best` settles it).
-        let lower = open.peek().map_or(f64::INFINITY, |n| n.cost);
+        let lower = open.cheapest().unwrap_or(f64::INFINITY);
         Some(answer(lower, best))
     }
 }
@@ -218,7 +226,8 @@ fn width(lo: &[u32], hi: &[u32]) -> u64 {
     lo.iter().zip(hi).map(|(a, b)| u64::from(b - a)).sum()
 }
 
-/// A box of coalitions, ordered cheapest corner first, then smallest (deepest) first.
+/// A box of coalitions, with the cost of its low corner and the robots it spans.
+#[derive(Clone)]
 struct Node {
     cost: f64,
     width: u64,
@@ -236,41 +245,56 @@ impl Node {
         }
     }
 
-    /// Coalitions in the box worth trying: the low corner, the low corner with the species
-    /// that cost nothing at their most (as cheap), and the first point on the diagonal from
-    /// the low to the high corner that reaches t (by bisection), if the high corner does.
-    fn candidates(&self, w: &[f64], reaches: &impl Fn(&[u32]) -> bool) -> Vec<Vec<u32>> {
-        let free = self.free_corner(w);
+    /// Offers the coalitions in the box worth trying to `found`: the low corner, the low
+    /// corner with the species that cost nothing at their most (as cheap), and the first
+    /// point on the diagonal from the low to the high corner that reaches t (by bisection),
+    /// if the high corner does.
+    fn candidates(
+        &self,
+        w: &[f64],
+        reaches: &impl Fn(&[u32]) -> bool,
+        mut found: impl FnMut(&[u32]),
+    ) {
+        let mut any = false;
+        if reaches(&self.lo) {
+            found(&self.lo);
+            any = true;
+        }
         // Without a free species the free corner is the low corner: tried once.
-        let corners = if free == self.lo {
-            vec![free]
-        } else {
-            vec![self.lo.clone(), free]
-        };
-        let mut found: Vec<Vec<u32>> = corners.into_iter().filter(|x| reaches(x)).collect();
-        if found.is_empty() && self.width > 0 && reaches(&self.hi) {
+        if w.iter()
+            .zip(&self.lo)
+            .zip(&self.hi)
+            .any(|((&p, a), b)| p == 0.0 && a < b)
+        {
+            let free = self.free_corner(w);
+            if reaches(&free) {
+                found(&free);
+                any = true;
+            }
+        }
+        if !any && self.width > 0 && reaches(&self.hi) {
             // The point k/64 of the way along the diagonal, rounded up.
             const STEPS: u64 = 64;
-            let at = |k: u64| -> Vec<u32> {
-                (0..self.lo.len())
-                    .map(|s| {
-                        let span = u64::from(self.hi[s] - self.lo[s]);
-                        self.lo[s] + (span * k).div_ceil(STEPS) as u32
-                    })
-                    .collect()
+            let mut x = self.lo.clone();
+            let at = |k: u64, x: &mut [u32]| {
+                for (s, x) in x.iter_mut().enumerate() {
+                    let span = u64::from(self.hi[s] - self.lo[s]);
+                    *x = self.lo[s] + (span * k).div_ceil(STEPS) as u32;
+                }
             };
             let (mut lo, mut hi) = (0, STEPS);
             while hi - lo > 1 {
                 let mid = (lo + hi) / 2;
-                if reaches(&at(mid)) {
+                at(mid, &mut x);
+                if reaches(&x) {
                     hi = mid;
                 } else {
                     lo = mid;
                 }
             }
-            found.push(at(hi));
+            at(hi, &mut x);
+            found(&x);
         }
-        found
     }
 
     /// Narrows the box to the coalitions in it that cost less than `bar`: a priced species
@@ -282,10 +306,11 @@ impl Node {
         let room = bar - self.cost;
         for (s, &p) in w.iter().enumerate() {
             if p > 0.0 {
-                // Rounded up a little: a box a robot too wide is still a valid box.
-                let most = (room / p * (1.0 + 1e-9) + 1e-9).floor();
-                if most < f64::from(self.hi[s] - self.lo[s]) {
-                    self.hi[s] = self.lo[s] + most.max(0.0) as u32;
+                // Rounded up a little: a box a robot too wide is still a valid box. (The
+                // cast rounds down, none below 0, and saturates: no call to `floor`.)
+                let most = (room / p * (1.0 + 1e-9) + 1e-9) as u64;
+                if most < u64::from(self.hi[s] - self.lo[s]) {
+                    self.hi[s] = self.lo[s] + most as u32;
                 }
             }
         }
@@ -303,10 +328,10 @@ impl Node {
         x
     }
 
-    /// Halve the box along the species whose range costs most, a cheap species' range
-    /// counting as a quarter of an average one's: left whole, a species that costs nothing
-    /// would keep every box's bound as loose as its whole range makes it.
-    fn split(&self, w: &[f64]) -> [(Vec<u32>, Vec<u32>); 2] {
+    /// One half of the box, into `out`: halved along the species whose range costs most, a
+    /// cheap species' range counting as a quarter of an average one's (left whole, a species
+    /// that costs nothing would keep every box's bound as loose as its whole range makes it).
+    fn split_into(&self, w: &[f64], half: Half, out: &mut Node) {
         let floor = 0.25 * w.iter().sum::<f64>() / w.len() as f64;
         let span = |s: usize| f64::from(self.hi[s] - self.lo[s]);
         let key = |s: usize| ((w[s] + floor) * span(s), span(s));
@@ -315,31 +340,109 @@ impl Node {
             .max_by(|&a, &b| key(a).partial_cmp(&key(b)).unwrap_or(Ordering::Equal))
             .expect("a box of width > 0 has a free species");
         let mid = self.lo[s] + (self.hi[s] - self.lo[s]) / 2;
-        let (mut low_hi, mut high_lo) = (self.hi.clone(), self.lo.clone());
-        low_hi[s] = mid;
-        high_lo[s] = mid + 1;
-        [(self.lo.clone(), low_hi), (high_lo, self.hi.clone())]
+        out.lo.copy_from_slice(&self.lo);
+        out.hi.copy_from_slice(&self.hi);
+        match half {
+            Half::Low => out.hi[s] = mid,
+            Half::High => out.lo[s] = mid + 1,
+        }
+        out.cost = cost(w, &out.lo);
+        out.width = width(&out.lo, &out.hi);
     }
 }
 
-impl PartialEq for Node {
+#[derive(Clone, Copy)]
+enum Half {
+    Low,
+    High,
+}
+
+/// The open boxes: their corners in one flat store (slots reused), and a heap of the
+/// cheapest, then narrowest, then latest: popping copies a box out instead of moving two
+/// vectors through the heap.
+struct Open {
+    species: usize,
+    corners: Vec<u32>,
+    free: Vec<u32>,
+    heap: BinaryHeap<Entry>,
+    pushed: u64,
+}
+
+impl Open {
+    fn new(species: usize) -> Self {
+        Open {
+            species,
+            corners: Vec::new(),
+            free: Vec::new(),
+            heap: BinaryHeap::new(),
+            pushed: 0,
+        }
+    }
+
+    fn push(&mut self, node: &Node) {
+        let slot = self.free.pop().unwrap_or_else(|| {
+            self.corners
+                .resize(self.corners.len() + 2 * self.species, 0);
+            (self.corners.len() / (2 * self.species) - 1) as u32
+        });
+        let at = slot as usize * 2 * self.species;
+        self.corners[at..at + self.species].copy_from_slice(&node.lo);
+        self.corners[at + self.species..at + 2 * self.species].copy_from_slice(&node.hi);
+        self.pushed += 1;
+        self.heap.push(Entry {
+            cost: node.cost,
+            width: node.width,
+            order: self.pushed,
+            slot,
+        });
+    }
+
+    /// The cheapest box into `node`; false if none is open.
+    fn pop_into(&mut self, node: &mut Node) -> bool {
+        let Some(e) = self.heap.pop() else {
+            return false;
+        };
+        let at = e.slot as usize * 2 * self.species;
+        node.lo
+            .copy_from_slice(&self.corners[at..at + self.species]);
+        node.hi
+            .copy_from_slice(&self.corners[at + self.species..at + 2 * self.species]);
+        node.cost = e.cost;
+        node.width = e.width;
+        self.free.push(e.slot);
+        true
+    }
+
+    fn cheapest(&self) -> Option<f64> {
+        self.heap.peek().map(|e| e.cost)
+    }
+}
+
+struct Entry {
+    cost: f64,
+    width: u64,
+    order: u64,
+    slot: u32,
+}
+
+impl PartialEq for Entry {
     fn eq(&self, other: &Self) -> bool {
         self.cmp(other) == Ordering::Equal
     }
 }
-impl Eq for Node {}
-impl PartialOrd for Node {
+impl Eq for Entry {}
+impl PartialOrd for Entry {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
 }
-impl Ord for Node {
-    // BinaryHeap pops the greatest: the greatest here is the cheapest, then the narrowest.
+impl Ord for Entry {
+    // BinaryHeap pops the greatest: here the cheapest, then the narrowest, then the latest.
     fn cmp(&self, other: &Self) -> Ordering {
         other
             .cost
             .total_cmp(&self.cost)
             .then(other.width.cmp(&self.width))
-            .then_with(|| other.lo.cmp(&self.lo))
+            .then(self.order.cmp(&other.order))
     }
 }

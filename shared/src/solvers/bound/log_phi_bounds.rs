@@ -37,7 +37,8 @@ fn table() -> &'static Table {
 /// The grid cell [z_i, z_i+1] holding z (LO <= z < HI), and z - z_i.
 fn cell(t: &Table, z: f64) -> (usize, f64) {
     // Rounding may put a z just under HI on the last grid point: it belongs to the last cell.
-    let i = (((z - LO) * PER_UNIT).floor() as usize).min(t.value.len() - 2);
+    // (The cast rounds the non-negative offset down without a call to `floor`.)
+    let i = (((z - LO) * PER_UNIT) as usize).min(t.value.len() - 2);
     (i, z - (LO + i as f64 / PER_UNIT))
 }
 

@@ -13,18 +13,25 @@
 //! threshold from bisection. Nothing here is a heuristic *claim*: a step either proves
 //! infeasibility or proves nothing.
 
+mod branch;
 mod coalitions;
 mod log_phi_bounds;
 mod prices;
+mod region;
 
 use super::polish::polish;
 use super::{Cancel, Solution};
 use crate::model::{Assignment, Scenario};
 use coalitions::Coalitions;
 use prices::{Pool, Verdict};
+use region::Region;
 
 /// Bisection steps over the threshold.
 const THRESHOLD_STEPS: usize = 40;
+
+/// Bisection stops once its interval is this narrow (in ln P): what is left is the
+/// branch's (`BRANCH_GAP`), or costs the bound at most 0.01% where the branch fails.
+const BISECTION_WIDTH: f64 = 1e-4;
 
 /// A certified upper bound on the optimum's min ln P_m.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,14 +57,23 @@ pub fn certify(scenario: &Scenario, reached: f64, cancel: &Cancel) -> Bound {
     certify_and_allocate(scenario, reached, cancel).0
 }
 
-/// Bisection stops once the bound is this close (in ln P) to an allocation in hand: the
-/// certified ratio is then at least e^-1e-4 = 0.9999.
+/// A bound this close (in ln P) to an allocation in hand is tight: the certified ratio is
+/// then at least e^-1e-4 = 0.9999.
 pub const CERTIFIED_GAP: f64 = 1e-4;
+
+/// How far (in ln P) above the allocation in hand the branch over species-to-task counts
+/// proves its threshold: a certified ratio of e^-5e-4 = 0.9995.
+pub const BRANCH_GAP: f64 = 5e-4;
 
 /// `certify`, and the best allocation the bound's coalitions led to, if one beats
 /// `reached`: wherever a mix of priced coalitions fits the counts, allocations made from
-/// the mix (`allocate`). Where the bound is tight this is close to the optimum, and the
-/// bisection stops once the bound is within `CERTIFIED_GAP` of it.
+/// the mix (`allocate`).
+///
+/// First `branch::close` proves the threshold `BRANCH_GAP` above the allocation in hand
+/// (raising it as it finds better ones), within half the time. Where that fails, bisection
+/// between the allocation in hand and the bound every task has on its own, until the bound
+/// is within `CERTIFIED_GAP` of an allocation or its interval narrower than
+/// `BISECTION_WIDTH`.
 pub fn certify_and_allocate(
     scenario: &Scenario,
     reached: f64,
@@ -72,32 +88,51 @@ pub fn certify_and_allocate(
         .iter()
         .map(|c| c.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
         .fold(0.0, f64::min);
+    let mut pool = Pool::new(scenario.num_tasks());
+    let mut in_hand = InHand {
+        given: reached,
+        best: None,
+    };
+    // First the threshold just above the allocation in hand, split as far as it takes
+    // (within half the time); the bisection only where that fails.
+    if reached > f64::NEG_INFINITY {
+        let first = match cancel.left() {
+            Some(left) => cancel.within(left.mul_f64(0.5)),
+            None => *cancel,
+        };
+        let closed = branch::close(scenario, &tasks, (&mut pool, &mut in_hand), alone, &first);
+        if let Some(t) = closed {
+            let bound = Bound {
+                min_log_success: t,
+                steps: 1,
+                reached: in_hand.value(),
+            };
+            return (bound, in_hand.best);
+        }
+    }
     let mut unreachable = alone;
-    let mut lo = reached.min(alone);
+    let mut lo = in_hand.value().min(alone);
     if lo == f64::NEG_INFINITY {
         // Nothing reached: start from a value far below any finite log-success.
         lo = unreachable.min(0.0) - 1e6;
     }
-    let mut pool = Pool::new(scenario.num_tasks());
+    let whole = Region::whole(scenario.num_tasks(), &counts);
     let mut steps = 0;
-    // Only ever an allocation better than `reached`.
-    let mut best: Option<Solution> = None;
     for _ in 0..THRESHOLD_STEPS {
-        let have = best.as_ref().map_or(reached, Solution::min_log_success);
+        let have = in_hand.value();
         if cancel.is_set()
-            || unreachable - lo <= 1e-6 * (1.0 + unreachable.abs())
+            || unreachable - lo <= BISECTION_WIDTH
             || unreachable - have <= CERTIFIED_GAP
         {
             break;
         }
         let t = 0.5 * (lo + unreachable);
-        let verdict = prices::prove_unreachable(scenario, &tasks, t, &mut pool, cancel);
+        let verdict = prices::prove_unreachable(scenario, &tasks, t, (&mut pool, &whole), cancel);
         if verdict == Verdict::Fits
-            && let Some(found) = allocate(scenario, &pool, t, cancel)
-            && found.min_log_success() > have
+            && let Some((mix, _)) = prices::mixture(&pool, t, &counts, &whole)
+            && in_hand.offer(allocate(scenario, &mix, cancel))
         {
-            lo = lo.max(found.min_log_success().min(unreachable));
-            best = Some(found);
+            lo = lo.max(in_hand.value().min(unreachable));
         }
         // A step cut short by the deadline proved nothing: it is not counted.
         if cancel.is_set() && verdict != Verdict::Unreachable {
@@ -113,21 +148,47 @@ pub fn certify_and_allocate(
     let bound = Bound {
         min_log_success: unreachable,
         steps,
-        reached: best.as_ref().map_or(reached, Solution::min_log_success),
+        reached: in_hand.value(),
     };
-    (bound, best)
+    (bound, in_hand.best)
 }
 
-/// The best allocation from the mix of the pool's coalitions that reach t and fit the
-/// counts: one of each task's mixed coalitions, for every choice that fits (at most
-/// `CHOICES`: a basic mix has at most species + tasks coalitions, so a few tasks mix two),
-/// and the mix's mean rounded down and to the nearest; each then polished.
-fn allocate(scenario: &Scenario, pool: &Pool, t: f64, cancel: &Cancel) -> Option<Solution> {
-    let mix = prices::mixture(pool, t, &scenario.counts())?;
-    let mut starts = choices(scenario, &mix);
-    starts.extend(rounded(scenario, &mix));
+/// The best allocation in hand: the value given, and one found since if it beats that.
+struct InHand {
+    given: f64,
+    best: Option<Solution>,
+}
+
+impl InHand {
+    fn value(&self) -> f64 {
+        self.best
+            .as_ref()
+            .map_or(self.given, Solution::min_log_success)
+    }
+
+    /// Keeps `found` if it beats what is in hand; true if it did.
+    fn offer(&mut self, found: Option<Solution>) -> bool {
+        match found {
+            Some(found) if found.min_log_success() > self.value() => {
+                self.best = Some(found);
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
+/// The best allocation from a mix of coalitions that fits the counts: one of each task's
+/// mixed coalitions, for every choice that fits (at most `CHOICES`: a basic mix has at most
+/// species + tasks coalitions, so a few tasks mix two), and the mix's mean rounded down and
+/// to the nearest; each then polished.
+fn allocate(scenario: &Scenario, mix: &prices::Mix, cancel: &Cancel) -> Option<Solution> {
+    let mut starts = choices(scenario, mix);
+    starts.extend(rounded(scenario, mix));
     starts
         .into_iter()
+        // A mix that overfills the counts rounds to allocations that may too.
+        .filter(|x| x.check(scenario).is_ok())
         .map(|x| Solution::new(scenario, polish(scenario, &x, cancel)))
         .max_by(|a, b| crate::objective::cmp_leximin(&a.task_log_success, &b.task_log_success))
 }

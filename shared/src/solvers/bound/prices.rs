@@ -8,6 +8,7 @@
 //! tightness, never validity.
 
 use super::coalitions::{Coalitions, Priced};
+use super::region::Region;
 use crate::model::Scenario;
 use crate::solvers::Cancel;
 use crate::success::task_log_success;
@@ -33,14 +34,15 @@ impl Pool {
         }
     }
 
-    /// Per task, its coalitions that reach t; `None` if some task has none.
-    fn reaching(&self, t: f64) -> Option<Vec<Vec<&Vec<u32>>>> {
+    /// Per task, its coalitions in the region that reach t; `None` if some task has none.
+    fn reaching(&self, t: f64, region: &Region) -> Option<Vec<Vec<&Vec<u32>>>> {
         self.columns
             .iter()
-            .map(|columns| {
+            .enumerate()
+            .map(|(task, columns)| {
                 let reaching: Vec<&Vec<u32>> = columns
                     .iter()
-                    .filter(|(_, value)| *value >= t)
+                    .filter(|(x, value)| *value >= t && region.contains(task, x))
                     .map(|(x, _)| x)
                     .collect();
                 (!reaching.is_empty()).then_some(reaching)
@@ -70,28 +72,35 @@ pub(super) enum Verdict {
     Unsettled,
 }
 
-/// Does some price vector prove that no allocation gives every task ln P >= t?
+/// Does some price vector prove that no allocation in the region gives every task
+/// ln P >= t?
 pub(super) fn prove_unreachable(
     scenario: &Scenario,
     tasks: &[Coalitions],
     t: f64,
-    pool: &mut Pool,
+    (pool, region): (&mut Pool, &Region),
     cancel: &Cancel,
 ) -> Verdict {
     let counts = scenario.counts();
+    if region.overfull(&counts) {
+        return Verdict::Unreachable;
+    }
     let n: Vec<f64> = counts.iter().map(|&c| f64::from(c.max(1))).collect();
     // Without a column for every task the program is unbounded: start from prices inverse
     // to the counts (scarce species dear), w.N = 1.
-    let mut w = master(pool, t, &n)
-        .map(|(_, w)| w)
-        .unwrap_or_else(|| n.iter().map(|c| 1.0 / (c * n.len() as f64)).collect());
+    let mut w = match master(pool, t, &n, region) {
+        // Known coalitions fit already (columns kept from other thresholds or parts).
+        Some((value, _)) if value <= 1e-9 => return Verdict::Fits,
+        Some((_, w)) => w,
+        None => n.iter().map(|c| 1.0 / (c * n.len() as f64)).collect(),
+    };
     for _ in 0..ROUNDS_PER_THRESHOLD {
         if cancel.is_set() {
             return Verdict::Unsettled;
         }
         let mut need = 0.0;
         let mut added = false;
-        for (task, priced) in price_all(tasks, &w, t, &counts, cancel)
+        for (task, priced) in price_all(tasks, &w, t, (&counts, region), cancel)
             .into_iter()
             .enumerate()
         {
@@ -114,7 +123,7 @@ pub(super) fn prove_unreachable(
             // The program's prices are as good as its columns allow, and they prove nothing.
             return Verdict::Unsettled;
         }
-        match master(pool, t, &n) {
+        match master(pool, t, &n, region) {
             Some((value, next)) if value > 1e-9 => w = next,
             // The known coalitions, mixed, fit the counts at t: prices can't prove it.
             Some(_) => return Verdict::Fits,
@@ -130,7 +139,7 @@ fn price_all(
     tasks: &[Coalitions],
     w: &[f64],
     t: f64,
-    counts: &[u32],
+    (counts, region): (&[u32], &Region),
     cancel: &Cancel,
 ) -> Vec<Option<Priced>> {
     let workers = std::thread::available_parallelism()
@@ -139,7 +148,8 @@ fn price_all(
     if workers <= 1 {
         return tasks
             .iter()
-            .map(|c| c.min_cost(w, t, counts, cancel))
+            .enumerate()
+            .map(|(i, c)| c.min_cost(w, t, region.task(i), counts, cancel))
             .collect();
     }
     let next = AtomicUsize::new(0);
@@ -148,7 +158,7 @@ fn price_all(
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(task) = tasks.get(i) else { break done };
-            done.push((i, task.min_cost(w, t, counts, cancel)));
+            done.push((i, task.min_cost(w, t, region.task(i), counts, cancel)));
         }
     };
     let mut out = vec![None; tasks.len()];
@@ -166,16 +176,16 @@ fn price_all(
     out
 }
 
-/// The program over the pool's coalitions that reach t, in prices scaled by the counts
+/// The program over the pool's coalitions in the region that reach t, in prices scaled by the counts
 /// (v_s = w_s N_s, so its coefficients lie in [0, 1]):
 ///   maximize sum_m pi_m - sum_s v_s  s.t.  pi_m <= sum_s v_s x_s / N_s for every column x of
 ///   task m,  sum_s v_s <= 1,  v >= 0.
 /// Its value is > 0 exactly when no mix of those coalitions fits the counts. Returns the
 /// value and the prices w; `None` if some task has no column or the solver fails.
-fn master(pool: &Pool, t: f64, n: &[f64]) -> Option<(f64, Vec<f64>)> {
+fn master(pool: &Pool, t: f64, n: &[f64], region: &Region) -> Option<(f64, Vec<f64>)> {
     let mut lp = Problem::new(OptimizationDirection::Maximize);
     let v: Vec<_> = n.iter().map(|_| lp.add_var(-1.0, (0.0, 1.0))).collect();
-    for reaching in pool.reaching(t)? {
+    for reaching in pool.reaching(t, region)? {
         let pi = lp.add_var(1.0, (f64::NEG_INFINITY, f64::INFINITY));
         for x in reaching {
             let mut row = vec![(pi, 1.0)];
@@ -202,14 +212,17 @@ fn master(pool: &Pool, t: f64, n: &[f64]) -> Option<(f64, Vec<f64>)> {
 /// Per task, its coalitions in the mix and their weights, heaviest first.
 pub(super) type Mix = Vec<Vec<(f64, Vec<u32>)>>;
 
-/// A mix of the pool's coalitions that reach t and together fit the counts: per task, the
-/// coalitions it mixes, with their weights. `None` if the program finds none (or fails).
-pub(super) fn mixture(pool: &Pool, t: f64, counts: &[u32]) -> Option<Mix> {
+/// The mix of the pool's coalitions in the region that reach t which overfills the counts
+/// least: per task, the coalitions it mixes, with their weights, and the largest share by
+/// which it overfills a species' count (0 where it fits). `None` if some task has no
+/// coalition there (or the program fails).
+pub(super) fn mixture(pool: &Pool, t: f64, counts: &[u32], region: &Region) -> Option<(Mix, f64)> {
     let n: Vec<f64> = counts.iter().map(|&c| f64::from(c.max(1))).collect();
     let mut lp = Problem::new(OptimizationDirection::Minimize);
+    let over = lp.add_var(1.0, (0.0, f64::INFINITY));
     let mut weights = Vec::new();
     let mut use_of: Vec<Vec<(microlp::Variable, f64)>> = vec![Vec::new(); n.len()];
-    for reaching in pool.reaching(t)? {
+    for reaching in pool.reaching(t, region)? {
         let vars: Vec<_> = reaching
             .iter()
             .map(|_| lp.add_var(0.0, (0.0, 1.0)))
@@ -223,8 +236,9 @@ pub(super) fn mixture(pool: &Pool, t: f64, counts: &[u32]) -> Option<Mix> {
         }
         weights.push((vars, reaching));
     }
-    for row in &use_of {
-        lp.add_constraint(row, ComparisonOp::Le, 1.0);
+    for row in &mut use_of {
+        row.push((over, -1.0));
+        lp.add_constraint(&*row, ComparisonOp::Le, 1.0);
     }
     let solution = lp.solve().ok()?.into_solution().ok()?;
     let mix = weights
@@ -240,5 +254,5 @@ pub(super) fn mixture(pool: &Pool, t: f64, counts: &[u32]) -> Option<Mix> {
             used
         })
         .collect();
-    Some(mix)
+    Some((mix, solution.var_value(over)))
 }
