@@ -101,7 +101,17 @@ pub fn certify_and_allocate(
             None => *cancel,
         };
         let closed = branch::close(scenario, &tasks, (&mut pool, &mut in_hand), alone, &first);
-        if let Some(t) = closed {
+        if let Some(mut t) = closed {
+            // Where prices alone are tight, one more threshold, `CERTIFIED_GAP` above the
+            // allocation, is often proved at once.
+            let tight = in_hand.value() + CERTIFIED_GAP;
+            let whole = Region::whole(scenario.num_tasks(), &counts);
+            if tight < t
+                && prices::prove_unreachable(scenario, &tasks, tight, (&mut pool, &whole), cancel)
+                    == Verdict::Unreachable
+            {
+                t = tight;
+            }
             let bound = Bound {
                 min_log_success: t,
                 steps: 1,
