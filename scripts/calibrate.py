@@ -8,8 +8,12 @@ Instances: scenario files, every instance of suite files (`{"instances": [...]}`
 `--family NAME:ROBOTS:COUNT` (generated with `rata generate`). Methods whose estimate is
 beyond `--max-seconds` are skipped (and said so).
 
+`--reestimate CSV` runs no solver: it rewrites the recorded CSV's estimate columns with this
+build's estimates (the same instances and families given again), so a change to a cost
+model is checked against the measurements already taken.
+
 Usage: scripts/calibrate.py [--rata target/release/rata] [--methods exact,greedy,...]
-       [--family contested:500:4 ...] [--out calibration.csv] FILE...
+       [--family contested:500:4 ...] [--out calibration.csv] [--reestimate CSV] FILE...
 """
 import argparse
 import csv
@@ -46,9 +50,7 @@ def instances(paths, families, rata, tmp):
 
 
 def run_one(rata, path, method, max_seconds):
-    est = json.loads(subprocess.run(
-        [rata, "solve", "--scenario", path, "--method", method, "--estimate", "--json"],
-        capture_output=True, text=True, check=True).stdout)
+    est = estimate(rata, path, method)
     if est["seconds"] > max_seconds:
         return est, None, None
     out = subprocess.run(
@@ -69,13 +71,14 @@ def main():
     ap.add_argument("--max-seconds", type=float, default=60)
     ap.add_argument("--out", default="calibration.csv")
     ap.add_argument("files", nargs="*")
+    ap.add_argument("--reestimate")
     a = ap.parse_args()
+    if a.reestimate:
+        return reestimate(a)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in instances(a.files, a.family, a.rata, tmp):
-            text = Path(path).read_text()
-            doc = json.loads(text) if path.endswith(".json") else tomllib.loads(text)
-            robots = sum(s["count"] for s in doc["species"])
+            robots = robots_of(path)
             for m in a.methods.split(","):
                 est, secs, peak = run_one(a.rata, path, m, a.max_seconds)
                 if secs is None:
@@ -84,13 +87,53 @@ def main():
                 rows.append({"instance": name, "robots": robots, "method": m,
                              "estimated_s": est["seconds"], "measured_s": secs,
                              "estimated_bytes": est["bytes"], "peak_rss_bytes": peak})
-    with open(a.out, "w", newline="") as f:
+    write(a.out, rows)
+    summary(rows, a.methods.split(","))
+
+
+def robots_of(path):
+    text = Path(path).read_text()
+    doc = json.loads(text) if path.endswith(".json") else tomllib.loads(text)
+    return sum(s["count"] for s in doc["species"])
+
+
+def estimate(rata, path, method):
+    return json.loads(subprocess.run(
+        [rata, "solve", "--scenario", path, "--method", method, "--estimate", "--json"],
+        capture_output=True, text=True, check=True).stdout)
+
+
+def reestimate(a):
+    """The recorded rows, their estimates taken again from this build."""
+    with open(a.reestimate, newline="") as f:
+        rows = list(csv.DictReader(f))
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {(name, robots_of(path)): path
+                 for name, path in instances(a.files, a.family, a.rata, tmp)}
+        for r in rows:
+            path = paths.get((r["instance"], int(r["robots"])))
+            if path is None:
+                sys.exit(f"{r['instance']} ({r['robots']} robots): not among the instances given")
+            est = estimate(a.rata, path, r["method"])
+            r["estimated_s"], r["estimated_bytes"] = est["seconds"], est["bytes"]
+    for r in rows:
+        for k in ("estimated_s", "measured_s", "estimated_bytes", "peak_rss_bytes"):
+            r[k] = float(r[k])
+    write(a.out, rows)
+    summary(rows, list(dict.fromkeys(r["method"] for r in rows)))
+
+
+def write(out, rows):
+    with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+
+
+def summary(rows, methods):
     print("| method | runs | measured / estimated s: min | median | max | peak / estimated bytes: min | max |")
     print("|---|---|---|---|---|---|---|")
-    for m in a.methods.split(","):
+    for m in methods:
         r = [x for x in rows if x["method"] == m]
         if not r:
             continue

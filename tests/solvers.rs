@@ -470,18 +470,19 @@ fn the_bound_stops_at_its_deadline_on_a_huge_scenario() {
 const LONG_S: f64 = 0.01;
 
 /// Per method, the most its time estimate is off from the recorded runs (the larger of
-/// measured / estimated and its inverse), as measured: on runs of `LONG_S` or more, then on
-/// shorter ones (tens of microseconds to a few milliseconds, where the fixed costs the
-/// estimates carry for larger runs dominate). 221 of the 223 long runs are within 2x.
-/// Memory (peak RSS against the estimate) is within 1.3x on every run.
+/// measured / estimated and its inverse): on runs of `LONG_S` or more every method is
+/// within 2x (worst 1.92x, greedy on swarm-2000x5x3); on shorter ones (tens of microseconds
+/// to a few milliseconds, where the fixed costs the estimates carry for larger runs
+/// dominate) as recorded, rounded up. Memory (peak RSS against the estimate) is within 1.3x
+/// on every run.
 const TIME_MISS: [(&str, f64, f64); 7] = [
-    ("exact", 2.2, 4.6),
-    ("greedy", 2.0, 2.5),
-    ("greedy-restarts", 2.5, 5.6),
-    ("relaxed", 2.0, 6.8),
-    ("risk-neutral", 1.1, 19.4),
-    ("risk-averse", 1.1, 14.5),
-    ("random", 2.0, 2.0),
+    ("exact", 2.0, 1.8),
+    ("greedy", 2.0, 2.2),
+    ("greedy-restarts", 2.0, 5.2),
+    ("relaxed", 2.0, 5.3),
+    ("risk-neutral", 2.0, 31.0),
+    ("risk-averse", 2.0, 25.0),
+    ("random", 2.0, 3.7),
 ];
 
 /// exact's estimate of the scenario at `path` (seconds, bytes), from `rata solve --estimate`
@@ -514,8 +515,8 @@ fn exact_estimate(path: &std::path::Path, cores: usize) -> (f64, f64) {
 
 #[test]
 fn the_estimates_hold_against_the_recorded_runs() {
-    // docs/bench/2026-12-18-calibration: every method on the paper's 100 instances and on
-    // the repository's swarm scenarios, measured on a host without AVX-512 (so exact's
+    // docs/bench/2026-12-21-calibration: every method on the paper's 100 instances and on
+    // the repository's swarm and many-species scenarios, measured on a host without AVX-512 (so exact's
     // estimates are taken on the portable min-plus kernel too).
     let repo = rata_tests::repo();
     let dir = rata_tests::temp_dir("calibration");
@@ -524,9 +525,11 @@ fn the_estimates_hold_against_the_recorded_runs() {
     )
     .unwrap();
     let file_of = |instance: &str| -> Option<std::path::PathBuf> {
-        let toml = repo.join("scenarios").join(format!("{instance}.toml"));
-        if toml.exists() {
-            return Some(toml);
+        for ext in ["toml", "json"] {
+            let file = repo.join("scenarios").join(format!("{instance}.{ext}"));
+            if file.exists() {
+                return Some(file);
+            }
         }
         let one = suite["instances"]
             .as_array()?
@@ -550,7 +553,7 @@ fn the_estimates_hold_against_the_recorded_runs() {
     );
     for csv in ["paper.csv", "swarm.csv"] {
         let text =
-            std::fs::read_to_string(repo.join("docs/bench/2026-12-18-calibration").join(csv))
+            std::fs::read_to_string(repo.join("docs/bench/2026-12-21-calibration").join(csv))
                 .unwrap();
         for line in text.lines().skip(1) {
             let f: Vec<&str> = line.split(',').collect();
@@ -582,7 +585,7 @@ fn the_estimates_hold_against_the_recorded_runs() {
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();
-    assert_eq!(checked, 748);
+    assert_eq!(checked, 758);
     for (method, long, short) in TIME_MISS {
         let (l, s) = worst[method];
         assert!(

@@ -121,13 +121,16 @@ fn greedy(scenario: &Scenario) -> Cost {
     let log_phi = 60e-9;
     let growth_rounds = n / s.min(m).sqrt();
     let growth = growth_rounds * (s * m * u * log_phi + n * 5e-9);
-    let bidders = (s * (m + 1.0)).min(n);
+    // A class per species and slot it holds: at most one per two robots on small swarms
+    // (24 robots of 4 species on 5 tasks hold about 12 of the 24 pairs).
+    let bidders = (s * (m + 1.0)).min(n / 2.0).max(1.0);
     let exchange_rounds = 0.05 * n + 10.0;
     let per_bid = 2.0 * (m + 1.0) * u * log_phi + bidders * 2.0 * u * 15e-9;
     let exchange = exchange_rounds * (bidders * per_bid + n * 5e-9);
     Cost {
         seconds: 1e-4 + growth + exchange,
-        bytes: 1e6 + n * (64.0 + 8.0 * m) + s * u * 64.0,
+        // Small swarms' peak equals `random`'s: nothing beyond the process.
+        bytes: n * (64.0 + 8.0 * m) + s * u * 64.0,
     }
 }
 
@@ -141,17 +144,19 @@ fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
         + (scenario.num_tasks() * scenario.num_species() * scenario.num_traits()) as f64 * 60e-9;
     let evaluations = (super::relaxed::MAX_EVALUATIONS as f64).min(250.0);
     Cost {
-        // 1.6: fitted on the paper's instances and the swarm scenarios (scripts/calibrate.py).
-        seconds: 1.6 * starts as f64 * evaluations * per_eval,
+        // 1.3: fitted on the paper's instances and the swarm scenarios (scripts/calibrate.py).
+        seconds: 1.3 * starts as f64 * evaluations * per_eval,
         bytes: 1e6 + 8.0 * vars * vars * 4.0,
     }
 }
 
 /// The threshold method (`threshold`): the table of every task's value over the lattice,
-/// then feasibility tests, about log2 of the values plus two per task at each of up to
-/// tasks - 1 leximin levels, each a scan of every table and min-plus convolutions for all
-/// tasks but two. A staircase's corners (about 0.13 of the plane's points) each visit
-/// about 0.22 of the plane's rows; both ratios measured on the swarm benchmarks.
+/// then feasibility tests, about log2 of the values plus two per task at each of about
+/// (tasks + 1) / 2 leximin levels, each a scan of every table and min-plus convolutions for
+/// all tasks but two. A convolution costs its pairs of a corner and a row it reaches (one
+/// kernel call each, `pair_ns`) and its runs of buckets (`min_plus_runs`, counted exactly
+/// from the lattice's shape); the pairs, as a fraction of plane x rows, are
+/// `corner_row_fraction`. All measured by counting in the solver (docs/design/exact.md).
 pub fn thresholds(scenario: &Scenario) -> Cost {
     let counts = scenario.counts();
     let (m, u) = (scenario.num_tasks() as f64, scenario.num_traits() as f64);
@@ -165,9 +170,11 @@ pub fn thresholds(scenario: &Scenario) -> Cost {
     let (points, plane) = (g.points() as f64, g.plane_size as f64);
     let rows = plane / g.radix.first().copied().unwrap_or(1) as f64;
     let table = points * m * u * 45e-9 / threads;
-    let tests = ((points * m).log2().max(1.0) + 2.0 * m) * (m - 1.0).max(1.0);
-    let scan = points * m * 1.5e-9 + m * 6e-6;
-    let min_plus = (m - 2.0).max(0.0) * (0.13 * plane) * (0.22 * rows).max(1.0) * 4e-9 / threads;
+    let tests = ((points * m).log2().max(1.0) + 2.0 * m) * ((m + 1.0) / 2.0).max(1.0);
+    let scan = points * m * 1.0e-9 + m * 6e-6;
+    let pairs = corner_row_fraction(g.radix.len()) * plane * rows;
+    let convolution = pairs * pair_ns() * 1e-9 + min_plus_runs(&g.radix) * 14e-9;
+    let min_plus = (m - 2.0).max(0.0) * convolution / threads;
     let table_bytes = points * m * 8.0;
     Cost {
         seconds: 1e-4 + table + tests * (scan + min_plus),
@@ -177,8 +184,48 @@ pub fn thresholds(scenario: &Scenario) -> Cost {
     }
 }
 
+/// Runs of buckets one convolution steps through: per row p, one per point of the
+/// dimensions after the second at or below p's, so rows x the product of (radix + 1) / 2
+/// over those dimensions.
+fn min_plus_runs(radix: &[usize]) -> f64 {
+    let rows: f64 = radix.iter().skip(1).map(|&r| r as f64).product();
+    rows * radix
+        .iter()
+        .skip(2)
+        .map(|&r| (r as f64 + 1.0) / 2.0)
+        .product::<f64>()
+}
+
+/// The pairs of a corner and a row it reaches, over plane x rows, by the plane's
+/// dimensions: each further dimension halves, or less, the rows a corner reaches and thins
+/// the corners. Counted over whole solves: 0.12-0.17 on 3 species (contested, 250 to 1000
+/// robots; swarm-201x5x3-3sp), 0.021-0.061 on 4 (the `swarm` family at 250 robots;
+/// swarm-100 and -200x5x3: the corners are 0.05-0.13 of the plane, each reaching 0.40 of
+/// the rows), 0.0015-0.0019 on 5 and 0.0002-0.0008 on 6 (the many-species family's
+/// largest). Where the range is wide, its geometric middle.
+fn corner_row_fraction(dimensions: usize) -> f64 {
+    match dimensions {
+        0..=2 => 0.15,
+        3 => 0.035,
+        4 => 0.002,
+        _ => 6e-4,
+    }
+}
+
+/// Core nanoseconds of one kernel call (a corner's contribution to a row): the AVX-512
+/// kernel holds the row in registers; the portable one, compiled for any x86-64, runs about
+/// twice as long (fitted on swarm-200x5x3: 4.5e9 pairs, 17.7 s on an Intel Xeon with
+/// AVX-512, 38 s on an AMD EPYC without).
+fn pair_ns() -> f64 {
+    if super::threshold::uses_avx512() {
+        7.0
+    } else {
+        16.0
+    }
+}
+
 /// Greedy from restarts: the 2M matching starts and, typically, twice the kicks allowed to
-/// fail in a row, each search about a quarter of a first one (it starts near a local
+/// fail in a row, each search about a fifth of a first one (it starts near a local
 /// optimum: measured 30-45 first searches' worth in all from 17 to 250 robots). From about
 /// 400 robots on, the round budget (`restarts::ROUND_BUDGET`, `ROBOT_ROUNDS`) cuts them:
 /// measured 19, 16 and 7 first searches' worth at 500, 1000 and 2000 robots, which the
@@ -187,16 +234,17 @@ fn greedy_restarts(scenario: &Scenario) -> Cost {
     let one = greedy(scenario);
     let (m, n) = (scenario.num_tasks() as f64, scenario.num_robots() as f64);
     let budgeted = (380.0 / n).min(1.0);
-    let searches = 1.0 + 0.25 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64) * budgeted;
+    let searches = 1.0 + 0.22 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64) * budgeted;
     Cost {
         seconds: one.seconds * searches,
         bytes: one.bytes,
     }
 }
 
-/// The resident memory of a `rata solve` process before any solver allocates: 6.4-7.4 MB
-/// peak RSS with `random`, the smallest solver, on every instance measured.
-pub const PROCESS_BYTES: f64 = 7e6;
+/// The resident memory of a `rata solve` process before any solver allocates: 6.6-9.1 MB
+/// peak RSS with `random`, the smallest solver, over the calibration runs on this host
+/// (the same instance varies by 1-2 MB from one series to another); their geometric middle.
+pub const PROCESS_BYTES: f64 = 7.75e6;
 
 /// Estimated cost of solving `scenario` by `method`: its time, and the peak resident memory
 /// of a process running it (`PROCESS_BYTES` included).

@@ -11,12 +11,14 @@
 use super::staircase::{Height, inf};
 use super::table::Geometry;
 
-/// A corner seen from the rows above it: its first digit and its height, grouped by its
-/// other digits (`start[b]..start[b + 1]` in `items` for the b-th point of the other
-/// dimensions' lattice).
+/// A corner seen from the rows above it: its bucket (its other digits, as a point of the
+/// other dimensions' lattice), its first digit and its height, sorted by bucket
+/// (`start[b]..start[b + 1]` in `items` for the b-th bucket). Buckets next to each other
+/// along the second dimension are next to each other in `items`, so a row reads a run of
+/// them as one slice, never visiting an empty one.
 struct Buckets {
     start: Vec<usize>,
-    items: Vec<(u16, Height)>,
+    items: Vec<(u32, u16, Height)>,
 }
 
 impl Buckets {
@@ -31,10 +33,10 @@ impl Buckets {
             count[b + 1] += count[b];
         }
         let mut fill = count.clone();
-        let mut items = vec![(0u16, 0 as Height); corners.len()];
+        let mut items = vec![(0u32, 0u16, 0 as Height); corners.len()];
         for &(q, h) in corners {
             let b = q as usize / r0;
-            items[fill[b]] = ((q as usize % r0) as u16, h);
+            items[fill[b]] = (b as u32, (q as usize % r0) as u16, h);
             fill[b] += 1;
         }
         Buckets {
@@ -43,8 +45,9 @@ impl Buckets {
         }
     }
 
-    fn of(&self, b: usize) -> &[(u16, Height)] {
-        &self.items[self.start[b]..self.start[b + 1]]
+    /// The corners of buckets `from..to`.
+    fn span(&self, from: usize, to: usize) -> &[(u32, u16, Height)] {
+        &self.items[self.start[from]..self.start[to]]
     }
 }
 
@@ -81,6 +84,12 @@ pub fn min_plus(
 }
 
 /// Rows `first..` of the output, into `out`.
+///
+/// A row p reads every bucket b <= p (in the other dimensions): along the second dimension
+/// those are one run of buckets, so only the dimensions after it are stepped through, and
+/// the bucket's index moves with its digits (the work per row is the corners it reads plus
+/// one step per run: on 6 species, stepping every bucket one by one, most of them empty,
+/// was 90% of exact's time).
 fn rows_of(g: &Geometry, buckets: &Buckets, h_in: &[Height], out: &mut [Height], first: usize) {
     let r0 = g.radix.first().copied().unwrap_or(1);
     let rest_radix = g.radix.get(1..).unwrap_or(&[]);
@@ -96,15 +105,24 @@ fn rows_of(g: &Geometry, buckets: &Buckets, h_in: &[Height], out: &mut [Height],
     let mut b = vec![0usize; rest_radix.len()];
     let mut sources: Vec<Source> = Vec::new();
     for (k, row) in out.chunks_mut(r0).enumerate() {
-        // Every bucket b <= p, and the input row p - b it reads.
         sources.clear();
         b.iter_mut().for_each(|d| *d = 0);
         let at = first + k;
+        let run = p.first().map_or(1, |&p0| p0 + 1);
+        let mut base = 0;
         loop {
-            let bucket: usize = b.iter().zip(&rest_strides).map(|(d, s)| d * s).sum();
-            let input = (at - bucket) * r0;
-            sources.extend(buckets.of(bucket).iter().map(|&(c0, h)| (input, c0, h)));
-            if !step_below(&mut b, &p) {
+            let corners = buckets.span(base, base + run);
+            sources.extend(corners.iter().map(|&(bucket, c0, h)| {
+                let input = (at - bucket as usize) * r0;
+                (input, c0, h)
+            }));
+            let outer = 1.min(b.len());
+            if !step_below(
+                &mut b[outer..],
+                &p[outer..],
+                &rest_strides[outer..],
+                &mut base,
+            ) {
                 break;
             }
         }
@@ -113,14 +131,17 @@ fn rows_of(g: &Geometry, buckets: &Buckets, h_in: &[Height], out: &mut [Height],
     }
 }
 
-/// The next point b <= p (odometer); false after the last.
+/// The next point b <= p (odometer), `index` following b's digits by their strides; false
+/// after the last.
 #[inline]
-fn step_below(b: &mut [usize], p: &[usize]) -> bool {
-    for (d, &top) in b.iter_mut().zip(p) {
+fn step_below(b: &mut [usize], p: &[usize], strides: &[usize], index: &mut usize) -> bool {
+    for ((d, &top), &stride) in b.iter_mut().zip(p).zip(strides) {
         if *d < top {
             *d += 1;
+            *index += stride;
             return true;
         }
+        *index -= *d * stride;
         *d = 0;
     }
     false
@@ -276,6 +297,56 @@ mod tests {
             return;
         }
         eprintln!("this processor has no AVX-512 BW: only the portable kernel runs here");
+    }
+
+    /// h_out(p) = min over corners a <= p of a_height + h_in(p - a), capped at inf, point
+    /// by point.
+    fn min_plus_by_definition(
+        g: &Geometry,
+        corners: &[(u32, Height)],
+        h_in: &[Height],
+    ) -> Vec<Height> {
+        let dims = g.radix.len();
+        let (mut pd, mut ad) = (vec![0; dims], vec![0; dims]);
+        (0..g.plane_size)
+            .map(|p| {
+                g.decode(p, &mut pd);
+                let mut best = inf(g);
+                for &(a, h) in corners {
+                    g.decode(a as usize, &mut ad);
+                    if ad.iter().zip(&pd).all(|(a, p)| a <= p) {
+                        let v = h_in[p - a as usize].saturating_add(h).min(inf(g));
+                        best = best.min(v);
+                    }
+                }
+                best
+            })
+            .collect()
+    }
+
+    #[test]
+    fn min_plus_equals_its_definition_on_planes_of_one_to_five_dimensions() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for k in 0..300 {
+            let species = rng.random_range(2..=6);
+            let counts: Vec<u32> = (0..species).map(|_| rng.random_range(1..=6)).collect();
+            let g = Geometry::new(&counts, usize::MAX).unwrap();
+            let cap = inf(&g);
+            let h_in: Vec<Height> = (0..g.plane_size)
+                .map(|_| rng.random_range(0..=cap))
+                .collect();
+            let corners: Vec<(u32, Height)> = (0..rng.random_range(0..30))
+                .map(|_| {
+                    let q = rng.random_range(0..g.plane_size) as u32;
+                    (q, rng.random_range(0..=cap))
+                })
+                .collect();
+            let want = min_plus_by_definition(&g, &corners, &h_in);
+            for threads in [1, 2] {
+                let got = min_plus(&g, &corners, &h_in, threads);
+                assert_eq!(got, want, "case {k}: counts {counts:?}, {threads} threads");
+            }
+        }
     }
 
     #[test]

@@ -18,6 +18,7 @@ mod minplus;
 mod staircase;
 mod table;
 
+pub use minplus::uses_avx512;
 pub use table::Geometry;
 
 use super::{Cancel, SolveError};
