@@ -28,11 +28,14 @@ pub(super) struct Coalitions {
     model: VarianceModel,
     /// The required traits: requirement, and each species' mean and variance in it.
     traits: Vec<(f64, Vec<f64>, Vec<f64>)>,
+    /// Per required trait, the species with variance by mean per variance, highest first
+    /// (the order `z_max` adds them in).
+    by_ratio: Vec<Vec<usize>>,
 }
 
 impl Coalitions {
     pub fn new(scenario: &Scenario, task: usize) -> Self {
-        let traits = scenario.tasks[task]
+        let traits: Vec<(f64, Vec<f64>, Vec<f64>)> = scenario.tasks[task]
             .requirement
             .iter()
             .enumerate()
@@ -43,9 +46,18 @@ impl Coalitions {
                 req.map(|r| (r, of(|sp| &sp.mean), of(|sp| &sp.variance)))
             })
             .collect();
+        let by_ratio = traits
+            .iter()
+            .map(|(_, mean, var)| {
+                let mut order: Vec<usize> = (0..mean.len()).filter(|&s| var[s] > 0.0).collect();
+                order.sort_by(|&p, &q| (mean[q] / var[q]).total_cmp(&(mean[p] / var[p])));
+                order
+            })
+            .collect();
         Coalitions {
             model: scenario.variance_model,
             traits,
+            by_ratio,
         }
     }
 
@@ -74,6 +86,9 @@ impl Coalitions {
     /// largest spread when it falls short (ln Phi rises with z). Like `log_success`, it may
     /// stop early with any value below `floor`.
     pub fn upper(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
+        if self.model == VarianceModel::Independent {
+            return self.upper_independent(lo, hi, floor, z_floor);
+        }
         let mut total = 0.0;
         for (req, mean, var) in &self.traits {
             let (mut m, mut var_lo, mut var_hi) = (0.0, 0.0, 0.0);
@@ -86,6 +101,28 @@ impl Coalitions {
             m += 1e-12 * (1.0 + m.abs());
             let v = if m >= *req { var_lo } else { var_hi };
             total += trait_bound(m, v, *req, z_floor, log_phi_bounds::above);
+            if total < floor {
+                return total;
+            }
+        }
+        total
+    }
+
+    /// `upper` where the variance is linear in the counts: each trait's largest z over the
+    /// box's real points (`z_max`), where the corners' bound pairs the largest mean with the
+    /// smallest spread of different points. Wide boxes at swarm scale are what the pricing
+    /// searches open; this bound discards them where the corners' could not.
+    fn upper_independent(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
+        let mut total = 0.0;
+        for ((req, mean, var), order) in self.traits.iter().zip(&self.by_ratio) {
+            let z = z_max(mean, var, *req, order, (lo, hi));
+            // Rounding slack: the sums here and the exact ones may differ in the last bits.
+            let z = z + 1e-9 * (1.0 + z.abs());
+            total += if z < z_floor {
+                f64::NEG_INFINITY
+            } else {
+                log_phi_bounds::above(z)
+            };
             if total < floor {
                 return total;
             }
@@ -114,8 +151,10 @@ impl Coalitions {
         let near = PRICING_SLACK * cost(w, counts);
         let reaches = |x: &[u32]| self.log_success(x, t, z_floor) >= t;
         let mut open = Open::new(counts.len());
+        let needs = Needs::new(self, w, z_floor);
         let mut node = Node::new(within.0.to_vec(), within.1.to_vec(), w);
-        if self.upper(&node.lo, &node.hi, floor, z_floor) < floor {
+        node.bound = needs.cost(self, &node);
+        if node.bound == f64::INFINITY || self.upper(&node.lo, &node.hi, floor, z_floor) < floor {
             return None;
         }
         open.push(&node);
@@ -136,8 +175,8 @@ impl Coalitions {
                 // Every box discarded: by `upper` alone (none reaches t), or by cost.
                 return best.is_some().then(|| answer(f64::INFINITY, best));
             }
-            if node.cost >= bar(&best) {
-                return Some(answer(node.cost, best));
+            if node.bound >= bar(&best) {
+                return Some(answer(node.bound, best));
             }
             node.candidates(w, &reaches, |x| {
                 let c = cost(w, x);
@@ -145,8 +184,8 @@ impl Coalitions {
                     best = Some((c, x.to_vec()));
                 }
             });
-            if node.cost >= bar(&best) {
-                return Some(answer(node.cost, best));
+            if node.bound >= bar(&best) {
+                return Some(answer(node.bound, best));
             }
             node.clip(w, bar(&best));
             if node.width == 0 {
@@ -155,7 +194,8 @@ impl Coalitions {
             for half in [Half::Low, Half::High] {
                 node.split_into(w, half, &mut child);
                 child.clip(w, bar(&best));
-                if child.cost < bar(&best)
+                child.bound = needs.cost(self, &child);
+                if child.bound < bar(&best)
                     && self.upper(&child.lo, &child.hi, floor, z_floor) >= floor
                 {
                     open.push(&child);
@@ -176,6 +216,132 @@ const PRICING_SLACK: f64 = 1e-5;
 
 fn cost(w: &[f64], x: &[u32]) -> f64 {
     x.iter().zip(w).map(|(&n, &p)| p * f64::from(n)).sum()
+}
+
+/// The largest z = (a.x - r) / sqrt(b.x) over the real points lo <= x <= hi (b >= 0;
+/// `order`: the species with b > 0 by a / b, highest first), +inf where b.x can be 0 with
+/// the mean covering r. At variance b.x = V the largest mean A(V) takes species in that
+/// order from the low corner (species without variance at their best end throughout): A is
+/// concave and piecewise linear, and on a piece A = c + r + kV the ratio (c + kV) / sqrt(V)
+/// peaks at an end or at V = c / k.
+fn z_max(a: &[f64], b: &[f64], r: f64, order: &[usize], (lo, hi): (&[u32], &[u32])) -> f64 {
+    let (mut mean, mut var) = (0.0, 0.0);
+    for s in 0..a.len() {
+        let at = if b[s] == 0.0 && a[s] > 0.0 {
+            hi[s]
+        } else {
+            lo[s]
+        };
+        mean += a[s] * f64::from(at);
+        var += b[s] * f64::from(lo[s]);
+    }
+    let z = |mean: f64, var: f64| -> f64 {
+        if var > 0.0 {
+            (mean - r) / var.sqrt()
+        } else if mean >= r {
+            f64::INFINITY
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
+    let mut best = z(mean, var);
+    for &s in order {
+        let span = f64::from(hi[s] - lo[s]);
+        if span == 0.0 {
+            continue;
+        }
+        let k = a[s] / b[s];
+        let (v0, v1) = (var, var + b[s] * span);
+        let c = mean - r - k * v0;
+        if k != 0.0 {
+            let v = c / k;
+            if v > v0 && v < v1 {
+                best = best.max((c + k * v) / v.sqrt());
+            }
+        }
+        mean += a[s] * span;
+        var = v1;
+        best = best.max(z(mean, var));
+    }
+    best
+}
+
+/// What every coalition reaching t needs, trait by trait: ln Phi(z) >= t alone (every
+/// trait's term is at most 0), so z >= z_floor, so a mean of at least
+/// r + z_floor sqrt(variance), the variance taken at the box's corner that makes this least.
+/// Reaching that mean from a box's low corner costs at least what the cheapest means per
+/// price cost (a fractional knapsack): a lower bound on a box's cost far tighter than its
+/// low corner's wherever the corner is far from the requirement, as most boxes of a wide
+/// search are.
+struct Needs {
+    z_floor: f64,
+    /// Per required trait, the species with a mean in it by price per mean, cheapest first.
+    cheapest: Vec<Vec<usize>>,
+    w: Vec<f64>,
+}
+
+impl Needs {
+    fn new(c: &Coalitions, w: &[f64], z_floor: f64) -> Self {
+        let cheapest = c
+            .traits
+            .iter()
+            .map(|(_, mean, _)| {
+                let mut order: Vec<usize> = (0..mean.len()).filter(|&s| mean[s] > 0.0).collect();
+                order.sort_by(|&p, &q| (w[p] / mean[p]).total_cmp(&(w[q] / mean[q])));
+                order
+            })
+            .collect();
+        Needs {
+            z_floor,
+            cheapest,
+            w: w.to_vec(),
+        }
+    }
+
+    /// A lower bound on w.x over the box's real points that meet every trait's need (at
+    /// least the low corner's cost); +inf where no point does.
+    fn cost(&self, c: &Coalitions, node: &Node) -> f64 {
+        let mut bound = node.cost;
+        if !self.z_floor.is_finite() {
+            return bound;
+        }
+        let spread_at = if self.z_floor >= 0.0 {
+            &node.lo
+        } else {
+            &node.hi
+        };
+        for ((req, mean, var), order) in c.traits.iter().zip(&self.cheapest) {
+            let v: f64 = var
+                .iter()
+                .zip(spread_at)
+                .map(|(v, &n)| v * weight(c.model, n))
+                .sum();
+            let need = req + self.z_floor * v.sqrt();
+            // Slack for rounding: the bound must never exceed the true minimum.
+            let need = need - 1e-9 * (1.0 + need.abs());
+            let mut short = need
+                - mean
+                    .iter()
+                    .zip(&node.lo)
+                    .map(|(m, &n)| m * f64::from(n))
+                    .sum::<f64>();
+            let mut spent = node.cost;
+            for &s in order {
+                if short <= 0.0 {
+                    break;
+                }
+                let room = mean[s] * f64::from(node.hi[s] - node.lo[s]);
+                let take = room.min(short);
+                spent += self.w[s] * take / mean[s];
+                short -= take;
+            }
+            if short > 0.0 {
+                return f64::INFINITY;
+            }
+            bound = bound.max(spent);
+        }
+        bound * (1.0 - 1e-12)
+    }
 }
 
 /// One trait's term in ln P by `bound` (above or below ln Phi), -inf if z is under
@@ -226,10 +392,12 @@ fn width(lo: &[u32], hi: &[u32]) -> u64 {
     lo.iter().zip(hi).map(|(a, b)| u64::from(b - a)).sum()
 }
 
-/// A box of coalitions, with the cost of its low corner and the robots it spans.
+/// A box of coalitions, with the cost of its low corner, a lower bound on the cost of its
+/// coalitions that may reach t (`Needs`), and the robots it spans.
 #[derive(Clone)]
 struct Node {
     cost: f64,
+    bound: f64,
     width: u64,
     lo: Vec<u32>,
     hi: Vec<u32>,
@@ -239,6 +407,7 @@ impl Node {
     fn new(lo: Vec<u32>, hi: Vec<u32>, w: &[f64]) -> Self {
         Node {
             cost: cost(w, &lo),
+            bound: cost(w, &lo),
             width: width(&lo, &hi),
             lo,
             hi,
@@ -347,6 +516,7 @@ impl Node {
             Half::High => out.lo[s] = mid + 1,
         }
         out.cost = cost(w, &out.lo);
+        out.bound = out.cost;
         out.width = width(&out.lo, &out.hi);
     }
 }
@@ -390,6 +560,7 @@ impl Open {
         self.corners[at + self.species..at + 2 * self.species].copy_from_slice(&node.hi);
         self.pushed += 1;
         self.heap.push(Entry {
+            bound: node.bound,
             cost: node.cost,
             width: node.width,
             order: self.pushed,
@@ -408,17 +579,19 @@ impl Open {
         node.hi
             .copy_from_slice(&self.corners[at + self.species..at + 2 * self.species]);
         node.cost = e.cost;
+        node.bound = e.bound;
         node.width = e.width;
         self.free.push(e.slot);
         true
     }
 
     fn cheapest(&self) -> Option<f64> {
-        self.heap.peek().map(|e| e.cost)
+        self.heap.peek().map(|e| e.bound)
     }
 }
 
 struct Entry {
+    bound: f64,
     cost: f64,
     width: u64,
     order: u64,
@@ -440,9 +613,71 @@ impl Ord for Entry {
     // BinaryHeap pops the greatest: here the cheapest, then the narrowest, then the latest.
     fn cmp(&self, other: &Self) -> Ordering {
         other
-            .cost
-            .total_cmp(&self.cost)
+            .bound
+            .total_cmp(&self.bound)
             .then(other.width.cmp(&self.width))
             .then(self.order.cmp(&other.order))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn z_max_bounds_every_point_of_the_box_and_is_exact_on_a_point() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        for case in 0..2000 {
+            let species = rng.random_range(1..=4);
+            let a: Vec<f64> = (0..species).map(|_| rng.random_range(0.0..5.0)).collect();
+            // Some species without variance.
+            let b: Vec<f64> = (0..species)
+                .map(|_| {
+                    if rng.random_bool(0.2) {
+                        0.0
+                    } else {
+                        rng.random_range(0.01..3.0)
+                    }
+                })
+                .collect();
+            let lo: Vec<u32> = (0..species).map(|_| rng.random_range(0..4)).collect();
+            let hi: Vec<u32> = lo.iter().map(|&l| l + rng.random_range(0..6)).collect();
+            let total_hi: f64 = a.iter().zip(&hi).map(|(a, &h)| a * f64::from(h)).sum();
+            let r = rng.random_range(0.0..total_hi.max(1.0) * 1.3);
+            let mut order: Vec<usize> = (0..species).filter(|&s| b[s] > 0.0).collect();
+            order.sort_by(|&p, &q| (a[q] / b[q]).total_cmp(&(a[p] / b[p])));
+            let bound = z_max(&a, &b, r, &order, (&lo, &hi));
+            // Every integer point, and the largest of them, against the bound.
+            let mut x = lo.clone();
+            let mut largest = f64::NEG_INFINITY;
+            loop {
+                let m: f64 = a.iter().zip(&x).map(|(a, &n)| a * f64::from(n)).sum();
+                let v: f64 = b.iter().zip(&x).map(|(b, &n)| b * f64::from(n)).sum();
+                let z = if v > 0.0 {
+                    (m - r) / v.sqrt()
+                } else if m >= r {
+                    f64::INFINITY
+                } else {
+                    f64::NEG_INFINITY
+                };
+                assert!(
+                    z <= bound || z - bound <= 1e-12 * (1.0 + z.abs()),
+                    "case {case}: z {z} at {x:?} above the bound {bound}"
+                );
+                largest = largest.max(z);
+                let Some(d) = (0..species).find(|&d| x[d] < hi[d]) else {
+                    break;
+                };
+                x[d] += 1;
+                for e in 0..d {
+                    x[e] = lo[e];
+                }
+            }
+            // On boxes of one point the bound is that point's z.
+            if lo == hi {
+                assert_eq!(bound, largest, "case {case}");
+            }
+        }
     }
 }
