@@ -151,7 +151,7 @@ impl Coalitions {
         let near = PRICING_SLACK * cost(w, counts);
         let reaches = |x: &[u32]| self.log_success(x, t, z_floor) >= t;
         let mut open = Open::new(counts.len());
-        let needs = Needs::new(self, w, z_floor);
+        let mut needs = Needs::new(w, z_floor);
         let mut node = Node::new(within.0.to_vec(), within.1.to_vec(), w);
         node.bound = needs.cost(self, &node);
         if node.bound == f64::INFINITY || self.upper(&node.lo, &node.hi, floor, z_floor) < floor {
@@ -212,7 +212,7 @@ impl Coalitions {
 /// How far above the cheapest a coalition may cost for a search to stop, as a share of
 /// w.N: a coalition priced this close serves the program as well, and the lower bound that
 /// comes with it keeps the proof exact.
-const PRICING_SLACK: f64 = 1e-5;
+const PRICING_SLACK: f64 = 1e-7;
 
 fn cost(w: &[f64], x: &[u32]) -> f64 {
     x.iter().zip(w).map(|(&n, &p)| p * f64::from(n)).sum()
@@ -268,79 +268,129 @@ fn z_max(a: &[f64], b: &[f64], r: f64, order: &[usize], (lo, hi): (&[u32], &[u32
 
 /// What every coalition reaching t needs, trait by trait: ln Phi(z) >= t alone (every
 /// trait's term is at most 0), so z >= z_floor, so a mean of at least
-/// r + z_floor sqrt(variance), the variance taken at the box's corner that makes this least.
-/// Reaching that mean from a box's low corner costs at least what the cheapest means per
-/// price cost (a fractional knapsack): a lower bound on a box's cost far tighter than its
-/// low corner's wherever the corner is far from the requirement, as most boxes of a wide
-/// search are.
+/// r + z_floor sqrt(variance). Over a box that is at least the need at the corner whose
+/// variance makes it least, and sqrt(V) is bounded by planes in the counts, which make the
+/// need linear, a'.x >= d: under the independent model (V linear) by the chord of sqrt
+/// (z_floor >= 0) or its tangent at the high corner (below 0); under the correlated model
+/// (sqrt(V) a norm of the counts) by its tangent plane through the box's centre, or by the
+/// low corner's plus sqrt(variance) a robot. Meeting each need from a box's low corner costs
+/// at least what a fractional knapsack pays, the cheapest need per price first: a lower
+/// bound on a box's cost far tighter than its low corner's wherever the corner is far from
+/// the requirement, as most boxes of a wide search are.
 struct Needs {
     z_floor: f64,
-    /// Per required trait, the species with a mean in it by price per mean, cheapest first.
-    cheapest: Vec<Vec<usize>>,
     w: Vec<f64>,
+    /// Scratch: a trait's effective means a', and the species by price per a'.
+    effective: Vec<f64>,
+    order: Vec<usize>,
 }
 
 impl Needs {
-    fn new(c: &Coalitions, w: &[f64], z_floor: f64) -> Self {
-        let cheapest = c
-            .traits
-            .iter()
-            .map(|(_, mean, _)| {
-                let mut order: Vec<usize> = (0..mean.len()).filter(|&s| mean[s] > 0.0).collect();
-                order.sort_by(|&p, &q| (w[p] / mean[p]).total_cmp(&(w[q] / mean[q])));
-                order
-            })
-            .collect();
+    fn new(w: &[f64], z_floor: f64) -> Self {
         Needs {
             z_floor,
-            cheapest,
             w: w.to_vec(),
+            effective: vec![0.0; w.len()],
+            order: Vec::with_capacity(w.len()),
         }
     }
 
     /// A lower bound on w.x over the box's real points that meet every trait's need (at
     /// least the low corner's cost); +inf where no point does.
-    fn cost(&self, c: &Coalitions, node: &Node) -> f64 {
+    fn cost(&mut self, c: &Coalitions, node: &Node) -> f64 {
         let mut bound = node.cost;
-        if !self.z_floor.is_finite() {
+        let z = self.z_floor;
+        if !z.is_finite() {
             return bound;
         }
-        let spread_at = if self.z_floor >= 0.0 {
-            &node.lo
-        } else {
-            &node.hi
-        };
-        for ((req, mean, var), order) in c.traits.iter().zip(&self.cheapest) {
-            let v: f64 = var
-                .iter()
-                .zip(spread_at)
-                .map(|(v, &n)| v * weight(c.model, n))
-                .sum();
-            let need = req + self.z_floor * v.sqrt();
-            // Slack for rounding: the bound must never exceed the true minimum.
-            let need = need - 1e-9 * (1.0 + need.abs());
-            let mut short = need
-                - mean
-                    .iter()
-                    .zip(&node.lo)
-                    .map(|(m, &n)| m * f64::from(n))
-                    .sum::<f64>();
-            let mut spent = node.cost;
-            for &s in order {
-                if short <= 0.0 {
-                    break;
+        for (req, mean, var) in &c.traits {
+            let spread = |at: &[u32]| -> f64 {
+                var.iter()
+                    .zip(at)
+                    .map(|(v, &n)| v * weight(c.model, n))
+                    .sum()
+            };
+            let (v_lo, v_hi) = (spread(&node.lo), spread(&node.hi));
+            // The corner's variance that makes the need least: valid under either model.
+            let root = if z >= 0.0 { v_lo.sqrt() } else { v_hi.sqrt() };
+            let mut spent = self.knapsack(node, req + z * root, |s| mean[s]);
+            if c.model == VarianceModel::Independent && v_hi > v_lo {
+                // V is linear in the counts: sqrt(V) >= its chord over [v_lo, v_hi] (for
+                // z >= 0), sqrt(V) <= its tangent at v_hi (below 0).
+                let (at, root, slope) = if z >= 0.0 {
+                    let slope = (v_hi.sqrt() - v_lo.sqrt()) / (v_hi - v_lo);
+                    (v_lo, v_lo.sqrt(), slope)
+                } else {
+                    (v_hi, v_hi.sqrt(), 0.5 / v_hi.sqrt())
+                };
+                // mean.x - z (root + slope (var.x - at)) >= r:
+                let need = req + z * (root - slope * at);
+                spent = spent.max(self.knapsack(node, need, |s| mean[s] - z * slope * var[s]));
+            } else if c.model == VarianceModel::Correlated {
+                // sqrt(V) is a norm of the counts: at least its tangent plane through the
+                // box's centre (z >= 0, Cauchy-Schwarz), at most the low corner's plus
+                // sqrt(var_s) a robot added (below 0, the triangle inequality).
+                if z >= 0.0 {
+                    let centre = |s: usize| 0.5 * f64::from(node.lo[s] + node.hi[s]);
+                    let norm = (0..var.len())
+                        .map(|s| var[s] * centre(s) * centre(s))
+                        .sum::<f64>()
+                        .sqrt();
+                    if norm > 0.0 {
+                        let gain = |s: usize| mean[s] - z * var[s] * centre(s) / norm;
+                        spent = spent.max(self.knapsack(node, *req, gain));
+                    }
+                } else {
+                    let lo_sum: f64 = (0..var.len())
+                        .map(|s| var[s].sqrt() * f64::from(node.lo[s]))
+                        .sum();
+                    let need = req + z * (v_lo.sqrt() - lo_sum);
+                    spent = spent.max(self.knapsack(node, need, |s| mean[s] - z * var[s].sqrt()));
                 }
-                let room = mean[s] * f64::from(node.hi[s] - node.lo[s]);
-                let take = room.min(short);
-                spent += self.w[s] * take / mean[s];
-                short -= take;
             }
-            if short > 0.0 {
-                return f64::INFINITY;
+            if spent == f64::INFINITY {
+                return spent;
             }
             bound = bound.max(spent);
         }
         bound * (1.0 - 1e-12)
+    }
+
+    /// The least w.x over the box's real points with gain.x >= need, from the low corner by
+    /// the cheapest gain per price first (a fractional knapsack); +inf if none reaches it.
+    fn knapsack(&mut self, node: &Node, need: f64, gain: impl Fn(usize) -> f64) -> f64 {
+        // Slack for rounding: the bound must never exceed the true minimum.
+        let need = need - 1e-9 * (1.0 + need.abs());
+        for (s, e) in self.effective.iter_mut().enumerate() {
+            *e = gain(s);
+        }
+        let effective = &self.effective;
+        let mut short = need
+            - effective
+                .iter()
+                .zip(&node.lo)
+                .map(|(e, &n)| e * f64::from(n))
+                .sum::<f64>();
+        let mut spent = node.cost;
+        if short <= 0.0 {
+            return spent;
+        }
+        let w = &self.w;
+        self.order.clear();
+        self.order
+            .extend((0..effective.len()).filter(|&s| effective[s] > 0.0));
+        self.order
+            .sort_by(|&p, &q| (w[p] / effective[p]).total_cmp(&(w[q] / effective[q])));
+        for &s in &self.order {
+            let room = effective[s] * f64::from(node.hi[s] - node.lo[s]);
+            let take = room.min(short);
+            spent += w[s] * take / effective[s];
+            short -= take;
+            if short <= 0.0 {
+                return spent;
+            }
+        }
+        f64::INFINITY
     }
 }
 
