@@ -720,9 +720,7 @@ mod tests {
                     break;
                 };
                 x[d] += 1;
-                for e in 0..d {
-                    x[e] = lo[e];
-                }
+                x[..d].copy_from_slice(&lo[..d]);
             }
             // On boxes of one point the bound is that point's z.
             if lo == hi {
