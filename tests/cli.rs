@@ -264,13 +264,13 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
     );
     assert!(bound >= min && (ratio - min / bound).abs() < 1e-12);
     assert!(
-        (bound - 0.933_030).abs() < 1e-6 && (ratio - 0.951_963).abs() < 1e-6,
+        (bound - 0.933_067).abs() < 1e-6 && (ratio - 0.951_925).abs() < 1e-6,
         "{bound} {ratio}"
     );
-    // The bound's own allocation, within 0.15% of it: the optimum lies between the two.
-    // (From greedy-restarts' allocation, 0.932973, the certificate is 0.99993.)
+    // The bound's own allocation (from greedy's, at 0.888), within 0.01% of it: the
+    // optimum lies between the two.
     let reached = v["bound"]["reached_min_success"].as_f64().unwrap();
-    assert!((reached - 0.931_642).abs() < 1e-6, "{reached}");
+    assert!((reached - 0.932_973).abs() < 1e-6, "{reached}");
 
     // exact itself refuses there, and says what it can certify.
     let out = rata(&[
@@ -283,7 +283,7 @@ fn solve_checks_against_the_optimum_within_reach_and_the_bound_beyond() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("certified bound: the optimum's min success is at most 0.9330")
+        err.contains("certified bound: the optimum's min success is at most 0.9331")
             && err.contains("greedy-restarts reaches 0.9330 (--method greedy-restarts)"),
         "{err}"
     );

@@ -594,8 +594,11 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     // Beyond exact reach: checked against the certified bound instead.
     assert!(v["optimum"].is_null() && v["greedy_agrees"] == json!(true));
     assert_eq!(v["bound"]["method"], "species prices");
+    // The branch proves the threshold 5e-4 above the auction's allocation, and prices then
+    // the one CERTIFIED_GAP above it: the ratio is e^-1e-4.
     let ratio = v["ratio_to_bound"].as_f64().unwrap();
-    assert!((ratio - 0.99993).abs() < 1e-5, "{ratio}");
+    let tight = (-rata_core::solvers::bound::CERTIFIED_GAP).exp();
+    assert!((ratio - tight).abs() < 1e-12, "{ratio}");
     assert_nothing_left(&run);
 }
 
