@@ -455,9 +455,10 @@ struct Node {
 
 impl Node {
     fn new(lo: Vec<u32>, hi: Vec<u32>, w: &[f64]) -> Self {
+        let at_lo = cost(w, &lo);
         Node {
-            cost: cost(w, &lo),
-            bound: cost(w, &lo),
+            cost: at_lo,
+            bound: at_lo,
             width: width(&lo, &hi),
             lo,
             hi,
@@ -673,7 +674,88 @@ impl Ord for Entry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::success::task_log_success;
     use rand::{RngExt, SeedableRng};
+
+    /// A task of 2-3 species (up to 6 robots each) and 2 traits, the given model.
+    fn small_task(rng: &mut rand::rngs::StdRng, model: VarianceModel) -> Scenario {
+        let species = (0..rng.random_range(2..=3))
+            .map(|k| crate::model::Species {
+                name: format!("s{k}"),
+                count: rng.random_range(1..=6),
+                mean: (0..2).map(|_| rng.random_range(0.0..3.0)).collect(),
+                variance: (0..2).map(|_| rng.random_range(0.0..2.0)).collect(),
+            })
+            .collect();
+        Scenario {
+            name: "small".into(),
+            traits: vec!["a".into(), "b".into()],
+            variance_model: model,
+            species,
+            tasks: vec![crate::model::Task {
+                name: "t".into(),
+                requirement: (0..2).map(|_| Some(rng.random_range(0.0..8.0))).collect(),
+            }],
+        }
+    }
+
+    #[test]
+    fn a_boxs_needs_never_cost_more_than_its_cheapest_coalition_reaching_t() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        let mut raised = 0;
+        for case in 0..3000 {
+            let model = [VarianceModel::Independent, VarianceModel::Correlated][case % 2];
+            let sc = small_task(&mut rng, model);
+            let counts = sc.counts();
+            let c = Coalitions::new(&sc, 0);
+            let lo: Vec<u32> = counts.iter().map(|&n| rng.random_range(0..=n)).collect();
+            let hi: Vec<u32> = lo
+                .iter()
+                .zip(&counts)
+                .map(|(&l, &n)| rng.random_range(l..=n))
+                .collect();
+            let w: Vec<f64> = counts
+                .iter()
+                .map(|_| {
+                    if rng.random_bool(0.2) {
+                        0.0
+                    } else {
+                        rng.random_range(0.0..1.0)
+                    }
+                })
+                .collect();
+            // A threshold some point of the box reaches, or just misses.
+            let probe: Vec<u32> = lo
+                .iter()
+                .zip(&hi)
+                .map(|(&l, &h)| rng.random_range(l..=h))
+                .collect();
+            let t = task_log_success(&sc, 0, &probe) - rng.random_range(-0.5..0.5);
+            let mut needs = Needs::new(&w, z_where(t - 1e-9 * (1.0 + t.abs())));
+            let node = Node::new(lo.clone(), hi.clone(), &w);
+            let bound = needs.cost(&c, &node);
+            // The cheapest coalition of the box reaching t, point by point.
+            let mut x = lo.clone();
+            let mut cheapest = f64::INFINITY;
+            loop {
+                if task_log_success(&sc, 0, &x) >= t {
+                    cheapest = cheapest.min(cost(&w, &x));
+                }
+                let Some(d) = (0..x.len()).find(|&d| x[d] < hi[d]) else {
+                    break;
+                };
+                x[d] += 1;
+                x[..d].copy_from_slice(&lo[..d]);
+            }
+            assert!(
+                bound <= cheapest,
+                "case {case} ({model:?}): bound {bound} above the cheapest {cheapest}, box {lo:?}..{hi:?}, w {w:?}, t {t}"
+            );
+            raised += usize::from(bound > node.cost * (1.0 + 1e-9) + 1e-12);
+        }
+        // How many of the boxes the needs priced above their low corner (seed 9).
+        assert_eq!(raised, 1059);
+    }
 
     #[test]
     fn z_max_bounds_every_point_of_the_box_and_is_exact_on_a_point() {

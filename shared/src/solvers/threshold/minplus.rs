@@ -102,7 +102,9 @@ fn rows_of(g: &Geometry, buckets: &Buckets, h_in: &[Height], out: &mut [Height],
         .collect();
     let mut p = vec![0usize; rest_radix.len()];
     decode(first, rest_radix, &mut p);
-    let mut b = vec![0usize; rest_radix.len()];
+    // The digits after the second dimension's, stepped through; the second's are a run.
+    let outer = 1.min(rest_radix.len());
+    let mut b = vec![0usize; rest_radix.len() - outer];
     let mut sources: Vec<Source> = Vec::new();
     for (k, row) in out.chunks_mut(r0).enumerate() {
         sources.clear();
@@ -116,13 +118,7 @@ fn rows_of(g: &Geometry, buckets: &Buckets, h_in: &[Height], out: &mut [Height],
                 let input = (at - bucket as usize) * r0;
                 (input, c0, h)
             }));
-            let outer = 1.min(b.len());
-            if !step_below(
-                &mut b[outer..],
-                &p[outer..],
-                &rest_strides[outer..],
-                &mut base,
-            ) {
+            if !step_below(&mut b, &p[outer..], &rest_strides[outer..], &mut base) {
                 break;
             }
         }
