@@ -20,48 +20,88 @@ use crate::solvers::Cancel;
 /// Parts of the region priced at most: past it, the branch proves nothing.
 const MAX_PARTS: usize = 1_000;
 
-/// A threshold no allocation reaches, `GAP` above the allocation in hand (which the search
-/// may improve), if prices prove it on every part of a split of the region within
-/// `MAX_PARTS` parts and the time; `None` otherwise. Never above `ceiling`, the threshold
-/// already proved.
-pub(super) fn close(
-    scenario: &Scenario,
-    tasks: &[Coalitions],
-    (pool, in_hand): (&mut Pool, &mut InHand),
-    ceiling: f64,
-    cancel: &Cancel,
-) -> Option<f64> {
-    let counts = scenario.counts();
-    let mut t = in_hand.value() + GAP;
-    let mut open = vec![Region::whole(tasks.len(), &counts)];
-    let mut parts = 0;
-    while let Some(region) = open.pop() {
-        if t >= ceiling {
-            return Some(ceiling);
+/// The parts of the region not yet proved unreachable: a search cut by the deadline can be
+/// resumed (after the bisection, with the time it left), every part proved before staying
+/// proved at the higher threshold a better allocation brings.
+pub(super) struct Branch {
+    open: Vec<Region>,
+    parts: usize,
+    /// Parts priced at most (`MAX_PARTS`).
+    limit: usize,
+    /// The search met a part it cannot split (or a program that failed): resuming it is
+    /// pointless.
+    stuck: bool,
+}
+
+impl Branch {
+    pub fn new(tasks: usize, counts: &[u32]) -> Self {
+        Branch {
+            open: vec![Region::whole(tasks, counts)],
+            parts: 0,
+            limit: MAX_PARTS,
+            stuck: false,
         }
-        parts += 1;
-        if parts > MAX_PARTS || cancel.is_set() {
-            return None;
-        }
-        if prices::prove_unreachable(scenario, tasks, t, (pool, &region), cancel)
-            == Verdict::Unreachable
-        {
-            continue;
-        }
-        // Known coalitions fit, or come within the pricing's slack of fitting (the prices
-        // stalled): either way the mix that overfills least shows where to split.
-        let (mix, over) = prices::mixture(pool, t, &counts, &region)?;
-        if over <= 1e-9 && in_hand.offer(allocate(scenario, &mix, cancel)) {
-            // A better allocation: the threshold rises, and this part is tried again.
-            t = t.max(in_hand.value() + GAP);
-            open.push(region);
-            continue;
-        }
-        // A fitting mix of one coalition per task would have been an allocation reaching t.
-        let (task, s, k) = fractional(&mix)?;
-        open.extend(region.split(task, s, k).into_iter().rev());
     }
-    Some(t)
+
+    /// Whether resuming the search could still prove something.
+    pub fn resumable(&self) -> bool {
+        !self.stuck && !self.open.is_empty() && self.parts < self.limit
+    }
+
+    /// A threshold no allocation reaches, `GAP` above the allocation in hand (which the
+    /// search may improve), if prices prove it on every part of a split of the region within
+    /// `MAX_PARTS` parts and the time; `None` otherwise, with the parts left open kept for a
+    /// later call. Never above `ceiling`, the threshold already proved.
+    pub fn close(
+        &mut self,
+        scenario: &Scenario,
+        tasks: &[Coalitions],
+        (pool, in_hand): (&mut Pool, &mut InHand),
+        ceiling: f64,
+        cancel: &Cancel,
+    ) -> Option<f64> {
+        let counts = scenario.counts();
+        let mut t = in_hand.value() + GAP;
+        while let Some(region) = self.open.pop() {
+            if t >= ceiling {
+                self.open.push(region);
+                return Some(ceiling);
+            }
+            if self.parts >= self.limit || cancel.is_set() {
+                self.open.push(region);
+                return None;
+            }
+            self.parts += 1;
+            let verdict = prices::prove_unreachable(scenario, tasks, t, (pool, &region), cancel);
+            if verdict == Verdict::Unreachable {
+                continue;
+            }
+            // Known coalitions fit, or come within the pricing's slack of fitting (the prices
+            // stalled, or the deadline cut them): either way the mix that overfills least shows
+            // where to split.
+            let Some((mix, over)) = prices::mixture(pool, t, &counts, &region) else {
+                return self.stop(region);
+            };
+            if over <= 1e-9 && in_hand.offer(allocate(scenario, &mix, cancel)) {
+                // A better allocation: the threshold rises, and this part is tried again.
+                t = t.max(in_hand.value() + GAP);
+                self.open.push(region);
+                continue;
+            }
+            // A fitting mix of one coalition per task would have been an allocation reaching t.
+            let Some((task, s, k)) = fractional(&mix) else {
+                return self.stop(region);
+            };
+            self.open.extend(region.split(task, s, k).into_iter().rev());
+        }
+        Some(t)
+    }
+
+    fn stop(&mut self, region: Region) -> Option<f64> {
+        self.open.push(region);
+        self.stuck = true;
+        None
+    }
 }
 
 /// Where to split: the mixed task and species whose coalitions' counts differ most, at the
@@ -87,6 +127,56 @@ fn fractional(mix: &Mix) -> Option<(usize, usize, u32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_branch_cut_short_resumes_where_it_stopped() {
+        use crate::solvers::{Method, Options, solve};
+        use crate::study::generate::{Family, instance};
+        // 250 robots of 4 species: prices alone leave the integrality gap, the branch
+        // splits it into parts.
+        let sc = instance(Family::Swarm, 1, 0, 250);
+        let reached = solve(&sc, Method::GreedyRestarts, &Options::default())
+            .unwrap()
+            .min_log_success();
+        let (m, counts) = (sc.num_tasks(), sc.counts());
+        let tasks: Vec<Coalitions> = (0..m).map(|task| Coalitions::new(&sc, task)).collect();
+        let zero = vec![0; counts.len()];
+        let alone = tasks
+            .iter()
+            .map(|c| c.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
+            .fold(0.0, f64::min);
+        let fresh = || {
+            (
+                Pool::new(m),
+                InHand {
+                    given: reached,
+                    best: None,
+                },
+            )
+        };
+        let never = Cancel::never();
+        let (mut pool, mut in_hand) = fresh();
+        let mut whole = Branch::new(m, &counts);
+        let t = whole.close(&sc, &tasks, (&mut pool, &mut in_hand), alone, &never);
+        assert!(t.is_some(), "{t:?}");
+        assert_eq!(whole.parts, 15);
+        // Cut after 3 parts, then resumed: the same proof, part for part.
+        let (mut pool, mut in_hand) = fresh();
+        let mut cut = Branch::new(m, &counts);
+        cut.limit = 3;
+        assert_eq!(
+            cut.close(&sc, &tasks, (&mut pool, &mut in_hand), alone, &never),
+            None
+        );
+        assert!(!cut.resumable() && cut.parts == 3);
+        cut.limit = MAX_PARTS;
+        assert!(cut.resumable());
+        assert_eq!(
+            cut.close(&sc, &tasks, (&mut pool, &mut in_hand), alone, &never),
+            t
+        );
+        assert_eq!(cut.parts, whole.parts);
+    }
 
     #[test]
     fn it_splits_the_mixed_task_where_its_coalitions_differ_most() {

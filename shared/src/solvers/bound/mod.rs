@@ -69,11 +69,12 @@ pub const BRANCH_GAP: f64 = 5e-4;
 /// `reached`: wherever a mix of priced coalitions fits the counts, allocations made from
 /// the mix (`allocate`).
 ///
-/// First `branch::close` proves the threshold `BRANCH_GAP` above the allocation in hand
+/// First `Branch::close` proves the threshold `BRANCH_GAP` above the allocation in hand
 /// (raising it as it finds better ones), within half the time. Where that fails, bisection
 /// between the allocation in hand and the bound every task has on its own, until the bound
 /// is within `CERTIFIED_GAP` of an allocation or its interval narrower than
-/// `BISECTION_WIDTH`.
+/// `BISECTION_WIDTH`; where that leaves a gap (the convexified problem's optimum above every
+/// allocation), the branch resumes from the parts it left open, with the time left.
 pub fn certify_and_allocate(
     scenario: &Scenario,
     reached: f64,
@@ -94,13 +95,15 @@ pub fn certify_and_allocate(
         best: None,
     };
     // First the threshold just above the allocation in hand, split as far as it takes
-    // (within half the time); the bisection only where that fails.
+    // (within half the time); the bisection only where that fails, and after it the split
+    // resumed with the time left where the bisection left a gap.
+    let mut search = branch::Branch::new(scenario.num_tasks(), &counts);
     if reached > f64::NEG_INFINITY {
         let first = match cancel.left() {
             Some(left) => cancel.within(left.mul_f64(0.5)),
             None => *cancel,
         };
-        let closed = branch::close(scenario, &tasks, (&mut pool, &mut in_hand), alone, &first);
+        let closed = search.close(scenario, &tasks, (&mut pool, &mut in_hand), alone, &first);
         if let Some(mut t) = closed {
             // Where prices alone are tight, one more threshold, `CERTIFIED_GAP` above the
             // allocation, is often proved at once.
@@ -120,6 +123,40 @@ pub fn certify_and_allocate(
             return (bound, in_hand.best);
         }
     }
+    let (mut unreachable, steps) =
+        bisect(scenario, &tasks, (&mut pool, &mut in_hand), alone, cancel);
+    if reached > f64::NEG_INFINITY
+        && unreachable - in_hand.value() > CERTIFIED_GAP
+        && search.resumable()
+        && !cancel.is_set()
+        && let Some(t) = search.close(
+            scenario,
+            &tasks,
+            (&mut pool, &mut in_hand),
+            unreachable,
+            cancel,
+        )
+    {
+        unreachable = unreachable.min(t);
+    }
+    let bound = Bound {
+        min_log_success: unreachable,
+        steps,
+        reached: in_hand.value(),
+    };
+    (bound, in_hand.best)
+}
+
+/// Bisection between the allocation in hand and `alone` (the bound every task has on its
+/// own): the threshold proved unreachable, and the steps that settled something.
+fn bisect(
+    scenario: &Scenario,
+    tasks: &[Coalitions],
+    (pool, in_hand): (&mut Pool, &mut InHand),
+    alone: f64,
+    cancel: &Cancel,
+) -> (f64, u32) {
+    let counts = scenario.counts();
     let mut unreachable = alone;
     let mut lo = in_hand.value().min(alone);
     if lo == f64::NEG_INFINITY {
@@ -137,9 +174,9 @@ pub fn certify_and_allocate(
             break;
         }
         let t = 0.5 * (lo + unreachable);
-        let verdict = prices::prove_unreachable(scenario, &tasks, t, (&mut pool, &whole), cancel);
+        let verdict = prices::prove_unreachable(scenario, tasks, t, (pool, &whole), cancel);
         if verdict == Verdict::Fits
-            && let Some((mix, _)) = prices::mixture(&pool, t, &counts, &whole)
+            && let Some((mix, _)) = prices::mixture(pool, t, &counts, &whole)
             && in_hand.offer(allocate(scenario, &mix, cancel))
         {
             lo = lo.max(in_hand.value().min(unreachable));
@@ -155,12 +192,7 @@ pub fn certify_and_allocate(
             lo = lo.max(t);
         }
     }
-    let bound = Bound {
-        min_log_success: unreachable,
-        steps,
-        reached: in_hand.value(),
-    };
-    (bound, in_hand.best)
+    (unreachable, steps)
 }
 
 /// The best allocation in hand: the value given, and one found since if it beats that.
