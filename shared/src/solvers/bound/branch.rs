@@ -140,11 +140,7 @@ mod tests {
             .min_log_success();
         let (m, counts) = (sc.num_tasks(), sc.counts());
         let tasks: Vec<Coalitions> = (0..m).map(|task| Coalitions::new(&sc, task)).collect();
-        let zero = vec![0; counts.len()];
-        let alone = tasks
-            .iter()
-            .map(|c| c.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
-            .fold(0.0, f64::min);
+        let alone = super::super::alone(&tasks, &counts);
         let fresh = || {
             (
                 Pool::new(m),

@@ -677,6 +677,19 @@ mod tests {
     use crate::success::task_log_success;
     use rand::{RngExt, SeedableRng};
 
+    /// Calls `visit` on every point lo <= x <= hi (odometer, the first digit fastest).
+    fn every_point(lo: &[u32], hi: &[u32], mut visit: impl FnMut(&[u32])) {
+        let mut x = lo.to_vec();
+        loop {
+            visit(&x);
+            let Some(d) = (0..x.len()).find(|&d| x[d] < hi[d]) else {
+                return;
+            };
+            x[d] += 1;
+            x[..d].copy_from_slice(&lo[..d]);
+        }
+    }
+
     /// A task of 2-3 species (up to 6 robots each) and 2 traits, the given model.
     fn small_task(rng: &mut rand::rngs::StdRng, model: VarianceModel) -> Scenario {
         let species = (0..rng.random_range(2..=3))
@@ -735,18 +748,12 @@ mod tests {
             let node = Node::new(lo.clone(), hi.clone(), &w);
             let bound = needs.cost(&c, &node);
             // The cheapest coalition of the box reaching t, point by point.
-            let mut x = lo.clone();
             let mut cheapest = f64::INFINITY;
-            loop {
-                if task_log_success(&sc, 0, &x) >= t {
-                    cheapest = cheapest.min(cost(&w, &x));
+            every_point(&lo, &hi, |x| {
+                if task_log_success(&sc, 0, x) >= t {
+                    cheapest = cheapest.min(cost(&w, x));
                 }
-                let Some(d) = (0..x.len()).find(|&d| x[d] < hi[d]) else {
-                    break;
-                };
-                x[d] += 1;
-                x[..d].copy_from_slice(&lo[..d]);
-            }
+            });
             assert!(
                 bound <= cheapest,
                 "case {case} ({model:?}): bound {bound} above the cheapest {cheapest}, box {lo:?}..{hi:?}, w {w:?}, t {t}"
@@ -781,11 +788,10 @@ mod tests {
             order.sort_by(|&p, &q| (a[q] / b[q]).total_cmp(&(a[p] / b[p])));
             let bound = z_max(&a, &b, r, &order, (&lo, &hi));
             // Every integer point, and the largest of them, against the bound.
-            let mut x = lo.clone();
             let mut largest = f64::NEG_INFINITY;
-            loop {
-                let m: f64 = a.iter().zip(&x).map(|(a, &n)| a * f64::from(n)).sum();
-                let v: f64 = b.iter().zip(&x).map(|(b, &n)| b * f64::from(n)).sum();
+            every_point(&lo, &hi, |x| {
+                let m: f64 = a.iter().zip(x).map(|(a, &n)| a * f64::from(n)).sum();
+                let v: f64 = b.iter().zip(x).map(|(b, &n)| b * f64::from(n)).sum();
                 let z = if v > 0.0 {
                     (m - r) / v.sqrt()
                 } else if m >= r {
@@ -798,12 +804,7 @@ mod tests {
                     "case {case}: z {z} at {x:?} above the bound {bound}"
                 );
                 largest = largest.max(z);
-                let Some(d) = (0..species).find(|&d| x[d] < hi[d]) else {
-                    break;
-                };
-                x[d] += 1;
-                x[..d].copy_from_slice(&lo[..d]);
-            }
+            });
             // On boxes of one point the bound is that point's z.
             if lo == hi {
                 assert_eq!(bound, largest, "case {case}");

@@ -81,14 +81,10 @@ pub fn certify_and_allocate(
     cancel: &Cancel,
 ) -> (Bound, Option<Solution>) {
     let counts = scenario.counts();
-    let zero = vec![0; counts.len()];
     let tasks: Vec<Coalitions> = (0..scenario.num_tasks())
         .map(|task| Coalitions::new(scenario, task))
         .collect();
-    let alone = tasks
-        .iter()
-        .map(|c| c.upper(&zero, &counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
-        .fold(0.0, f64::min);
+    let alone = alone(&tasks, &counts);
     let mut pool = Pool::new(scenario.num_tasks());
     let mut in_hand = InHand {
         given: reached,
@@ -145,6 +141,16 @@ pub fn certify_and_allocate(
         reached: in_hand.value(),
     };
     (bound, in_hand.best)
+}
+
+/// The bound every task has on its own: the least, over the tasks, of the most ln P any
+/// coalition of the counts could give it.
+fn alone(tasks: &[Coalitions], counts: &[u32]) -> f64 {
+    let zero = vec![0; counts.len()];
+    tasks
+        .iter()
+        .map(|c| c.upper(&zero, counts, f64::NEG_INFINITY, f64::NEG_INFINITY))
+        .fold(0.0, f64::min)
 }
 
 /// Bisection between the allocation in hand and `alone` (the bound every task has on its
