@@ -3,7 +3,8 @@
 
 use rata_core::bidding::{Action, Bid, Phase, Stages};
 use rata_core::coalition::{Belief, Slot};
-use rata_core::protocol::messages::{Announcement, Bidders, Report, Slots};
+use rata_core::lanes::MAX_LANES;
+use rata_core::protocol::messages::{Announcement, Bidders, LaneBoard, Report, Slots};
 use rata_core::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
 use rata_core::protocol::{Auctioneer, AuctioneerConfig, Robot, RobotExit};
 use rata_core::scenario;
@@ -330,9 +331,13 @@ fn robots_count_and_ignore_malformed_foreign_and_forged_announcements() {
     bad_slots[3] = Slot::Task(7);
     let round = announce(&Announcement::Round {
         round: 1,
-        phase: Phase::Growth,
-        bidders: Bidders::new(&[0], 15),
-        slots: Slots::encode(&bad_slots),
+        asked: Bidders::new(&[0], 15),
+        lanes: vec![LaneBoard {
+            lane: 0,
+            phase: Phase::Growth,
+            bidders: Bidders::new(&[0], 15),
+            slots: Slots::encode(&bad_slots),
+        }],
     });
     r.handle_bytes(s.now, &round);
     assert_eq!(r.rejected, 7);
@@ -523,7 +528,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
             0,
             Report::Bid {
                 round: 1,
-                bids: vec![bid],
+                lanes: vec![vec![bid]],
                 compute_us: 1,
             },
         );
@@ -540,7 +545,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
         0,
         Report::Bid {
             round: 1,
-            bids: vec![wrong_value],
+            lanes: vec![vec![wrong_value]],
             compute_us: 1,
         },
     );
@@ -550,7 +555,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
         0,
         Report::Bid {
             round: 9,
-            bids: vec![],
+            lanes: vec![],
             compute_us: 1,
         },
     );
@@ -559,7 +564,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
         10,
         Report::Bid {
             round: 1,
-            bids: vec![],
+            lanes: vec![],
             compute_us: 1,
         },
     );
@@ -574,7 +579,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
         0,
         Report::Bid {
             round: 1,
-            bids: vec![nan],
+            lanes: vec![vec![nan]],
             compute_us: 1,
         },
     );
@@ -633,23 +638,32 @@ fn a_round_whose_bidders_are_not_robots_of_the_swarm_is_refused() {
     while r.poll_transmit().is_some() {}
     let mut slots = vec![Slot::Task(0); 15];
     slots[14] = Slot::Out;
-    for bidders in [
-        Bidders::List(vec![0, 15]),
-        Bidders::List(vec![0, 69]),
-        Bidders::List(vec![3, 0]),
-        Bidders::Bits(vec![0b1, 0b1000_0000]),
+    let lane = |lane, bidders| LaneBoard {
+        lane,
+        phase: Phase::Exchange { swaps: true },
+        bidders,
+        slots: Slots::encode(&slots),
+    };
+    let good = || Bidders::List(vec![0, 3]);
+    for (asked, lanes) in [
+        (Bidders::List(vec![0, 15]), vec![lane(0, good())]),
+        (good(), vec![lane(0, Bidders::List(vec![0, 69]))]),
+        (good(), vec![lane(0, Bidders::List(vec![3, 0]))]),
+        (good(), vec![lane(0, Bidders::Bits(vec![0b1, 0b1000_0000]))]),
+        // Lanes out of order, and a lane past the most a round carries.
+        (good(), vec![lane(1, good()), lane(0, good())]),
+        (good(), vec![lane(MAX_LANES as u8, good())]),
     ] {
         r.handle_bytes(
             s.now,
             &announce(&Announcement::Round {
                 round: 1,
-                phase: Phase::Exchange { swaps: true },
-                bidders,
-                slots: Slots::encode(&slots),
+                asked,
+                lanes,
             }),
         );
     }
-    assert_eq!(r.rejected, 4);
+    assert_eq!(r.rejected, 6);
     assert!(r.poll_transmit().is_none(), "no bid on a round refused");
     assert!(r.exit().is_none());
 }

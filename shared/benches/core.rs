@@ -136,7 +136,9 @@ fn bench_swarm_channels(c: &mut Criterion) {
 fn bench_wire(c: &mut Criterion) {
     use rata_core::bidding::{Action, Bid, Phase};
     use rata_core::coalition::Slot;
-    use rata_core::protocol::messages::{Announcement, AnnouncementHead, Bidders, Report, Slots};
+    use rata_core::protocol::messages::{
+        Announcement, AnnouncementHead, Bidders, LaneBoard, Report, Slots,
+    };
     use rata_core::protocol::wire::{self, AUCTIONEER, Header, RunSecret};
     let secret = RunSecret::from_bytes([5; 32]);
     let key = secret.announcements();
@@ -146,20 +148,28 @@ fn bench_wire(c: &mut Criterion) {
         sender,
     };
     let slots: Vec<Slot> = (0..2000).map(|i| Slot::Task((i % 5) as u16)).collect();
+    // A round of the default lanes, each asking 20 robots.
+    let asked: Vec<u32> = (0..20).map(|i| i * 97).collect();
     let round = Announcement::Round {
         round: 900,
-        phase: Phase::Exchange { swaps: true },
-        bidders: Bidders::new(&(0..20).map(|i| i * 97).collect::<Vec<u32>>(), 2000),
-        slots: Slots::encode(&slots),
+        asked: Bidders::new(&asked, 2000),
+        lanes: (0..rata_core::lanes::LANES as u8)
+            .map(|lane| LaneBoard {
+                lane,
+                phase: Phase::Exchange { swaps: true },
+                bidders: Bidders::new(&asked, 2000),
+                slots: Slots::encode(&slots),
+            })
+            .collect(),
     };
     let bid = Report::Bid {
         round: 900,
-        bids: vec![Bid {
+        lanes: vec![vec![Bid {
             robot: 11,
             action: Action::SwapWith(1200),
             count: 1,
             value: vec![-0.5, -0.4, -0.3, -0.2, -0.1],
-        }],
+        }]],
         compute_us: 40,
     };
     for (name, bytes_of, open) in [

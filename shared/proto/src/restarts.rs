@@ -247,17 +247,13 @@ pub struct Restarts {
     /// Rounds run, and how many may be (see `ROUND_BUDGET`).
     rounds: u64,
     round_budget: u64,
-}
-
-impl Default for Restarts {
-    fn default() -> Self {
-        Self::new()
-    }
+    /// Lanes the searches run in (see `lanes`).
+    lanes: usize,
 }
 
 impl Restarts {
-    /// Before the first local search.
-    pub fn new() -> Self {
+    /// Before the first local search, for searches in `lanes` lanes.
+    pub fn new(lanes: usize) -> Self {
         Restarts {
             stage: Stage::First,
             best: None,
@@ -269,6 +265,7 @@ impl Restarts {
             work: 0,
             rounds: 0,
             round_budget: ROUND_BUDGET,
+            lanes,
         }
     }
 
@@ -277,16 +274,18 @@ impl Restarts {
         self.restarts
     }
 
-    /// A round with `bidders` bidders is about to start (`tasks` tasks, `robots` taking
-    /// part): false if the budget is spent (the search then ends without it), else its
-    /// work is charged. The first search is charged too, never cut: one that spent the
-    /// budget alone gets no restarts.
-    pub fn admit_round(&mut self, bidders: usize, tasks: usize, robots: usize) -> bool {
+    /// A round is about to start with `bidders[k]` bidders in its k-th lane (`tasks`
+    /// tasks, `robots` taking part): false if the budget is spent (the searches then end
+    /// without it), else its work is charged. The first search is charged too, never cut:
+    /// one that spent the budget alone gets no restarts.
+    pub fn admit_round(&mut self, bidders: &[usize], tasks: usize, robots: usize) -> bool {
         if self.stage != Stage::First && self.spent() {
             return false;
         }
-        let b = bidders as u64;
-        self.work = self.work.saturating_add(b * (b + tasks as u64 + 1));
+        for &b in bidders {
+            let b = b as u64;
+            self.work = self.work.saturating_add(b * (b + tasks as u64 + 1));
+        }
         self.rounds += 1;
         self.round_budget = ROUND_BUDGET.max(ROBOT_ROUNDS / robots.max(1) as u64);
         true
@@ -334,7 +333,18 @@ impl Restarts {
             }
             Stage::Kicks => self.failing += 1,
         }
-        if self.restarts >= MAX_RESTARTS || self.failing >= FAILING_LIMIT || self.spent() {
+        self.spare(roster)
+    }
+
+    /// The next start for a lane with no search (None before the first search has ended,
+    /// and once the search is over).
+    pub fn spare(&mut self, roster: &Roster) -> Option<Vec<Slot>> {
+        let failing_limit = FAILING_LIMIT * self.lanes as u32;
+        if self.stage == Stage::First
+            || self.restarts >= MAX_RESTARTS
+            || self.failing >= failing_limit
+            || self.spent()
+        {
             return None;
         }
         let next = self.next_start(roster);
@@ -395,7 +405,7 @@ mod tests {
         let mut slots: Vec<Slot> = (0..n).map(|i| Slot::Task((i % 2) as u16)).collect();
         slots[3] = Slot::Gone;
         let mut board = Board::compute(&roster, slots);
-        let mut restarts = Restarts::new();
+        let mut restarts = Restarts::new(1);
         let mut starts = 0;
         while let Some(start) = restarts.next(&roster, &board) {
             assert_eq!(start[3], Slot::Gone);

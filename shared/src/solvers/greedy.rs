@@ -1,13 +1,14 @@
 //! The centralized form of the swarm's auction: the same bidders, bids and award rule,
 //! computed in one process. Growth (unassigned robots join their best task), then exchange
 //! (moves and swaps) until no bid improves the leximin objective; with restarts, further
-//! such local searches from the boards `restarts::Restarts` gives, keeping the best.
+//! such local searches from the boards `restarts::Restarts` gives, in lanes
+//! (`lanes::Lanes`), keeping the best.
 
 use super::Cancel;
-use crate::bidding::{Bid, Phase, apply_awards, best_bids, bidders, bids_per_robot, select_awards};
-use crate::coalition::{Board, Roster, Slot};
+use crate::bidding::{Bid, best_bids, bids_per_robot};
+use crate::coalition::{Roster, Slot};
+use crate::lanes::{LANES, Lanes};
 use crate::model::{Assignment, Scenario};
-use crate::restarts::Restarts;
 
 pub use crate::bidding::{Stages, max_rounds};
 pub use crate::coalition::to_assignment;
@@ -35,83 +36,54 @@ pub fn solve_roster(roster: &Roster, stages: Stages) -> RobotAllocation {
 }
 
 /// Same, from given slots (robots marked Gone never take part); None once `cancel` is set.
-/// With restarts, local searches follow one another as `Restarts` says, and the best
-/// allocation of them all is the outcome; `rounds` counts them all.
+/// With restarts, local searches run in `lanes::LANES` lanes as `Restarts` says, and the
+/// best allocation of them all is the outcome; `rounds` counts the rounds of them all.
 pub fn run_rounds(
     roster: &Roster,
     slots: Vec<Slot>,
     stages: Stages,
     cancel: &Cancel,
 ) -> Option<RobotAllocation> {
-    let mut board = Board::compute(roster, slots);
-    let mut restarts = stages.restarts.then(Restarts::new);
-    let mut rounds = 0;
-    loop {
-        rounds += local_search(roster, &mut board, stages, restarts.as_mut(), cancel)?;
-        match restarts.as_mut().and_then(|r| r.next(roster, &board)) {
-            Some(start) => board.set_slots(roster, &start),
-            None => break,
-        }
-    }
-    Some(match restarts {
-        Some(r) => RobotAllocation {
-            slots: r.best().expect("one search ended").to_vec(),
-            rounds,
-            restarts: r.restarts(),
-        },
-        None => RobotAllocation {
-            slots: board.slots,
-            rounds,
-            restarts: 0,
-        },
-    })
+    run_in_lanes(roster, slots, stages, LANES, cancel)
 }
 
-/// One local search on `board`: growth, then exchange, until no bid improves (or the
-/// round guard); its rounds.
-fn local_search(
+/// `run_rounds` with the searches in `width` lanes, as the auction runs them: each round
+/// every lane's bidders bid on its board, and each lane awards on its own.
+pub fn run_in_lanes(
     roster: &Roster,
-    board: &mut Board,
+    slots: Vec<Slot>,
     stages: Stages,
-    mut restarts: Option<&mut Restarts>,
+    width: usize,
     cancel: &Cancel,
-) -> Option<u32> {
-    let mut phase = Phase::Growth;
+) -> Option<RobotAllocation> {
+    let mut lanes = Lanes::new(roster, slots, stages, width);
     let mut rounds = 0;
-    let taking_part = board.slots.iter().filter(|s| **s != Slot::Gone).count();
-    while rounds < max_rounds(roster.num_robots()) {
+    loop {
         if cancel.is_set() {
             return None;
         }
-        let asked = bidders(roster, board, phase);
-        let admitted =
-            |r: &mut Restarts| r.admit_round(asked.len(), roster.num_tasks(), taking_part);
-        if !asked.is_empty() && !restarts.as_deref_mut().is_none_or(admitted) {
+        let planned = lanes.plan(roster);
+        if planned.is_empty() {
             break;
         }
-        let awards = if asked.is_empty() {
-            Vec::new()
-        } else {
-            rounds += 1;
-            let k = bids_per_robot(phase);
-            let bids: Vec<Bid> = asked
-                .iter()
-                .flat_map(|&i| best_bids(roster, board, i as usize, phase, &asked, k))
-                .collect();
-            select_awards(roster, board, phase, &bids)
-        };
-        if awards.is_empty() {
-            match stages.next(phase) {
-                Some(next) => {
-                    phase = next;
-                    continue;
-                }
-                None => break,
-            }
-        }
-        apply_awards(roster, board, &awards);
+        rounds += 1;
+        let bids: Vec<Vec<Bid>> = planned
+            .iter()
+            .map(|lane| {
+                let board = lanes.board(lane.lane);
+                let k = bids_per_robot(lane.phase);
+                let asked = &lane.bidders;
+                let bid = |&i: &u32| best_bids(roster, board, i as usize, lane.phase, asked, k);
+                asked.iter().flat_map(bid).collect()
+            })
+            .collect();
+        lanes.close(roster, &planned, &bids);
     }
-    Some(rounds)
+    Some(RobotAllocation {
+        slots: lanes.allocation(),
+        rounds,
+        restarts: lanes.restarts(),
+    })
 }
 
 /// Species-level greedy: robots know their species' prior.

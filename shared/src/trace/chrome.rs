@@ -75,6 +75,8 @@ args! {
     phase: String,
     /// A round's bidders.
     bidders: u32,
+    /// A round's lanes.
+    lanes: u32,
     /// A round's awards.
     awards: u32,
     /// A round's slowest bid computation (us).
@@ -225,7 +227,7 @@ impl Timeline {
 
 /// A phase's name, from a record's `d`.
 pub fn phase_name(d: u8) -> &'static str {
-    match d & !super::probe::ABANDONED {
+    match d & (super::probe::ABANDONED - 1) {
         0 => "growth",
         1 => "moves",
         _ => "moves and swaps",
@@ -415,6 +417,7 @@ fn auctioneer_events(t: &mut Timeline, tracks: &RunTracks) {
                     phase: Some(phase_name(r.d).into()),
                     closed: Some(r.d & super::probe::ABANDONED == 0),
                     bidders: Some(r.a),
+                    lanes: Some((r.d >> super::probe::LANES_SHIFT) as u32),
                     slowest_compute_us: Some(r.b),
                     awards: Some(r.c as u32),
                     ..Args::default()

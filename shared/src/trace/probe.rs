@@ -31,6 +31,8 @@ pub fn phase_code(phase: Phase) -> u8 {
 
 /// `d` + this: the round was abandoned (a robot lost or silent), not closed.
 pub const ABANDONED: u8 = 8;
+/// A closed round's `d` carries its lanes from this bit up.
+pub const LANES_SHIFT: u8 = 4;
 
 impl AuctioneerTrace {
     /// A trace of run `run`'s auctioneer.
@@ -184,7 +186,7 @@ fn closed_round(span: Record, round: u32, t: &RoundTiming) -> Record {
         a: t.bidders,
         b: t.slowest_compute_us.min(u32::MAX as u64) as u32,
         c: t.awards.min(u16::MAX as u32) as u16,
-        d: phase_code(t.phase),
+        d: phase_code(t.phase) | (t.lanes.min(15) as u8) << LANES_SHIFT,
         ..span
     }
 }

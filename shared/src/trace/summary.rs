@@ -249,6 +249,7 @@ pub fn summarize(trace: &TraceFile) -> Result<TraceSummary, String> {
         .filter(|e| e.args.closed == Some(true))
         .map(|e| RoundTiming {
             phase: phase_of(e.args.phase.as_deref()),
+            lanes: e.args.lanes.unwrap_or(1),
             bidders: e.args.bidders.unwrap_or(0),
             awards: e.args.awards.unwrap_or(0),
             round_us: ns(e.dur.unwrap_or(0.0)).max(0) as u64 / 1000,

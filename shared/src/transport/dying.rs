@@ -153,17 +153,18 @@ impl<'a> Freezing<'a> {
 /// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`.
 fn is_the_moment(at: FreezeAt, robot: u32, bytes: &[u8]) -> bool {
     use crate::bidding::Phase;
-    use crate::protocol::messages::AnnouncementHead;
-    match crate::protocol::wire::peek_body::<AnnouncementHead>(bytes) {
-        Some(AnnouncementHead::Round { phase, bidders, .. }) => {
-            bidders.contains(robot)
+    use crate::protocol::messages::Announcement;
+    // A robot asked in a lane of the phase (read before authentication: a test harness).
+    match crate::protocol::wire::peek_body::<Announcement>(bytes) {
+        Some(Announcement::Round { lanes, .. }) => lanes.iter().any(|l| {
+            l.bidders.contains(robot)
                 && match at {
-                    FreezeAt::Growth => phase == Phase::Growth,
-                    FreezeAt::Exchange => phase != Phase::Growth,
+                    FreezeAt::Growth => l.phase == Phase::Growth,
+                    FreezeAt::Exchange => l.phase != Phase::Growth,
                     _ => false,
                 }
-        }
-        Some(AnnouncementHead::Final) => at == FreezeAt::Final,
+        }),
+        Some(Announcement::Final { .. }) => at == FreezeAt::Final,
         _ => false,
     }
 }

@@ -2,15 +2,12 @@
 //! bidding rounds, the final allocation and its acknowledgements. A driver feeds it bytes,
 //! time and robots known lost, and sends what it asks to send.
 
-use super::messages::{Announcement, Bidders, MAX_REASON, Report, Slots, Wake};
+use super::messages::{Announcement, Bidders, LaneBoard, MAX_REASON, Report, Slots, Wake};
 use super::wire::{self, AUCTIONEER, FrameError, Header, Key, PROTOCOL_VERSION, RunSecret, Signed};
-use crate::bidding::{
-    Bid, Phase, Stages, allowed, apply_awards, bidders, bids_per_robot, change_of, possible,
-    select_awards,
-};
+use crate::bidding::{Bid, Phase, Stages, allowed, bids_per_robot, change_of, possible};
 use crate::coalition::{Belief, Board, Roster, Slot};
+use crate::lanes::{LANES, LaneRound, Lanes};
 use crate::model::{Scenario, VarianceModel};
-use crate::restarts::Restarts;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -31,10 +28,12 @@ pub struct AuctioneerConfig {
     pub register_timeout: Duration,
     /// The stages the auction runs.
     pub stages: Stages,
+    /// Lanes its restarts run in (1 to `lanes::MAX_LANES`; one search needs one).
+    pub lanes: usize,
 }
 
 impl AuctioneerConfig {
-    /// The defaults: a 1 s bid timeout, 30 s to register, restarts.
+    /// The defaults: a 1 s bid timeout, 30 s to register, restarts in `lanes::LANES` lanes.
     pub fn new(run: u64, secret: RunSecret) -> Self {
         AuctioneerConfig {
             run,
@@ -42,6 +41,7 @@ impl AuctioneerConfig {
             bid_timeout: Duration::from_millis(1000),
             register_timeout: Duration::from_secs(30),
             stages: Stages::RESTARTS,
+            lanes: LANES,
         }
     }
 }
@@ -100,9 +100,11 @@ pub struct Ignored {
 /// One completed round: broadcast to last bid, and the slowest robot's computation in it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RoundTiming {
-    /// The round's phase.
+    /// The round's phase (its first lane's).
     pub phase: Phase,
-    /// Robots asked to bid.
+    /// Lanes searching in it.
+    pub lanes: u32,
+    /// Robots asked to bid (in any lane).
     pub bidders: u32,
     /// Awards made.
     pub awards: u32,
@@ -185,13 +187,14 @@ enum State {
     },
     Bidding {
         round: u32,
-        phase: Phase,
+        /// Each lane's part in the round.
+        planned: Vec<LaneRound>,
         sent_at: Instant,
         deadline: Instant,
-        /// Robots asked to bid (ascending), and their answers: a round costs its bidders,
-        /// not the swarm.
+        /// Robots asked to bid in any lane (ascending), and their answers, a list of bids
+        /// per lane they were asked in: a round costs its bidders, not the swarm.
         asked: Vec<u32>,
-        bids: Vec<Option<Vec<Bid>>>,
+        bids: Vec<Option<Vec<Vec<Bid>>>>,
         waiting: usize,
         /// The slowest bid computation reported so far this round (us).
         slowest: u64,
@@ -217,15 +220,14 @@ pub struct Auctioneer {
     beliefs: Vec<Option<Belief>>,
     ready: Vec<bool>,
     roster: Option<Roster>,
-    board: Option<Board>,
+    /// The local searches, once the roster is known.
+    lanes: Option<Lanes>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
     /// Repairs run so far: local searches after a final allocation that lost a member.
     repairs: u32,
     /// The final allocation out now lost an assigned robot: repair once all have answered.
     final_lost_member: bool,
-    /// A repair's local search is under way (it ends in a new final allocation).
-    repairing: bool,
     /// The next round goes to every robot: robots that confirmed a final allocation learn
     /// it is being repaired (they skip the round unread unless asked in it).
     reopen: bool,
@@ -233,11 +235,7 @@ pub struct Auctioneer {
     start_resent: Vec<Option<Instant>>,
     state: State,
     outbox: VecDeque<(Announcement, Wake)>,
-    /// With restarts: where the next local search starts, and the best allocation yet.
-    restarts: Option<Restarts>,
     rounds: u32,
-    /// Rounds of the current local search (the guard is per search, as in `greedy`).
-    search_rounds: u32,
     dropped: Vec<Dropped>,
     stopped: Option<String>,
     rejected: Rejected,
@@ -283,7 +281,11 @@ impl Auctioneer {
         now: Instant,
     ) -> Self {
         let n = species_of.len();
-        let restarts = config.stages.restarts.then(Restarts::new);
+        assert!(
+            (1..=crate::lanes::MAX_LANES).contains(&config.lanes),
+            "lanes: {}",
+            config.lanes
+        );
         Auctioneer {
             announcements: config.secret.announcements(),
             robot_keys: (0..n as u32).map(|i| config.secret.robot(i)).collect(),
@@ -296,18 +298,15 @@ impl Auctioneer {
             beliefs: vec![None; n],
             ready: vec![false; n],
             roster: None,
-            board: None,
+            lanes: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
             repairs: 0,
             final_lost_member: false,
-            repairing: false,
             reopen: false,
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
-            restarts,
             rounds: 0,
-            search_rounds: 0,
             dropped: Vec::new(),
             stopped: None,
             rejected: Rejected::default(),
@@ -367,7 +366,7 @@ impl Auctioneer {
 
     /// Local searches after the first, so far.
     pub fn restarts(&self) -> u32 {
-        self.restarts.as_ref().map_or(0, Restarts::restarts)
+        self.lanes.as_ref().map_or(0, Lanes::restarts)
     }
 
     /// The next message to broadcast, signed, and whom to wake for it.
@@ -434,12 +433,9 @@ impl Auctioneer {
             reason,
             had_joined: self.first_round_at.is_some(),
         });
-        if let Some(board) = &mut self.board {
-            let roster = self.roster.as_ref().expect("roster with board");
-            board.move_robot(roster, robot, Slot::Gone);
-            if let Some(r) = &mut self.restarts {
-                r.robot_gone(roster, robot);
-            }
+        if let Some(lanes) = &mut self.lanes {
+            let roster = self.roster.as_ref().expect("roster with lanes");
+            lanes.robot_gone(roster, robot);
         }
         self.slots[robot] = Slot::Gone;
         if self.roster.is_none() {
@@ -475,10 +471,9 @@ impl Auctioneer {
                 round,
                 asked,
                 bids,
-                phase,
                 ..
             } if now >= *deadline => {
-                let (round, phase) = (*round, *phase);
+                let round = *round;
                 let silent: Vec<usize> = asked
                     .iter()
                     .zip(bids.iter())
@@ -489,8 +484,8 @@ impl Auctioneer {
                 for i in silent {
                     self.drop_robot(i, format!("no bid within {ms} ms in round {round}"));
                 }
-                // Bids were made on a board that still had the dropped robots: ask again.
-                self.start_round(now, phase);
+                // Bids were made on boards that still had the dropped robots: ask again.
+                self.start_round(now);
             }
             State::Finishing { deadline, .. } if now >= *deadline => {
                 let ms = self.ack_timeout().as_millis();
@@ -569,9 +564,9 @@ impl Auctioneer {
             },
             Report::Bid {
                 round,
-                bids,
+                lanes,
                 compute_us,
-            } => self.handle_bid(now, robot, round, bids, compute_us),
+            } => self.handle_bid(now, robot, round, lanes, compute_us),
             Report::Ack { round, true_traits } => match self.state {
                 State::Finishing { round: current, .. } => {
                     if round != current {
@@ -644,17 +639,17 @@ impl Auctioneer {
         now: Instant,
         robot: usize,
         round: u32,
-        offered: Vec<Bid>,
+        offered: Vec<Vec<Bid>>,
         compute_us: u32,
     ) {
         let stages = self.config.stages;
-        let (roster, board) = match (&self.roster, &self.board) {
-            (Some(r), Some(b)) => (r, b),
+        let (roster, lanes) = match (&self.roster, &self.lanes) {
+            (Some(r), Some(l)) => (r, l),
             _ => return self.rejected.unexpected += 1,
         };
         let State::Bidding {
             round: current,
-            phase,
+            planned,
             asked,
             bids,
             sent_at,
@@ -677,11 +672,19 @@ impl Auctioneer {
         if bids[k].is_some() {
             return self.rejected.unexpected += 1;
         }
-        if offered.len() > bids_per_robot(*phase)
-            || offered
-                .iter()
-                .any(|b| !bid_is_consistent(roster, board, *phase, stages, robot, b))
-        {
+        // One list per lane the robot was asked in, in lane order.
+        let mine = planned
+            .iter()
+            .filter(|l| l.bidders.binary_search(&(robot as u32)).is_ok());
+        let mine: Vec<&LaneRound> = mine.collect();
+        let fits = |(lane, list): (&&LaneRound, &Vec<Bid>)| {
+            let board = lanes.board(lane.lane);
+            list.len() <= bids_per_robot(lane.phase)
+                && list
+                    .iter()
+                    .all(|b| bid_is_consistent(roster, board, lane.phase, stages, robot, b))
+        };
+        if mine.len() != offered.len() || !mine.iter().zip(&offered).all(fits) {
             return self.rejected.invalid += 1;
         }
         let us = now.saturating_duration_since(*sent_at).as_micros() as u64;
@@ -733,10 +736,12 @@ impl Auctioneer {
         self.repairs += 1;
         self.final_lost_member = false;
         self.acks.iter_mut().for_each(|a| *a = None);
-        self.repairing = true;
         self.reopen = true;
-        self.search_rounds = 0;
-        self.start_round(now, Phase::Growth);
+        let (Some(roster), Some(lanes)) = (&self.roster, &mut self.lanes) else {
+            unreachable!("a final allocation comes after the roster")
+        };
+        lanes.repair(roster, &self.slots);
+        self.start_round(now);
     }
 
     fn dismiss(&mut self, now: Instant) {
@@ -768,7 +773,8 @@ impl Auctioneer {
             })
             .collect();
         let roster = Roster::new(&self.scenario, beliefs);
-        self.board = Some(Board::compute(&roster, self.slots.clone()));
+        let (stages, width) = (self.config.stages, self.config.lanes);
+        self.lanes = Some(Lanes::new(&roster, self.slots.clone(), stages, width));
         self.roster = Some(roster);
         self.registered_at = Some(now);
         if self.slots.iter().all(|s| *s == Slot::Gone) {
@@ -798,37 +804,34 @@ impl Auctioneer {
     fn begin_bidding(&mut self, now: Instant) {
         self.first_round_at = Some(now);
         self.joined = self.slots.iter().filter(|s| **s != Slot::Gone).count();
-        self.start_round(now, Phase::Growth);
+        self.start_round(now);
     }
 
-    fn start_round(&mut self, now: Instant, phase: Phase) {
-        let (roster, board) = match (&self.roster, &self.board) {
-            (Some(r), Some(b)) => (r, b),
-            _ => unreachable!("rounds start after the roster"),
+    /// The next round of the searches, or the final allocation once they are over.
+    fn start_round(&mut self, now: Instant) {
+        let n = self.num_robots();
+        let (Some(roster), Some(lanes)) = (&self.roster, &mut self.lanes) else {
+            unreachable!("rounds start after the roster")
         };
         if self.slots.iter().all(|s| *s == Slot::Gone) {
             return self.finish(now);
         }
-        if self.search_rounds >= crate::bidding::max_rounds(self.num_robots()) {
-            return self.end_search(now);
+        let planned = lanes.plan(roster);
+        if planned.is_empty() {
+            self.slots = lanes.allocation();
+            return self.finish(now);
         }
-        let asked_ids = bidders(roster, board, phase);
-        if asked_ids.is_empty() {
-            // Nobody to ask: the phase is over.
-            return self.end_phase(now, phase);
-        }
-        let tasks = roster.num_tasks();
-        let slots = &self.slots;
-        let taking_part = || slots.iter().filter(|s| **s != Slot::Gone).count();
-        // A repair is never cut by the restarts' budget: its final allocation must come.
-        if let Some(r) = &mut self.restarts
-            && !self.repairing
-            && !r.admit_round(asked_ids.len(), tasks, taking_part())
-        {
-            return self.end_search(now);
-        }
+        let mut asked_ids: Vec<u32> = planned.iter().flat_map(|l| l.bidders.clone()).collect();
+        asked_ids.sort_unstable();
+        asked_ids.dedup();
+        let boards = planned.iter().map(|l| LaneBoard {
+            lane: l.lane as u8,
+            phase: l.phase,
+            bidders: Bidders::new(&l.bidders, n),
+            slots: Slots::encode(&lanes.board(l.lane).slots),
+        });
+        let boards = boards.collect();
         self.rounds += 1;
-        self.search_rounds += 1;
         let wake = if std::mem::take(&mut self.reopen) {
             Wake::All
         } else {
@@ -837,15 +840,14 @@ impl Auctioneer {
         self.outbox.push_back((
             Announcement::Round {
                 round: self.rounds,
-                phase,
-                bidders: Bidders::new(&asked_ids, self.num_robots()),
-                slots: Slots::encode(&self.slots),
+                asked: Bidders::new(&asked_ids, n),
+                lanes: boards,
             },
             wake,
         ));
         self.state = State::Bidding {
             round: self.rounds,
-            phase,
+            planned,
             sent_at: now,
             deadline: now + self.config.bid_timeout,
             waiting: asked_ids.len(),
@@ -876,18 +878,16 @@ impl Auctioneer {
         match &self.state {
             State::Registering { .. } => self.start_if_all_registered(now),
             State::Starting { .. } => self.begin_if_all_ready(now),
-            State::Bidding { phase, .. } => {
-                // The board changed under the bids: ask again.
-                let phase = *phase;
-                self.start_round(now, phase);
-            }
+            // The boards changed under the bids: ask again.
+            State::Bidding { .. } => self.start_round(now),
             State::Finishing { .. } | State::Done => {}
         }
     }
 
     fn close_round(&mut self, now: Instant) {
         let State::Bidding {
-            phase,
+            planned,
+            asked,
             bids,
             waiting,
             sent_at,
@@ -897,64 +897,29 @@ impl Auctioneer {
         else {
             return;
         };
-        let (roster, board) = match (&self.roster, &mut self.board) {
-            (Some(r), Some(b)) => (r, b),
-            _ => unreachable!("rounds run after the roster"),
+        let (Some(roster), Some(lanes)) = (&self.roster, &mut self.lanes) else {
+            unreachable!("rounds run after the roster")
         };
-        let offered: Vec<Bid> = bids.iter().flatten().flatten().cloned().collect();
-        let awards = select_awards(roster, board, *phase, &offered);
+        // Each lane's bids, robot by robot in id order (as `greedy` gathers them).
+        let mut offered = vec![Vec::new(); planned.len()];
+        for (robot, answer) in asked.iter().zip(bids) {
+            let mut lists = answer.iter().flatten();
+            for (lane, out) in planned.iter().zip(&mut offered) {
+                if lane.bidders.binary_search(robot).is_ok() {
+                    out.extend(lists.next().into_iter().flatten().cloned());
+                }
+            }
+        }
+        let made = lanes.close(roster, planned, &offered);
         self.rounds_timed.push(RoundTiming {
-            phase: *phase,
+            phase: planned[0].phase,
+            lanes: planned.len() as u32,
             bidders: (bids.iter().filter(|b| b.is_some()).count() + waiting) as u32,
-            awards: awards.len() as u32,
+            awards: made.iter().sum::<usize>() as u32,
             round_us: now.saturating_duration_since(*sent_at).as_micros() as u64,
             slowest_compute_us: *slowest,
         });
-        let phase = *phase;
-        if awards.is_empty() {
-            self.end_phase(now, phase)
-        } else {
-            apply_awards(roster, board, &awards);
-            self.slots.clone_from(&board.slots);
-            self.start_round(now, phase);
-        }
-    }
-
-    /// No bid improves in `phase`: the next phase, or the local search is over.
-    fn end_phase(&mut self, now: Instant, phase: Phase) {
-        match self.config.stages.next(phase) {
-            Some(next) => self.start_round(now, next),
-            None => self.end_search(now),
-        }
-    }
-
-    /// A local search has converged: restart from the board `Restarts` gives, or finish
-    /// with the best allocation found.
-    fn end_search(&mut self, now: Instant) {
-        let (Some(roster), Some(board)) = (&self.roster, &mut self.board) else {
-            unreachable!("searches run after the roster")
-        };
-        if std::mem::take(&mut self.repairing) {
-            // A repair ends the auction: the better of it and the best allocation kept.
-            if let Some(r) = &mut self.restarts {
-                let slots = r.keep_best(board).to_vec();
-                board.set_slots(roster, &slots);
-                self.slots = slots;
-            }
-            return self.finish(now);
-        }
-        if let Some(r) = &mut self.restarts {
-            let next = r.next(roster, board);
-            let restart = next.is_some();
-            let slots = next.unwrap_or_else(|| r.best().expect("one search ended").to_vec());
-            board.set_slots(roster, &slots);
-            self.slots = slots;
-            if restart {
-                self.search_rounds = 0;
-                return self.start_round(now, Phase::Growth);
-            }
-        }
-        self.finish(now)
+        self.start_round(now);
     }
 
     fn finish(&mut self, now: Instant) {
@@ -995,7 +960,7 @@ impl Auctioneer {
             joined: self.joined,
             true_traits: self.acks.clone(),
             rounds: self.rounds,
-            restarts: self.restarts.as_ref().map_or(0, Restarts::restarts),
+            restarts: self.restarts(),
             stages: self.config.stages,
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),

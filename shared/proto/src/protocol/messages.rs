@@ -1,11 +1,13 @@
 //! What flows over the wire, inside the frames of `wire`.
 //!
 //! A round's announcement leads with what a reader needs to tell whether it is asked (kind,
-//! round, phase, bidders), so a robot that is not asked reads a few bytes and stops: it
-//! never decodes, authenticates or computes anything for a round it has no part in.
+//! round, the robots asked in any lane), so a robot that is not asked reads a few bytes and
+//! stops: it never decodes, authenticates or computes anything for a round it has no part
+//! in.
 
 use crate::bidding::{Bid, Phase};
 use crate::coalition::{Belief, Roster, Slot};
+use crate::lanes::MAX_LANES;
 use serde::{Deserialize, Serialize};
 
 /// Every robot's slot, a byte each (see `Slot::to_byte`): what a round's board is on the
@@ -134,7 +136,9 @@ pub fn start_capacity(robots: usize, tasks: usize, traits: usize) -> usize {
 /// Bytes any other announcement of a run of `robots` robots takes at most, framed.
 pub fn control_capacity(robots: usize) -> usize {
     let n = robots;
-    let round = 1 + 5 + 2 + 1 + 9 + 2 * (n / 8 + 1) + 9 + n;
+    let bidders = 1 + 9 + 2 * (n / 8 + 1);
+    let lane = 1 + 2 + bidders + 9 + n;
+    let round = 1 + 5 + bidders + 9 + MAX_LANES * lane;
     let stop = 1 + 9 + MAX_REASON;
     FRAME + round.max(stop)
 }
@@ -143,9 +147,23 @@ pub fn control_capacity(robots: usize) -> usize {
 pub fn report_capacity(tasks: usize, traits: usize) -> usize {
     let (m, u) = (tasks, traits);
     let register = 1 + 3 + 2 * (9 + 8 * u);
-    let bid = 1 + 5 + 9 + crate::bidding::EXCHANGE_BIDS * (5 + 6 + 5 + 9 + 8 * m) + 5;
+    let lane = 9 + crate::bidding::EXCHANGE_BIDS * (5 + 6 + 5 + 9 + 8 * m);
+    let bid = 1 + 5 + 9 + MAX_LANES * lane + 5;
     let ack = 1 + 5 + 9 + 8 * u;
     FRAME + register.max(bid).max(ack)
+}
+
+/// One lane of a round: its phase, its bidders and its board.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LaneBoard {
+    /// The lane (below `MAX_LANES`, ascending in a round).
+    pub lane: u8,
+    /// Growth or exchange.
+    pub phase: Phase,
+    /// The robots asked to bid in this lane.
+    pub bidders: Bidders,
+    /// The lane's board.
+    pub slots: Slots,
 }
 
 /// Auctioneer to all robots.
@@ -157,16 +175,15 @@ pub enum Announcement {
         /// The tasks and every robot's belief.
         roster: Roster,
     },
-    /// A bidding round on the board of `slots`; `bidders` are asked to bid.
+    /// A bidding round: each lane's search on its board (see `lanes`); a robot asked in
+    /// any of them bids in each it is asked in.
     Round {
         /// The round's number, counted over the run.
         round: u32,
-        /// Growth or exchange.
-        phase: Phase,
-        /// The robots asked to bid.
-        bidders: Bidders,
-        /// The board.
-        slots: Slots,
+        /// The robots asked in any lane.
+        asked: Bidders,
+        /// The lanes searching, in lane order.
+        lanes: Vec<LaneBoard>,
     },
     /// The final allocation: acknowledge it with your true traits (again each time it
     /// comes: an acknowledgement may be lost), then wait to be dismissed.
@@ -198,14 +215,12 @@ impl Announcement {
 pub enum AnnouncementHead {
     /// The start.
     Start,
-    /// A round, up to the board.
+    /// A round, up to its lanes.
     Round {
         /// The round's number.
         round: u32,
-        /// Its phase.
-        phase: Phase,
-        /// Who is asked.
-        bidders: Bidders,
+        /// Who is asked, in any lane.
+        asked: Bidders,
     },
     /// The final allocation.
     Final,
@@ -234,14 +249,14 @@ pub enum Report {
     },
     /// I have the roster; ready to bid.
     Ready,
-    /// My best improving bids in `round`, best first (none if I have none; at most
-    /// `bids_per_robot` of the round's phase); and how long I took to compute them (for
-    /// measuring what a round costs besides communication).
+    /// My best improving bids in `round`, in each lane I was asked in (in lane order), best
+    /// first (none if I have none; at most `bids_per_robot` of the lane's phase); and how
+    /// long I took to compute them (for measuring what a round costs besides communication).
     Bid {
         /// The round bid in.
         round: u32,
-        /// The bids, best first.
-        bids: Vec<Bid>,
+        /// The bids of each lane I was asked in, best first.
+        lanes: Vec<Vec<Bid>>,
         /// Microseconds the robot spent computing them.
         compute_us: u32,
     },
@@ -262,8 +277,9 @@ impl Report {
         match self {
             Report::Register { belief } => traits_ok(&belief.mean) && traits_ok(&belief.variance),
             Report::Ready => true,
-            Report::Bid { bids, .. } => bids
+            Report::Bid { lanes, .. } => lanes
                 .iter()
+                .flatten()
                 .all(|b| b.value.iter().all(|x| !x.is_nan() && *x <= 0.0)),
             Report::Ack { true_traits, .. } => traits_ok(true_traits),
         }
@@ -338,18 +354,25 @@ mod tests {
         let widest_slots = Slots::encode(&vec![Slot::Gone; n]);
         let start = Announcement::Start { roster };
         assert!(ann(&start) <= start_capacity(n, m, u), "{}", ann(&start));
+        let lanes = |bidders: &[u32], phase| {
+            let lane = |l: usize| LaneBoard {
+                lane: (u8::MAX as usize - MAX_LANES + l) as u8,
+                phase,
+                bidders: Bidders::new(bidders, n),
+                slots: widest_slots.clone(),
+            };
+            (0..MAX_LANES).map(lane).collect()
+        };
         for a in [
             Announcement::Round {
                 round: u32::MAX,
-                phase: Phase::Exchange { swaps: true },
-                bidders: Bidders::new(&all, n),
-                slots: widest_slots.clone(),
+                asked: Bidders::new(&all, n),
+                lanes: lanes(&all, Phase::Exchange { swaps: true }),
             },
             Announcement::Round {
                 round: u32::MAX,
-                phase: Phase::Growth,
-                bidders: Bidders::new(&all[..n / 32], n),
-                slots: widest_slots.clone(),
+                asked: Bidders::new(&all[..n / 32], n),
+                lanes: lanes(&all[..n / 32], Phase::Growth),
             },
             Announcement::Final {
                 round: u32::MAX,
@@ -371,14 +394,17 @@ mod tests {
             },
             Report::Bid {
                 round: u32::MAX,
-                bids: vec![
-                    Bid {
-                        robot: u32::MAX,
-                        action: Action::SwapWith(u32::MAX),
-                        count: u32::MAX,
-                        value: vec![f64::MIN; m],
-                    };
-                    crate::bidding::EXCHANGE_BIDS
+                lanes: vec![
+                    vec![
+                        Bid {
+                            robot: u32::MAX,
+                            action: Action::SwapWith(u32::MAX),
+                            count: u32::MAX,
+                            value: vec![f64::MIN; m],
+                        };
+                        crate::bidding::EXCHANGE_BIDS
+                    ];
+                    MAX_LANES
                 ],
                 compute_us: u32::MAX,
             },
@@ -394,11 +420,16 @@ mod tests {
 
     #[test]
     fn a_rounds_head_decodes_from_the_whole_announcement() {
+        let lane = |lane, bidders: &[u32]| LaneBoard {
+            lane,
+            phase: Phase::Exchange { swaps: true },
+            bidders: Bidders::new(bidders, 10),
+            slots: Slots::encode(&[Slot::Out; 10]),
+        };
         let round = Announcement::Round {
             round: 7,
-            phase: Phase::Exchange { swaps: true },
-            bidders: Bidders::new(&[1, 4], 10),
-            slots: Slots::encode(&[Slot::Out; 10]),
+            asked: Bidders::new(&[1, 4, 5], 10),
+            lanes: vec![lane(0, &[1, 4]), lane(2, &[4, 5])],
         };
         let secret = RunSecret::from_bytes([1; 32]);
         let header = Header {
@@ -411,8 +442,7 @@ mod tests {
             wire::peek_body::<AnnouncementHead>(&bytes),
             Some(AnnouncementHead::Round {
                 round: 7,
-                phase: Phase::Exchange { swaps: true },
-                bidders: Bidders::new(&[1, 4], 10),
+                asked: Bidders::new(&[1, 4, 5], 10),
             })
         );
         let stop = wire::encode(

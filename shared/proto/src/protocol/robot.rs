@@ -6,10 +6,11 @@
 //! (its process ended, its link closed): never for silence, since a live auctioneer may be
 //! busy, and a swarm of thousands takes seconds to register.
 
-use super::messages::{Announcement, AnnouncementHead, Report, Slots};
+use super::messages::{Announcement, AnnouncementHead, Bidders, LaneBoard, Report, Slots};
 use super::wire::{self, AUCTIONEER, Credentials, Header, PROTOCOL_VERSION, Signed};
-use crate::bidding::{Phase, best_bid, best_bids, bids_per_robot};
+use crate::bidding::{Bid, Phase, best_bid, best_bids, bids_per_robot};
 use crate::coalition::{Belief, Board, Roster, Slot};
+use crate::lanes::MAX_LANES;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -52,9 +53,9 @@ pub struct Robot {
     belief: Belief,
     true_traits: Vec<f64>,
     roster: Option<Roster>,
-    /// The board of the last round we bid in, and its slots' wire bytes, kept so the next
-    /// round costs only its changes (found by comparing bytes).
-    board: Option<(Board, Vec<u8>)>,
+    /// Per lane, the board of the last round we bid in there, and its slots' wire bytes,
+    /// kept so the next round costs only its changes (found by comparing bytes).
+    boards: Vec<Option<(Board, Vec<u8>)>>,
     exit: Option<RobotExit>,
     /// A round we were asked in before we had the roster (we missed the start).
     held_round: Option<Announcement>,
@@ -86,7 +87,7 @@ impl Robot {
             belief,
             true_traits,
             roster: None,
-            board: None,
+            boards: vec![None; MAX_LANES],
             exit: None,
             held_round: None,
             task: None,
@@ -209,7 +210,7 @@ impl Robot {
             // A round we are not asked in is none of our business: skip it unread. (After
             // a final allocation it means that allocation is being repaired: wait for the
             // next one rather than leave.)
-            Some(AnnouncementHead::Round { bidders, .. }) if !bidders.contains(self.id) => {
+            Some(AnnouncementHead::Round { asked, .. }) if !asked.contains(self.id) => {
                 self.task = None;
                 return;
             }
@@ -246,17 +247,17 @@ impl Robot {
         let roster = self.roster.as_ref().expect("called with a roster");
         let out = Slots::encode(&vec![Slot::Out; roster.num_robots()]);
         let me = self.id as usize;
-        self.board_for(&out);
-        if let (Some(roster), Some((board, _))) = (&self.roster, &self.board) {
+        self.board_for(0, &out);
+        if let (Some(roster), Some((board, _))) = (&self.roster, &self.boards[0]) {
             let _ = best_bid(roster, board, me, Phase::Growth, &[]);
         }
     }
 
-    /// The board of a round's `slots` (which must fit the roster): the last one, brought up
-    /// to date where they differ.
-    fn board_for(&mut self, slots: &Slots) -> &Board {
+    /// The board of lane `lane`'s `slots` (which must fit the roster): the lane's last one,
+    /// brought up to date where they differ.
+    fn board_for(&mut self, lane: usize, slots: &Slots) -> &Board {
         let roster = self.roster.as_ref().expect("a roster before any board");
-        match &mut self.board {
+        match &mut self.boards[lane] {
             Some((board, last)) => {
                 let tasks = roster.num_tasks();
                 let moved = last
@@ -279,7 +280,29 @@ impl Robot {
                 *none = Some((Board::compute(roster, decoded), slots.0.clone()));
             }
         }
-        &self.board.as_ref().expect("just set").0
+        &self.boards[lane].as_ref().expect("just set").0
+    }
+
+    /// Our bids in every lane of a round we are asked in (the lanes checked to fit).
+    fn bid_in_lanes(&mut self, lanes: &[LaneBoard]) -> Vec<Vec<Bid>> {
+        let (me, id) = (self.id as usize, self.id);
+        let mut out = Vec::new();
+        for lane in lanes.iter().filter(|l| l.bidders.contains(id)) {
+            self.board_for(lane.lane as usize, &lane.slots);
+            let roster = self.roster.as_ref().expect("checked by the caller");
+            let board = &self.boards[lane.lane as usize]
+                .as_ref()
+                .expect("just made")
+                .0;
+            // In an exchange round the bidders are the swap partners (same rule).
+            let partners = match lane.phase {
+                Phase::Exchange { swaps: true } => lane.bidders.ids(),
+                _ => Vec::new(),
+            };
+            let k = bids_per_robot(lane.phase);
+            out.push(best_bids(roster, board, me, lane.phase, &partners, k));
+        }
+        out
     }
 
     fn handle(&mut self, now: Instant, announcement: Announcement) {
@@ -305,17 +328,15 @@ impl Robot {
             }
             Announcement::Round {
                 round,
-                phase,
-                slots,
-                bidders,
+                asked,
+                lanes,
             } => {
                 if self.roster.is_none() {
                     // Asked to bid but we missed the start: keep the round, ask again.
                     self.held_round = Some(Announcement::Round {
                         round,
-                        phase,
-                        bidders,
-                        slots,
+                        asked,
+                        lanes,
                     });
                     self.next_register = Some(now);
                     self.register_every = REGISTER_REPEAT;
@@ -327,31 +348,21 @@ impl Robot {
                 // The one clock read a state machine makes: a measurement, not a decision.
                 let computing = std::time::Instant::now();
                 let roster = self.roster.as_ref().expect("checked above");
-                if !slots.fits(roster.num_robots(), roster.num_tasks())
-                    || !bidders.fits(roster.num_robots())
-                {
+                if !lanes_fit(&lanes, &asked, roster) {
                     return self.rejected += 1;
                 }
-                if slots.0[me] == Slot::Gone.to_byte() {
+                if lanes
+                    .first()
+                    .is_some_and(|l| l.slots.0[me] == Slot::Gone.to_byte())
+                {
                     self.exit = Some(RobotExit::Dropped);
                     return;
                 }
-                self.board_for(&slots);
-                let (roster, board) = (
-                    self.roster.as_ref().expect("checked above"),
-                    &self.board.as_ref().expect("just made").0,
-                );
-                // In an exchange round the bidders are the swap partners (same rule).
-                let partners = match phase {
-                    Phase::Exchange { swaps: true } => bidders.ids(),
-                    _ => Vec::new(),
-                };
-                let k = bids_per_robot(phase);
-                let bids = best_bids(roster, board, me, phase, &partners, k);
+                let lanes = self.bid_in_lanes(&lanes);
                 let compute_us = computing.elapsed().as_micros().min(u32::MAX as u128) as u32;
                 self.outbox.push_back(Report::Bid {
                     round,
-                    bids,
+                    lanes,
                     compute_us,
                 });
             }
@@ -380,4 +391,16 @@ impl Robot {
             Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
         }
     }
+}
+
+/// Whether a round's lanes fit the roster: at most `MAX_LANES`, ascending and below it, each
+/// board and bidder list of the swarm's size, and `asked` the robots asked in any of them
+/// (every index into them is checked here, once).
+fn lanes_fit(lanes: &[LaneBoard], asked: &Bidders, roster: &Roster) -> bool {
+    let (n, m) = (roster.num_robots(), roster.num_tasks());
+    let ascending = lanes.windows(2).all(|w| w[0].lane < w[1].lane);
+    let each = lanes
+        .iter()
+        .all(|l| (l.lane as usize) < MAX_LANES && l.slots.fits(n, m) && l.bidders.fits(n));
+    ascending && each && asked.fits(n)
 }

@@ -1,0 +1,241 @@
+//! Local searches in lanes: several searches advance in the same round, each on a board of
+//! its own. A round asks each lane's bidders (the union is woken once, and a robot bids in
+//! every lane it is asked in), then awards each lane on its own board. Where a lane's search
+//! ends, `Restarts` gives it the next start; idle lanes take starts as they come. So a
+//! restart costs the robots' bid computation, not a round trip of wake-ups.
+//!
+//! The auctioneer and the centralized `greedy` both step this driver, which makes the
+//! auction its twin robot by robot at any width: the same lanes in the same order, the same
+//! starts handed out in lane order, the same awards.
+
+use crate::bidding::{Bid, Phase, Stages, apply_awards, bidders, max_rounds, select_awards};
+use crate::coalition::{Board, Roster, Slot};
+use crate::restarts::Restarts;
+
+/// Lanes an auction with restarts runs (see `docs/design/auction.md`, "Restarts in lanes").
+pub const LANES: usize = 1;
+/// The most lanes a round may carry: what the transports size their buffers by.
+pub const MAX_LANES: usize = 4;
+
+/// One lane's part in a round: its phase and whom it asks, ascending.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LaneRound {
+    /// The lane.
+    pub lane: usize,
+    /// Its phase.
+    pub phase: Phase,
+    /// Its bidders, ascending.
+    pub bidders: Vec<u32>,
+}
+
+#[derive(Debug, Clone)]
+struct Lane {
+    board: Board,
+    phase: Phase,
+    /// Rounds of the lane's current search (the guard `max_rounds` is per search).
+    rounds: u32,
+    /// A search is under way.
+    searching: bool,
+    /// Its last round awarded nothing: the phase is over.
+    phase_over: bool,
+}
+
+/// The local searches of one auction, in lanes, and its restarts.
+#[derive(Debug, Clone)]
+pub struct Lanes {
+    lanes: Vec<Lane>,
+    stages: Stages,
+    restarts: Option<Restarts>,
+    /// A repair: one search, never cut by the budget, ending the auction.
+    repairing: bool,
+}
+
+impl Lanes {
+    /// An auction's searches from `slots` (robots Gone never take part): the first search
+    /// in lane 0, the other `width - 1` lanes idle until restarts give them starts.
+    pub fn new(roster: &Roster, slots: Vec<Slot>, stages: Stages, width: usize) -> Self {
+        assert!((1..=MAX_LANES).contains(&width), "lanes: {width}");
+        let width = if stages.restarts { width } else { 1 };
+        let board = Board::compute(roster, slots);
+        let lane = |searching| Lane {
+            board: board.clone(),
+            phase: Phase::Growth,
+            rounds: 0,
+            searching,
+            phase_over: false,
+        };
+        Lanes {
+            lanes: (0..width).map(|l| lane(l == 0)).collect(),
+            stages,
+            restarts: stages.restarts.then(|| Restarts::new(width)),
+            repairing: false,
+        }
+    }
+
+    /// Lane `lane`'s board.
+    pub fn board(&self, lane: usize) -> &Board {
+        &self.lanes[lane].board
+    }
+
+    /// Lanes, busy or idle.
+    pub fn width(&self) -> usize {
+        self.lanes.len()
+    }
+
+    /// Local searches started after the first.
+    pub fn restarts(&self) -> u32 {
+        self.restarts.as_ref().map_or(0, Restarts::restarts)
+    }
+
+    /// The next round: each busy lane's phase and bidders, in lane order (phases without
+    /// bidders are skipped, searches that end hand their lane the next start). Empty when
+    /// every search is over: `allocation` is then the outcome. Each call is a round (a
+    /// round asked again after a robot was lost is charged again).
+    pub fn plan(&mut self, roster: &Roster) -> Vec<LaneRound> {
+        let mut planned = Vec::new();
+        for l in 0..self.lanes.len() {
+            if let Some(round) = self.advance(roster, l) {
+                planned.push(round);
+            }
+        }
+        let taking_part = self.lanes[0].board.slots.iter();
+        let taking_part = taking_part.filter(|s| **s != Slot::Gone).count();
+        let asked: Vec<usize> = planned.iter().map(|r| r.bidders.len()).collect();
+        let admitted = self.repairing
+            || planned.is_empty()
+            || self
+                .restarts
+                .as_mut()
+                .is_none_or(|r| r.admit_round(&asked, roster.num_tasks(), taking_part));
+        if !admitted {
+            // The budget is spent: every search ends where it is.
+            for round in planned.drain(..) {
+                self.end_search(roster, round.lane);
+            }
+            debug_assert!(self.lanes.iter().all(|l| !l.searching));
+        }
+        for round in &planned {
+            self.lanes[round.lane].rounds += 1;
+        }
+        planned
+    }
+
+    /// Brings lane `l` to a phase with bidders, ending searches (and taking new starts) as
+    /// it must: its part in the next round, or None if it has no search left.
+    fn advance(&mut self, roster: &Roster, l: usize) -> Option<LaneRound> {
+        if !self.lanes[l].searching {
+            self.take_spare(roster, l);
+        }
+        while self.lanes[l].searching {
+            let lane = &mut self.lanes[l];
+            if std::mem::take(&mut lane.phase_over) {
+                match self.stages.next(lane.phase) {
+                    Some(next) => lane.phase = next,
+                    None => self.end_search(roster, l),
+                }
+                continue;
+            }
+            if lane.rounds >= max_rounds(roster.num_robots()) {
+                self.end_search(roster, l);
+                continue;
+            }
+            let asked = bidders(roster, &lane.board, lane.phase);
+            if asked.is_empty() {
+                lane.phase_over = true;
+                continue;
+            }
+            return Some(LaneRound {
+                lane: l,
+                phase: lane.phase,
+                bidders: asked,
+            });
+        }
+        None
+    }
+
+    /// The round `planned` (what `plan` gave) closes with `bids[k]` offered in its k-th
+    /// lane: each lane's awards, applied to its board; how many each made.
+    pub fn close(
+        &mut self,
+        roster: &Roster,
+        planned: &[LaneRound],
+        bids: &[Vec<Bid>],
+    ) -> Vec<usize> {
+        assert_eq!(planned.len(), bids.len(), "one list of bids per lane");
+        let mut made = Vec::with_capacity(planned.len());
+        for (round, offered) in planned.iter().zip(bids) {
+            let lane = &mut self.lanes[round.lane];
+            let awards = select_awards(roster, &lane.board, round.phase, offered);
+            apply_awards(roster, &mut lane.board, &awards);
+            lane.phase_over = awards.is_empty();
+            made.push(awards.len());
+        }
+        made
+    }
+
+    /// Lane `l`'s search is over: it takes the next start, or idles.
+    fn end_search(&mut self, roster: &Roster, l: usize) {
+        let lane = &mut self.lanes[l];
+        lane.searching = false;
+        if self.repairing {
+            return;
+        }
+        let next = self
+            .restarts
+            .as_mut()
+            .and_then(|r| r.next(roster, &lane.board));
+        if let Some(start) = next {
+            self.start(roster, l, &start);
+        }
+    }
+
+    /// An idle lane takes a start if restarts have one.
+    fn take_spare(&mut self, roster: &Roster, l: usize) {
+        if self.repairing {
+            return;
+        }
+        if let Some(start) = self.restarts.as_mut().and_then(|r| r.spare(roster)) {
+            self.start(roster, l, &start);
+        }
+    }
+
+    fn start(&mut self, roster: &Roster, l: usize, slots: &[Slot]) {
+        let lane = &mut self.lanes[l];
+        lane.board.set_slots(roster, slots);
+        lane.phase = Phase::Growth;
+        lane.rounds = 0;
+        lane.searching = true;
+        lane.phase_over = false;
+    }
+
+    /// The allocation once every search is over: the best found (or the one search's end).
+    /// A repair's is the better of its end and the best found before.
+    pub fn allocation(&mut self) -> Vec<Slot> {
+        let board = &self.lanes[0].board;
+        match &mut self.restarts {
+            Some(r) if self.repairing => r.keep_best(board).to_vec(),
+            Some(r) => r
+                .best()
+                .map_or_else(|| board.slots.clone(), <[Slot]>::to_vec),
+            None => board.slots.clone(),
+        }
+    }
+
+    /// A repair: one search in lane 0 from `slots` (the final allocation without the robots
+    /// it lost), never cut by the budget; other lanes stay idle.
+    pub fn repair(&mut self, roster: &Roster, slots: &[Slot]) {
+        self.repairing = true;
+        self.lanes.iter_mut().for_each(|l| l.searching = false);
+        self.start(roster, 0, slots);
+    }
+
+    /// Robot `robot` has left the auction: Gone on every board and in every start to come.
+    pub fn robot_gone(&mut self, roster: &Roster, robot: usize) {
+        for lane in &mut self.lanes {
+            lane.board.move_robot(roster, robot, Slot::Gone);
+        }
+        if let Some(r) = &mut self.restarts {
+            r.robot_gone(roster, robot);
+        }
+    }
+}
