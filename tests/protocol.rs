@@ -511,17 +511,18 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     // exists refuses them (applied, the award would find no such robots).
     let roster = rata_core::coalition::Roster::prior(&scenario::emergency_response());
     let board = rata_core::coalition::Board::compute(&roster, vec![Slot::Out; 15]);
-    let join = |count| {
+    let join_as = |robot: u32, count| {
         let action = Action::MoveTo(Slot::Task(0));
-        let value =
-            rata_core::bidding::change_of(&roster, &board, 0, action, count).leximin(&board);
+        let change = rata_core::bidding::change_of(&roster, &board, robot as usize, action, count);
         Bid {
-            robot: 0,
+            robot,
             action,
             count,
-            value,
+            value: change.leximin(&board),
         }
     };
+    let join = |count| join_as(0, count);
+    let join_of = |robot| join_as(robot, 1);
     for bid in [swap, leave, join(1000), join(0)] {
         s.report_as(
             0,
@@ -549,7 +550,21 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
             compute_us: 1,
         },
     );
-    // Another round, a robot not asked, a NaN.
+    // A bid for robot 6 (species 2: not robot 0's class, whose bids robot 6 computes), as
+    // the board values it; and a list for a lane robot 0 is not asked in.
+    let for_another = join_of(6);
+    for lanes in [vec![vec![for_another]], vec![vec![], vec![]]] {
+        s.report_as(
+            0,
+            0,
+            Report::Bid {
+                round: 1,
+                lanes,
+                compute_us: 1,
+            },
+        );
+    }
+    // Another round, a robot not asked (robot 10: robot 6 computes species 2's bids), a NaN.
     s.report_as(
         0,
         0,
@@ -586,7 +601,7 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     let r = s.auctioneer.outcome().rejected;
     assert_eq!(
         (r.invalid, r.wrong_round, r.unexpected, r.non_finite),
-        (5, 1, 1, 1),
+        (7, 1, 1, 1),
         "{r:?}"
     );
 }

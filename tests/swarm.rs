@@ -124,6 +124,38 @@ fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
     }
 }
 
+/// Restarts in one lane are the auction as it was before lanes; in the default eight they
+/// take a fraction of its rounds. At every width the auction equals greedy run in as many
+/// lanes robot by robot, and a round wakes one robot per class asked (`lanes::delegates`).
+#[test]
+fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
+    let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml")).unwrap();
+    let cases = [
+        (scenario::emergency_response(), [(182, 27), (27, 27)]),
+        (swarm200.scenario, [(1071, 82), (495, 423)]),
+    ];
+    for (sc, counts) in cases {
+        let species = sc.num_species() as f64;
+        let mut reached = Vec::new();
+        for (lanes, (rounds, restarts)) in [1, 8].into_iter().zip(counts) {
+            let mut cfg = channels_config(sc.clone(), Knowledge::Prior, 0);
+            cfg.lanes = lanes;
+            let report = swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("runs");
+            let name = format!("{} in {lanes} lanes", sc.name);
+            assert_eq!(report.greedy_agrees, Some(true), "{name}");
+            assert_eq!(
+                (report.rounds, report.restarts),
+                (rounds, restarts),
+                "{name}"
+            );
+            assert!(report.round_cost.mean_bidders <= species, "{name}");
+            reached.push(report.min_log_success);
+        }
+        // Eight lanes search further in fewer rounds: never a worse allocation here.
+        assert!(reached[1] >= reached[0], "{}: {reached:?}", sc.name);
+    }
+}
+
 #[test]
 fn a_sample_of_paper_instances_over_iceoryx2_equals_greedy() {
     let suite: Value = serde_json::from_str(
@@ -725,13 +757,15 @@ fn a_swarm_over_channels_reports_the_stopped_verdict_when_interrupted() {
     assert!(report.greedy.is_none() && report.optimum.is_none());
 }
 
-/// `rata run --stages all` with robot 7 frozen (SIGSTOP, by itself) at `phase`: the run
-/// still ends, with robot 7 in no coalition and every robot in one having confirmed it.
-fn run_with_robot_7_frozen_at(phase: &str, dir: &std::path::Path) -> (Option<i32>, Value, String) {
+/// `rata run --stages all` with robot 6 frozen (SIGSTOP, by itself) at `phase`: the run
+/// still ends, with robot 6 in no coalition and every robot in one having confirmed it.
+/// Robot 6 is the lowest of species 2, so it computes its species' bids (`lanes::delegates`)
+/// until it is dropped.
+fn run_with_robot_6_frozen_at(phase: &str, dir: &std::path::Path) -> (Option<i32>, Value, String) {
     let frozen = agent_wrapper(
         dir,
-        &format!("freeze-7-at-{phase}"),
-        &format!(r#"case " $* " in *" --robot 7 "*) set -- "$@" --freeze-at {phase};; esac"#),
+        &format!("freeze-6-at-{phase}"),
+        &format!(r#"case " $* " in *" --robot 6 "*) set -- "$@" --freeze-at {phase};; esac"#),
     );
     let run = run_id(&format!("freeze-{phase}"));
     let out = rata_env(
@@ -761,8 +795,8 @@ fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirm
     let dir = temp_dir("freeze");
     let phases = [
         ("registration", "did not register within 4 s", 1),
-        ("growth", "no bid within 1000 ms in round 2", 0),
-        ("exchange", "no bid within 1000 ms in round 17", 0),
+        ("growth", "no bid within 1000 ms in round 1", 0),
+        ("exchange", "no bid within 1000 ms in round 16", 0),
         (
             "final",
             "did not acknowledge the final allocation within 1000 ms",
@@ -772,7 +806,7 @@ fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirm
     let runs: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = phases
             .iter()
-            .map(|(phase, ..)| s.spawn(|| run_with_robot_7_frozen_at(phase, &dir)))
+            .map(|(phase, ..)| s.spawn(|| run_with_robot_6_frozen_at(phase, &dir)))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
@@ -780,11 +814,11 @@ fn a_robot_frozen_at_any_phase_is_dropped_and_the_allocation_counts_only_confirm
         assert_eq!(code, Some(*exit), "{phase}: {err}");
         assert_eq!(
             v["dropped"],
-            json!([{"robot": 7, "reason": reason}]),
+            json!([{"robot": 6, "reason": reason}]),
             "{phase}"
         );
-        assert!(v["robots"][7]["task"].is_null(), "{phase}");
-        // Robot 7 was at task 0 (species 1): the rest is the allocation without it.
+        assert!(v["robots"][6]["task"].is_null(), "{phase}");
+        // Robot 6 was at task 0 (species 1): the rest is the allocation without it.
         assert_eq!(v["assignment"], json!([[6, 0], [0, 8]]), "{phase}");
         assert_eq!(assignment_total(&v), 14, "{phase}");
         let confirmed = v["robots"].as_array().unwrap().iter();
@@ -1021,7 +1055,8 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
         .unwrap()
         .scenario;
     let mut dropping = channels_config(emergency.clone(), Knowledge::Prior, 0);
-    dropping.faults = vec![(3, 3)];
+    // Robot 0 computes its species' bids, so it is asked, and dies after 3 messages.
+    dropping.faults = vec![(0, 3)];
     let mut traced = channels_config(emergency.clone(), Knowledge::Prior, 0);
     let trace_dir = rata_tests::temp_dir("json-doc-trace");
     traced.trace = Some(trace_dir.join("run.json"));

@@ -66,6 +66,9 @@ pub struct Args {
     /// nearer the optimum on hard instances, more rounds)
     #[arg(long, default_value = "restarts")]
     stages: Stages,
+    /// Local searches the restarts run at once, each on its own board in every round (1 to 8)
+    #[arg(long, default_value_t = rata_core::lanes::LANES)]
+    lanes: usize,
     /// How the auctioneer waits for bids: event (sleep until woken) or spin (busy-poll,
     /// yielding the core; each robot polls for 300 us after its bid, then sleeps until woken)
     #[arg(long, env = "RATA_WAIT", default_value = "event")]
@@ -153,6 +156,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         agent: agent_path(),
         bid_delay: Duration::from_millis(a.bid_delay_ms),
         stages,
+        lanes: a.lanes,
         with_optimum: !a.no_optimum && a.reference_seconds > 0.0,
         reference_seconds: input::reference_seconds(a.reference_seconds)?,
         wait: a.wait,

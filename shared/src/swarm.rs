@@ -109,6 +109,8 @@ pub struct SwarmConfig {
     pub bid_delay: Duration,
     /// The auction's stages.
     pub stages: Stages,
+    /// Lanes its restarts run in (1 to `lanes::MAX_LANES`).
+    pub lanes: usize,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
     /// Seconds the references may take (`--reference-seconds`; 0: none).
@@ -167,6 +169,7 @@ impl SwarmConfig {
             agent: PathBuf::from("rata-agent"),
             bid_delay: Duration::ZERO,
             stages: Stages::RESTARTS,
+            lanes: crate::lanes::LANES,
             with_optimum: true,
             reference_seconds: crate::solvers::DEFAULT_REFERENCE_SECONDS,
             wait: crate::bench::Wait::Event,
@@ -264,6 +267,13 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     if n > MAX_ROBOTS {
         return Err(SwarmError::Config(format!(
             "species[*].count: at most {MAX_ROBOTS} robots in a swarm, got {n}"
+        )));
+    }
+    let most = crate::lanes::MAX_LANES;
+    if !(1..=most).contains(&config.lanes) {
+        return Err(SwarmError::Config(format!(
+            "--lanes: expected 1 to {most}, got {}",
+            config.lanes
         )));
     }
     if let Knowledge::Measured { obs_noise } = config.knowledge {
@@ -428,6 +438,7 @@ pub fn run_auction(
     acfg.bid_timeout = config.bid_timeout;
     acfg.register_timeout = config.register_timeout;
     acfg.stages = config.stages;
+    acfg.lanes = config.lanes;
     let mut auctioneer = Auctioneer::new(&config.scenario, species.clone(), acfg, started);
     let mut tracker = Tracker {
         progress,

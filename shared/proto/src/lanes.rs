@@ -8,14 +8,16 @@
 //! auction its twin robot by robot at any width: the same lanes in the same order, the same
 //! starts handed out in lane order, the same awards.
 
-use crate::bidding::{Bid, Phase, Stages, apply_awards, bidders, max_rounds, select_awards};
+use crate::bidding::{
+    Bid, Phase, Stages, apply_awards, best_bids, bidders, bids_per_robot, max_rounds, select_awards,
+};
 use crate::coalition::{Board, Roster, Slot};
 use crate::restarts::Restarts;
 
 /// Lanes an auction with restarts runs (see `docs/design/auction.md`, "Restarts in lanes").
-pub const LANES: usize = 1;
+pub const LANES: usize = 8;
 /// The most lanes a round may carry: what the transports size their buffers by.
-pub const MAX_LANES: usize = 4;
+pub const MAX_LANES: usize = 8;
 
 /// One lane's part in a round: its phase and whom it asks, ascending.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -48,6 +50,10 @@ pub struct Lanes {
     restarts: Option<Restarts>,
     /// A repair: one search, never cut by the budget, ending the auction.
     repairing: bool,
+    /// The lane running the auction's first search, until it ends.
+    first: Option<usize>,
+    /// Local searches after the first that have run a round.
+    restarts_run: u32,
 }
 
 impl Lanes {
@@ -69,6 +75,8 @@ impl Lanes {
             stages,
             restarts: stages.restarts.then(|| Restarts::new(width)),
             repairing: false,
+            first: Some(0),
+            restarts_run: 0,
         }
     }
 
@@ -82,9 +90,10 @@ impl Lanes {
         self.lanes.len()
     }
 
-    /// Local searches started after the first.
+    /// Local searches after the first that ran (a start the budget cut before its first
+    /// round is not one).
     pub fn restarts(&self) -> u32 {
-        self.restarts.as_ref().map_or(0, Restarts::restarts)
+        self.restarts_run
     }
 
     /// The next round: each busy lane's phase and bidders, in lane order (phases without
@@ -98,25 +107,53 @@ impl Lanes {
                 planned.push(round);
             }
         }
-        let taking_part = self.lanes[0].board.slots.iter();
-        let taking_part = taking_part.filter(|s| **s != Slot::Gone).count();
-        let asked: Vec<usize> = planned.iter().map(|r| r.bidders.len()).collect();
-        let admitted = self.repairing
-            || planned.is_empty()
-            || self
-                .restarts
-                .as_mut()
-                .is_none_or(|r| r.admit_round(&asked, roster.num_tasks(), taking_part));
-        if !admitted {
-            // The budget is spent: every search ends where it is.
-            for round in planned.drain(..) {
-                self.end_search(roster, round.lane);
-            }
-            debug_assert!(self.lanes.iter().all(|l| !l.searching));
+        if !self.repairing {
+            planned = self.admit(roster, planned);
         }
         for round in &planned {
             self.lanes[round.lane].rounds += 1;
         }
+        planned
+    }
+
+    /// The lanes of `planned` the restarts' budget lets run this round, charged. Once it
+    /// is spent, searches end, but not the first, which is never cut. Beside the first
+    /// search, other lanes join in lane order while the round leaves the budget unspent;
+    /// the rest wait (a thousand robots of their own beliefs spend it in one round, and
+    /// their auction stays one search).
+    fn admit(&mut self, roster: &Roster, mut planned: Vec<LaneRound>) -> Vec<LaneRound> {
+        let Some(r) = &self.restarts else {
+            return planned;
+        };
+        let tasks = roster.num_tasks();
+        let work = |l: &LaneRound| Restarts::round_work(&[l.bidders.len()], tasks);
+        let first = self.first;
+        let is_first = |l: &LaneRound| Some(l.lane) == first;
+        if r.spent() {
+            let (keep, cut): (Vec<_>, Vec<_>) = planned.into_iter().partition(is_first);
+            for l in cut {
+                self.end_search(roster, l.lane);
+            }
+            planned = keep;
+        } else if let Some(head) = planned.iter().find(|l| is_first(l)) {
+            let mut total = work(head);
+            planned.retain(|l| {
+                let joins = is_first(l) || r.fits_beside_first(total + work(l));
+                total += if joins && !is_first(l) { work(l) } else { 0 };
+                joins
+            });
+        }
+        let taking_part = self.lanes[0].board.slots.iter();
+        let taking_part = taking_part.filter(|s| **s != Slot::Gone).count();
+        let total: u64 = planned.iter().map(work).sum();
+        if let Some(r) = &mut self.restarts
+            && !planned.is_empty()
+        {
+            r.charge(total, taking_part);
+        }
+        // A search's first round makes it a restart (all but the auction's first).
+        let new = planned.iter().filter(|l| self.lanes[l.lane].rounds == 0);
+        self.restarts_run += new.filter(|l| !is_first(l)).count() as u32;
         planned
     }
 
@@ -180,10 +217,11 @@ impl Lanes {
         if self.repairing {
             return;
         }
-        let next = self
-            .restarts
-            .as_mut()
-            .and_then(|r| r.next(roster, &lane.board));
+        let first = self.first == Some(l);
+        if first {
+            self.first = None;
+        }
+        let next = (self.restarts.as_mut()).and_then(|r| r.next(roster, &lane.board, first));
         if let Some(start) = next {
             self.start(roster, l, &start);
         }
@@ -194,7 +232,8 @@ impl Lanes {
         if self.repairing {
             return;
         }
-        if let Some(start) = self.restarts.as_mut().and_then(|r| r.spare(roster)) {
+        let slots = &self.lanes[l].board.slots;
+        if let Some(start) = self.restarts.as_mut().and_then(|r| r.spare(roster, slots)) {
             self.start(roster, l, &start);
         }
     }
@@ -238,4 +277,40 @@ impl Lanes {
             r.robot_gone(roster, robot);
         }
     }
+}
+
+/// Who computes each class's bids in a round: its lowest robot still taking part, by class
+/// (`u32::MAX` for a class with none left). Robots of a class are interchangeable (one
+/// belief), so one of them computes the bids of every lead of its class in every lane: a
+/// round wakes a robot per class asked, not one per lead. With measured knowledge every
+/// robot is a class of its own and computes its own bids.
+pub fn delegates(roster: &Roster, slots: &[Slot]) -> Vec<u32> {
+    let mut out = vec![u32::MAX; roster.classes.len()];
+    for (i, slot) in slots.iter().enumerate().rev() {
+        if *slot != Slot::Gone {
+            out[roster.class_of[i] as usize] = i as u32;
+        }
+    }
+    out
+}
+
+/// The bids of `leads` (ascending) in a lane of `phase` on `board`, each lead's best first,
+/// with the lane's bidders as swap partners: what `greedy` gathers, and what the robots
+/// computing for them send.
+pub fn lane_bids(
+    roster: &Roster,
+    board: &Board,
+    phase: Phase,
+    leads: impl Iterator<Item = u32>,
+    bidders: &[u32],
+) -> Vec<Bid> {
+    let k = bids_per_robot(phase);
+    // In an exchange round the bidders are the swap partners (same rule).
+    let partners = match phase {
+        Phase::Exchange { swaps: true } => bidders,
+        _ => &[],
+    };
+    leads
+        .flat_map(|i| best_bids(roster, board, i as usize, phase, partners, k))
+        .collect()
 }

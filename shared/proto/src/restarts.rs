@@ -11,47 +11,50 @@
 //!    species move; the robots of one species, or of two species, trade slots. Kicks that
 //!    touch the bottleneck task come first; an improvement restarts the list from the new best.
 //!
-//! The robots still compute every bid: a restart is only a new board in the next round's
-//! announcement (which carries the full slots anyway), and what follows it is the same
-//! auction. Kicks need species and slots only, never trait values. The search ends when
-//! `FAILING_LIMIT` kicks in a row have not improved, the list is exhausted, or after
-//! `MAX_RESTARTS`, or once its bid work or its rounds reach their budgets (`WORK_BUDGET`,
-//! `ROUND_BUDGET`), so its cost is bounded at any swarm size, deterministically (the same rounds in `greedy` and in every auction).
-//! The centralized `greedy` runs this same driver, so the auction still equals it robot by
-//! robot.
+//! The robots still compute every bid: a restart is only a new board in a lane of the next
+//! round's announcement, and what follows it is the same auction. Searches run in lanes
+//! (`lanes`): several at once, each lane taking the next start when its search ends, so a
+//! restart costs the robots' bid computation, not a round trip of wake-ups. Kicks need
+//! species and slots only, never trait values. The search ends when `FAILING_LIMIT` kicks
+//! per lane have ended without improving since the last improvement, the list is
+//! exhausted, or after `MAX_RESTARTS`, or once its bid work or its rounds reach their
+//! budgets (`WORK_BUDGET`, `ROUND_BUDGET`), so its cost is bounded at any swarm size,
+//! deterministically (the same rounds in `greedy` and in every auction). The centralized
+//! `greedy` runs this same driver in the same lanes, so the auction still equals it robot
+//! by robot.
 
 use crate::coalition::{Board, Roster, Slot};
 use crate::objective::{Leximin, cmp_sorted};
 use std::collections::VecDeque;
 
-/// Kicks in a row that may fail before the search stops (measured on 200 instances per
-/// family: 64 keeps every family at its quality, 32 loses a twentieth of the hard ones).
+/// Kicks per lane that may end without improving, since the last improvement, before the
+/// search stops (measured in one lane on 200 instances per family: 64 keeps every family at
+/// its quality, 32 loses a twentieth of the hard ones; in 8 lanes, 8 x 64 closes the
+/// `swarm` family's gaps at 250 to 2000 robots, see docs/design/lanes.md).
 pub const FAILING_LIMIT: u32 = 64;
 /// Restarts at most, whatever happens.
 pub const MAX_RESTARTS: u32 = 1024;
 /// The most bid work an auction may spend, its first search included, before restarts
-/// stop, in candidate evaluations: a round costs its bidders times (their moves plus their
-/// swap partners). The first search is never cut. The hard families need up to about 5e5
-/// (many species: 700 rounds of about 24 bidders); a thousand robots of their own beliefs
-/// (measured knowledge) spend a million in one exchange round, so their auction is one
-/// search (its rounds' bids are a thousand robots' each: 3.1-3.9 s at 1000 robots over
-/// iceoryx2 on 2 cores).
+/// stop, in candidate evaluations: a lane's round costs its bidders times (their moves plus
+/// their swap partners), a round the sum over its lanes. The first search is never cut. A
+/// thousand robots of their own beliefs (measured knowledge) spend a million in one
+/// exchange round, so their auction is one search (its rounds' bids are a thousand robots'
+/// each: 3.1-3.9 s at 1000 robots over iceoryx2 on 2 cores). In 8 lanes the `swarm` family
+/// at 500 robots spends it in about 500 rounds, and 4x would double the rounds for no
+/// instance newly at 0.99 of the optimum (docs/design/lanes.md).
 pub const WORK_BUDGET: u64 = 1_000_000;
 /// The most rounds an auction may run, its first search included, before restarts stop:
 /// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.
 ///
-/// A restart's search takes tens of rounds at any size (robots move in groups of 1, 2, 4,
-/// ...), but a round over iceoryx2 costs more with the swarm (measured on 2 cores, restarts
-/// of `scenarios/swarm-Nx5x3.toml`: 0.5 ms at 100 robots, 1.0 ms at 1000, 1.4 ms at 2000).
-/// Small swarms get many rounds: the hard families (at most 90 robots) need up to about
-/// 2400, and 1600 leaves 2 of 100 desperate instances short of 0.99 of the optimum where
-/// 14000 leaves none. From about 800 robots on the floor holds: 1600 rounds take 1.4-1.6 s
-/// at 1000 robots and 2.2 s at 2000; unbudgeted searches run to about 2900 rounds at 2000
-/// robots of the `swarm` family, and 500 rounds left one of four instances at 0.969 of the
-/// optimum where 1600 keep all four at 0.996 or better.
-pub const ROUND_BUDGET: u64 = 1600;
+/// Derived from the time an auction may take over iceoryx2 (1 s at 1000 robots, 3 s at
+/// 2000): a round of 8 lanes costs about 1.4 ms at 1000 robots and 1.6 ms at 2000 (2
+/// cores, restarts of `scenarios/swarm-Nx5x3.toml`), so 700 rounds. Searches of the `swarm`
+/// and `contested` families run to at most 1236 rounds at 2000 robots; cut at 700 every
+/// instance stays at 0.99 of its reference or better (20 of 20 per family and size, the
+/// least 0.9901). Small swarms get more rounds, which cost less there.
+pub const ROUND_BUDGET: u64 = 700;
 /// See `ROUND_BUDGET`.
-pub const ROBOT_ROUNDS: u64 = 1_300_000;
+pub const ROBOT_ROUNDS: u64 = 700_000;
 /// Every species-to-task map is a start while there are at most this many (see
 /// `matching_starts`): 3 species on 3 tasks make 27, where the desperate family's optima
 /// pool species (measured on 200 instances: the 2M one-to-one maps alone leave 5 below 0.99
@@ -226,8 +229,6 @@ fn matching_starts(roster: &Roster, slots: &[Slot]) -> Vec<Vec<Slot>> {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Stage {
-    /// The first local search (from the given board) has not ended yet.
-    First,
     Matchings,
     Kicks,
 }
@@ -236,9 +237,12 @@ enum Stage {
 #[derive(Debug, Clone)]
 pub struct Restarts {
     stage: Stage,
+    /// The auction's first search (from the given board) has ended.
+    first_over: bool,
     best: Option<Board>,
     best_value: Vec<f64>,
-    starts: VecDeque<Vec<Slot>>,
+    /// The matching starts, made when first asked for (only the robots gone matter).
+    starts: Option<VecDeque<Vec<Slot>>>,
     kicks: VecDeque<Kick>,
     failing: u32,
     restarts: u32,
@@ -255,10 +259,11 @@ impl Restarts {
     /// Before the first local search, for searches in `lanes` lanes.
     pub fn new(lanes: usize) -> Self {
         Restarts {
-            stage: Stage::First,
+            stage: Stage::Matchings,
+            first_over: false,
             best: None,
             best_value: Vec::new(),
-            starts: VecDeque::new(),
+            starts: None,
             kicks: VecDeque::new(),
             failing: 0,
             restarts: 0,
@@ -269,30 +274,40 @@ impl Restarts {
         }
     }
 
-    /// Local searches started after the first.
+    /// Starts handed out (local searches after the first, begun or not).
     pub fn restarts(&self) -> u32 {
         self.restarts
     }
 
-    /// A round is about to start with `bidders[k]` bidders in its k-th lane (`tasks`
-    /// tasks, `robots` taking part): false if the budget is spent (the searches then end
-    /// without it), else its work is charged. The first search is charged too, never cut:
-    /// one that spent the budget alone gets no restarts.
-    pub fn admit_round(&mut self, bidders: &[usize], tasks: usize, robots: usize) -> bool {
-        if self.stage != Stage::First && self.spent() {
-            return false;
-        }
-        for &b in bidders {
-            let b = b as u64;
-            self.work = self.work.saturating_add(b * (b + tasks as u64 + 1));
-        }
-        self.rounds += 1;
-        self.round_budget = ROUND_BUDGET.max(ROBOT_ROUNDS / robots.max(1) as u64);
-        true
+    /// The bid work a round with `bidders[k]` bidders in its k-th lane costs (`tasks`
+    /// tasks): each bidder weighs its moves and its swap partners.
+    pub fn round_work(bidders: &[usize], tasks: usize) -> u64 {
+        let each = |&b: &usize| (b as u64) * (b as u64 + tasks as u64 + 1);
+        bidders.iter().map(each).sum()
     }
 
-    fn spent(&self) -> bool {
+    /// Whether a round of `work` may run beside the first search, which is never cut:
+    /// only while it leaves the budget unspent (a thousand robots of their own beliefs
+    /// spend it in one round, and their auction stays one search).
+    pub fn fits_beside_first(&self, work: u64) -> bool {
+        self.work.saturating_add(work) < WORK_BUDGET
+    }
+
+    /// Charges a round of `work` (`robots` taking part).
+    pub fn charge(&mut self, work: u64, robots: usize) {
+        self.work = self.work.saturating_add(work);
+        self.rounds += 1;
+        self.round_budget = ROUND_BUDGET.max(ROBOT_ROUNDS / robots.max(1) as u64);
+    }
+
+    /// The budget is spent: searches other than the first end, and none start.
+    pub fn spent(&self) -> bool {
         self.work >= WORK_BUDGET || self.rounds >= self.round_budget
+    }
+
+    /// Whether the first search has ended.
+    pub fn first_over(&self) -> bool {
+        self.first_over
     }
 
     /// The best allocation found so far.
@@ -317,55 +332,48 @@ impl Restarts {
         self.best().expect("offered one")
     }
 
-    /// A local search has ended at `board`: the slots the next one starts from, or None
-    /// when the search is over (`best` is then the allocation).
-    pub fn next(&mut self, roster: &Roster, board: &Board) -> Option<Vec<Slot>> {
+    /// A local search has ended at `board` (`first`: the auction's first): the slots its
+    /// lane starts from next, or None (once every lane has none, the search is over and
+    /// `best` is the allocation). An improvement found while kicking restarts the kicks
+    /// from it; every other kick's search that ends counts towards `FAILING_LIMIT`.
+    pub fn next(&mut self, roster: &Roster, board: &Board, first: bool) -> Option<Vec<Slot>> {
         let improved = self.offer(board);
-        match self.stage {
-            Stage::First => {
-                self.stage = Stage::Matchings;
-                self.starts = matching_starts(roster, &board.slots).into();
-            }
-            Stage::Matchings => {}
-            Stage::Kicks if improved => {
-                self.failing = 0;
-                self.reload_kicks(roster);
-            }
-            Stage::Kicks => self.failing += 1,
+        self.first_over |= first;
+        if self.stage == Stage::Kicks && improved {
+            self.failing = 0;
+            self.reload_kicks(roster);
+        } else if self.stage == Stage::Kicks && !first {
+            self.failing += 1;
         }
-        self.spare(roster)
+        self.spare(roster, &board.slots)
     }
 
-    /// The next start for a lane with no search (None before the first search has ended,
-    /// and once the search is over).
-    pub fn spare(&mut self, roster: &Roster) -> Option<Vec<Slot>> {
+    /// The next start for a lane with no search (robots gone from `slots` stay gone), or
+    /// None: kicks wait for a best allocation, and none come once the search is over.
+    pub fn spare(&mut self, roster: &Roster, slots: &[Slot]) -> Option<Vec<Slot>> {
         let failing_limit = FAILING_LIMIT * self.lanes as u32;
-        if self.stage == Stage::First
-            || self.restarts >= MAX_RESTARTS
-            || self.failing >= failing_limit
-            || self.spent()
-        {
+        if self.restarts >= MAX_RESTARTS || self.failing >= failing_limit || self.spent() {
             return None;
         }
-        let next = self.next_start(roster);
+        let next = self.next_start(roster, slots);
         self.restarts += u32::from(next.is_some());
         next
     }
 
-    fn next_start(&mut self, roster: &Roster) -> Option<Vec<Slot>> {
-        let best = self
-            .best
-            .as_ref()
-            .expect("set before any start")
-            .slots
-            .clone();
+    fn next_start(&mut self, roster: &Roster, slots: &[Slot]) -> Option<Vec<Slot>> {
         if self.stage == Stage::Matchings {
-            if let Some(start) = self.starts.pop_front() {
+            let starts = self
+                .starts
+                .get_or_insert_with(|| matching_starts(roster, slots).into());
+            if let Some(start) = starts.pop_front() {
                 return Some(start);
             }
+            // Kicks are of the best allocation: none before a search has ended.
+            self.best.as_ref()?;
             self.stage = Stage::Kicks;
             self.reload_kicks(roster);
         }
+        let best = self.best.as_ref()?.slots.clone();
         while let Some(kick) = self.kicks.pop_front() {
             let start = kick.apply(roster, &best);
             if start != best {
@@ -387,7 +395,7 @@ impl Restarts {
             best.move_robot(roster, robot, Slot::Gone);
             self.best_value = Leximin::new(&best.task_log_success).0;
         }
-        for start in &mut self.starts {
+        for start in self.starts.iter_mut().flatten() {
             start[robot] = Slot::Gone;
         }
     }
@@ -407,7 +415,8 @@ mod tests {
         let mut board = Board::compute(&roster, slots);
         let mut restarts = Restarts::new(1);
         let mut starts = 0;
-        while let Some(start) = restarts.next(&roster, &board) {
+        let mut first = true;
+        while let Some(start) = restarts.next(&roster, &board, std::mem::take(&mut first)) {
             assert_eq!(start[3], Slot::Gone);
             assert_eq!(start.iter().filter(|s| **s == Slot::Gone).count(), 1);
             board = Board::compute(&roster, start);

@@ -5,9 +5,9 @@
 //! (`lanes::Lanes`), keeping the best.
 
 use super::Cancel;
-use crate::bidding::{Bid, best_bids, bids_per_robot};
+use crate::bidding::Bid;
 use crate::coalition::{Roster, Slot};
-use crate::lanes::{LANES, Lanes};
+use crate::lanes::{LANES, Lanes, lane_bids};
 use crate::model::{Assignment, Scenario};
 
 pub use crate::bidding::{Stages, max_rounds};
@@ -69,12 +69,9 @@ pub fn run_in_lanes(
         rounds += 1;
         let bids: Vec<Vec<Bid>> = planned
             .iter()
-            .map(|lane| {
-                let board = lanes.board(lane.lane);
-                let k = bids_per_robot(lane.phase);
-                let asked = &lane.bidders;
-                let bid = |&i: &u32| best_bids(roster, board, i as usize, lane.phase, asked, k);
-                asked.iter().flat_map(bid).collect()
+            .map(|l| {
+                let leads = l.bidders.iter().copied();
+                lane_bids(roster, lanes.board(l.lane), l.phase, leads, &l.bidders)
             })
             .collect();
         lanes.close(roster, &planned, &bids);

@@ -355,9 +355,9 @@ fn auction(
 /// from the seed and the instance, so every run of the study kills the same ones at the same
 /// moment (counted in the messages it received, so the moment differs between transports,
 /// which deliver different broadcasts to a robot). Each handles 2 to 6 messages first: the
-/// start and then 1 to 5 of its bid requests and the broadcasts it sees, so it dies during
-/// the auction, having taken part. Over channels a robot receives only what is addressed to
-/// it, so one that is never asked to bid may finish first: `dropped` counts who died.
+/// start and then 1 to 5 of its bid requests and the broadcasts it sees; one that sees
+/// fewer (it computes no bids: not its class's delegate) dies on the final allocation. So
+/// each dies during the auction, having registered, and `dropped` counts them all.
 pub fn faults(sc: &Scenario, seed: u64, k: u32) -> Vec<(u32, u32)> {
     use rand::{RngExt, SeedableRng};
     let n = sc.num_robots();

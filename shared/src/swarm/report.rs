@@ -581,7 +581,7 @@ fn central_greedy(
             }
         })
         .collect();
-    let central = greedy::run_rounds(roster, start, config.stages, cancel)?;
+    let central = greedy::run_in_lanes(roster, start, config.stages, config.lanes, cancel)?;
     let board = Board::compute(roster, central.slots.clone());
     let min = min_log(&board.task_log_success);
     let reference = Reference {

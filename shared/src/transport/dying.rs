@@ -62,9 +62,15 @@ impl Link for Dying<'_> {
         // A message past the count kills the robot on arrival: swallowing it instead left
         // a robot alive and silent, asked to bid and never answering, so its auctioneer
         // dropped it only at the bid timeout instead of seeing it die.
+        // The final allocation kills a robot still short of its count: one that computes
+        // no bids (not its class's delegate, see `lanes::delegates`) sees only the start
+        // and the final, and must still die before the auction ends.
         let (left, kill_process) = (&mut self.left, self.kill_process);
         let mut past_count = false;
         self.inner.drain(&mut |bytes| {
+            if *left > 0 && is_final(bytes) {
+                *left = 0;
+            }
             if *left > 0 {
                 *left -= 1;
                 on_message(bytes);
@@ -148,6 +154,14 @@ impl<'a> Freezing<'a> {
             libc::kill(libc::getpid(), libc::SIGSTOP);
         }
     }
+}
+
+/// Whether announcement `bytes` is a final allocation (read before authentication: a
+/// test harness).
+fn is_final(bytes: &[u8]) -> bool {
+    use crate::protocol::messages::AnnouncementHead;
+    let head = crate::protocol::wire::peek_body::<AnnouncementHead>(bytes);
+    matches!(head, Some(AnnouncementHead::Final))
 }
 
 /// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`.

@@ -6,7 +6,7 @@ use super::messages::{Announcement, Bidders, LaneBoard, MAX_REASON, Report, Slot
 use super::wire::{self, AUCTIONEER, FrameError, Header, Key, PROTOCOL_VERSION, RunSecret, Signed};
 use crate::bidding::{Bid, Phase, Stages, allowed, bids_per_robot, change_of, possible};
 use crate::coalition::{Belief, Board, Roster, Slot};
-use crate::lanes::{LANES, LaneRound, Lanes};
+use crate::lanes::{LANES, LaneRound, Lanes, delegates};
 use crate::model::{Scenario, VarianceModel};
 use hdrhistogram::Histogram;
 use serde::Serialize;
@@ -189,6 +189,8 @@ enum State {
         round: u32,
         /// Each lane's part in the round.
         planned: Vec<LaneRound>,
+        /// Who computes each class's bids (see `lanes::delegates`).
+        delegate: Vec<u32>,
         sent_at: Instant,
         deadline: Instant,
         /// Robots asked to bid in any lane (ascending), and their answers, a list of bids
@@ -650,6 +652,7 @@ impl Auctioneer {
         let State::Bidding {
             round: current,
             planned,
+            delegate,
             asked,
             bids,
             sent_at,
@@ -672,17 +675,22 @@ impl Auctioneer {
         if bids[k].is_some() {
             return self.rejected.unexpected += 1;
         }
-        // One list per lane the robot was asked in, in lane order.
-        let mine = planned
+        // One list per lane where it computes for a lead, in lane order: bids of those
+        // leads only, at most the phase's number each, each consistent with the lane's board.
+        let ours = |i: &u32| delegate[roster.class_of[*i as usize] as usize] == robot as u32;
+        let mine: Vec<&LaneRound> = planned
             .iter()
-            .filter(|l| l.bidders.binary_search(&(robot as u32)).is_ok());
-        let mine: Vec<&LaneRound> = mine.collect();
+            .filter(|l| l.bidders.iter().any(ours))
+            .collect();
         let fits = |(lane, list): (&&LaneRound, &Vec<Bid>)| {
             let board = lanes.board(lane.lane);
-            list.len() <= bids_per_robot(lane.phase)
-                && list
-                    .iter()
-                    .all(|b| bid_is_consistent(roster, board, lane.phase, stages, robot, b))
+            let lead = |b: &Bid| lane.bidders.binary_search(&b.robot).is_ok() && ours(&b.robot);
+            let per_lead = |b: &Bid| list.iter().filter(|c| c.robot == b.robot).count();
+            list.iter().all(|b| {
+                lead(b)
+                    && per_lead(b) <= bids_per_robot(lane.phase)
+                    && bid_is_consistent(roster, board, lane.phase, stages, b)
+            })
         };
         if mine.len() != offered.len() || !mine.iter().zip(&offered).all(fits) {
             return self.rejected.invalid += 1;
@@ -821,7 +829,11 @@ impl Auctioneer {
             self.slots = lanes.allocation();
             return self.finish(now);
         }
-        let mut asked_ids: Vec<u32> = planned.iter().flat_map(|l| l.bidders.clone()).collect();
+        // Each lead's bids come from its class's delegate: one robot woken per class asked.
+        let delegate = delegates(roster, &self.slots);
+        let delegate_of = |&i: &u32| delegate[roster.class_of[i as usize] as usize];
+        let leads = planned.iter().flat_map(|l| &l.bidders);
+        let mut asked_ids: Vec<u32> = leads.map(delegate_of).collect();
         asked_ids.sort_unstable();
         asked_ids.dedup();
         let boards = planned.iter().map(|l| LaneBoard {
@@ -848,6 +860,7 @@ impl Auctioneer {
         self.state = State::Bidding {
             round: self.rounds,
             planned,
+            delegate,
             sent_at: now,
             deadline: now + self.config.bid_timeout,
             waiting: asked_ids.len(),
@@ -887,6 +900,7 @@ impl Auctioneer {
     fn close_round(&mut self, now: Instant) {
         let State::Bidding {
             planned,
+            delegate,
             asked,
             bids,
             waiting,
@@ -900,16 +914,19 @@ impl Auctioneer {
         let (Some(roster), Some(lanes)) = (&self.roster, &mut self.lanes) else {
             unreachable!("rounds run after the roster")
         };
-        // Each lane's bids, robot by robot in id order (as `greedy` gathers them).
+        // Each lane's bids, lead by lead in id order (as `greedy` gathers them).
         let mut offered = vec![Vec::new(); planned.len()];
         for (robot, answer) in asked.iter().zip(bids) {
             let mut lists = answer.iter().flatten();
+            let ours = |i: &u32| delegate[roster.class_of[*i as usize] as usize] == *robot;
             for (lane, out) in planned.iter().zip(&mut offered) {
-                if lane.bidders.binary_search(robot).is_ok() {
+                if lane.bidders.iter().any(ours) {
                     out.extend(lists.next().into_iter().flatten().cloned());
                 }
             }
         }
+        // Stable: each lead's bids stay best first.
+        offered.iter_mut().for_each(|o| o.sort_by_key(|b| b.robot));
         let made = lanes.close(roster, planned, &offered);
         self.rounds_timed.push(RoundTiming {
             phase: planned[0].phase,
@@ -980,18 +997,17 @@ impl Auctioneer {
     }
 }
 
-/// A bid names an action the phase and stages allow and the board makes possible, and
-/// claims the value the board gives it.
+/// A bid names an action the phase and stages allow and the board makes possible for its
+/// robot, and claims the value the board gives it.
 fn bid_is_consistent(
     roster: &Roster,
     board: &Board,
     phase: Phase,
     stages: Stages,
-    robot: usize,
     bid: &Bid,
 ) -> bool {
-    bid.robot as usize == robot
-        && bid.value.len() == roster.num_tasks()
+    let robot = bid.robot as usize;
+    bid.value.len() == roster.num_tasks()
         && stages.runs(phase)
         && allowed(phase, board.slots[robot], bid.action)
         && possible(roster, board, robot, bid.action, bid.count)

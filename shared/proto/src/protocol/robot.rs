@@ -8,9 +8,9 @@
 
 use super::messages::{Announcement, AnnouncementHead, Bidders, LaneBoard, Report, Slots};
 use super::wire::{self, AUCTIONEER, Credentials, Header, PROTOCOL_VERSION, Signed};
-use crate::bidding::{Bid, Phase, best_bid, best_bids, bids_per_robot};
+use crate::bidding::{Bid, Phase, best_bid};
 use crate::coalition::{Belief, Board, Roster, Slot};
-use crate::lanes::MAX_LANES;
+use crate::lanes::{MAX_LANES, delegates, lane_bids};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -283,24 +283,47 @@ impl Robot {
         &self.boards[lane].as_ref().expect("just set").0
     }
 
-    /// Our bids in every lane of a round we are asked in (the lanes checked to fit).
+    /// Our bids in every lane of a round where we compute for a lead (of our class, as its
+    /// delegate: see `lanes::delegates`), the lanes checked to fit.
     fn bid_in_lanes(&mut self, lanes: &[LaneBoard]) -> Vec<Vec<Bid>> {
-        let (me, id) = (self.id as usize, self.id);
+        let roster = self.roster.as_ref().expect("checked by the caller");
+        let Some(first) = lanes.first() else {
+            return Vec::new();
+        };
+        let me = self.id;
+        let mine = roster.class_of[me as usize];
+        // Robots gone are gone in every lane.
+        let slots = first.slots.decode(roster.num_robots(), roster.num_tasks());
+        let delegate = delegates(roster, &slots.expect("checked by the caller"));
+        let ours = |i: &&u32| {
+            let class = roster.class_of[**i as usize];
+            class == mine && delegate[class as usize] == me
+        };
+        // Per lane, its bidders and the leads among them we compute for.
+        let work: Vec<(&LaneBoard, Vec<u32>, Vec<u32>)> = lanes
+            .iter()
+            .map(|lane| {
+                let bidders = lane.bidders.ids();
+                let leads = bidders.iter().filter(ours).copied().collect();
+                (lane, bidders, leads)
+            })
+            .filter(|(_, _, leads): &(_, _, Vec<u32>)| !leads.is_empty())
+            .collect();
         let mut out = Vec::new();
-        for lane in lanes.iter().filter(|l| l.bidders.contains(id)) {
+        for (lane, bidders, leads) in work {
             self.board_for(lane.lane as usize, &lane.slots);
             let roster = self.roster.as_ref().expect("checked by the caller");
             let board = &self.boards[lane.lane as usize]
                 .as_ref()
                 .expect("just made")
                 .0;
-            // In an exchange round the bidders are the swap partners (same rule).
-            let partners = match lane.phase {
-                Phase::Exchange { swaps: true } => lane.bidders.ids(),
-                _ => Vec::new(),
-            };
-            let k = bids_per_robot(lane.phase);
-            out.push(best_bids(roster, board, me, lane.phase, &partners, k));
+            out.push(lane_bids(
+                roster,
+                board,
+                lane.phase,
+                leads.into_iter(),
+                &bidders,
+            ));
         }
         out
     }

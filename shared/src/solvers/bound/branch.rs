@@ -155,7 +155,7 @@ mod tests {
         let mut whole = Branch::new(m, &counts);
         let t = whole.close(&sc, &tasks, (&mut pool, &mut in_hand), alone, &never);
         assert!(t.is_some(), "{t:?}");
-        assert_eq!(whole.parts, 15);
+        assert_eq!(whole.parts, 7);
         // Cut after 3 parts, then resumed: the same proof, part for part.
         let (mut pool, mut in_hand) = fresh();
         let mut cut = Branch::new(m, &counts);
