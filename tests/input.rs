@@ -494,6 +494,8 @@ fn every_flag_is_checked_with_exit_2() {
             &["run", "--run-id", "12345678901234567"],
             "--run-id: expected up to 16 hex digits, got \"12345678901234567\"",
         ),
+        (&["run", "--lanes", "0"], "--lanes: expected 1 to 8, got 0"),
+        (&["run", "--lanes", "9"], "--lanes: expected 1 to 8, got 9"),
         (
             &["run", "--stages", "some"],
             "'--stages <STAGES>': expected growth, moves, all, restarts, got \"some\"",

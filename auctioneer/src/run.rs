@@ -244,11 +244,13 @@ fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
         r.transport, r.knowledge, r.seed, r.run
     );
     println!(
-        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts ({} messages)",
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts in {} lane{} ({} messages)",
         r.timings.startup_s,
         r.timings.auction_s * 1e3,
         r.rounds,
         r.restarts,
+        r.lanes,
+        if r.lanes == 1 { "" } else { "s" },
         r.messages,
     );
     println!(

@@ -314,3 +314,56 @@ pub fn lane_bids(
         .flat_map(|i| best_bids(roster, board, i as usize, phase, partners, k))
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::emergency_response;
+    use crate::restarts::WORK_BUDGET;
+
+    /// Runs `lanes` to the end, computing every bid centrally: the lanes of each round.
+    fn run(roster: &Roster, lanes: &mut Lanes) -> Vec<Vec<usize>> {
+        let mut rounds = Vec::new();
+        loop {
+            let planned = lanes.plan(roster);
+            if planned.is_empty() {
+                return rounds;
+            }
+            let bids: Vec<Vec<Bid>> = planned
+                .iter()
+                .map(|l| {
+                    let leads = l.bidders.iter().copied();
+                    lane_bids(roster, lanes.board(l.lane), l.phase, leads, &l.bidders)
+                })
+                .collect();
+            lanes.close(roster, &planned, &bids);
+            rounds.push(planned.iter().map(|l| l.lane).collect());
+        }
+    }
+
+    /// The matching starts run beside the first search from its first round; but searches
+    /// beside it join a round only while the round leaves the work budget unspent, and the
+    /// first search is never cut: with all but one evaluation spent it runs alone, its 18
+    /// rounds, and no restart runs (as a thousand robots of their own beliefs, which spend
+    /// the budget in one round, stay one search).
+    #[test]
+    fn searches_beside_the_first_wait_for_the_work_budget() {
+        let roster = Roster::prior(&emergency_response());
+        let out = vec![Slot::Out; roster.num_robots()];
+        let fresh = Lanes::new(&roster, out.clone(), Stages::RESTARTS, 8);
+        let mut free = fresh.clone();
+        let rounds = run(&roster, &mut free);
+        assert_eq!(rounds[0], [0, 1, 2, 3, 4]);
+        // 26 bidding rounds (the auction counts the final allocation's as its 27th).
+        assert_eq!((rounds.len(), free.restarts()), (26, 27));
+        let mut tight = fresh;
+        let n = roster.num_robots();
+        tight.restarts.as_mut().unwrap().charge(WORK_BUDGET - 1, n);
+        let rounds = run(&roster, &mut tight);
+        assert!(rounds.iter().all(|lanes| lanes == &[0]), "{rounds:?}");
+        assert_eq!((rounds.len(), tight.restarts()), (18, 0));
+        let mut one = Lanes::new(&roster, out, Stages::ALL, 8);
+        assert_eq!((run(&roster, &mut one).len(), one.width()), (18, 1));
+        assert_eq!(tight.allocation(), one.allocation());
+    }
+}

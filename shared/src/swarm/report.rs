@@ -293,9 +293,11 @@ pub struct SwarmReport {
     pub ground_truth: GroundTruth,
     /// The auction's stages (`--stages`).
     pub stages: String,
+    /// Lanes its restarts ran in (`--lanes`; 1 without restarts).
+    pub lanes: usize,
     /// Bidding rounds.
     pub rounds: u32,
-    /// Local searches after the first (`--stages restarts`).
+    /// Local searches after the first that ran (`--stages restarts`).
     pub restarts: u32,
     /// Messages the auctioneer sent and received.
     pub messages: u64,
@@ -389,6 +391,11 @@ impl SwarmReport {
             greedy: None,
             ground_truth: ground_truth(sc, &board, outcome),
             stages: outcome.stages.name().into(),
+            lanes: if outcome.stages.restarts {
+                config.lanes
+            } else {
+                1
+            },
             rounds: outcome.rounds,
             restarts: outcome.restarts,
             messages: outcome.messages_sent + outcome.messages_received,
