@@ -465,7 +465,7 @@ fn names_with_control_characters_reach_the_terminal_escaped() {
 
 #[test]
 fn every_flag_is_checked_with_exit_2() {
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 11] = [
         (
             &["run", "--register-timeout", "1e300"],
             "--register-timeout: must be more than 0 and at most a day (86400 s), got 1e300",
