@@ -8,9 +8,9 @@
 //! robot computes per round (means), restarts, ratios (least, and how many reach 0.99),
 //! seconds.
 
-use rata_core::bidding::{Bid, Stages};
+use rata_core::bidding::Stages;
 use rata_core::coalition::{Roster, Slot};
-use rata_core::lanes::{Lanes, delegates, lane_bids};
+use rata_core::lanes::{Lanes, delegates};
 use rata_core::study::generate::{Family, instance};
 use std::collections::HashMap;
 use std::time::Instant;
@@ -60,13 +60,7 @@ fn run(roster: &Roster, width: usize) -> (Vec<Slot>, u64, u64, u64, u32) {
         }
         woken += per_robot.len() as u64;
         busiest += per_robot.values().max().copied().unwrap_or(0);
-        let bids: Vec<Vec<Bid>> = planned
-            .iter()
-            .map(|l| {
-                let leads = l.bidders.iter().copied();
-                lane_bids(roster, lanes.board(l.lane), l.phase, leads, &l.bidders)
-            })
-            .collect();
+        let bids = lanes.bids_of(roster, &planned);
         lanes.close(roster, &planned, &bids);
     }
     (lanes.allocation(), rounds, woken, busiest, lanes.restarts())

@@ -1,6 +1,7 @@
 //! Local searches in lanes: several searches advance in the same round, each on a board of
-//! its own. A round asks each lane's bidders (the union is woken once, and a robot bids in
-//! every lane it is asked in), then awards each lane on its own board. Where a lane's search
+//! its own. A round asks each lane's bidders (their classes' delegates are woken once, each
+//! computing its class's bids in every lane: `delegates`), then awards each lane on its own
+//! board. Where a lane's search
 //! ends, `Restarts` gives it the next start; idle lanes take starts as they come. So a
 //! restart costs the robots' bid computation, not a round trip of wake-ups.
 //!
@@ -14,7 +15,8 @@ use crate::bidding::{
 use crate::coalition::{Board, Roster, Slot};
 use crate::restarts::Restarts;
 
-/// Lanes an auction with restarts runs (see `docs/design/auction.md`, "Restarts in lanes").
+/// Lanes an auction with restarts runs (sized in `docs/design/lanes.md`: at 8 the `swarm`
+/// and `contested` families reach 0.99 of their references on every instance measured).
 pub const LANES: usize = 8;
 /// The most lanes a round may carry: what the transports size their buffers by.
 pub const MAX_LANES: usize = 8;
@@ -190,6 +192,16 @@ impl Lanes {
         None
     }
 
+    /// Every bid of the round `planned`, lane by lane, computed in this process: what the
+    /// robots send, as `greedy` (the auction's twin) gathers it.
+    pub fn bids_of(&self, roster: &Roster, planned: &[LaneRound]) -> Vec<Vec<Bid>> {
+        let bids = |l: &LaneRound| {
+            let leads = l.bidders.iter().copied();
+            lane_bids(roster, self.board(l.lane), l.phase, leads, &l.bidders)
+        };
+        planned.iter().map(bids).collect()
+    }
+
     /// The round `planned` (what `plan` gave) closes with `bids[k]` offered in its k-th
     /// lane: each lane's awards, applied to its board; how many each made.
     pub fn close(
@@ -329,13 +341,7 @@ mod tests {
             if planned.is_empty() {
                 return rounds;
             }
-            let bids: Vec<Vec<Bid>> = planned
-                .iter()
-                .map(|l| {
-                    let leads = l.bidders.iter().copied();
-                    lane_bids(roster, lanes.board(l.lane), l.phase, leads, &l.bidders)
-                })
-                .collect();
+            let bids = lanes.bids_of(roster, &planned);
             lanes.close(roster, &planned, &bids);
             rounds.push(planned.iter().map(|l| l.lane).collect());
         }

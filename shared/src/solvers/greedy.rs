@@ -5,9 +5,8 @@
 //! (`lanes::Lanes`), keeping the best.
 
 use super::Cancel;
-use crate::bidding::Bid;
 use crate::coalition::{Roster, Slot};
-use crate::lanes::{LANES, Lanes, lane_bids};
+use crate::lanes::{LANES, Lanes};
 use crate::model::{Assignment, Scenario};
 
 pub use crate::bidding::{Stages, max_rounds};
@@ -67,13 +66,7 @@ pub fn run_in_lanes(
             break;
         }
         rounds += 1;
-        let bids: Vec<Vec<Bid>> = planned
-            .iter()
-            .map(|l| {
-                let leads = l.bidders.iter().copied();
-                lane_bids(roster, lanes.board(l.lane), l.phase, leads, &l.bidders)
-            })
-            .collect();
+        let bids = lanes.bids_of(roster, &planned);
         lanes.close(roster, &planned, &bids);
     }
     Some(RobotAllocation {

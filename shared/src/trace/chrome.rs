@@ -175,7 +175,12 @@ impl Timeline {
     fn push(&mut self, r: &Record, name: &str, cat: &str, at: (u32, u32), args: Args) {
         let instant = matches!(
             r.kind,
-            Kind::Registered | Kind::BidReceived | Kind::Restart | Kind::Launched | Kind::Exit
+            Kind::Registered
+                | Kind::BidReceived
+                | Kind::AckReceived
+                | Kind::Restart
+                | Kind::Launched
+                | Kind::Exit
         );
         self.events.push(Event {
             name: name.into(),
@@ -400,6 +405,17 @@ fn auctioneer_events(t: &mut Timeline, tracks: &RunTracks) {
                 r,
                 "bid received",
                 "bid",
+                main,
+                Args {
+                    round,
+                    robot: Some(r.a),
+                    ..Args::default()
+                },
+            ),
+            Kind::AckReceived => t.push(
+                r,
+                "ack received",
+                "ack",
                 main,
                 Args {
                     round,

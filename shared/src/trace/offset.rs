@@ -4,13 +4,16 @@
 //! offset `o`, `woken - broadcast = o + d1` and `received - sent = d2 - o`; so
 //! `o = ((woken - broadcast) - (received - sent)) / 2`, off by at most half the round trip
 //! `d1 + d2` (the robot's own work between the legs is not in it). The bid with the
-//! shortest round trip gives the estimate, as NTP's minimum-delay filter does.
+//! shortest round trip gives the estimate, as NTP's minimum-delay filter does. The final
+//! allocation and its acknowledgement are a round trip too: a robot that computes no bids
+//! (not its class's delegate) has those.
 
 use super::chrome::RobotTrack;
 use super::record::{Kind, Record, sent};
 use std::collections::HashMap;
 
-/// Per round a robot bid in: when its wait returned, and when it sent the bid (its clock).
+/// Per round a robot bid in, or final allocation it acknowledged: when its wait returned,
+/// and when it sent the answer (its clock).
 pub fn bid_legs(records: &[Record]) -> HashMap<u32, (u64, u64)> {
     let mut woken: HashMap<u32, u64> = HashMap::new();
     let mut computed: Vec<(u32, u64)> = Vec::new();
@@ -18,6 +21,7 @@ pub fn bid_legs(records: &[Record]) -> HashMap<u32, (u64, u64)> {
     for r in records {
         match r.kind {
             Kind::Compute => computed.push((r.round, r.start_ns)),
+            Kind::Handle if r.c == sent::ACK => computed.push((r.round, r.start_ns)),
             // A drain is recorded when it ends: the computations since are inside it.
             Kind::Drain => {
                 for (round, at) in computed.drain(..) {
@@ -26,7 +30,7 @@ pub fn bid_legs(records: &[Record]) -> HashMap<u32, (u64, u64)> {
                     }
                 }
             }
-            Kind::Send if r.c == sent::BID => {
+            Kind::Send if r.c == sent::BID || r.c == sent::ACK => {
                 if let Some(&w) = woken.get(&r.round) {
                     legs.insert(r.round, (w, r.start_ns));
                 }
@@ -44,10 +48,11 @@ pub fn estimate(auctioneer: &[Record], robot: &RobotTrack) -> Option<(i64, u64)>
     let mut received = HashMap::new();
     for r in auctioneer {
         match r.kind {
-            Kind::Broadcast if r.c == sent::ROUND => {
-                broadcast.insert(r.round, r.start_ns as i128);
+            // A final allocation resent to late robots: its first sending counts.
+            Kind::Broadcast if r.c == sent::ROUND || r.c == sent::FINAL => {
+                broadcast.entry(r.round).or_insert(r.start_ns as i128);
             }
-            Kind::BidReceived if r.a == robot.robot => {
+            Kind::BidReceived | Kind::AckReceived if r.a == robot.robot => {
                 received.insert(r.round, r.start_ns as i128);
             }
             _ => {}
@@ -77,16 +82,26 @@ mod tests {
         }
     }
 
+    /// Robot `robot`'s track on another host.
+    fn track(robot: u32, records: Vec<Record>) -> RobotTrack {
+        RobotTrack {
+            robot,
+            species: "s".into(),
+            pid: 9,
+            records,
+            lost: 0,
+            same_clock: false,
+        }
+    }
+
     /// A robot whose clock runs 5 ms ahead of the auctioneer's; its legs take 30 and
     /// 50 ns in one round and 10 and 12 ns in the other.
     #[test]
     fn a_skewed_clock_is_found_within_half_the_shortest_round_trip() {
         let skew = 5_000_000u64;
-        let robot = RobotTrack {
-            robot: 4,
-            species: "s".into(),
-            pid: 9,
-            records: vec![
+        let robot = track(
+            4,
+            vec![
                 rec(Kind::Decode, skew + 1_030, skew + 1_040, 1, 0, 0),
                 rec(Kind::Compute, skew + 1_040, skew + 1_060, 1, 20, 0),
                 rec(Kind::Drain, skew + 1_030, skew + 1_065, 1, 1, 0),
@@ -95,9 +110,7 @@ mod tests {
                 rec(Kind::Drain, skew + 2_010, skew + 2_032, 2, 1, 0),
                 rec(Kind::Send, skew + 2_040, skew + 2_041, 2, 0, sent::BID),
             ],
-            lost: 0,
-            same_clock: false,
-        };
+        );
         let auctioneer = vec![
             rec(Kind::Broadcast, 1_000, 1_002, 1, 1, sent::ROUND),
             rec(Kind::BidReceived, 1_120, 1_120, 1, 4, 0),
@@ -109,5 +122,27 @@ mod tests {
         assert_eq!(uncertainty, 11);
         assert_eq!(offset, skew as i64 - 1);
         assert!((offset - skew as i64).unsigned_abs() <= uncertainty);
+    }
+
+    /// A robot that computes no bids acknowledges the final allocation: that round trip
+    /// (the first sending of the final, not its resend) gives its estimate.
+    #[test]
+    fn a_robot_that_only_acknowledges_is_estimated_from_the_final() {
+        let skew = 3_000_000u64;
+        let robot = track(
+            7,
+            vec![
+                rec(Kind::Handle, skew + 5_030, skew + 5_040, 9, 0, sent::ACK),
+                rec(Kind::Drain, skew + 5_020, skew + 5_045, 9, 1, 0),
+                rec(Kind::Send, skew + 5_050, skew + 5_052, 9, 0, sent::ACK),
+            ],
+        );
+        let auctioneer = vec![
+            rec(Kind::Broadcast, 5_000, 5_003, 9, 15, sent::FINAL),
+            rec(Kind::Broadcast, 6_000, 6_003, 9, 1, sent::FINAL),
+            rec(Kind::AckReceived, 5_080, 5_080, 9, 7, 0),
+        ];
+        // Out 20 ns + skew, back 30 ns - skew: offset skew - 5 ns, trip 50 ns.
+        assert_eq!(estimate(&auctioneer, &robot), Some((skew as i64 - 5, 25)));
     }
 }

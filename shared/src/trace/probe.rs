@@ -16,6 +16,9 @@ pub struct AuctioneerTrace {
     round: Option<(u32, Instant)>,
     closed: usize,
     bids: u64,
+    acks: u64,
+    /// The final allocation out last (its acknowledgements are of it).
+    final_round: u32,
     restarts: u32,
     registered: usize,
 }
@@ -43,6 +46,8 @@ impl AuctioneerTrace {
             round: None,
             closed: 0,
             bids: 0,
+            acks: 0,
+            final_round: 0,
             restarts: 0,
             registered: 0,
         }
@@ -81,6 +86,15 @@ impl AuctioneerTrace {
                 round: self.round.map_or(0, |(r, _)| r),
                 a: sender,
                 ..Record::new(Kind::BidReceived, at, at)
+            };
+            self.rec.push(r);
+        }
+        if a.acks_accepted() > self.acks {
+            self.acks = a.acks_accepted();
+            let r = Record {
+                round: self.final_round,
+                a: sender,
+                ..Record::new(Kind::AckReceived, at, at)
             };
             self.rec.push(r);
         }
@@ -130,7 +144,10 @@ impl AuctioneerTrace {
         let (c, round) = match message {
             Announcement::Start { .. } => (sent::START, 0),
             Announcement::Round { round, .. } => (sent::ROUND, *round),
-            Announcement::Final { round, .. } => (sent::FINAL, *round),
+            Announcement::Final { round, .. } => {
+                self.final_round = *round;
+                (sent::FINAL, *round)
+            }
             Announcement::Dismiss => (sent::DISMISS, 0),
             Announcement::Stop { .. } => (sent::STOP, 0),
         };
@@ -188,6 +205,14 @@ fn closed_round(span: Record, round: u32, t: &RoundTiming) -> Record {
         c: t.awards.min(u16::MAX as u32) as u16,
         d: phase_code(t.phase) | (t.lanes.min(15) as u8) << LANES_SHIFT,
         ..span
+    }
+}
+
+/// A report's round: a bid's, or the final allocation's it acknowledges (0 for others).
+fn report_round(report: &Report) -> u32 {
+    match report {
+        Report::Bid { round, .. } | Report::Ack { round, .. } => *round,
+        _ => 0,
     }
 }
 
@@ -265,12 +290,13 @@ impl RobotTrace {
         let answered = robot.queued().count() > before.queued;
         let left = robot.exit().is_some() && !before.exited;
         if answered || left {
-            let c = match robot.queued().last() {
-                Some(r) if answered => report_code(r),
-                _ => 0,
+            let (c, round) = match robot.queued().last() {
+                Some(r) if answered => (report_code(r), report_round(r)),
+                _ => (0, 0),
             };
             let r = Record {
                 c,
+                round,
                 ..self.rec.record(Kind::Handle, start, end)
             };
             self.rec.push(r);
@@ -288,10 +314,7 @@ impl RobotTrace {
 
     /// A report went out from `start` until now.
     pub fn sent(&mut self, report: &Report, start: Instant) {
-        let round = match report {
-            Report::Bid { round, .. } | Report::Ack { round, .. } => *round,
-            _ => 0,
-        };
+        let round = report_round(report);
         let r = Record {
             c: report_code(report),
             round,

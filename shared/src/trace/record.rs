@@ -33,6 +33,9 @@ pub enum Kind {
     Stretch = 9,
     /// A reference computation (`c`: `Reference`).
     Reference = 10,
+    /// An acknowledgement of the final allocation accepted (instant; `round`: the final's,
+    /// `a`: the robot).
+    AckReceived = 11,
     /// The robot process began (instant).
     Launched = 32,
     /// The robot joined the run's services (node, ports).
@@ -67,6 +70,7 @@ impl Kind {
             8 => Restart,
             9 => Stretch,
             10 => Reference,
+            11 => AckReceived,
             32 => Launched,
             33 => Join,
             34 => Drain,

@@ -226,6 +226,7 @@ pub struct Auctioneer {
     lanes: Option<Lanes>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
+    acks_accepted: u64,
     /// Repairs run so far: local searches after a final allocation that lost a member.
     repairs: u32,
     /// The final allocation out now lost an assigned robot: repair once all have answered.
@@ -303,6 +304,7 @@ impl Auctioneer {
             lanes: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
+            acks_accepted: 0,
             repairs: 0,
             final_lost_member: false,
             reopen: false,
@@ -364,6 +366,11 @@ impl Auctioneer {
     /// Bids accepted so far (each one's latency is recorded).
     pub fn bids_accepted(&self) -> u64 {
         self.latency_us.len()
+    }
+
+    /// Acknowledgements of a final allocation accepted so far (repairs' included).
+    pub fn acks_accepted(&self) -> u64 {
+        self.acks_accepted
     }
 
     /// Local searches after the first, so far.
@@ -581,6 +588,7 @@ impl Auctioneer {
                         self.ignored.repeats += 1;
                     } else {
                         self.acks[robot] = Some(true_traits);
+                        self.acks_accepted += 1;
                         self.finish_if_all_answered(now);
                     }
                 }
