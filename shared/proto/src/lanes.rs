@@ -1,9 +1,9 @@
 //! Local searches in lanes: several searches advance in the same round, each on a board of
 //! its own. A round asks each lane's bidders (their classes' delegates are woken once, each
 //! computing its class's bids in every lane: `delegates`), then awards each lane on its own
-//! board. Where a lane's search
-//! ends, `Restarts` gives it the next start; idle lanes take starts as they come. So a
-//! restart costs the robots' bid computation, not a round trip of wake-ups.
+//! board. Where a lane's search ends, `Restarts` gives it the next start; idle lanes take
+//! starts as they come. So a restart costs the robots' bid computation, not a round trip of
+//! wake-ups.
 //!
 //! The auctioneer and the centralized `greedy` both step this driver, which makes the
 //! auction its twin robot by robot at any width: the same lanes in the same order, the same

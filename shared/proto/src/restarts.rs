@@ -237,8 +237,6 @@ enum Stage {
 #[derive(Debug, Clone)]
 pub struct Restarts {
     stage: Stage,
-    /// The auction's first search (from the given board) has ended.
-    first_over: bool,
     best: Option<Board>,
     best_value: Vec<f64>,
     /// The matching starts, made when first asked for (only the robots gone matter).
@@ -260,7 +258,6 @@ impl Restarts {
     pub fn new(lanes: usize) -> Self {
         Restarts {
             stage: Stage::Matchings,
-            first_over: false,
             best: None,
             best_value: Vec::new(),
             starts: None,
@@ -305,11 +302,6 @@ impl Restarts {
         self.work >= WORK_BUDGET || self.rounds >= self.round_budget
     }
 
-    /// Whether the first search has ended.
-    pub fn first_over(&self) -> bool {
-        self.first_over
-    }
-
     /// The best allocation found so far.
     pub fn best(&self) -> Option<&[Slot]> {
         self.best.as_ref().map(|b| b.slots.as_slice())
@@ -338,7 +330,6 @@ impl Restarts {
     /// from it; every other kick's search that ends counts towards `FAILING_LIMIT`.
     pub fn next(&mut self, roster: &Roster, board: &Board, first: bool) -> Option<Vec<Slot>> {
         let improved = self.offer(board);
-        self.first_over |= first;
         if self.stage == Stage::Kicks && improved {
             self.failing = 0;
             self.reload_kicks(roster);

@@ -191,6 +191,8 @@ enum State {
         planned: Vec<LaneRound>,
         /// Who computes each class's bids (see `lanes::delegates`).
         delegate: Vec<u32>,
+        /// Per robot asked, the lanes it computes in: bit j for `planned[j]`.
+        lanes_of: Vec<u8>,
         sent_at: Instant,
         deadline: Instant,
         /// Robots asked to bid in any lane (ascending), and their answers, a list of bids
@@ -661,6 +663,7 @@ impl Auctioneer {
             round: current,
             planned,
             delegate,
+            lanes_of,
             asked,
             bids,
             sent_at,
@@ -686,10 +689,7 @@ impl Auctioneer {
         // One list per lane where it computes for a lead, in lane order: bids of those
         // leads only, at most the phase's number each, each consistent with the lane's board.
         let ours = |i: &u32| delegate[roster.class_of[*i as usize] as usize] == robot as u32;
-        let mine: Vec<&LaneRound> = planned
-            .iter()
-            .filter(|l| l.bidders.iter().any(ours))
-            .collect();
+        let mine: Vec<&LaneRound> = in_lanes(planned, lanes_of[k]).collect();
         let fits = |(lane, list): (&&LaneRound, &Vec<Bid>)| {
             let board = lanes.board(lane.lane);
             let lead = |b: &Bid| lane.bidders.binary_search(&b.robot).is_ok() && ours(&b.robot);
@@ -844,6 +844,14 @@ impl Auctioneer {
         let mut asked_ids: Vec<u32> = leads.map(delegate_of).collect();
         asked_ids.sort_unstable();
         asked_ids.dedup();
+        // Per robot asked, the lanes (bits, by their place in `planned`) it computes in.
+        let mut lanes_of = vec![0u8; asked_ids.len()];
+        for (j, lane) in planned.iter().enumerate() {
+            for lead in &lane.bidders {
+                let k = asked_ids.binary_search(&delegate_of(lead)).expect("asked");
+                lanes_of[k] |= 1 << j;
+            }
+        }
         let boards = planned.iter().map(|l| LaneBoard {
             lane: l.lane as u8,
             phase: l.phase,
@@ -869,6 +877,7 @@ impl Auctioneer {
             round: self.rounds,
             planned,
             delegate,
+            lanes_of,
             sent_at: now,
             deadline: now + self.config.bid_timeout,
             waiting: asked_ids.len(),
@@ -908,8 +917,7 @@ impl Auctioneer {
     fn close_round(&mut self, now: Instant) {
         let State::Bidding {
             planned,
-            delegate,
-            asked,
+            lanes_of,
             bids,
             waiting,
             sent_at,
@@ -924,11 +932,10 @@ impl Auctioneer {
         };
         // Each lane's bids, lead by lead in id order (as `greedy` gathers them).
         let mut offered = vec![Vec::new(); planned.len()];
-        for (robot, answer) in asked.iter().zip(bids) {
+        for (&mask, answer) in lanes_of.iter().zip(bids) {
             let mut lists = answer.iter().flatten();
-            let ours = |i: &u32| delegate[roster.class_of[*i as usize] as usize] == *robot;
-            for (lane, out) in planned.iter().zip(&mut offered) {
-                if lane.bidders.iter().any(ours) {
+            for (j, out) in offered.iter_mut().enumerate() {
+                if mask & 1 << j != 0 {
                     out.extend(lists.next().into_iter().flatten().cloned());
                 }
             }
@@ -1004,6 +1011,15 @@ impl Auctioneer {
         }
     }
 }
+
+/// The lanes of `planned` whose bits `mask` sets, in order.
+fn in_lanes(planned: &[LaneRound], mask: u8) -> impl Iterator<Item = &LaneRound> {
+    let set = move |(j, _): &(usize, &LaneRound)| mask & 1 << j != 0;
+    planned.iter().enumerate().filter(set).map(|(_, l)| l)
+}
+
+/// A round's lanes fit a robot's lane bits.
+const _: () = assert!(crate::lanes::MAX_LANES <= u8::BITS as usize);
 
 /// A bid names an action the phase and stages allow and the board makes possible for its
 /// robot, and claims the value the board gives it.
