@@ -1001,7 +1001,7 @@ fn a_dev_shm_too_small_for_the_swarm_is_refused_before_any_robot_starts() {
     assert_eq!(out.stdout, b"", "no report: nothing ran");
     assert!(
         err.contains(
-            "error: 500 robots over iceoryx2: needs about 22 MB of /dev/shm, 13 MB free \
+            "error: 500 robots over iceoryx2: needs about 27 MB of /dev/shm, 13 MB free \
              (free some, or mount it larger)"
         ),
         "{err}"

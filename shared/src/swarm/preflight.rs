@@ -13,11 +13,17 @@ const TASK_MARGIN: u64 = 64;
 
 /// Bytes of /dev/shm a run of `robots` robots uses at its peak over iceoryx2: per robot
 /// its reports segment, its connections, its wake-up event and its node's files (about
-/// 43 KB), the rounds' slots (N bytes each, 24 samples per group of 16 robots: 1.9 N^2) and
-/// the roster's samples. Measured peaks, the auctioneer's segments reserved up front: 22.2 MB
-/// at 500 robots, 45.4 MB at 1000, 94.3 MB at 2000 (this gives 22.3, 45.5, 94.7).
+/// 43 KB), the roster's samples, and the rounds' samples: `ANNOUNCEMENT_SAMPLES` per group
+/// of `ANNOUNCEMENT_GROUP` robots, each of a round's capacity (a board per lane, up to
+/// `MAX_LANES`) and a fifth more in iceoryx2's own. Measured peaks, the auctioneer's
+/// segments reserved up front, restarts in 8 lanes: 26.5 MB at 500 robots, 61.8 at 1000,
+/// 159.7-162.9 at 2000 (this gives 26.7, 62.6, 161.9).
 pub fn shm_needed(robots: u64) -> u64 {
-    43_000 * robots + robots * robots * 19 / 10 + 560 * robots
+    let n = robots as usize;
+    let groups = n.div_ceil(ipc::ANNOUNCEMENT_GROUP).max(1) as u64;
+    let round = crate::protocol::messages::control_capacity(n) as u64;
+    let rounds = groups * ipc::ANNOUNCEMENT_SAMPLES as u64 * round * 6 / 5;
+    43_000 * robots + 560 * robots + rounds
 }
 
 /// Free /dev/shm a run asks for beyond its estimate: the estimate is the measured peak,
@@ -130,9 +136,10 @@ mod tests {
 
     #[test]
     fn the_shared_memory_estimate_is_the_measured_one() {
-        // 43 KB a robot, 1.9 N^2 for the rounds, 560 N for the roster.
-        assert_eq!(shm_needed(500), 22_255_000);
-        assert_eq!(shm_needed(2000), 94_720_000);
+        // 43 KB a robot, 560 N for the roster, and the rounds' samples: 32 groups of 24 of
+        // 5383 bytes at 500 robots, 125 of 24 of 20767 at 2000, and a fifth more.
+        assert_eq!(shm_needed(500), 26_740_972);
+        assert_eq!(shm_needed(2000), 161_881_200);
     }
 
     #[test]

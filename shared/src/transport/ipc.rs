@@ -52,7 +52,7 @@ pub const SPARE_PORTS: usize = 8;
 /// this one answered; nothing follows the start or the final allocation but resends).
 const ANNOUNCEMENT_BUFFER: usize = 4;
 /// Samples each announcements publisher preallocates, whatever the number of robots.
-const ANNOUNCEMENT_SAMPLES: usize = 2 * ANNOUNCEMENT_BUFFER + 16;
+pub const ANNOUNCEMENT_SAMPLES: usize = 2 * ANNOUNCEMENT_BUFFER + 16;
 /// Robots per announcements service.
 pub const ANNOUNCEMENT_GROUP: usize = 16;
 /// Starts a robot's buffer holds, and samples the roster publisher preallocates (the start
