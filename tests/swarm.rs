@@ -230,6 +230,45 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
     assert_ne!(v["task_success"], seen[0].1);
 }
 
+/// Five hundred robots of their own beliefs: their exchange focuses (most rounds ask a
+/// fraction of them, `lanes::FOCUS_MIN`), each robot working out its swap partners from
+/// its own board; the auction still equals its twin, robot by robot, over iceoryx2 and as
+/// threads.
+#[test]
+fn robots_of_their_own_beliefs_focus_their_exchange_and_equal_their_twin() {
+    let sc = scenario_path("swarm-500x5x3.toml");
+    let mut seen = Vec::new();
+    for t in ["channels", "iceoryx2"] {
+        let run = run_id(&format!("focus-{t}"));
+        let v = rata_json(&[
+            "run",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--knowledge",
+            "measured",
+            "--transport",
+            t,
+            "--run-id",
+            &run,
+            "--json",
+        ]);
+        assert_eq!(v["greedy_agrees"], true, "{t}");
+        assert_eq!(
+            (&v["rounds"], &v["restarts"]),
+            (&json!(534), &json!(3)),
+            "{t}"
+        );
+        let exchange = &v["round_cost"]["exchange"];
+        assert_eq!(exchange["rounds"], 34, "{t}");
+        // 4336 robots asked over the 34 exchange rounds, against 500 a round unfocused.
+        let asked = exchange["mean_bidders"].as_f64().unwrap() * 34.0;
+        assert_eq!(asked.round(), 4336.0, "{t}");
+        seen.push(v["robots"].clone());
+        assert_nothing_left(&run);
+    }
+    assert_eq!(seen[0], seen[1], "channels and iceoryx2 differ");
+}
+
 #[test]
 fn measured_knowledge_refuses_the_correlated_model() {
     let dir = temp_dir("corr");

@@ -311,7 +311,40 @@ pub fn best_bid(
     phase: Phase,
     partners: &[u32],
 ) -> Option<Bid> {
-    best_bids(roster, board, me, phase, partners, 1).pop()
+    best_bids(roster, board, me, phase, Partners::all(partners), 1).pop()
+}
+
+/// Whom a bidder searches swaps with: the board's representatives (`all`, ascending), and
+/// those of them not asked to bid this round (`not_asked`, ascending). A pair of two asked
+/// robots is searched by its lower id (the pair's value is the same from either side,
+/// which halves a round's search); a pair with a partner not asked, by the asked robot.
+#[derive(Debug, Clone, Copy)]
+pub struct Partners<'a> {
+    /// Every representative of the board.
+    pub all: &'a [u32],
+    /// Those not asked this round.
+    pub not_asked: &'a [u32],
+}
+
+impl<'a> Partners<'a> {
+    /// A round that asks every representative.
+    pub fn all(all: &'a [u32]) -> Self {
+        Partners {
+            all,
+            not_asked: &[],
+        }
+    }
+
+    /// The partners robot `me` searches, ascending: those below it that are not asked,
+    /// then every one above it.
+    fn of(self, me: usize) -> impl Iterator<Item = u32> + 'a {
+        let below = self.not_asked.partition_point(|&j| (j as usize) < me);
+        let above = self.all.partition_point(|&j| j as usize <= me);
+        self.not_asked[..below]
+            .iter()
+            .chain(&self.all[above..])
+            .copied()
+    }
 }
 
 /// Robot `me`'s `k` best improving bids, best first, for distinct actions (each with its
@@ -321,9 +354,8 @@ pub fn best_bid(
 /// Candidates in a fixed order (moves by slot, then swaps by partner id; group sizes
 /// ascending within each); a later candidate replaces an earlier only if strictly better,
 /// so the bid is deterministic. Swaps are tried with `partners` (ascending): one per (slot,
-/// belief), the lowest id, as `representatives` gives them and as an exchange round's
-/// bidders are (interchangeable partners give equal values), and only those above `me`
-/// (each pair once, searched by its lower id). Single swaps are bounded first (tangents: a
+/// belief), the lowest id, as `representatives` gives them (interchangeable partners give
+/// equal values), each pair once (`Partners`). Single swaps are bounded first (tangents: a
 /// square root per trait); group swaps, which only classes of several robots have, are
 /// evaluated exactly.
 pub fn best_bids(
@@ -331,7 +363,7 @@ pub fn best_bids(
     board: &Board,
     me: usize,
     phase: Phase,
-    partners: &[u32],
+    partners: Partners,
     k: usize,
 ) -> Vec<Bid> {
     let here = board.slots[me];
@@ -362,10 +394,7 @@ pub fn best_bids(
     if swaps {
         let bounds = SwapBounds::new(roster, board, me);
         let mut scratch = Vec::with_capacity(board.task_log_success.len());
-        // Each pair once: the lower id of the two bids for it (the pair's value is the
-        // same from either side), halving the search of a round.
-        let start = partners.partition_point(|&j| j as usize <= me);
-        for &j in &partners[start..] {
+        for j in partners.of(me) {
             let (j, there) = (j as usize, board.slots[j as usize]);
             if there == here || roster.interchangeable(me, j) {
                 continue;
@@ -662,6 +691,13 @@ pub fn bidders(roster: &Roster, board: &Board, phase: Phase) -> Vec<u32> {
     }
 }
 
+/// `bids` best first, ties to the lower robot id: the order awards are taken in.
+pub fn ranked(bids: &[Bid]) -> Vec<&Bid> {
+    let mut order: Vec<&Bid> = bids.iter().collect();
+    order.sort_by(|a, b| cmp_sorted(&b.value, &a.value).then(a.robot.cmp(&b.robot)));
+    order
+}
+
 /// The awards of a round. Bids best first (ties to the lower robot id); each is taken again
 /// on the board as the awards before it left it, and accepted if its robots have not moved
 /// this round and it still improves the allocation there. Every award is a strict
@@ -670,8 +706,7 @@ pub fn bidders(roster: &Roster, board: &Board, phase: Phase) -> Vec<u32> {
 /// would be ranked by a value computed before the first, and would pile robots onto one
 /// task while the bids for others wait.
 pub fn select_awards(roster: &Roster, board: &Board, phase: Phase, bids: &[Bid]) -> Vec<Bid> {
-    let mut order: Vec<&Bid> = bids.iter().collect();
-    order.sort_by(|a, b| cmp_sorted(&b.value, &a.value).then(a.robot.cmp(&b.robot)));
+    let order = ranked(bids);
     let mut working = board.clone();
     let mut moved = vec![false; board.slots.len()];
     let mut touched = vec![false; board.coalitions.len()];
@@ -743,12 +778,12 @@ pub fn max_rounds(robots: usize) -> u32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::{Scenario, Species, Task, VarianceModel};
 
     /// Four species of 50 robots, each strong in its own trait, and five tasks.
-    fn four_species() -> Scenario {
+    pub(crate) fn four_species() -> Scenario {
         let species = |s: usize| Species {
             name: format!("species-{s}"),
             count: 50,
@@ -838,5 +873,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A focused round searches every pair with an asked robot in it exactly once: a pair
+    /// of two asked robots by the lower id, a pair with one not asked by the asked one;
+    /// pairs of two not asked are not searched. A full round, by the lower id of each pair.
+    #[test]
+    fn a_focused_round_searches_every_pair_with_an_asked_robot_once() {
+        let all: Vec<u32> = (0..12).collect();
+        let not_asked = [0, 2, 5, 6, 11];
+        let pairs = |partners: Partners, asked: &[u32]| {
+            let mut seen = Vec::new();
+            for &me in asked {
+                seen.extend(partners.of(me as usize).map(|j| (me.min(j), me.max(j))));
+            }
+            seen.sort_unstable();
+            seen
+        };
+        let asked: Vec<u32> = all
+            .iter()
+            .copied()
+            .filter(|j| !not_asked.contains(j))
+            .collect();
+        let partners = Partners {
+            all: &all,
+            not_asked: &not_asked,
+        };
+        let mut expected = Vec::new();
+        for a in 0..12 {
+            for b in a + 1..12 {
+                if asked.contains(&a) || asked.contains(&b) {
+                    expected.push((a, b));
+                }
+            }
+        }
+        assert_eq!(pairs(partners, &asked), expected);
+        let every: Vec<(u32, u32)> = (0..12)
+            .flat_map(|a| (a + 1..12).map(move |b| (a, b)))
+            .collect();
+        assert_eq!(pairs(Partners::all(&all), &all), every);
     }
 }

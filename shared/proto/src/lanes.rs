@@ -5,14 +5,20 @@
 //! starts as they come. So a restart costs the robots' bid computation, not a round trip of
 //! wake-ups.
 //!
+//! Where a lane's exchange has many representatives (a swarm of robots of their own
+//! beliefs), its rounds focus (`FOCUS_MIN`): after a round with awards, the next asks the
+//! robots with the best bids, those moved and a slice of the rest in turn, and only a
+//! full round without awards ends the phase.
+//!
 //! The auctioneer and the centralized `greedy` both step this driver, which makes the
 //! auction its twin robot by robot at any width: the same lanes in the same order, the same
 //! starts handed out in lane order, the same awards.
 
 use crate::bidding::{
-    Bid, Phase, Stages, apply_awards, best_bids, bidders, bids_per_robot, max_rounds, select_awards,
+    Bid, Partners, Phase, Stages, apply_awards, best_bids, bidders, bids_per_robot, max_rounds,
+    ranked, select_awards,
 };
-use crate::coalition::{Board, Roster, Slot};
+use crate::coalition::{Board, Roster, Slot, representatives};
 use crate::restarts::Restarts;
 
 /// Lanes an auction with restarts runs (sized in `docs/design/lanes.md`: at 8 the `swarm`
@@ -30,6 +36,9 @@ pub struct LaneRound {
     pub phase: Phase,
     /// Its bidders, ascending.
     pub bidders: Vec<u32>,
+    /// Whom the round would ask unfocused, how many: in an exchange round the board's
+    /// representatives, every bidder's swap partners (`FOCUS_MIN`).
+    pub representatives: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -42,6 +51,12 @@ struct Lane {
     searching: bool,
     /// Its last round awarded nothing: the phase is over.
     phase_over: bool,
+    /// Whom the next exchange round asks besides its slice, if it is focused (`FOCUS_MIN`).
+    focus: Option<Vec<u32>>,
+    /// The round under way is focused.
+    focused: bool,
+    /// The round under way is an exchange round of at least `FOCUS_MIN` representatives.
+    focusing: bool,
 }
 
 /// The local searches of one auction, in lanes, and its restarts.
@@ -71,6 +86,9 @@ impl Lanes {
             rounds: 0,
             searching,
             phase_over: false,
+            focus: None,
+            focused: false,
+            focusing: false,
         };
         Lanes {
             lanes: (0..width).map(|l| lane(l == 0)).collect(),
@@ -128,7 +146,7 @@ impl Lanes {
             return planned;
         };
         let tasks = roster.num_tasks();
-        let work = |l: &LaneRound| Restarts::round_work(&[l.bidders.len()], tasks);
+        let work = |l: &LaneRound| Restarts::round_work(l.bidders.len(), l.representatives, tasks);
         let first = self.first;
         let is_first = |l: &LaneRound| Some(l.lane) == first;
         if r.spent() {
@@ -178,15 +196,28 @@ impl Lanes {
                 self.end_search(roster, l);
                 continue;
             }
-            let asked = bidders(roster, &lane.board, lane.phase);
+            let mut asked = bidders(roster, &lane.board, lane.phase);
             if asked.is_empty() {
                 lane.phase_over = true;
                 continue;
+            }
+            lane.focusing =
+                matches!(lane.phase, Phase::Exchange { .. }) && asked.len() >= FOCUS_MIN;
+            lane.focused = false;
+            let representatives = asked.len();
+            if let Some(focus) = &lane.focus {
+                let slice = lane.rounds as usize % FOCUS_SLICES;
+                let narrowed = narrow(&asked, focus, slice);
+                if !narrowed.is_empty() {
+                    lane.focused = true;
+                    asked = narrowed;
+                }
             }
             return Some(LaneRound {
                 lane: l,
                 phase: lane.phase,
                 bidders: asked,
+                representatives,
             });
         }
         None
@@ -215,8 +246,13 @@ impl Lanes {
         for (round, offered) in planned.iter().zip(bids) {
             let lane = &mut self.lanes[round.lane];
             let awards = select_awards(roster, &lane.board, round.phase, offered);
+            let before = lane.focusing.then(|| lane.board.slots.clone());
             apply_awards(roster, &mut lane.board, &awards);
-            lane.phase_over = awards.is_empty();
+            // A focused round that awards nothing is followed by a full one: only a full
+            // round without awards ends the phase.
+            lane.phase_over = awards.is_empty() && !lane.focused;
+            lane.focus = (before.filter(|_| !awards.is_empty()))
+                .map(|before| focus(offered, &before, &lane.board.slots));
             made.push(awards.len());
         }
         made
@@ -257,6 +293,7 @@ impl Lanes {
         lane.rounds = 0;
         lane.searching = true;
         lane.phase_over = false;
+        lane.focus = None;
     }
 
     /// The allocation once every search is over: the best found (or the one search's end).
@@ -291,6 +328,45 @@ impl Lanes {
     }
 }
 
+/// Exchange rounds focus where a lane has at least this many representatives. After a
+/// round with awards, the next asks only the robots of its best `FOCUS_BIDS` bids, those its
+/// awards moved, and a slice of every `FOCUS_SLICES`-th representative in turn; a round
+/// that awards nothing is followed by a full one, and only a full round without awards
+/// ends the phase, so the search still ends where no robot has an improving bid. A round
+/// awards a few dozen of a thousand robots' bids; the others mostly wait, asked again and
+/// again (measured: 3.3x fewer bidders at 1000 robots of their own beliefs, the same
+/// allocations' quality, docs/design/focus.md). Below it (prior beliefs: a few classes per
+/// slot), every round asks every representative, as the search always did.
+pub const FOCUS_MIN: usize = 256;
+/// The best bids of a round whose robots its focused successor asks again.
+pub const FOCUS_BIDS: usize = 64;
+/// A focused round also asks one representative in this many, in turn: a robot that gains
+/// an improving bid outside the focus is asked within this many rounds.
+pub const FOCUS_SLICES: usize = 16;
+
+/// The robots of `asked` (the representatives, ascending) in `focus` or in slice `slice`.
+fn narrow(asked: &[u32], focus: &[u32], slice: usize) -> Vec<u32> {
+    let in_slice = |x: usize| x % FOCUS_SLICES == slice;
+    let kept = asked.iter().enumerate();
+    let kept = kept.filter(|&(x, r)| in_slice(x) || focus.binary_search(r).is_ok());
+    kept.map(|(_, &r)| r).collect()
+}
+
+/// The focus after an exchange round in which `offered` was bid and the board went from
+/// `before` to `after`: the robots of the best `FOCUS_BIDS` bids (in `select_awards`'
+/// order) and those moved, ascending.
+fn focus(offered: &[Bid], before: &[Slot], after: &[Slot]) -> Vec<u32> {
+    let best = ranked(offered)
+        .into_iter()
+        .take(FOCUS_BIDS)
+        .map(|b| b.robot);
+    let moved = (0..after.len()).filter(|&i| before[i] != after[i]);
+    let mut focus: Vec<u32> = best.chain(moved.map(|i| i as u32)).collect();
+    focus.sort_unstable();
+    focus.dedup();
+    focus
+}
+
 /// Who computes each class's bids in a round: its lowest robot still taking part, by class
 /// (`u32::MAX` for a class with none left). Robots of a class are interchangeable (one
 /// belief), so one of them computes the bids of every lead of its class in every lane: a
@@ -317,10 +393,22 @@ pub fn lane_bids(
     bidders: &[u32],
 ) -> Vec<Bid> {
     let k = bids_per_robot(phase);
-    // In an exchange round the bidders are the swap partners (same rule).
-    let partners = match phase {
-        Phase::Exchange { swaps: true } => bidders,
-        _ => &[],
+    // Swap partners: every representative of the board (the bidders of a full round).
+    let all = match phase {
+        Phase::Exchange { swaps: true } => representatives(roster, &board.slots),
+        _ => Vec::new(),
+    };
+    // Both ascending: those of `all` not among the bidders, in one pass.
+    let mut asked = bidders.iter().peekable();
+    let not_asked: Vec<u32> = (all.iter().copied())
+        .filter(|&j| {
+            while asked.next_if(|&&b| b < j).is_some() {}
+            asked.peek() != Some(&&j)
+        })
+        .collect();
+    let partners = Partners {
+        all: &all,
+        not_asked: &not_asked,
     };
     leads
         .flat_map(|i| best_bids(roster, board, i as usize, phase, partners, k))
@@ -371,5 +459,42 @@ mod tests {
         let mut one = Lanes::new(&roster, out, Stages::ALL, 8);
         assert_eq!((run(&roster, &mut one).len(), one.width()), (18, 1));
         assert_eq!(tight.allocation(), one.allocation());
+    }
+
+    /// Three hundred robots of their own beliefs (four species of 75, each robot a class of
+    /// its own): after its first full round the exchange focuses, asking a fraction of the
+    /// robots a round, and it ends on a full round in which no robot has an improving bid.
+    #[test]
+    fn an_exchange_of_many_beliefs_focuses_and_ends_where_no_robot_bids() {
+        use crate::knowledge::{Knowledge, robot_seed, sample_robot};
+        let mut sc = crate::bidding::tests::four_species();
+        sc.species.iter_mut().for_each(|s| s.count = 75);
+        let measured = Knowledge::Measured { obs_noise: 1.0 };
+        let beliefs = (0..300u32).map(|i| {
+            let s = (i / 75) as u16;
+            sample_robot(&sc.species[s as usize], s, measured, robot_seed(0, i)).0
+        });
+        let roster = Roster::new(&sc, beliefs.collect());
+        let mut lanes = Lanes::new(&roster, vec![Slot::Out; 300], Stages::ALL, 1);
+        let mut exchange = Vec::new();
+        loop {
+            let planned = lanes.plan(&roster);
+            let Some(round) = planned.first() else { break };
+            if round.phase != Phase::Growth {
+                exchange.push((round.bidders.len(), round.representatives));
+            }
+            let bids = lanes.bids_of(&roster, &planned);
+            lanes.close(&roster, &planned, &bids);
+        }
+        let asked: usize = exchange.iter().map(|(b, _)| b).sum();
+        assert_eq!((exchange.len(), asked), (58, 4249), "{exchange:?}");
+        assert!(exchange.iter().all(|&(_, r)| r == 300));
+        assert_eq!(exchange.first(), Some(&(300, 300)));
+        assert_eq!(exchange.last(), Some(&(300, 300)));
+        let board = Board::compute(&roster, lanes.allocation());
+        let everyone = representatives(&roster, &board.slots);
+        let phase = Phase::Exchange { swaps: true };
+        let left = lane_bids(&roster, &board, phase, everyone.iter().copied(), &everyone);
+        assert!(left.is_empty(), "{left:?}");
     }
 }

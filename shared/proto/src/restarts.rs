@@ -276,11 +276,10 @@ impl Restarts {
         self.restarts
     }
 
-    /// The bid work a round with `bidders[k]` bidders in its k-th lane costs (`tasks`
-    /// tasks): each bidder weighs its moves and its swap partners.
-    pub fn round_work(bidders: &[usize], tasks: usize) -> u64 {
-        let each = |&b: &usize| (b as u64) * (b as u64 + tasks as u64 + 1);
-        bidders.iter().map(each).sum()
+    /// The bid work of a lane's round of `bidders` bidders among `partners` representatives
+    /// (`tasks` tasks): each bidder weighs its moves and its swap partners.
+    pub fn round_work(bidders: usize, partners: usize, tasks: usize) -> u64 {
+        (bidders as u64) * (partners as u64 + tasks as u64 + 1)
     }
 
     /// Whether a round of `work` may run beside the first search, which is never cut:
