@@ -15,8 +15,8 @@ pub mod suite;
 
 // The protocol core, under the names the rest of rata has always used.
 pub use rata_proto::{
-    bidding, coalition, fixed, knowledge, lanes, model, normal, objective, protocol, restarts,
-    success,
+    bidding, coalition, fixed, focus, knowledge, lanes, model, normal, objective, protocol,
+    restarts, success,
 };
 
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};

@@ -6,7 +6,7 @@
 //! wake-ups.
 //!
 //! Where a lane's exchange has many representatives (a swarm of robots of their own
-//! beliefs), its rounds focus (`FOCUS_MIN`): after a round with awards, the next asks the
+//! beliefs), its rounds focus (`focus`): after a round with awards, the next asks the
 //! robots with the best bids, those moved and a slice of the rest in turn, and only a
 //! full round without awards ends the phase.
 //!
@@ -16,9 +16,10 @@
 
 use crate::bidding::{
     Bid, Partners, Phase, Stages, apply_awards, best_bids, bidders, bids_per_robot, max_rounds,
-    ranked, select_awards,
+    select_awards,
 };
 use crate::coalition::{Board, Roster, Slot, representatives};
+use crate::focus::Focus;
 use crate::restarts::Restarts;
 
 /// Lanes an auction with restarts runs (sized in `docs/design/lanes.md`: at 8 the `swarm`
@@ -37,7 +38,7 @@ pub struct LaneRound {
     /// Its bidders, ascending.
     pub bidders: Vec<u32>,
     /// Whom the round would ask unfocused, how many: in an exchange round the board's
-    /// representatives, every bidder's swap partners (`FOCUS_MIN`).
+    /// representatives, every bidder's swap partners (`focus`).
     pub representatives: usize,
 }
 
@@ -51,11 +52,11 @@ struct Lane {
     searching: bool,
     /// Its last round awarded nothing: the phase is over.
     phase_over: bool,
-    /// Whom the next exchange round asks besides its slice, if it is focused (`FOCUS_MIN`).
+    /// Whom the next exchange round asks besides its slice, if it is focused (`focus`).
     focus: Option<Vec<u32>>,
     /// The round under way is focused.
     focused: bool,
-    /// The round under way is an exchange round of at least `FOCUS_MIN` representatives.
+    /// The round under way is an exchange round that focuses its successors.
     focusing: bool,
 }
 
@@ -71,6 +72,8 @@ pub struct Lanes {
     first: Option<usize>,
     /// Local searches after the first that have run a round.
     restarts_run: u32,
+    /// When exchange rounds focus.
+    focus: Focus,
 }
 
 impl Lanes {
@@ -97,7 +100,15 @@ impl Lanes {
             repairing: false,
             first: Some(0),
             restarts_run: 0,
+            focus: Focus::AUCTION,
         }
+    }
+
+    /// The same searches with exchange rounds focused as `focus` says (the auction's is
+    /// `Focus::AUCTION`).
+    pub fn with_focus(mut self, focus: Focus) -> Self {
+        self.focus = focus;
+        self
     }
 
     /// Lane `lane`'s board.
@@ -201,13 +212,12 @@ impl Lanes {
                 lane.phase_over = true;
                 continue;
             }
-            lane.focusing =
-                matches!(lane.phase, Phase::Exchange { .. }) && asked.len() >= FOCUS_MIN;
+            let exchange = matches!(lane.phase, Phase::Exchange { .. });
+            lane.focusing = exchange && self.focus.applies(asked.len());
             lane.focused = false;
             let representatives = asked.len();
             if let Some(focus) = &lane.focus {
-                let slice = lane.rounds as usize % FOCUS_SLICES;
-                let narrowed = narrow(&asked, focus, slice);
+                let narrowed = self.focus.asks(&asked, focus, lane.rounds);
                 if !narrowed.is_empty() {
                     lane.focused = true;
                     asked = narrowed;
@@ -252,7 +262,7 @@ impl Lanes {
             // round without awards ends the phase.
             lane.phase_over = awards.is_empty() && !lane.focused;
             lane.focus = (before.filter(|_| !awards.is_empty()))
-                .map(|before| focus(offered, &before, &lane.board.slots));
+                .map(|before| self.focus.after(offered, &before, &lane.board.slots));
             made.push(awards.len());
         }
         made
@@ -326,45 +336,6 @@ impl Lanes {
             r.robot_gone(roster, robot);
         }
     }
-}
-
-/// Exchange rounds focus where a lane has at least this many representatives. After a
-/// round with awards, the next asks only the robots of its best `FOCUS_BIDS` bids, those its
-/// awards moved, and a slice of every `FOCUS_SLICES`-th representative in turn; a round
-/// that awards nothing is followed by a full one, and only a full round without awards
-/// ends the phase, so the search still ends where no robot has an improving bid. A round
-/// awards a few dozen of a thousand robots' bids; the others mostly wait, asked again and
-/// again (measured: 3.3x fewer bidders at 1000 robots of their own beliefs, the same
-/// allocations' quality, docs/design/focus.md). Below it (prior beliefs: a few classes per
-/// slot), every round asks every representative, as the search always did.
-pub const FOCUS_MIN: usize = 256;
-/// The best bids of a round whose robots its focused successor asks again.
-pub const FOCUS_BIDS: usize = 64;
-/// A focused round also asks one representative in this many, in turn: a robot that gains
-/// an improving bid outside the focus is asked within this many rounds.
-pub const FOCUS_SLICES: usize = 16;
-
-/// The robots of `asked` (the representatives, ascending) in `focus` or in slice `slice`.
-fn narrow(asked: &[u32], focus: &[u32], slice: usize) -> Vec<u32> {
-    let in_slice = |x: usize| x % FOCUS_SLICES == slice;
-    let kept = asked.iter().enumerate();
-    let kept = kept.filter(|&(x, r)| in_slice(x) || focus.binary_search(r).is_ok());
-    kept.map(|(_, &r)| r).collect()
-}
-
-/// The focus after an exchange round in which `offered` was bid and the board went from
-/// `before` to `after`: the robots of the best `FOCUS_BIDS` bids (in `select_awards`'
-/// order) and those moved, ascending.
-fn focus(offered: &[Bid], before: &[Slot], after: &[Slot]) -> Vec<u32> {
-    let best = ranked(offered)
-        .into_iter()
-        .take(FOCUS_BIDS)
-        .map(|b| b.robot);
-    let moved = (0..after.len()).filter(|&i| before[i] != after[i]);
-    let mut focus: Vec<u32> = best.chain(moved.map(|i| i as u32)).collect();
-    focus.sort_unstable();
-    focus.dedup();
-    focus
 }
 
 /// Who computes each class's bids in a round: its lowest robot still taking part, by class
@@ -462,10 +433,12 @@ mod tests {
     }
 
     /// Three hundred robots of their own beliefs (four species of 75, each robot a class of
-    /// its own): after its first full round the exchange focuses, asking a fraction of the
-    /// robots a round, and it ends on a full round in which no robot has an improving bid.
+    /// its own): after its first full round the exchange focuses, asking 4249 robots over
+    /// 58 rounds where every round asking all takes 21 rounds of 300, and it ends on a full
+    /// round in which no robot has an improving bid.
     #[test]
     fn an_exchange_of_many_beliefs_focuses_and_ends_where_no_robot_bids() {
+        use crate::focus::Focus;
         use crate::knowledge::{Knowledge, robot_seed, sample_robot};
         let mut sc = crate::bidding::tests::four_species();
         sc.species.iter_mut().for_each(|s| s.count = 75);
@@ -475,26 +448,31 @@ mod tests {
             sample_robot(&sc.species[s as usize], s, measured, robot_seed(0, i)).0
         });
         let roster = Roster::new(&sc, beliefs.collect());
-        let mut lanes = Lanes::new(&roster, vec![Slot::Out; 300], Stages::ALL, 1);
-        let mut exchange = Vec::new();
-        loop {
-            let planned = lanes.plan(&roster);
-            let Some(round) = planned.first() else { break };
-            if round.phase != Phase::Growth {
-                exchange.push((round.bidders.len(), round.representatives));
+        let search = |focus: Focus| {
+            let lanes = Lanes::new(&roster, vec![Slot::Out; 300], Stages::ALL, 1);
+            let mut lanes = lanes.with_focus(focus);
+            let mut exchange = Vec::new();
+            loop {
+                let planned = lanes.plan(&roster);
+                let Some(round) = planned.first() else { break };
+                if round.phase != Phase::Growth {
+                    exchange.push((round.bidders.len(), round.representatives));
+                }
+                let bids = lanes.bids_of(&roster, &planned);
+                lanes.close(&roster, &planned, &bids);
             }
-            let bids = lanes.bids_of(&roster, &planned);
-            lanes.close(&roster, &planned, &bids);
-        }
-        let asked: usize = exchange.iter().map(|(b, _)| b).sum();
-        assert_eq!((exchange.len(), asked), (58, 4249), "{exchange:?}");
-        assert!(exchange.iter().all(|&(_, r)| r == 300));
-        assert_eq!(exchange.first(), Some(&(300, 300)));
-        assert_eq!(exchange.last(), Some(&(300, 300)));
-        let board = Board::compute(&roster, lanes.allocation());
-        let everyone = representatives(&roster, &board.slots);
-        let phase = Phase::Exchange { swaps: true };
-        let left = lane_bids(&roster, &board, phase, everyone.iter().copied(), &everyone);
-        assert!(left.is_empty(), "{left:?}");
+            assert!(exchange.iter().all(|&(_, r)| r == 300));
+            assert_eq!(exchange.first(), Some(&(300, 300)));
+            assert_eq!(exchange.last(), Some(&(300, 300)));
+            let board = Board::compute(&roster, lanes.allocation());
+            let everyone = representatives(&roster, &board.slots);
+            let phase = Phase::Exchange { swaps: true };
+            let left = lane_bids(&roster, &board, phase, everyone.iter().copied(), &everyone);
+            assert!(left.is_empty(), "{left:?}");
+            let asked: usize = exchange.iter().map(|(b, _)| b).sum();
+            (exchange.len(), asked)
+        };
+        assert_eq!(search(Focus::AUCTION), (58, 4249));
+        assert_eq!(search(Focus::OFF), (21, 6300));
     }
 }

@@ -9,6 +9,7 @@
 pub mod bidding;
 pub mod coalition;
 pub mod fixed;
+pub mod focus;
 pub mod knowledge;
 pub mod lanes;
 pub mod model;
