@@ -124,15 +124,17 @@ fn auction_equals_greedy_and_nears_the_optimum_on_the_papers_instances() {
     }
 }
 
-/// Restarts in one lane are the auction as it was before lanes; in the default eight they
-/// take a fraction of its rounds. At every width the auction equals greedy run in as many
-/// lanes robot by robot, and a round wakes one robot per class asked (`lanes::delegates`).
+/// Restarts in one lane run one search at a time; in the default eight they take a fraction
+/// of its rounds (and at both, a restart that reaches a board another search passed ends:
+/// 182 and 27 rounds on the default swarm before). At every width the auction equals greedy
+/// run in as many lanes robot by robot, and a round wakes one robot per class asked
+/// (`lanes::delegates`).
 #[test]
 fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
     let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml")).unwrap();
     let cases = [
-        (scenario::emergency_response(), [(182, 27), (27, 27)]),
-        (swarm200.scenario, [(1071, 82), (495, 423)]),
+        (scenario::emergency_response(), [(141, 24), (21, 23)]),
+        (swarm200.scenario, [(1059, 82), (497, 441)]),
     ];
     for (sc, counts) in cases {
         let species = sc.num_species() as f64;

@@ -10,6 +10,9 @@
 //! robots with the best bids, those moved and a slice of the rest in turn, and only a
 //! full round without awards ends the phase.
 //!
+//! Searches meet: a restart whose exchange reaches a board another search's round was
+//! asked on ends there, as it could only follow that search's path.
+//!
 //! The auctioneer and the centralized `greedy` both step this driver, which makes the
 //! auction its twin robot by robot at any width: the same lanes in the same order, the same
 //! starts handed out in lane order, the same awards.
@@ -21,6 +24,7 @@ use crate::bidding::{
 use crate::coalition::{Board, Roster, Slot, representatives};
 use crate::focus::Focus;
 use crate::restarts::Restarts;
+use std::collections::HashSet;
 
 /// Lanes an auction with restarts runs (sized in `docs/design/lanes.md`: at 8 the `swarm`
 /// and `contested` families reach 0.99 of their references on every instance measured).
@@ -74,6 +78,11 @@ pub struct Lanes {
     restarts_run: u32,
     /// When exchange rounds focus.
     focus: Focus,
+    /// The boards exchange rounds have been asked on, by any search (focused lanes aside).
+    /// A round's outcome is a function of its board alone, so a restart that reaches one of
+    /// them can only follow the path of the search that was there: it ends instead (the
+    /// first search never does: it is never cut, so its path is always followed to the end).
+    passed: HashSet<Vec<Slot>>,
 }
 
 impl Lanes {
@@ -101,6 +110,7 @@ impl Lanes {
             first: Some(0),
             restarts_run: 0,
             focus: Focus::AUCTION,
+            passed: HashSet::new(),
         }
     }
 
@@ -214,6 +224,13 @@ impl Lanes {
             }
             let exchange = matches!(lane.phase, Phase::Exchange { .. });
             lane.focusing = exchange && self.focus.applies(asked.len());
+            if exchange && !lane.focusing && !self.repairing {
+                let met = !self.passed.insert(lane.board.slots.clone());
+                if met && self.first != Some(l) {
+                    self.end_search(roster, l);
+                    continue;
+                }
+            }
             lane.focused = false;
             let representatives = asked.len();
             if let Some(focus) = &lane.focus {
@@ -419,8 +436,8 @@ mod tests {
         let mut free = fresh.clone();
         let rounds = run(&roster, &mut free);
         assert_eq!(rounds[0], [0, 1, 2, 3, 4]);
-        // 26 bidding rounds (the auction counts the final allocation's as its 27th).
-        assert_eq!((rounds.len(), free.restarts()), (26, 27));
+        // 20 bidding rounds (the auction counts the final allocation's as its 21st).
+        assert_eq!((rounds.len(), free.restarts()), (20, 23));
         let mut tight = fresh;
         let n = roster.num_robots();
         tight.restarts.as_mut().unwrap().charge(WORK_BUDGET - 1, n);
