@@ -82,7 +82,8 @@ pub struct Lanes {
     /// A round's outcome is a function of its board alone, so a restart that reaches one of
     /// them can only follow the path of the search that was there: it ends instead (the
     /// first search never does: it is never cut, so its path is always followed to the end).
-    passed: HashSet<Vec<Slot>>,
+    /// Kept a byte per robot, as on the wire.
+    passed: HashSet<Vec<u8>>,
 }
 
 impl Lanes {
@@ -225,7 +226,8 @@ impl Lanes {
             let exchange = matches!(lane.phase, Phase::Exchange { .. });
             lane.focusing = exchange && self.focus.applies(asked.len());
             if exchange && !lane.focusing && !self.repairing {
-                let met = !self.passed.insert(lane.board.slots.clone());
+                let board = lane.board.slots.iter().map(|s| s.to_byte()).collect();
+                let met = !self.passed.insert(board);
                 if met && self.first != Some(l) {
                     self.end_search(roster, l);
                     continue;
