@@ -454,6 +454,13 @@ fn sigterm_and_sigint_stop_the_whole_swarm_cleanly() {
         );
         let v: Value = serde_json::from_str(&out).expect("the JSON is still printed");
         assert_eq!(v["verdict"], json!({"stopped": "interrupted"}));
+        // Its first round was out ("auction started"), so the auction ran until the stop.
+        let (auction, total) = (&v["timings"]["auction_s"], &v["timings"]["total_s"]);
+        assert!(
+            auction.as_f64() > Some(0.0) && auction.as_f64() < total.as_f64(),
+            "{signal}: {}",
+            v["timings"]
+        );
         assert!(
             v["greedy"].is_null() && v["optimum"].is_null(),
             "a stopped run compares with nothing"

@@ -409,7 +409,7 @@ impl SwarmReport {
             verdict,
             timings: Timings {
                 startup_s: secs(Some(started), outcome.registered_at),
-                auction_s: secs(outcome.first_round_at, outcome.final_at),
+                auction_s: secs(outcome.first_round_at, outcome.auction_ended_at()),
                 reference_s: 0.0,
                 total_s,
             },

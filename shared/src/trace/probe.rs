@@ -177,7 +177,11 @@ impl AuctioneerTrace {
                 outcome.registered_at,
                 outcome.first_round_at,
             ),
-            (stretch::AUCTION, outcome.first_round_at, outcome.final_at),
+            (
+                stretch::AUCTION,
+                outcome.first_round_at,
+                outcome.auction_ended_at(),
+            ),
             (stretch::FINAL, outcome.final_at, Some(outcome.done_at)),
         ];
         for (c, from, to) in marks {

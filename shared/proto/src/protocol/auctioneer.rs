@@ -175,6 +175,15 @@ pub struct Outcome {
     pub done_at: Instant,
 }
 
+impl Outcome {
+    /// When the auction ended: its final allocation went out, or, for an auction stopped
+    /// (or left without robots) before that, the auctioneer finished. None if no round went out.
+    pub fn auction_ended_at(&self) -> Option<Instant> {
+        self.first_round_at?;
+        Some(self.final_at.unwrap_or(self.done_at))
+    }
+}
+
 enum State {
     Registering {
         deadline: Instant,
