@@ -233,7 +233,7 @@ fn same_scenario_and_seed_give_the_same_allocation_on_both_transports() {
 }
 
 /// Five hundred robots of their own beliefs: their exchange focuses (most rounds ask a
-/// fraction of them, `lanes::FOCUS_MIN`), each robot working out its swap partners from
+/// fraction of them, `Focus::AUCTION`), each robot working out its swap partners from
 /// its own board; the auction still equals its twin, robot by robot, over iceoryx2 and as
 /// threads.
 #[test]

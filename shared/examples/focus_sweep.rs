@@ -12,7 +12,7 @@
 use rata_core::bidding::{Phase, Stages};
 use rata_core::coalition::{Board, Roster, Slot};
 use rata_core::focus::Focus;
-use rata_core::knowledge::{Knowledge, robot_seed, sample_robot};
+use rata_core::knowledge::Knowledge;
 use rata_core::lanes::{LANES, Lanes};
 
 fn focus_of(name: &str) -> Focus {
@@ -34,12 +34,8 @@ fn focus_of(name: &str) -> Focus {
 
 fn measured_roster(sc: &rata_core::Scenario, seed: u64) -> Roster {
     let knowledge = Knowledge::Measured { obs_noise: 1.0 };
-    let species = rata_core::swarm::species_of(sc);
-    let beliefs = species.iter().enumerate().map(|(i, &s)| {
-        let seed = robot_seed(seed, i as u32);
-        sample_robot(&sc.species[s as usize], s, knowledge, seed).0
-    });
-    Roster::new(sc, beliefs.collect())
+    let robots = rata_core::study::runner::robots(sc, knowledge, seed);
+    Roster::new(sc, robots.into_iter().map(|(belief, _)| belief).collect())
 }
 
 fn main() {
@@ -70,11 +66,10 @@ fn main() {
                     rounds += 1;
                     let bids = lanes.bids_of(&roster, &planned);
                     lanes.close(&roster, &planned, &bids);
-                    if planned.iter().any(|l| l.phase != Phase::Growth) {
-                        exchange += 1;
-                    }
                     let of_exchange = planned.iter().filter(|l| l.phase != Phase::Growth);
-                    asked += of_exchange.map(|l| l.bidders.len()).sum::<usize>();
+                    let asked_here: usize = of_exchange.map(|l| l.bidders.len()).sum();
+                    exchange += usize::from(asked_here > 0);
+                    asked += asked_here;
                 }
                 let seconds = started.elapsed().as_secs_f64();
                 let board = Board::compute(&roster, lanes.allocation());

@@ -10,7 +10,7 @@
 //! a few classes per slot; small swarms) every round asks every representative, as the
 //! search always did. The design and its measurements: docs/design/focus.md.
 
-use crate::bidding::{Bid, ranked};
+use crate::bidding::{Bid, Phase, ranked};
 use crate::coalition::Slot;
 
 /// When and how exchange rounds focus.
@@ -41,9 +41,10 @@ impl Focus {
         slices: 1,
     };
 
-    /// Whether an exchange round of `representatives` focuses its successors.
-    pub fn applies(&self, representatives: usize) -> bool {
-        representatives >= self.min
+    /// Whether a round of `phase` among `representatives` focuses its successors: an
+    /// exchange round of many.
+    pub fn applies(&self, phase: Phase, representatives: usize) -> bool {
+        matches!(phase, Phase::Exchange { .. }) && representatives >= self.min
     }
 
     /// Whom a focused round asks: of the `representatives` (ascending), those in `focus`

@@ -44,6 +44,8 @@ pub struct LaneRound {
     /// Whom the round would ask unfocused, how many: in an exchange round the board's
     /// representatives, every bidder's swap partners (`focus`).
     pub representatives: usize,
+    /// It asks only some of them: it follows a focusing round with awards (`focus`).
+    pub focused: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -58,10 +60,6 @@ struct Lane {
     phase_over: bool,
     /// Whom the next exchange round asks besides its slice, if it is focused (`focus`).
     focus: Option<Vec<u32>>,
-    /// The round under way is focused.
-    focused: bool,
-    /// The round under way is an exchange round that focuses its successors.
-    focusing: bool,
 }
 
 /// The local searches of one auction, in lanes, and its restarts.
@@ -100,8 +98,6 @@ impl Lanes {
             searching,
             phase_over: false,
             focus: None,
-            focused: false,
-            focusing: false,
         };
         Lanes {
             lanes: (0..width).map(|l| lane(l == 0)).collect(),
@@ -224,8 +220,7 @@ impl Lanes {
                 continue;
             }
             let exchange = matches!(lane.phase, Phase::Exchange { .. });
-            lane.focusing = exchange && self.focus.applies(asked.len());
-            if exchange && !lane.focusing && !self.repairing {
+            if exchange && !self.focus.applies(lane.phase, asked.len()) && !self.repairing {
                 let board = lane.board.slots.iter().map(|s| s.to_byte()).collect();
                 let met = !self.passed.insert(board);
                 if met && self.first != Some(l) {
@@ -233,12 +228,12 @@ impl Lanes {
                     continue;
                 }
             }
-            lane.focused = false;
             let representatives = asked.len();
+            let mut focused = false;
             if let Some(focus) = &lane.focus {
                 let narrowed = self.focus.asks(&asked, focus, lane.rounds);
                 if !narrowed.is_empty() {
-                    lane.focused = true;
+                    focused = true;
                     asked = narrowed;
                 }
             }
@@ -247,6 +242,7 @@ impl Lanes {
                 phase: lane.phase,
                 bidders: asked,
                 representatives,
+                focused,
             });
         }
         None
@@ -275,11 +271,12 @@ impl Lanes {
         for (round, offered) in planned.iter().zip(bids) {
             let lane = &mut self.lanes[round.lane];
             let awards = select_awards(roster, &lane.board, round.phase, offered);
-            let before = lane.focusing.then(|| lane.board.slots.clone());
+            let focusing = self.focus.applies(round.phase, round.representatives);
+            let before = focusing.then(|| lane.board.slots.clone());
             apply_awards(roster, &mut lane.board, &awards);
             // A focused round that awards nothing is followed by a full one: only a full
             // round without awards ends the phase.
-            lane.phase_over = awards.is_empty() && !lane.focused;
+            lane.phase_over = awards.is_empty() && !round.focused;
             lane.focus = (before.filter(|_| !awards.is_empty()))
                 .map(|before| self.focus.after(offered, &before, &lane.board.slots));
             made.push(awards.len());

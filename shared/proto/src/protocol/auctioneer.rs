@@ -698,7 +698,7 @@ impl Auctioneer {
         // One list per lane where it computes for a lead, in lane order: bids of those
         // leads only, at most the phase's number each, each consistent with the lane's board.
         let ours = |i: &u32| delegate[roster.class_of[*i as usize] as usize] == robot as u32;
-        let mine: Vec<&LaneRound> = in_lanes(planned, lanes_of[k]).collect();
+        let mine: Vec<&LaneRound> = in_lanes(planned.iter(), lanes_of[k]).collect();
         let fits = |(lane, list): (&&LaneRound, &Vec<Bid>)| {
             let board = lanes.board(lane.lane);
             let lead = |b: &Bid| lane.bidders.binary_search(&b.robot).is_ok() && ours(&b.robot);
@@ -943,10 +943,8 @@ impl Auctioneer {
         let mut offered = vec![Vec::new(); planned.len()];
         for (&mask, answer) in lanes_of.iter().zip(bids) {
             let mut lists = answer.iter().flatten();
-            for (j, out) in offered.iter_mut().enumerate() {
-                if mask & 1 << j != 0 {
-                    out.extend(lists.next().into_iter().flatten().cloned());
-                }
+            for out in in_lanes(&mut offered, mask) {
+                out.extend(lists.next().into_iter().flatten().cloned());
             }
         }
         // Stable: each lead's bids stay best first.
@@ -1021,10 +1019,11 @@ impl Auctioneer {
     }
 }
 
-/// The lanes of `planned` whose bits `mask` sets, in order.
-fn in_lanes(planned: &[LaneRound], mask: u8) -> impl Iterator<Item = &LaneRound> {
-    let set = move |(j, _): &(usize, &LaneRound)| mask & 1 << j != 0;
-    planned.iter().enumerate().filter(set).map(|(_, l)| l)
+/// The items of a round's lanes (its `planned`, or what is gathered for each) whose bits
+/// `mask` sets, in order.
+fn in_lanes<T>(lanes: impl IntoIterator<Item = T>, mask: u8) -> impl Iterator<Item = T> {
+    let set = move |(j, _): &(usize, T)| mask & 1 << j != 0;
+    lanes.into_iter().enumerate().filter(set).map(|(_, l)| l)
 }
 
 /// A round's lanes fit a robot's lane bits.
