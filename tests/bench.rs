@@ -190,13 +190,13 @@ fn quality_sets_each_auction_against_the_optimum_and_plots_it() {
         got,
         [
             "swarm 0 all 64 0 optimum 1.000000",
-            "swarm 0 restarts 303 434 optimum 1.000000",
+            "swarm 0 restarts 64 0 optimum 1.000000",
             "swarm 1 all 73 0 optimum 0.949849",
-            "swarm 1 restarts 266 391 optimum 1.000000",
+            "swarm 1 restarts 73 12 optimum 1.000000",
             "contested 0 all 62 0 optimum 1.000000",
-            "contested 0 restarts 231 335 optimum 1.000000",
+            "contested 0 restarts 62 0 optimum 1.000000",
             "contested 1 all 72 0 optimum 1.000000",
-            "contested 1 restarts 221 315 optimum 1.000000",
+            "contested 1 restarts 72 0 optimum 1.000000",
         ]
     );
     let summary: Value =
@@ -207,7 +207,7 @@ fn quality_sets_each_auction_against_the_optimum_and_plots_it() {
         .map(|l| l["at_099"].as_u64().unwrap())
         .collect();
     assert_eq!(at_099, [1, 2, 2, 2]);
-    assert_eq!(lines[1]["rounds_max"], 303);
+    assert_eq!(lines[1]["rounds_max"], 73);
     machine_is_recorded(&summary["machine"]);
     for name in ["quality-median", "quality-min"] {
         assert!(png_size(&dir.join("plots").join(format!("{name}.png"))).0 > 400);

@@ -215,7 +215,9 @@ fn greedy_from_restarts_reaches_the_optimum_on_all_of_the_papers_instances() {
         optimal +=
             usize::from(cmp_leximin(&g.task_log_success, &e.task_log_success) == Ordering::Equal);
     }
-    assert_eq!((min_optimal, optimal), (100, 100));
+    // Restarts stop once the min success is certified within 1e-4 of the bound: its value is
+    // the optimum's on all 100, the whole leximin vector on 99.
+    assert_eq!((min_optimal, optimal), (100, 99));
 }
 
 #[test]

@@ -66,6 +66,12 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                 Family::SingleTrait => s == 3 && u == 1 && m == 3,
                 Family::Swarm => s == 4 && u == 3 && m == 5 && sc.num_robots() == 150,
                 Family::Contested => s == 3 && u == 3 && m == 5 && sc.num_robots() == 150,
+                Family::Wide | Family::Generalist => {
+                    (4..=6).contains(&s)
+                        && (4..=6).contains(&u)
+                        && (6..=10).contains(&m)
+                        && sc.num_robots() == 150
+                }
                 _ => s == 3 && u == 3 && m == 3,
             };
             assert!(shape_ok, "{name}: {s} species, {u} traits, {m} tasks");
@@ -77,7 +83,13 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                     assert_eq!((sp.count, &sp.mean, &sp.variance), (50, &want.0, &want.1));
                     continue;
                 }
-                if family != Family::Swarm {
+                if family == Family::Generalist {
+                    // Strong in two traits: mean in [2, 3.5].
+                    let strong = sp.mean.iter().filter(|&&x| (2.0..=3.5).contains(&x));
+                    assert_eq!(strong.count(), 2, "{name}: {:?}", sp.mean);
+                    continue;
+                }
+                if !family.takes_robots() {
                     assert!((5..=15).contains(&sp.count), "{name}: {}", sp.count);
                 }
                 // One dominant trait: mean in [4, 5], variance in [0, 0.5].
@@ -106,6 +118,11 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                         .all(|r| *r >= 1.5 * fair * 0.999 && *r <= 3.0 * fair * 1.001),
                     Family::Tight => total >= 0.9 * cap * 0.999 && total <= cap * 1.001,
                     Family::Swarm => col.iter().all(|r| *r <= 0.85 * 1.5 * fair * 1.001),
+                    Family::Wide => col.iter().all(|r| *r <= 0.85 / 0.8 * 1.5 * fair * 1.001),
+                    // 0.8-0.95 of the capacity over the tasks asking for the trait.
+                    Family::Generalist => {
+                        total == 0.0 || (total >= 0.8 * cap * 0.999 && total <= 0.95 * cap * 1.001)
+                    }
                     // 0.83-0.9 of the capacity, each task 0.6, 1.0 or 1.4 shares of it.
                     Family::Contested => {
                         total >= 0.83 * cap * 0.999

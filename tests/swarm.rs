@@ -9,6 +9,7 @@ use rata_core::protocol::messages::Report;
 use rata_core::protocol::wire::{self, Header, PROTOCOL_VERSION, RunSecret};
 use rata_core::scenario;
 use rata_core::solvers::{self, Cancel, Method, Options, greedy};
+use rata_core::study::generate::Family;
 use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use rata_core::transport::ipc::ReportInjector;
 use rata_tests::{
@@ -142,6 +143,8 @@ fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
         for (lanes, (rounds, restarts)) in [1, 8].into_iter().zip(counts) {
             let mut cfg = channels_config(sc.clone(), Knowledge::Prior, 0);
             cfg.lanes = lanes;
+            // The restarts to their budget (`restarts_steered_by_the_certificate_...` below).
+            cfg.steered = false;
             let report = swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("runs");
             let name = format!("{} in {lanes} lanes", sc.name);
             assert_eq!(report.greedy_agrees, Some(true), "{name}");
@@ -155,6 +158,38 @@ fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
         }
         // Eight lanes search further in fewer rounds: never a worse allocation here.
         assert!(reached[1] >= reached[0], "{}: {reached:?}", sc.name);
+    }
+}
+
+/// The certificate steers the restarts: where the first search is certified the auction is
+/// that search alone (the default swarm: 19 rounds, as `--stages all`), elsewhere restarts
+/// stop once the best allocation is within 1e-4 of the bound (a 102-robot contested swarm),
+/// or run to their budget where the bound stays above (the 200-robot swarm); the twin is
+/// steered alike, and the allocation is the unsteered one's on all three.
+#[test]
+fn restarts_steered_by_the_certificate_stop_where_nothing_is_left_to_gain() {
+    let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml")).unwrap();
+    let contested = rata_core::study::generate::instance(Family::Contested, 7, 0, 102);
+    let cases = [
+        (scenario::emergency_response(), (19, 0), true),
+        (contested, (107, 8), false),
+        (swarm200.scenario, (497, 441), false),
+    ];
+    for (sc, counts, one_search) in cases {
+        let run = |steered| {
+            let mut cfg = channels_config(sc.clone(), Knowledge::Prior, 0);
+            cfg.steered = steered;
+            swarm::run(&cfg, &AtomicBool::new(false), &mut |_| {}).expect("runs")
+        };
+        let (steered, free) = (run(true), run(false));
+        let name = &sc.name;
+        assert_eq!(steered.greedy_agrees, Some(true), "{name}");
+        assert_eq!((steered.rounds, steered.restarts), counts, "{name}");
+        let c = steered.certificate.as_ref().expect("steered");
+        assert_eq!(c.one_search, one_search, "{name}");
+        assert!(free.certificate.is_none(), "{name}");
+        assert_eq!(steered.assignment, free.assignment, "{name}");
+        assert!(steered.rounds <= free.rounds, "{name}");
     }
 }
 

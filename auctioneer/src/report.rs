@@ -14,11 +14,21 @@ pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
         ),
         Reference::Bound(b) => format!(
             "bound       {} on the optimum (certified, {}; exact is beyond the budget; \
-             an allocation reaches {}){}",
+             an allocation reaches {}){}{}",
             prob(b.min_log_success.exp()),
             Bound::METHOD,
             prob(b.reached.exp()),
-            ratio.map_or(String::new(), |x| format!("; ratio at least {x:.4}"))
+            ratio.map_or(String::new(), |x| format!("; ratio at least {x:.4}")),
+            if b.reached > min_log_success {
+                format!(
+                    "\nbetter      the bound's own allocation reaches {}, above the {} shown here \
+                     (the figures above are the method's)",
+                    prob(b.reached.exp()),
+                    prob(min_log_success.exp())
+                )
+            } else {
+                String::new()
+            }
         ),
     }
 }

@@ -69,6 +69,11 @@ pub struct Args {
     /// Local searches the restarts run at once, each on its own board in every round (1 to 8)
     #[arg(long, default_value_t = rata_core::lanes::LANES)]
     lanes: usize,
+    /// Restarts unsteered: run them to their budget, without the certificate (a bound on the
+    /// optimum, computed beside the start-up) that stops them once the best allocation is
+    /// within 1e-4 of it
+    #[arg(long)]
+    unsteered: bool,
     /// How the auctioneer waits for bids: event (sleep until woken) or spin (busy-poll,
     /// yielding the core; each robot polls for 300 us after its bid, then sleeps until woken)
     #[arg(long, env = "RATA_WAIT", default_value = "event")]
@@ -157,6 +162,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         bid_delay: Duration::from_millis(a.bid_delay_ms),
         stages,
         lanes: a.lanes,
+        steered: !a.unsteered,
         with_optimum: !a.no_optimum && a.reference_seconds > 0.0,
         reference_seconds: input::reference_seconds(a.reference_seconds)?,
         wait: a.wait,
@@ -253,6 +259,9 @@ fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
         if r.lanes == 1 { "" } else { "s" },
         r.messages,
     );
+    if let Some(c) = &r.certificate {
+        println!("{}", steering_line(c, r.min_log_success));
+    }
     println!(
         "latency   broadcast to bid: p50 {} us, p99 {} us, max {} us\n",
         r.latency_us.p50, r.latency_us.p99, r.latency_us.max
@@ -288,6 +297,26 @@ fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
         r.ignored_messages.repeats,
         r.ignored_messages.after_end
     );
+}
+
+/// How the certificate steered the restarts.
+fn steering_line(c: &rata_core::swarm::CertificateReport, min_log_success: f64) -> String {
+    let bound = report::prob(c.ceiling_min_success);
+    let beside = format!("{:.3} s beside the start-up", c.seconds);
+    let gap = rata_core::restarts::CERTIFIED_GAP;
+    if c.one_search {
+        format!(
+            "restarts  none: the first search is within {gap:.0e} (ln) of the certified bound {bound} ({beside})"
+        )
+    } else if min_log_success >= c.ceiling_min_log_success - gap {
+        format!("restarts  stopped within {gap:.0e} (ln) of the certified bound {bound} ({beside})")
+    } else {
+        let short = c.ceiling_min_log_success - min_log_success;
+        format!(
+            "restarts  ran to their budget, {} (ln) below the certified bound {bound} ({beside})",
+            report::log(short)
+        )
+    }
 }
 
 /// What follows the references: how the allocation compares, or why it is compared with

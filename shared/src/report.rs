@@ -66,6 +66,9 @@ pub enum Against {
         bound: BoundReport,
         /// min success over the bound: the ratio to the optimum is at least this.
         ratio_to_bound: Option<f64>,
+        /// The allocation the bound built (`bound.reached_min_success`) beats the one this
+        /// report describes: the figures above are the method's, not the best in hand.
+        bound_allocation_better: bool,
     },
 }
 
@@ -81,6 +84,7 @@ impl Against {
             Reference::Bound(b) => Against::Bound {
                 bound: BoundReport::of(b),
                 ratio_to_bound: ratio,
+                bound_allocation_better: b.reached > min_log_success,
             },
         }
     }

@@ -6,13 +6,14 @@ mod children;
 pub mod preflight;
 mod report;
 mod resources;
+mod steering;
 pub mod tracing;
 #[cfg(feature = "zenoh")]
 mod zenoh_run;
 
 pub use report::{
-    BoundReport, GroundTruth, Latency, Reached, Reference, ReferenceStatus, RobotLine, RoundCost,
-    SwarmReport, Timings, TraceWritten, Verdict,
+    BoundReport, CertificateReport, GroundTruth, Latency, Reached, Reference, ReferenceStatus,
+    RobotLine, RoundCost, SwarmReport, Timings, TraceWritten, Verdict,
 };
 pub use resources::Usage;
 
@@ -111,6 +112,9 @@ pub struct SwarmConfig {
     pub stages: Stages,
     /// Lanes its restarts run in (1 to `lanes::MAX_LANES`).
     pub lanes: usize,
+    /// Its restarts are steered by a certificate, where the beliefs are the priors
+    /// (`solvers::certificate`; `rata run --unsteered` turns it off).
+    pub steered: bool,
     /// Compute the centralized references (exact optimum, greedy) beside the result.
     pub with_optimum: bool,
     /// Seconds the references may take (`--reference-seconds`; 0: none).
@@ -170,6 +174,7 @@ impl SwarmConfig {
             bid_delay: Duration::ZERO,
             stages: Stages::RESTARTS,
             lanes: crate::lanes::LANES,
+            steered: true,
             with_optimum: true,
             reference_seconds: crate::solvers::DEFAULT_REFERENCE_SECONDS,
             wait: crate::bench::Wait::Event,
@@ -439,15 +444,47 @@ pub fn run_auction(
     acfg.register_timeout = config.register_timeout;
     acfg.stages = config.stages;
     acfg.lanes = config.lanes;
+    // Restarts are steered by a certificate from the species' priors (robots of their own
+    // beliefs have none: the species bound is not theirs).
+    acfg.steered = config.steered && config.stages.restarts && config.knowledge == Knowledge::Prior;
+    let steered = acfg.steered;
     let mut auctioneer = Auctioneer::new(&config.scenario, species.clone(), acfg, started);
-    let mut tracker = Tracker {
-        progress,
-        registered: 0,
-        started: false,
-        usage,
-        heartbeat: None,
-        trace: tracing::RunTrace::begin(config, &secret)?,
-    };
+    let stop_certificate = AtomicBool::new(false);
+    let trace = tracing::RunTrace::begin(config, &secret)?;
+    std::thread::scope(|scope| {
+        let steering = steered.then(|| {
+            let flags = (&stop_certificate, interrupted);
+            steering::Steering::start(scope, &config.scenario, flags)
+        });
+        let tracker = Tracker {
+            progress,
+            registered: 0,
+            started: false,
+            usage,
+            heartbeat: None,
+            trace,
+            steering,
+        };
+        drive_and_report(
+            config,
+            (&species, &secret),
+            &mut auctioneer,
+            tracker,
+            interrupted,
+            started,
+        )
+    })
+}
+
+/// Drives the auction over the configured transport to its end, and makes its report.
+fn drive_and_report(
+    config: &SwarmConfig,
+    (species, secret): (&[u16], &RunSecret),
+    auctioneer: &mut Auctioneer,
+    mut tracker: Tracker<'_>,
+    interrupted: &AtomicBool,
+    started: Instant,
+) -> Result<(SwarmReport, Option<tracing::RunTrace>), SwarmError> {
     let is_interrupted = || interrupted.load(Ordering::Relaxed);
     let drive: Driver = match config.transport {
         TransportKind::Iceoryx2 => run_processes,
@@ -463,12 +500,13 @@ pub fn run_auction(
     };
     let driven = drive(
         config,
-        &species,
-        &secret,
-        &mut auctioneer,
+        species,
+        secret,
+        auctioneer,
         &mut tracker,
         &is_interrupted,
     );
+    let certificate_s = tracker.steering.take().and_then(|s| s.seconds);
     let mut trace = tracker.trace.take();
     if let Err(e) = driven {
         // A run that failed leaves no robots' directory behind.
@@ -483,7 +521,10 @@ pub fn run_auction(
     if let Some(t) = &mut trace {
         t.auctioneer.stretches(&outcome);
     }
-    let report = SwarmReport::new(config, &outcome, usage, started, auction_done);
+    let mut report = SwarmReport::new(config, &outcome, usage, started, auction_done);
+    if let (Some(c), Some(s)) = (&mut report.certificate, certificate_s) {
+        c.seconds = s;
+    }
     Ok((report, trace))
 }
 
@@ -823,6 +864,8 @@ struct Tracker<'a> {
     heartbeat: Option<ipc::Heartbeat>,
     /// The run's timeline, if traced (taken by the driver while it drives).
     trace: Option<tracing::RunTrace>,
+    /// The certificate on its way to the auctioneer, if it steers.
+    steering: Option<steering::Steering<'a>>,
 }
 
 impl Tracker<'_> {
@@ -832,7 +875,10 @@ impl Tracker<'_> {
         }
     }
 
-    fn update(&mut self, a: &Auctioneer) {
+    fn update(&mut self, a: &mut Auctioneer) {
+        if let Some(s) = &mut self.steering {
+            s.hand_over(a);
+        }
         self.beat();
         self.usage.sample_now_and_then();
         if a.registered() != self.registered {

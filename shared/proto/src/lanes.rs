@@ -23,7 +23,7 @@ use crate::bidding::{
 };
 use crate::coalition::{Board, Roster, Slot, representatives};
 use crate::focus::Focus;
-use crate::restarts::Restarts;
+use crate::restarts::{Restarts, Steering};
 use std::collections::HashSet;
 
 /// Lanes an auction with restarts runs (sized in `docs/design/lanes.md`: at 8 the `swarm`
@@ -116,6 +116,18 @@ impl Lanes {
     pub fn with_focus(mut self, focus: Focus) -> Self {
         self.focus = focus;
         self
+    }
+
+    /// Steers the restarts (before the first round): the auction is its first search
+    /// alone, or its restarts stop once the best allocation is certified.
+    pub fn steer(&mut self, steering: &Steering) {
+        assert!(self.lanes[0].rounds == 0, "steered before the first round");
+        if steering.one_search {
+            self.restarts = None;
+            self.lanes.truncate(1);
+        } else if let Some(r) = &mut self.restarts {
+            r.steer(steering.certificate.ceiling);
+        }
     }
 
     /// Lane `lane`'s board.

@@ -61,6 +61,57 @@ pub const ROBOT_ROUNDS: u64 = 700_000;
 /// of the optimum, the worst at 0.02; all 27 leave none).
 pub const MATCHING_STARTS: usize = 32;
 
+/// What the auctioneer knows of the optimum before the first round, from every robot's
+/// belief (prior knowledge: the species' priors): a certified upper bound on the optimum's
+/// min ln P_m (`ceiling`), and the min ln P_m the auction's first search reaches, as its
+/// centralized twin runs it (`first_search`). Restarts are steered by it: none where the
+/// first search is within `CERTIFIED_GAP` of the ceiling, and none after the best
+/// allocation found comes within it. It is a function of the beliefs alone (the bound runs
+/// to a budget of work, not of time), so the auction and its twin stop at the same round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Certificate {
+    /// A certified upper bound on the optimum's min ln P_m.
+    pub ceiling: f64,
+    /// The min ln P_m of the first search's allocation.
+    pub first_search: f64,
+}
+
+/// How close (in ln P) to the ceiling an allocation is certified: within a ratio of
+/// e^-1e-4 = 0.9999 of the optimum's min success.
+pub const CERTIFIED_GAP: f64 = 1e-4;
+
+impl Certificate {
+    /// Whether an allocation of min ln P_m `min_log_success` is certified.
+    pub fn certifies(&self, min_log_success: f64) -> bool {
+        within_gap(min_log_success, self.ceiling)
+    }
+
+    /// How it steers an auction from `slots`: the auction is its first search alone where
+    /// that search is certified and every robot takes part in it, as the certificate
+    /// assumed (decided once, before the first round: a twin replays the decision).
+    pub fn steering(&self, slots: &[Slot]) -> Steering {
+        let everyone = slots.iter().all(|s| *s == Slot::Out);
+        Steering {
+            certificate: *self,
+            one_search: everyone && self.certifies(self.first_search),
+        }
+    }
+}
+
+/// How a certificate steers one auction (`Certificate::steering`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steering {
+    /// The certificate.
+    pub certificate: Certificate,
+    /// The auction is its first search alone; otherwise restarts stop once the best
+    /// allocation is certified.
+    pub one_search: bool,
+}
+
+fn within_gap(min_log_success: f64, ceiling: f64) -> bool {
+    min_log_success >= ceiling - CERTIFIED_GAP
+}
+
 /// A perturbation of an allocation: robots of the named slots and species change places.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kick {
@@ -251,6 +302,8 @@ pub struct Restarts {
     round_budget: u64,
     /// Lanes the searches run in (see `lanes`).
     lanes: usize,
+    /// A certified upper bound on the optimum's min ln P_m (see `Certificate`).
+    ceiling: Option<f64>,
 }
 
 impl Restarts {
@@ -268,12 +321,27 @@ impl Restarts {
             rounds: 0,
             round_budget: ROUND_BUDGET,
             lanes,
+            ceiling: None,
         }
     }
 
     /// Starts handed out (local searches after the first, begun or not).
     pub fn restarts(&self) -> u32 {
         self.restarts
+    }
+
+    /// Restarts stop once the best allocation is within `CERTIFIED_GAP` of `ceiling`, a
+    /// certified upper bound on the optimum's min ln P_m.
+    pub fn steer(&mut self, ceiling: f64) {
+        self.ceiling = Some(ceiling);
+    }
+
+    /// The best allocation is certified: nothing left to gain but `CERTIFIED_GAP`.
+    pub fn certified(&self) -> bool {
+        match (self.ceiling, self.best_value.first()) {
+            (Some(ceiling), Some(&best)) => within_gap(best, ceiling),
+            _ => false,
+        }
     }
 
     /// The bid work of a lane's round of `bidders` bidders among `partners` representatives
@@ -296,9 +364,10 @@ impl Restarts {
         self.round_budget = ROUND_BUDGET.max(ROBOT_ROUNDS / robots.max(1) as u64);
     }
 
-    /// The budget is spent: searches other than the first end, and none start.
+    /// The budget is spent, or the best allocation certified: searches other than the
+    /// first end, and none start.
     pub fn spent(&self) -> bool {
-        self.work >= WORK_BUDGET || self.rounds >= self.round_budget
+        self.work >= WORK_BUDGET || self.rounds >= self.round_budget || self.certified()
     }
 
     /// The best allocation found so far.

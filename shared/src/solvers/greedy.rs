@@ -8,6 +8,7 @@ use super::Cancel;
 use crate::coalition::{Roster, Slot};
 use crate::lanes::{LANES, Lanes};
 use crate::model::{Assignment, Scenario};
+use crate::restarts::Steering;
 
 pub use crate::bidding::{Stages, max_rounds};
 pub use crate::coalition::to_assignment;
@@ -37,25 +38,49 @@ pub fn solve_roster(roster: &Roster, stages: Stages) -> RobotAllocation {
 /// Same, from given slots (robots marked Gone never take part); None once `cancel` is set.
 /// With restarts, local searches run in `lanes::LANES` lanes as `Restarts` says, and the
 /// best allocation of them all is the outcome; `rounds` counts the rounds of them all.
+/// Nothing steers the restarts: the auction's twin is `twin`.
 pub fn run_rounds(
     roster: &Roster,
     slots: Vec<Slot>,
     stages: Stages,
     cancel: &Cancel,
 ) -> Option<RobotAllocation> {
-    run_in_lanes(roster, slots, stages, LANES, cancel)
+    run_in_lanes(roster, slots, stages, LANES, None, cancel)
+}
+
+/// The auction's twin over `roster` (beliefs about `scenario`'s species) from `slots`: its
+/// restarts steered by the certificate the auctioneer computes (`certificate::for_roster`),
+/// in `width` lanes.
+pub fn twin(
+    scenario: &Scenario,
+    roster: &Roster,
+    slots: Vec<Slot>,
+    (stages, width): (Stages, usize),
+    cancel: &Cancel,
+) -> Option<RobotAllocation> {
+    let certificate = stages
+        .restarts
+        .then(|| super::certificate::for_roster(scenario, roster, cancel))
+        .flatten();
+    let steering = certificate.map(|c| c.steering(&slots));
+    run_in_lanes(roster, slots, stages, width, steering.as_ref(), cancel)
 }
 
 /// `run_rounds` with the searches in `width` lanes, as the auction runs them: each round
-/// every lane's bidders bid on its board, and each lane awards on its own.
+/// every lane's bidders bid on its board, and each lane awards on its own; the restarts
+/// steered as `steering` says, if given, as the auctioneer steers them.
 pub fn run_in_lanes(
     roster: &Roster,
     slots: Vec<Slot>,
     stages: Stages,
     width: usize,
+    steering: Option<&Steering>,
     cancel: &Cancel,
 ) -> Option<RobotAllocation> {
     let mut lanes = Lanes::new(roster, slots, stages, width);
+    if let Some(s) = steering {
+        lanes.steer(s);
+    }
     let mut rounds = 0;
     loop {
         if cancel.is_set() {
@@ -76,10 +101,13 @@ pub fn run_in_lanes(
     })
 }
 
-/// Species-level greedy: robots know their species' prior.
+/// Species-level greedy: robots know their species' prior (with restarts, the auction's
+/// twin, steered).
 pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
     let roster = Roster::prior(scenario);
-    to_assignment(&roster, &solve_roster(&roster, stages).slots)
+    let start = vec![Slot::Out; roster.num_robots()];
+    let twin = twin(scenario, &roster, start, (stages, LANES), &Cancel::never());
+    to_assignment(&roster, &twin.expect("never cancelled").slots)
 }
 
 /// The min ln P_m the species-level greedy (one search) reaches: a value the optimum is
@@ -90,9 +118,9 @@ pub fn reached(scenario: &Scenario) -> f64 {
 
 /// `reached` with these stages, or minus infinity if `cancel` stops greedy first.
 pub fn reached_within(scenario: &Scenario, stages: Stages, cancel: &super::Cancel) -> f64 {
-    let roster = crate::coalition::Roster::prior(scenario);
-    let start = vec![crate::coalition::Slot::Out; roster.num_robots()];
-    match run_rounds(&roster, start, stages, cancel) {
+    let roster = Roster::prior(scenario);
+    let start = vec![Slot::Out; roster.num_robots()];
+    match twin(scenario, &roster, start, (stages, LANES), cancel) {
         Some(a) => {
             let x = to_assignment(&roster, &a.slots);
             crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))

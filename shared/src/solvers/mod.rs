@@ -2,6 +2,7 @@
 
 pub mod baselines;
 pub mod bound;
+pub mod certificate;
 pub mod cost;
 pub mod dp;
 pub mod exact;
@@ -12,18 +13,46 @@ pub mod reference;
 pub mod relaxed;
 pub mod threshold;
 
+use crate::lanes;
 use crate::model::{Assignment, Scenario};
 use crate::success::assignment_log_success;
 use std::fmt;
 use std::str::FromStr;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-/// Stops a long computation from outside (Ctrl-C) or at a deadline (a time budget):
-/// solvers look at it between steps.
+/// Stops a long computation from outside (Ctrl-C), at a deadline (a time budget), or once
+/// it has done a given amount of work (`Work`): solvers look at it between steps.
 #[derive(Clone, Copy)]
 pub struct Cancel<'a> {
     flag: Option<&'a AtomicBool>,
     deadline: Option<std::time::Instant>,
+    work: Option<&'a Work>,
+}
+
+/// A budget of work, counted where a solver's steps join (the bound counts its pricing
+/// rounds, each pricing every task): unlike a deadline it stops a computation at the same
+/// step on every run and machine, so what it proved is deterministic.
+#[derive(Debug)]
+pub struct Work {
+    spent: AtomicU64,
+    limit: u64,
+}
+
+impl Work {
+    /// A budget of `limit` units.
+    pub fn new(limit: u64) -> Self {
+        Work {
+            spent: AtomicU64::new(0),
+            limit,
+        }
+    }
+    /// Units spent so far.
+    pub fn spent(&self) -> u64 {
+        self.spent.load(Ordering::Relaxed)
+    }
+    fn exhausted(&self) -> bool {
+        self.spent() >= self.limit
+    }
 }
 
 impl<'a> Cancel<'a> {
@@ -32,6 +61,7 @@ impl<'a> Cancel<'a> {
         Cancel {
             flag: None,
             deadline: None,
+            work: None,
         }
     }
     /// Set once `flag` is.
@@ -39,7 +69,26 @@ impl<'a> Cancel<'a> {
         Cancel {
             flag: Some(flag),
             deadline: None,
+            work: None,
         }
+    }
+    /// Also set once `work` is spent (solvers charge it with `charge`).
+    pub fn with_work(self, work: &'a Work) -> Self {
+        Cancel {
+            work: Some(work),
+            ..self
+        }
+    }
+    /// Charges `units` of work, if it has a work budget. Call only where a step's threads
+    /// have joined, so every run sees the same count at the same step.
+    pub fn charge(&self, units: u64) {
+        if let Some(w) = self.work {
+            w.spent.fetch_add(units, Ordering::Relaxed);
+        }
+    }
+    /// Whether its work budget (not the flag or the deadline) stopped it.
+    pub fn worked_out(&self) -> bool {
+        self.work.is_some_and(Work::exhausted)
     }
     /// Also set once `budget` has passed from now.
     pub fn within(self, budget: std::time::Duration) -> Self {
@@ -54,7 +103,7 @@ impl<'a> Cancel<'a> {
     }
     /// Whether the computation must stop now.
     pub fn is_set(&self) -> bool {
-        self.interrupted() || self.timed_out()
+        self.interrupted() || self.timed_out() || self.worked_out()
     }
     /// Whether the flag (not the deadline) stopped it.
     pub fn interrupted(&self) -> bool {
@@ -305,15 +354,10 @@ pub fn solve_with(
     }
     let greedy = |stages| {
         let roster = crate::coalition::Roster::prior(scenario);
-        let n = roster.num_robots();
-        greedy::run_rounds(
-            &roster,
-            vec![crate::coalition::Slot::Out; n],
-            stages,
-            cancel,
-        )
-        .map(|a| greedy::to_assignment(&roster, &a.slots))
-        .ok_or(SolveError::Cancelled)
+        let start = vec![crate::coalition::Slot::Out; roster.num_robots()];
+        greedy::twin(scenario, &roster, start, (stages, lanes::LANES), cancel)
+            .map(|a| greedy::to_assignment(&roster, &a.slots))
+            .ok_or(SolveError::Cancelled)
     };
     if let Some(stages) = method.greedy_stages() {
         return Ok(Solution::new(scenario, greedy(stages)?));

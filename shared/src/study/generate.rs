@@ -36,11 +36,17 @@ pub enum Family {
     Swarm,
     /// Swarm scale: 3 species each strong in one trait, tasks contesting them.
     Contested,
+    /// Swarm scale, wide: 4-6 species, 4-6 traits, 6-10 tasks, the paper's species, a fifth
+    /// of the requirements 0 (held out: nothing in the auction was tuned on it).
+    Wide,
+    /// Swarm scale: 4-6 species strong in two traits each, 4-6 traits, 6-10 tasks each
+    /// asking for two or three traits (held out, as `wide`).
+    Generalist,
 }
 
 impl Family {
     /// Every family.
-    pub const ALL: [Family; 8] = [
+    pub const ALL: [Family; 10] = [
         Family::Paper,
         Family::Tight,
         Family::Desperate,
@@ -49,6 +55,8 @@ impl Family {
         Family::SingleTrait,
         Family::Swarm,
         Family::Contested,
+        Family::Wide,
+        Family::Generalist,
     ];
     /// The family's name, as `--family` takes it.
     pub fn name(self) -> &'static str {
@@ -61,6 +69,8 @@ impl Family {
             Family::SingleTrait => "single-trait",
             Family::Swarm => "swarm",
             Family::Contested => "contested",
+            Family::Wide => "wide",
+            Family::Generalist => "generalist",
         }
     }
     /// What the family is, for `--help` and the guide.
@@ -76,12 +86,21 @@ impl Family {
             Family::Contested => {
                 "--robots N over 3 species each strong in one of 3 traits, 5 tasks, 0.83-0.9 of capacity"
             }
+            Family::Wide => {
+                "--robots N over 4-6 species, 4-6 traits, 6-10 tasks, 0.85 of capacity, a fifth of requirements 0"
+            }
+            Family::Generalist => {
+                "--robots N over 4-6 species strong in 2 traits, 4-6 traits, 6-10 tasks asking 2-3 traits, 0.8-0.95 of capacity"
+            }
         }
     }
 
     /// Whether the family's instances take `--robots`.
     pub fn takes_robots(self) -> bool {
-        matches!(self, Family::Swarm | Family::Contested)
+        matches!(
+            self,
+            Family::Swarm | Family::Contested | Family::Wide | Family::Generalist
+        )
     }
 }
 
@@ -123,10 +142,16 @@ pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenari
         Family::SingleTrait => (3, 1, 3),
         Family::Swarm => (4, 3, 5),
         Family::Contested => (3, 3, 5),
+        Family::Wide | Family::Generalist => (
+            rng.random_range(4..=6),
+            rng.random_range(4..=6),
+            rng.random_range(6..=10),
+        ),
         _ => (3, 3, 3),
     };
     let mut species: Vec<Species> = match family {
         Family::Contested => (0..s).map(|k| contested_species(k, u)).collect(),
+        Family::Generalist => (0..s).map(|k| generalist_species(&mut rng, k, u)).collect(),
         _ => (0..s).map(|k| paper_species(&mut rng, k, u)).collect(),
     };
     if family.takes_robots() {
@@ -138,10 +163,13 @@ pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenari
     let capacity: Vec<f64> = (0..u)
         .map(|j| species.iter().map(|sp| sp.count as f64 * sp.mean[j]).sum())
         .collect();
-    let columns: Vec<Vec<f64>> = capacity
+    let mut columns: Vec<Vec<f64>> = capacity
         .iter()
         .map(|&c| requirement_column(&mut rng, family, c, m))
         .collect();
+    if family == Family::Generalist {
+        ask_two_or_three_traits(&mut rng, &mut columns, &capacity);
+    }
     let tasks = (0..m)
         .map(|t| Task {
             name: format!("task-{}", t + 1),
@@ -194,6 +222,51 @@ fn contested_species(k: usize, traits: usize) -> Species {
     }
 }
 
+/// A generalist's species: strong in traits k and k + 1 (mean U(2, 3.5), variance
+/// U(0.2, 1.5)), weak elsewhere (U(0, 1) and U(0, 1)).
+fn generalist_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
+    let strong = |j: usize| j == k % traits || j == (k + 1) % traits;
+    let (mut mean, mut variance) = (Vec::new(), Vec::new());
+    for j in 0..traits {
+        let (m, v) = if strong(j) {
+            (rng.random_range(2.0..3.5), rng.random_range(0.2..1.5))
+        } else {
+            (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0))
+        };
+        mean.push(round(m));
+        variance.push(round(v));
+    }
+    Species {
+        name: format!("species-{}", k + 1),
+        count: 1,
+        mean,
+        variance,
+    }
+}
+
+/// Each task asks for two or three traits: the rest of its row is cleared, and each
+/// trait's column rescaled to 0.8-0.95 of the capacity over the tasks that ask for it (a
+/// trait no task asks for stays unasked).
+fn ask_two_or_three_traits(rng: &mut StdRng, columns: &mut [Vec<f64>], capacity: &[f64]) {
+    let (traits, tasks) = (columns.len(), columns[0].len());
+    for t in 0..tasks {
+        let asks = rng.random_range(2..=3usize).min(traits);
+        let first = rng.random_range(0..traits);
+        for (j, col) in columns.iter_mut().enumerate() {
+            if (j + traits - first) % traits >= asks {
+                col[t] = 0.0;
+            }
+        }
+    }
+    for (col, &c) in columns.iter_mut().zip(capacity) {
+        let sum: f64 = col.iter().sum();
+        let total = c * rng.random_range(0.8..0.95);
+        if sum > 0.0 {
+            col.iter_mut().for_each(|x| *x *= total / sum);
+        }
+    }
+}
+
 /// One trait's requirements over the tasks, from the swarm's expected capacity in it.
 fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: usize) -> Vec<f64> {
     let fair = capacity / tasks as f64;
@@ -201,8 +274,18 @@ fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: us
         Family::Desperate => (0..tasks)
             .map(|_| rng.random_range(1.5..3.0) * fair)
             .collect(),
-        Family::Swarm => (0..tasks)
+        Family::Swarm | Family::Generalist => (0..tasks)
             .map(|_| 0.85 * fair * rng.random_range(0.5..1.5))
+            .collect(),
+        Family::Wide => (0..tasks)
+            .map(|_| {
+                let zero = rng.random_bool(0.2);
+                if zero {
+                    0.0
+                } else {
+                    0.85 / 0.8 * fair * rng.random_range(0.5..1.5)
+                }
+            })
             .collect(),
         Family::Tight => {
             let total = capacity * rng.random_range(0.9..1.0);

@@ -6,6 +6,7 @@ use super::truth::{self, Truth};
 use crate::bidding::Stages;
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::knowledge::{Knowledge, robot_seed, sample_robot};
+use crate::lanes;
 use crate::model::{Assignment, Scenario};
 use crate::objective::min_log;
 use crate::scenario::Instance;
@@ -274,7 +275,10 @@ fn allocate(
         // The centralized twin of the auction: the same rule over the same beliefs.
         StudyMethod::Central(m) if m.greedy_stages().is_some() => {
             let stages = m.greedy_stages().expect("a greedy method");
-            let central = greedy::solve_roster(roster, stages);
+            let start = vec![Slot::Out; roster.num_robots()];
+            let cancel = Cancel::on(interrupted);
+            let central = greedy::twin(sc, roster, start, (stages, lanes::LANES), &cancel)
+                .ok_or_else(|| format!("{}: {m}: cancelled", sc.name))?;
             let board = Board::compute(roster, central.slots.clone());
             Ok(Allocated {
                 task_log_success: board.task_log_success,

@@ -8,6 +8,7 @@ use crate::model::{Assignment, Scenario};
 use crate::objective::min_log;
 use crate::protocol::Outcome;
 use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
+use crate::restarts::Steering;
 use crate::solvers::bound::Bound;
 use crate::solvers::{self, Cancel, Options, SolveError, greedy, reference};
 use crate::trace::{AuctioneerTrace, Kind, Record, record};
@@ -299,6 +300,9 @@ pub struct SwarmReport {
     pub rounds: u32,
     /// Local searches after the first that ran (`--stages restarts`).
     pub restarts: u32,
+    /// The certificate that steered the restarts (null: none did: one search, robots of
+    /// their own beliefs, or a run stopped before it came).
+    pub certificate: Option<CertificateReport>,
     /// Messages the auctioneer sent and received.
     pub messages: u64,
     /// Robots dropped, and why.
@@ -321,9 +325,29 @@ pub struct SwarmReport {
     pub usage: Usage,
     /// The timeline written (`--trace`; null without).
     pub trace: Option<TraceWritten>,
-    /// The robots' roster and slots, for the references.
+    /// The robots' roster and slots, for the references, and the certificate the twin
+    /// steers by.
     #[serde(skip)]
-    basis: Option<Box<(Roster, Vec<Slot>)>>,
+    basis: Option<Box<Basis>>,
+}
+
+/// What the references of a run are computed from: the roster, the final slots, and how
+/// the certificate steered the auction (its twin is steered alike).
+type Basis = (Roster, Vec<Slot>, Option<Steering>);
+
+/// The certificate that steered an auction's restarts (`restarts::Certificate`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CertificateReport {
+    /// The certified upper bound on the optimum's min success it steered by.
+    pub ceiling_min_success: f64,
+    /// Its ln.
+    pub ceiling_min_log_success: f64,
+    /// The min success of the auction's first search, as its twin ran it centrally.
+    pub first_search_min_success: f64,
+    /// The first search was certified: the auction was that search alone.
+    pub one_search: bool,
+    /// Seconds the auctioneer took to compute it, beside the start-up.
+    pub seconds: f64,
 }
 
 /// The trace file a run wrote.
@@ -398,6 +422,13 @@ impl SwarmReport {
             },
             rounds: outcome.rounds,
             restarts: outcome.restarts,
+            certificate: outcome.certificate.map(|c| CertificateReport {
+                ceiling_min_success: c.ceiling.exp(),
+                ceiling_min_log_success: c.ceiling,
+                first_search_min_success: c.first_search.exp(),
+                one_search: outcome.certified_first,
+                seconds: 0.0,
+            }),
             messages: outcome.messages_sent + outcome.messages_received,
             dropped: outcome.dropped.clone(),
             rejected_messages: outcome.rejected.clone(),
@@ -418,7 +449,14 @@ impl SwarmReport {
             round_cost: RoundCost::of(&outcome.round_timings),
             usage,
             trace: None,
-            basis: Some(Box::new((roster.clone(), outcome.slots.clone()))),
+            basis: Some(Box::new((
+                roster.clone(),
+                outcome.slots.clone(),
+                outcome.certificate.map(|certificate| Steering {
+                    certificate,
+                    one_search: outcome.certified_first,
+                }),
+            ))),
         }
     }
 
@@ -432,7 +470,7 @@ impl SwarmReport {
         interrupted: &AtomicBool,
         mut trace: Option<&mut AuctioneerTrace>,
     ) {
-        let Some((roster, slots)) = self.basis.as_deref() else {
+        let Some((roster, slots, steering)) = self.basis.as_deref() else {
             return;
         };
         let budget = config.reference_seconds;
@@ -441,7 +479,7 @@ impl SwarmReport {
         }
         let started = Instant::now();
         let cancel = Cancel::on(interrupted).within(Duration::from_secs_f64(budget));
-        let greedy = central_greedy(roster, slots, config, &cancel);
+        let greedy = central_greedy(roster, (slots, steering.as_ref()), config, &cancel);
         if let Some(t) = trace.as_deref_mut() {
             t.span_since(Kind::Reference, record::reference::GREEDY, started, 0);
         }
@@ -574,7 +612,7 @@ impl SwarmReport {
 /// The centralized greedy over the robots that took part, and its slots.
 fn central_greedy(
     roster: &Roster,
-    slots: &[Slot],
+    (slots, steering): (&[Slot], Option<&Steering>),
     config: &SwarmConfig,
     cancel: &Cancel,
 ) -> Option<(Reference, Vec<Slot>)> {
@@ -588,7 +626,8 @@ fn central_greedy(
             }
         })
         .collect();
-    let central = greedy::run_in_lanes(roster, start, config.stages, config.lanes, cancel)?;
+    let (stages, width) = (config.stages, config.lanes);
+    let central = greedy::run_in_lanes(roster, start, stages, width, steering, cancel)?;
     let board = Board::compute(roster, central.slots.clone());
     let min = min_log(&board.task_log_success);
     let reference = Reference {

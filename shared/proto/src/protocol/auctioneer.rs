@@ -8,6 +8,7 @@ use crate::bidding::{Bid, Phase, Stages, allowed, bids_per_robot, change_of, pos
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::lanes::{LANES, LaneRound, Lanes, delegates};
 use crate::model::{Scenario, VarianceModel};
+use crate::restarts::Certificate;
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -30,6 +31,9 @@ pub struct AuctioneerConfig {
     pub stages: Stages,
     /// Lanes its restarts run in (1 to `lanes::MAX_LANES`; one search needs one).
     pub lanes: usize,
+    /// Bidding waits, once every robot has confirmed the start, for the driver's
+    /// certificate (`Auctioneer::steer`), which steers the restarts.
+    pub steered: bool,
 }
 
 impl AuctioneerConfig {
@@ -42,6 +46,7 @@ impl AuctioneerConfig {
             register_timeout: Duration::from_secs(30),
             stages: Stages::RESTARTS,
             lanes: LANES,
+            steered: false,
         }
     }
 }
@@ -145,6 +150,10 @@ pub struct Outcome {
     pub restarts: u32,
     /// The stages the auction ran.
     pub stages: Stages,
+    /// The certificate that steered its restarts, if one did.
+    pub certificate: Option<Certificate>,
+    /// The certificate made the auction its first search alone.
+    pub certified_first: bool,
     /// Robots dropped, before or during the auction.
     pub dropped: Vec<Dropped>,
     /// Set when the run was stopped before its end.
@@ -194,6 +203,8 @@ enum State {
     Starting {
         deadline: Instant,
     },
+    /// Every robot has confirmed the start; bidding waits for the certificate (`steer`).
+    Steering,
     Bidding {
         round: u32,
         /// Each lane's part in the round.
@@ -235,6 +246,10 @@ pub struct Auctioneer {
     roster: Option<Roster>,
     /// The local searches, once the roster is known.
     lanes: Option<Lanes>,
+    /// The driver's certificate: None until given (with `steered`), then what it gave.
+    certificate: Option<Option<Certificate>>,
+    /// It made the auction one search.
+    certified_first: bool,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
     acks_accepted: u64,
@@ -313,6 +328,8 @@ impl Auctioneer {
             ready: vec![false; n],
             roster: None,
             lanes: None,
+            certificate: None,
+            certified_first: false,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
             acks_accepted: 0,
@@ -420,7 +437,42 @@ impl Auctioneer {
                 resend_at,
                 ..
             } => Some((*deadline).min(*resend_at)),
-            State::Done => None,
+            State::Steering | State::Done => None,
+        }
+    }
+
+    /// Bidding waits for the certificate: the driver must `steer`.
+    pub fn awaits_certificate(&self) -> bool {
+        matches!(self.state, State::Steering)
+    }
+
+    /// The driver's certificate (None: it has none), given once: it steers the restarts
+    /// if the roster is the species' priors it was computed from, and bidding begins if
+    /// it was waiting for it.
+    pub fn steer(&mut self, now: Instant, certificate: Option<Certificate>) {
+        if self.certificate.is_some() {
+            return;
+        }
+        self.certificate = Some(certificate);
+        if self.awaits_certificate() {
+            self.begin_bidding(now);
+        }
+    }
+
+    /// Applies the certificate to the searches, where it holds: every belief the prior
+    /// of its robot's species (the certificate is the scenario's).
+    fn apply_certificate(&mut self) {
+        let (Some(Some(c)), Some(roster), Some(lanes)) =
+            (&self.certificate, &self.roster, &mut self.lanes)
+        else {
+            return;
+        };
+        if *roster == Roster::prior(&self.scenario) {
+            let steering = c.steering(&self.slots);
+            lanes.steer(&steering);
+            self.certified_first = steering.one_search && self.config.stages.restarts;
+        } else {
+            self.certificate = Some(None);
         }
     }
 
@@ -827,6 +879,11 @@ impl Auctioneer {
     }
 
     fn begin_bidding(&mut self, now: Instant) {
+        if self.config.steered && self.certificate.is_none() {
+            self.state = State::Steering;
+            return;
+        }
+        self.apply_certificate();
         self.first_round_at = Some(now);
         self.joined = self.slots.iter().filter(|s| **s != Slot::Gone).count();
         self.start_round(now);
@@ -919,7 +976,7 @@ impl Auctioneer {
             State::Starting { .. } => self.begin_if_all_ready(now),
             // The boards changed under the bids: ask again.
             State::Bidding { .. } => self.start_round(now),
-            State::Finishing { .. } | State::Done => {}
+            State::Steering | State::Finishing { .. } | State::Done => {}
         }
     }
 
@@ -1001,6 +1058,8 @@ impl Auctioneer {
             rounds: self.rounds,
             restarts: self.restarts(),
             stages: self.config.stages,
+            certificate: self.certificate.flatten(),
+            certified_first: self.certified_first,
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),
             rejected: self.rejected.clone(),

@@ -100,10 +100,9 @@ pub(super) fn prove_unreachable(
         }
         let mut need = 0.0;
         let mut added = false;
-        for (task, priced) in price_all(tasks, &w, t, (&counts, region), cancel)
-            .into_iter()
-            .enumerate()
-        {
+        let priced = price_all(tasks, &w, t, (&counts, region), cancel);
+        cancel.charge(1);
+        for (task, priced) in priced.into_iter().enumerate() {
             match priced {
                 // Some task can't reach t at all.
                 None => return Verdict::Unreachable,

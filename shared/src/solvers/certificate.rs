@@ -1,0 +1,42 @@
+//! The certificate that steers the auction's restarts (`restarts::Certificate`): before the
+//! first round, from every robot's belief, the min ln P_m the auction's first search will
+//! reach (its centralized twin, one search) and a certified upper bound on the optimum's
+//! (the species-price bound, bisected up from that value).
+//!
+//! The bound runs to a budget of pricing rounds (`PRICING_ROUNDS`), not of time: what it
+//! proves is then the same on every run and machine, and the auction and its twin stop
+//! their restarts at the same round. Whatever it has proved when the budget runs out is
+//! still a bound (a step either proves its threshold or proves nothing).
+
+use super::{Cancel, Work, bound, greedy};
+use crate::coalition::Roster;
+use crate::model::Scenario;
+use crate::restarts::Certificate;
+
+/// Pricing rounds the steering bound may spend, each pricing every task (at most
+/// `NODES_PER_SEARCH` boxes a task). Sized in docs/design/restarts.md: where one search
+/// already reaches the optimum the bound certifies it in 1-12 rounds; on the `swarm` family
+/// at 1000 robots the whole bisection takes 60-400, while its restarts alone run 0.3-0.5 s.
+pub const PRICING_ROUNDS: u64 = 64;
+
+/// The certificate of `scenario`'s auction under prior knowledge; None if `cancel`'s flag
+/// or deadline stopped it (then nothing steers, on either side).
+pub fn certificate(scenario: &Scenario, cancel: &Cancel) -> Option<Certificate> {
+    let first_search = greedy::reached_within(scenario, greedy::Stages::ALL, cancel);
+    let work = Work::new(PRICING_ROUNDS);
+    let bound = bound::certify(scenario, first_search, &cancel.with_work(&work));
+    let stopped = cancel.interrupted() || cancel.timed_out();
+    (!stopped).then_some(Certificate {
+        ceiling: bound.min_log_success,
+        first_search,
+    })
+}
+
+/// The certificate for an auction over `roster`: the scenario's where every belief is its
+/// species' prior (what the auctioneer checks before it steers), None otherwise (robots of
+/// their own beliefs: the species bound is not theirs).
+pub fn for_roster(scenario: &Scenario, roster: &Roster, cancel: &Cancel) -> Option<Certificate> {
+    (*roster == Roster::prior(scenario))
+        .then(|| certificate(scenario, cancel))
+        .flatten()
+}
