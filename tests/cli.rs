@@ -503,3 +503,34 @@ fn every_json_document_is_what_docs_json_md_says() {
         placeholder(p, "hop_one_way_us.", "TRANSPORT WAIT")
     });
 }
+
+/// `--max-seconds` is a deadline: a 40-robot swarm of the held-out `wide` family (6
+/// species, 6 traits, 8 tasks) whose exact optimum is estimated at 1.7 s takes about 4.8 s
+/// in truth (the lattice's shape, not its size, sets the work); with a budget of 2 s the
+/// solve stops at it, says so, exits 1, and names the allocation it has in hand.
+#[test]
+fn a_solve_past_its_budget_stops_there_and_says_not_reached() {
+    let dir = rata_tests::temp_dir("deadline");
+    let out = rata(&[
+        "generate", "--family", "wide", "--count", "3", "--robots", "40", "--seed", "2",
+    ]);
+    let suite: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let file = dir.join("wide-40.json");
+    std::fs::write(&file, suite["instances"][2].to_string()).unwrap();
+    let file = file.to_str().unwrap();
+    let estimate = rata_json(&["solve", "--scenario", file, "--estimate", "--json"]);
+    assert!(estimate["seconds"].as_f64().unwrap() < 2.0, "{estimate}");
+    let started = std::time::Instant::now();
+    let out = rata(&["solve", "--scenario", file, "--max-seconds", "2", "--json"]);
+    let took = started.elapsed().as_secs_f64();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(out.stdout.is_empty(), "nothing half-written");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("exact not reached: stopped at its budget of 2.0 s (--max-seconds)")
+            && stderr.contains("in hand: one local search (--method greedy) reaches min success"),
+        "{stderr}"
+    );
+    assert!(took < 2.5, "stopped at the deadline, not {took} s later");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -42,6 +42,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
         Err(e @ SolveError::OverBudget { .. }) if a.method == Method::Exact => {
             return Err(Failure::Runtime(beyond_reach(&scenario, &e, &options)));
         }
+        Err(e @ SolveError::PastDeadline { .. }) => {
+            return Err(Failure::Runtime(past_deadline(&scenario, &e)));
+        }
         Err(e) => return Err(Failure::Runtime(format!("{}: {e}", a.method))),
     };
     let seconds = t.elapsed().as_secs_f64();
@@ -119,6 +122,20 @@ fn print_solution(scenario: &Scenario, s: &Solution) {
         report::prob(s.min_success()),
         report::log(s.min_log_success())
     );
+}
+
+/// A method stopped at its deadline: what it proved (nothing: exact proves the optimum at
+/// its end only) and the allocation in hand, one local search's (milliseconds: the budget
+/// is spent).
+fn past_deadline(scenario: &Scenario, e: &SolveError) -> String {
+    let one = greedy::solve(scenario, greedy::Stages::ALL);
+    let s = Solution::new(scenario, one);
+    format!(
+        "{e}; nothing proved; in hand: one local search (--method greedy) reaches min success \
+         {} with {:?}, not proved optimal",
+        report::prob(s.min_success()),
+        s.assignment.rows()
+    )
 }
 
 /// exact over its budget: the refusal, and the certified bound instead (within

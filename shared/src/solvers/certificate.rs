@@ -3,7 +3,7 @@
 //! reach (its centralized twin, one search) and a certified upper bound on the optimum's
 //! (the species-price bound, bisected up from that value).
 //!
-//! The bound runs to a budget of pricing rounds (`PRICING_ROUNDS`), not of time: what it
+//! The bound runs to a budget of work (`BOXES`, boxes its pricing searches open), not of time: what it
 //! proves is then the same on every run and machine, and the auction and its twin stop
 //! their restarts at the same round. Whatever it has proved when the budget runs out is
 //! still a bound (a step either proves its threshold or proves nothing).
@@ -13,17 +13,18 @@ use crate::coalition::Roster;
 use crate::model::Scenario;
 use crate::restarts::Certificate;
 
-/// Pricing rounds the steering bound may spend, each pricing every task (at most
-/// `NODES_PER_SEARCH` boxes a task). Sized in docs/design/restarts.md: where one search
-/// already reaches the optimum the bound certifies it in 1-12 rounds; on the `swarm` family
-/// at 1000 robots the whole bisection takes 60-400, while its restarts alone run 0.3-0.5 s.
-pub const PRICING_ROUNDS: u64 = 64;
+/// Boxes the steering bound may open over all its pricing searches (`Cancel::charge`):
+/// where one search already reaches the optimum the bound certifies it within 30 000
+/// (the default swarm 30, contested swarms of 102 to 1000 robots 900 to 27 000), while a
+/// bound that cannot close on a wide swarm would run for tens of seconds (5 species, 7
+/// tasks, 1000 robots: 24 s unbudgeted). Sized in docs/design/restarts.md.
+pub const BOXES: u64 = 250_000;
 
 /// The certificate of `scenario`'s auction under prior knowledge; None if `cancel`'s flag
 /// or deadline stopped it (then nothing steers, on either side).
 pub fn certificate(scenario: &Scenario, cancel: &Cancel) -> Option<Certificate> {
     let first_search = greedy::reached_within(scenario, greedy::Stages::ALL, cancel);
-    let work = Work::new(PRICING_ROUNDS);
+    let work = Work::new(BOXES);
     let bound = bound::certify(scenario, first_search, &cancel.with_work(&work));
     let stopped = cancel.interrupted() || cancel.timed_out();
     (!stopped).then_some(Certificate {

@@ -29,9 +29,10 @@ pub struct Cancel<'a> {
     work: Option<&'a Work>,
 }
 
-/// A budget of work, counted where a solver's steps join (the bound counts its pricing
-/// rounds, each pricing every task): unlike a deadline it stops a computation at the same
-/// step on every run and machine, so what it proved is deterministic.
+/// A budget of work, counted where a solver's steps join (the bound counts the boxes its
+/// pricing searches open, once every task of a round is priced): unlike a deadline it stops
+/// a computation at the same step on every run and machine, so what it proved is
+/// deterministic.
 #[derive(Debug)]
 pub struct Work {
     spent: AtomicU64,
@@ -265,6 +266,14 @@ pub enum SolveError {
         /// The budget that ran out.
         seconds: f64,
     },
+    /// Estimated within `--max-seconds`, it ran to that budget without an answer and was
+    /// stopped there: the budget is a deadline, not only a check of the estimate.
+    PastDeadline {
+        /// The method stopped.
+        method: Method,
+        /// The budget it ran to.
+        seconds: f64,
+    },
 }
 
 impl fmt::Display for SolveError {
@@ -290,6 +299,11 @@ impl fmt::Display for SolveError {
             SolveError::OutOfTime { seconds } => {
                 write!(f, "not reached within {seconds} s (--reference-seconds)")
             }
+            SolveError::PastDeadline { method, seconds } => write!(
+                f,
+                "{method} not reached: stopped at its budget of {} (--max-seconds)",
+                cost::show_seconds(*seconds)
+            ),
         }
     }
 }
@@ -337,7 +351,9 @@ pub fn solve(
     solve_with(scenario, method, options, &Cancel::never())
 }
 
-/// `solve`, stopping with `SolveError::Cancelled` once `cancel` is set.
+/// `solve`, stopping with `SolveError::Cancelled` once `cancel` is set. A method estimated
+/// within the budget's seconds is stopped there all the same if it overruns
+/// (`SolveError::PastDeadline`): the budget is a deadline.
 pub fn solve_with(
     scenario: &Scenario,
     method: Method,
@@ -352,6 +368,27 @@ pub fn solve_with(
             budget: options.budget,
         });
     }
+    let seconds = options.budget.seconds;
+    let deadline = match std::time::Duration::try_from_secs_f64(seconds) {
+        Ok(budget) => cancel.within(budget),
+        Err(_) => *cancel,
+    };
+    let solved = solve_by(scenario, method, options, &deadline);
+    match solved {
+        Err(SolveError::Cancelled) if deadline.timed_out() && !cancel.is_set() => {
+            Err(SolveError::PastDeadline { method, seconds })
+        }
+        solved => solved,
+    }
+}
+
+/// `method` on `scenario`, stopping with `SolveError::Cancelled` once `cancel` is set.
+fn solve_by(
+    scenario: &Scenario,
+    method: Method,
+    options: &Options,
+    cancel: &Cancel,
+) -> Result<Solution, SolveError> {
     let greedy = |stages| {
         let roster = crate::coalition::Roster::prior(scenario);
         let start = vec![crate::coalition::Slot::Out; roster.num_robots()];

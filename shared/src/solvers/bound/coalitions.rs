@@ -138,6 +138,7 @@ impl Coalitions {
     /// Every coalition that reaches t is, at every step, in an open box, or costs at least
     /// `bar` (the cheapest found less the slack), so min(cheapest open box, bar) is a lower
     /// bound throughout.
+    /// With the boxes it opened: the work a budget counts (`Cancel::charge`).
     pub fn min_cost(
         &self,
         w: &[f64],
@@ -145,6 +146,19 @@ impl Coalitions {
         within: (&[u32], &[u32]),
         counts: &[u32],
         cancel: &Cancel,
+    ) -> (Option<Priced>, u64) {
+        let mut opened = 0;
+        let priced = self.search(w, t, (within, counts), cancel, &mut opened);
+        (priced, opened)
+    }
+
+    fn search(
+        &self,
+        w: &[f64],
+        t: f64,
+        (within, counts): ((&[u32], &[u32]), &[u32]),
+        cancel: &Cancel,
+        opened: &mut u64,
     ) -> Option<Priced> {
         let floor = t - 1e-9 * (1.0 + t.abs());
         let z_floor = z_where(floor);
@@ -167,6 +181,7 @@ impl Coalitions {
             point: best.map(|b| b.1),
         };
         for i in 0..NODES_PER_SEARCH {
+            *opened = i as u64 + 1;
             // Past the deadline: what is open still bounds the minimum.
             if i % 256 == 255 && cancel.is_set() {
                 break;

@@ -100,8 +100,8 @@ pub(super) fn prove_unreachable(
         }
         let mut need = 0.0;
         let mut added = false;
-        let priced = price_all(tasks, &w, t, (&counts, region), cancel);
-        cancel.charge(1);
+        let (priced, opened) = price_all(tasks, &w, t, (&counts, region), cancel);
+        cancel.charge(opened);
         for (task, priced) in priced.into_iter().enumerate() {
             match priced {
                 // Some task can't reach t at all.
@@ -140,16 +140,17 @@ fn price_all(
     t: f64,
     (counts, region): (&[u32], &Region),
     cancel: &Cancel,
-) -> Vec<Option<Priced>> {
+) -> (Vec<Option<Priced>>, u64) {
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(tasks.len());
     if workers <= 1 {
-        return tasks
-            .iter()
-            .enumerate()
-            .map(|(i, c)| c.min_cost(w, t, region.task(i), counts, cancel))
-            .collect();
+        let each = tasks.iter().enumerate();
+        let each = each.map(|(i, c)| c.min_cost(w, t, region.task(i), counts, cancel));
+        return each.fold((Vec::new(), 0), |(mut out, n), (p, opened)| {
+            out.push(p);
+            (out, n + opened)
+        });
     }
     let next = AtomicUsize::new(0);
     let work = || {
@@ -161,18 +162,20 @@ fn price_all(
         }
     };
     let mut out = vec![None; tasks.len()];
+    let mut opened = 0;
     std::thread::scope(|scope| {
         let helpers: Vec<_> = (1..workers).map(|_| scope.spawn(work)).collect();
         let mine = work();
-        for (i, priced) in helpers
+        for (i, (priced, n)) in helpers
             .into_iter()
             .flat_map(|h| h.join().expect("a pricing thread panicked"))
             .chain(mine)
         {
             out[i] = priced;
+            opened += n;
         }
     });
-    out
+    (out, opened)
 }
 
 /// The program over the pool's coalitions in the region that reach t, in prices scaled by the counts
