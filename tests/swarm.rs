@@ -164,16 +164,17 @@ fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
 /// The certificate steers the restarts: where the first search is certified the auction is
 /// that search alone (the default swarm: 19 rounds, as `--stages all`), elsewhere restarts
 /// stop once the best allocation is within 1e-4 of the bound (a 102-robot contested swarm),
-/// or run to their budget where the bound stays above (the 200-robot swarm); the twin is
-/// steered alike, and the allocation is the unsteered one's on all three.
+/// or start from the bound's own allocation and stop once within 1e-4 of it (the 200-robot
+/// swarm); the twin is steered alike, and none ends more than 1e-4 below the restarts run
+/// to their budget.
 #[test]
 fn restarts_steered_by_the_certificate_stop_where_nothing_is_left_to_gain() {
     let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml")).unwrap();
     let contested = rata_core::study::generate::instance(Family::Contested, 7, 0, 102);
     let cases = [
         (scenario::emergency_response(), (19, 0), true),
-        (contested, (107, 8), false),
-        (swarm200.scenario, (497, 441), false),
+        (contested, (107, 7), false),
+        (swarm200.scenario, (178, 66), false),
     ];
     for (sc, counts, one_search) in cases {
         let run = |steered| {
@@ -188,7 +189,10 @@ fn restarts_steered_by_the_certificate_stop_where_nothing_is_left_to_gain() {
         let c = steered.certificate.as_ref().expect("steered");
         assert_eq!(c.one_search, one_search, "{name}");
         assert!(free.certificate.is_none(), "{name}");
-        assert_eq!(steered.assignment, free.assignment, "{name}");
+        // Never more than the certified gap below the restarts run to their budget.
+        let gap = rata_core::restarts::CERTIFIED_GAP;
+        let (got, unsteered) = (steered.min_log_success, free.min_log_success);
+        assert!(got >= unsteered - gap, "{name}: {got} against {unsteered}");
         assert!(steered.rounds <= free.rounds, "{name}");
     }
 }

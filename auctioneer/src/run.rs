@@ -249,14 +249,18 @@ fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
         "          over {}, {} knowledge, seed {}, run {}",
         r.transport, r.knowledge, r.seed, r.run
     );
+    let one_search = r.certificate.as_ref().is_some_and(|c| c.one_search);
+    let restarts = if one_search {
+        String::new()
+    } else {
+        let s = if r.lanes == 1 { "" } else { "s" };
+        format!(", {} restarts in {} lane{s}", r.restarts, r.lanes)
+    };
     println!(
-        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds, {} restarts in {} lane{} ({} messages)",
+        "timings   start-up {:.3} s, auction {:.3} ms in {} rounds{restarts} ({} messages)",
         r.timings.startup_s,
         r.timings.auction_s * 1e3,
         r.rounds,
-        r.restarts,
-        r.lanes,
-        if r.lanes == 1 { "" } else { "s" },
         r.messages,
     );
     if let Some(c) = &r.certificate {

@@ -179,8 +179,11 @@ fn solve_one(inst: &Instance, method: Method, options: &Options) -> Result<Entry
                 seconds,
             )))
         }
-        // Beyond exact reach: its certified bound in place of the optimum.
-        Err(SolveError::OverBudget { .. }) if method == Method::Exact => {
+        // Beyond exact reach (estimated, or stopped at its deadline): its certified bound in
+        // place of the optimum.
+        Err(SolveError::OverBudget { .. } | SolveError::PastDeadline { .. })
+            if method == Method::Exact =>
+        {
             let r = reference::reference(&inst.scenario, options, &Cancel::never());
             // Not even the bound within --reference-seconds: said, not fatal.
             if let Err(e) = &r

@@ -126,7 +126,7 @@ impl Lanes {
             self.restarts = None;
             self.lanes.truncate(1);
         } else if let Some(r) = &mut self.restarts {
-            r.steer(steering.certificate.ceiling);
+            r.steer(&steering.certificate);
         }
     }
 

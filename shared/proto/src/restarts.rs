@@ -43,6 +43,13 @@ pub const MAX_RESTARTS: u32 = 1024;
 /// at 500 robots spends it in about 500 rounds, and 4x would double the rounds for no
 /// instance newly at 0.99 of the optimum (docs/design/lanes.md).
 pub const WORK_BUDGET: u64 = 1_000_000;
+/// The work budget while a certificate is open (the best allocation more than
+/// `CERTIFIED_GAP` below its ceiling): something is known to be left to gain, so the search
+/// goes on to the round budget. Measured on the held-out `wide` and `generalist` families
+/// (docs/bench/2026-12-23-steering): with `WORK_BUDGET` their restarts ended with the first
+/// search, 1 and 2 of 8 instances at 0.99 of the reference at 500 and 1000 robots. Robots
+/// of their own beliefs have no certificate and keep `WORK_BUDGET`.
+pub const OPEN_WORK_BUDGET: u64 = 64 * WORK_BUDGET;
 /// The most rounds an auction may run, its first search included, before restarts stop:
 /// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.
 ///
@@ -68,12 +75,16 @@ pub const MATCHING_STARTS: usize = 32;
 /// first search is within `CERTIFIED_GAP` of the ceiling, and none after the best
 /// allocation found comes within it. It is a function of the beliefs alone (the bound runs
 /// to a budget of work, not of time), so the auction and its twin stop at the same round.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Certificate {
     /// A certified upper bound on the optimum's min ln P_m.
     pub ceiling: f64,
     /// The min ln P_m of the first search's allocation.
     pub first_search: f64,
+    /// Robots of each species at each task (tasks x species) of an allocation the bound
+    /// built from its coalitions, where it beats the first search: the restarts' first
+    /// start, from which the robots search as from any other.
+    pub allocation: Option<Vec<Vec<u32>>>,
 }
 
 /// How close (in ln P) to the ceiling an allocation is certified: within a ratio of
@@ -92,14 +103,14 @@ impl Certificate {
     pub fn steering(&self, slots: &[Slot]) -> Steering {
         let everyone = slots.iter().all(|s| *s == Slot::Out);
         Steering {
-            certificate: *self,
+            certificate: self.clone(),
             one_search: everyone && self.certifies(self.first_search),
         }
     }
 }
 
 /// How a certificate steers one auction (`Certificate::steering`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Steering {
     /// The certificate.
     pub certificate: Certificate,
@@ -239,6 +250,27 @@ fn kicks(roster: &Roster, best: &Board) -> Vec<Kick> {
     out
 }
 
+/// The board of an allocation given as robots of each species at each task: each species'
+/// robots in id order fill the tasks in order, the rest stay out; robots gone from `slots`
+/// stay gone (their seats are left empty).
+fn board_of(roster: &Roster, counts: &[Vec<u32>], slots: &[Slot]) -> Vec<Slot> {
+    let mut left: Vec<Vec<u32>> = counts.to_vec();
+    (0..slots.len())
+        .map(|i| {
+            let s = roster.species(i) as usize;
+            let task = (0..left.len()).find(|&m| left[m].get(s).is_some_and(|&k| k > 0));
+            if let Some(m) = task {
+                left[m][s] -= 1;
+            }
+            match (slots[i], task) {
+                (Slot::Gone, _) => Slot::Gone,
+                (_, Some(m)) => Slot::Task(m as u16),
+                (_, None) => Slot::Out,
+            }
+        })
+        .collect()
+}
+
 /// Species-to-task maps to start from: every robot of species s at task (s + k) mod M, or
 /// (k - s) mod M, for each k (the one-to-one matchings growth misses by committing early);
 /// and, when there are at most `MATCHING_STARTS` maps in all, every other map too (several
@@ -304,6 +336,8 @@ pub struct Restarts {
     lanes: usize,
     /// A certified upper bound on the optimum's min ln P_m (see `Certificate`).
     ceiling: Option<f64>,
+    /// The certificate's allocation, the first start while it is not taken.
+    seed: Option<Vec<Vec<u32>>>,
 }
 
 impl Restarts {
@@ -322,6 +356,7 @@ impl Restarts {
             round_budget: ROUND_BUDGET,
             lanes,
             ceiling: None,
+            seed: None,
         }
     }
 
@@ -330,10 +365,11 @@ impl Restarts {
         self.restarts
     }
 
-    /// Restarts stop once the best allocation is within `CERTIFIED_GAP` of `ceiling`, a
-    /// certified upper bound on the optimum's min ln P_m.
-    pub fn steer(&mut self, ceiling: f64) {
-        self.ceiling = Some(ceiling);
+    /// Restarts stop once the best allocation is within `CERTIFIED_GAP` of `certificate`'s
+    /// ceiling, and start first from its allocation, if it has one.
+    pub fn steer(&mut self, certificate: &Certificate) {
+        self.ceiling = Some(certificate.ceiling);
+        self.seed.clone_from(&certificate.allocation);
     }
 
     /// The best allocation is certified: nothing left to gain but `CERTIFIED_GAP`.
@@ -354,7 +390,16 @@ impl Restarts {
     /// only while it leaves the budget unspent (a thousand robots of their own beliefs
     /// spend it in one round, and their auction stays one search).
     pub fn fits_beside_first(&self, work: u64) -> bool {
-        self.work.saturating_add(work) < WORK_BUDGET
+        self.work.saturating_add(work) < self.work_budget()
+    }
+
+    /// `OPEN_WORK_BUDGET` while a certificate is open, `WORK_BUDGET` without one.
+    fn work_budget(&self) -> u64 {
+        if self.ceiling.is_some() {
+            OPEN_WORK_BUDGET
+        } else {
+            WORK_BUDGET
+        }
     }
 
     /// Charges a round of `work` (`robots` taking part).
@@ -367,7 +412,7 @@ impl Restarts {
     /// The budget is spent, or the best allocation certified: searches other than the
     /// first end, and none start.
     pub fn spent(&self) -> bool {
-        self.work >= WORK_BUDGET || self.rounds >= self.round_budget || self.certified()
+        self.work >= self.work_budget() || self.rounds >= self.round_budget || self.certified()
     }
 
     /// The best allocation found so far.
@@ -420,6 +465,9 @@ impl Restarts {
     }
 
     fn next_start(&mut self, roster: &Roster, slots: &[Slot]) -> Option<Vec<Slot>> {
+        if let Some(counts) = self.seed.take() {
+            return Some(board_of(roster, &counts, slots));
+        }
         if self.stage == Stage::Matchings {
             let starts = self
                 .starts
@@ -487,5 +535,43 @@ mod tests {
         // best board (fewer than FAILING_LIMIT), each once.
         assert_eq!(starts, 41);
         assert_eq!(restarts.restarts(), starts);
+    }
+
+    #[test]
+    fn a_certificate_starts_the_restarts_from_its_allocation_and_ends_them_once_certified() {
+        let sc = emergency_response();
+        let roster = Roster::prior(&sc);
+        let n = roster.num_robots();
+        let mut slots = vec![Slot::Out; n];
+        slots[0] = Slot::Gone;
+        let optimum = Board::compute(
+            &roster,
+            board_of(&roster, &[vec![6, 1], vec![0, 8]], &slots),
+        );
+        let ceiling = *Leximin::new(&optimum.task_log_success).0.first().unwrap();
+        let certificate = Certificate {
+            ceiling,
+            first_search: f64::NEG_INFINITY,
+            allocation: Some(vec![vec![6, 1], vec![0, 8]]),
+        };
+        let mut restarts = Restarts::new(1);
+        restarts.steer(&certificate);
+        // Its first start is the allocation, robot 0 (of species 1) still gone.
+        let start = restarts
+            .spare(&roster, &slots)
+            .expect("the certificate's start");
+        let count = |m: u16, s: u16| {
+            let at = |i: &usize| start[*i] == Slot::Task(m) && roster.species(*i) == s;
+            (0..n).filter(at).count()
+        };
+        assert_eq!(start[0], Slot::Gone);
+        assert_eq!(
+            [count(0, 0), count(0, 1), count(1, 0), count(1, 1)],
+            [5, 1, 0, 8]
+        );
+        assert!(!restarts.spent());
+        // A search ends at a board within the gap of the ceiling: nothing more starts.
+        assert_eq!(restarts.next(&roster, &optimum, true), None);
+        assert!(restarts.certified() && restarts.spent());
     }
 }

@@ -1,7 +1,8 @@
 //! The certificate that steers the auction's restarts (`restarts::Certificate`): before the
 //! first round, from every robot's belief, the min ln P_m the auction's first search will
-//! reach (its centralized twin, one search) and a certified upper bound on the optimum's
-//! (the species-price bound, bisected up from that value).
+//! reach (its centralized twin, one search), a certified upper bound on the optimum's (the
+//! species-price bound, bisected up from that value), and the allocation the bound built
+//! from its coalitions where it beats the first search (the restarts' first start).
 //!
 //! The bound runs to a budget of work (`BOXES`, boxes its pricing searches open), not of time: what it
 //! proves is then the same on every run and machine, and the auction and its twin stop
@@ -25,11 +26,13 @@ pub const BOXES: u64 = 250_000;
 pub fn certificate(scenario: &Scenario, cancel: &Cancel) -> Option<Certificate> {
     let first_search = greedy::reached_within(scenario, greedy::Stages::ALL, cancel);
     let work = Work::new(BOXES);
-    let bound = bound::certify(scenario, first_search, &cancel.with_work(&work));
+    let within = cancel.with_work(&work);
+    let (bound, better) = bound::certify_and_allocate(scenario, first_search, &within);
     let stopped = cancel.interrupted() || cancel.timed_out();
     (!stopped).then_some(Certificate {
         ceiling: bound.min_log_success,
         first_search,
+        allocation: better.map(|s| s.assignment.rows()),
     })
 }
 

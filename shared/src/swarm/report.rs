@@ -422,7 +422,7 @@ impl SwarmReport {
             },
             rounds: outcome.rounds,
             restarts: outcome.restarts,
-            certificate: outcome.certificate.map(|c| CertificateReport {
+            certificate: outcome.certificate.as_ref().map(|c| CertificateReport {
                 ceiling_min_success: c.ceiling.exp(),
                 ceiling_min_log_success: c.ceiling,
                 first_search_min_success: c.first_search.exp(),
@@ -452,7 +452,7 @@ impl SwarmReport {
             basis: Some(Box::new((
                 roster.clone(),
                 outcome.slots.clone(),
-                outcome.certificate.map(|certificate| Steering {
+                outcome.certificate.clone().map(|certificate| Steering {
                     certificate,
                     one_search: outcome.certified_first,
                 }),

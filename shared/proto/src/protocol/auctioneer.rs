@@ -1058,7 +1058,7 @@ impl Auctioneer {
             rounds: self.rounds,
             restarts: self.restarts(),
             stages: self.config.stages,
-            certificate: self.certificate.flatten(),
+            certificate: self.certificate.clone().flatten(),
             certified_first: self.certified_first,
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),
