@@ -43,13 +43,18 @@ pub const MAX_RESTARTS: u32 = 1024;
 /// at 500 robots spends it in about 500 rounds, and 4x would double the rounds for no
 /// instance newly at 0.99 of the optimum (docs/design/lanes.md).
 pub const WORK_BUDGET: u64 = 1_000_000;
-/// The work budget while a certificate is open (the best allocation more than
-/// `CERTIFIED_GAP` below its ceiling): something is known to be left to gain, so the search
+/// The work budget while a certificate is wide open (the best allocation more than
+/// `OPEN_GAP` below its ceiling): something is known to be left to gain, so the search
 /// goes on to the round budget. Measured on the held-out `wide` and `generalist` families
 /// (docs/bench/2026-12-23-steering): with `WORK_BUDGET` their restarts ended with the first
 /// search, 1 and 2 of 8 instances at 0.99 of the reference at 500 and 1000 robots. Robots
 /// of their own beliefs have no certificate and keep `WORK_BUDGET`.
 pub const OPEN_WORK_BUDGET: u64 = 64 * WORK_BUDGET;
+/// How far (in ln P) below its ceiling the best allocation must be for `OPEN_WORK_BUDGET`:
+/// a ratio of 0.999. Closer, what is left is mostly the bound's own slack (the branch
+/// proves 5e-4), and the `swarm` family at 1000 robots would spend 700 rounds (1.0 s over
+/// iceoryx2, against 0.6 s) for 2e-5.
+pub const OPEN_GAP: f64 = 1e-3;
 /// The most rounds an auction may run, its first search included, before restarts stop:
 /// `ROBOT_ROUNDS` over the robots taking part, but never fewer than `ROUND_BUDGET`.
 ///
@@ -393,12 +398,16 @@ impl Restarts {
         self.work.saturating_add(work) < self.work_budget()
     }
 
-    /// `OPEN_WORK_BUDGET` while a certificate is open, `WORK_BUDGET` without one.
+    /// `OPEN_WORK_BUDGET` while a certificate is wide open, `WORK_BUDGET` otherwise.
     fn work_budget(&self) -> u64 {
-        if self.ceiling.is_some() {
-            OPEN_WORK_BUDGET
-        } else {
-            WORK_BUDGET
+        let best = self
+            .best_value
+            .first()
+            .copied()
+            .unwrap_or(f64::NEG_INFINITY);
+        match self.ceiling {
+            Some(ceiling) if best < ceiling - OPEN_GAP => OPEN_WORK_BUDGET,
+            _ => WORK_BUDGET,
         }
     }
 
