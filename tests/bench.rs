@@ -192,7 +192,7 @@ fn quality_sets_each_auction_against_the_optimum_and_plots_it() {
             "swarm 0 all 64 0 optimum 1.000000",
             "swarm 0 restarts 64 0 optimum 1.000000",
             "swarm 1 all 73 0 optimum 0.949849",
-            "swarm 1 restarts 73 12 optimum 1.000000",
+            "swarm 1 restarts 73 7 optimum 1.000000",
             "contested 0 all 62 0 optimum 1.000000",
             "contested 0 restarts 62 0 optimum 1.000000",
             "contested 1 all 72 0 optimum 1.000000",
