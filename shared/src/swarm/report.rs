@@ -422,11 +422,11 @@ impl SwarmReport {
             },
             rounds: outcome.rounds,
             restarts: outcome.restarts,
-            certificate: outcome.certificate.as_ref().map(|c| CertificateReport {
-                ceiling_min_success: c.ceiling.exp(),
-                ceiling_min_log_success: c.ceiling,
-                first_search_min_success: c.first_search.exp(),
-                one_search: outcome.certified_first,
+            certificate: outcome.steering.as_ref().map(|s| CertificateReport {
+                ceiling_min_success: s.certificate.ceiling.exp(),
+                ceiling_min_log_success: s.certificate.ceiling,
+                first_search_min_success: s.certificate.first_search.exp(),
+                one_search: s.one_search,
                 seconds: 0.0,
             }),
             messages: outcome.messages_sent + outcome.messages_received,
@@ -452,10 +452,7 @@ impl SwarmReport {
             basis: Some(Box::new((
                 roster.clone(),
                 outcome.slots.clone(),
-                outcome.certificate.clone().map(|certificate| Steering {
-                    certificate,
-                    one_search: outcome.certified_first,
-                }),
+                outcome.steering.clone(),
             ))),
         }
     }

@@ -8,7 +8,7 @@ use crate::bidding::{Bid, Phase, Stages, allowed, bids_per_robot, change_of, pos
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::lanes::{LANES, LaneRound, Lanes, delegates};
 use crate::model::{Scenario, VarianceModel};
-use crate::restarts::Certificate;
+use crate::restarts::{Certificate, Steering};
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -150,10 +150,8 @@ pub struct Outcome {
     pub restarts: u32,
     /// The stages the auction ran.
     pub stages: Stages,
-    /// The certificate that steered its restarts, if one did.
-    pub certificate: Option<Certificate>,
-    /// The certificate made the auction its first search alone.
-    pub certified_first: bool,
+    /// How a certificate steered its restarts, if one did.
+    pub steering: Option<Steering>,
     /// Robots dropped, before or during the auction.
     pub dropped: Vec<Dropped>,
     /// Set when the run was stopped before its end.
@@ -248,8 +246,8 @@ pub struct Auctioneer {
     lanes: Option<Lanes>,
     /// The driver's certificate: None until given (with `steered`), then what it gave.
     certificate: Option<Option<Certificate>>,
-    /// It made the auction one search.
-    certified_first: bool,
+    /// How it steers the searches, once applied.
+    steering: Option<Steering>,
     slots: Vec<Slot>,
     acks: Vec<Option<Vec<f64>>>,
     acks_accepted: u64,
@@ -329,7 +327,7 @@ impl Auctioneer {
             roster: None,
             lanes: None,
             certificate: None,
-            certified_first: false,
+            steering: None,
             slots: vec![Slot::Out; n],
             acks: vec![None; n],
             acks_accepted: 0,
@@ -468,11 +466,10 @@ impl Auctioneer {
             return;
         };
         if *roster == Roster::prior(&self.scenario) {
-            let steering = c.steering(&self.slots);
+            let mut steering = c.steering(&self.slots);
+            steering.one_search &= self.config.stages.restarts;
             lanes.steer(&steering);
-            self.certified_first = steering.one_search && self.config.stages.restarts;
-        } else {
-            self.certificate = Some(None);
+            self.steering = Some(steering);
         }
     }
 
@@ -1058,8 +1055,7 @@ impl Auctioneer {
             rounds: self.rounds,
             restarts: self.restarts(),
             stages: self.config.stages,
-            certificate: self.certificate.clone().flatten(),
-            certified_first: self.certified_first,
+            steering: self.steering.clone(),
             dropped: self.dropped.clone(),
             stopped: self.stopped.clone(),
             rejected: self.rejected.clone(),
