@@ -104,10 +104,15 @@ pub fn run_in_lanes(
 /// Species-level greedy: robots know their species' prior (with restarts, the auction's
 /// twin, steered).
 pub fn solve(scenario: &Scenario, stages: Stages) -> Assignment {
+    solve_within(scenario, stages, &Cancel::never()).expect("never cancelled")
+}
+
+/// `solve`, or None once `cancel` is set.
+pub fn solve_within(scenario: &Scenario, stages: Stages, cancel: &Cancel) -> Option<Assignment> {
     let roster = Roster::prior(scenario);
     let start = vec![Slot::Out; roster.num_robots()];
-    let twin = twin(scenario, &roster, start, (stages, LANES), &Cancel::never());
-    to_assignment(&roster, &twin.expect("never cancelled").slots)
+    let twin = twin(scenario, &roster, start, (stages, LANES), cancel)?;
+    Some(to_assignment(&roster, &twin.slots))
 }
 
 /// The min ln P_m the species-level greedy (one search) reaches: a value the optimum is
@@ -118,15 +123,10 @@ pub fn reached(scenario: &Scenario) -> f64 {
 
 /// `reached` with these stages, or minus infinity if `cancel` stops greedy first.
 pub fn reached_within(scenario: &Scenario, stages: Stages, cancel: &super::Cancel) -> f64 {
-    let roster = Roster::prior(scenario);
-    let start = vec![Slot::Out; roster.num_robots()];
-    match twin(scenario, &roster, start, (stages, LANES), cancel) {
-        Some(a) => {
-            let x = to_assignment(&roster, &a.slots);
-            crate::objective::min_log(&crate::success::assignment_log_success(scenario, &x))
-        }
-        None => f64::NEG_INFINITY,
-    }
+    let success = |x: Assignment| crate::success::assignment_log_success(scenario, &x);
+    solve_within(scenario, stages, cancel).map_or(f64::NEG_INFINITY, |x| {
+        crate::objective::min_log(&success(x))
+    })
 }
 
 #[cfg(test)]

@@ -13,7 +13,6 @@ pub mod reference;
 pub mod relaxed;
 pub mod threshold;
 
-use crate::lanes;
 use crate::model::{Assignment, Scenario};
 use crate::success::assignment_log_success;
 use std::fmt;
@@ -389,13 +388,8 @@ fn solve_by(
     options: &Options,
     cancel: &Cancel,
 ) -> Result<Solution, SolveError> {
-    let greedy = |stages| {
-        let roster = crate::coalition::Roster::prior(scenario);
-        let start = vec![crate::coalition::Slot::Out; roster.num_robots()];
-        greedy::twin(scenario, &roster, start, (stages, lanes::LANES), cancel)
-            .map(|a| greedy::to_assignment(&roster, &a.slots))
-            .ok_or(SolveError::Cancelled)
-    };
+    let greedy =
+        |stages| greedy::solve_within(scenario, stages, cancel).ok_or(SolveError::Cancelled);
     if let Some(stages) = method.greedy_stages() {
         return Ok(Solution::new(scenario, greedy(stages)?));
     }
