@@ -379,10 +379,15 @@ impl Restarts {
 
     /// The best allocation is certified: nothing left to gain but `CERTIFIED_GAP`.
     pub fn certified(&self) -> bool {
-        match (self.ceiling, self.best_value.first()) {
-            (Some(ceiling), Some(&best)) => within_gap(best, ceiling),
+        match (self.ceiling, self.best_min()) {
+            (Some(ceiling), Some(best)) => within_gap(best, ceiling),
             _ => false,
         }
+    }
+
+    /// The best allocation's min ln P_m, once there is one.
+    fn best_min(&self) -> Option<f64> {
+        self.best_value.first().copied()
     }
 
     /// The bid work of a lane's round of `bidders` bidders among `partners` representatives
@@ -400,11 +405,7 @@ impl Restarts {
 
     /// `OPEN_WORK_BUDGET` while a certificate is wide open, `WORK_BUDGET` otherwise.
     fn work_budget(&self) -> u64 {
-        let best = self
-            .best_value
-            .first()
-            .copied()
-            .unwrap_or(f64::NEG_INFINITY);
+        let best = self.best_min().unwrap_or(f64::NEG_INFINITY);
         match self.ceiling {
             Some(ceiling) if best < ceiling - OPEN_GAP => OPEN_WORK_BUDGET,
             _ => WORK_BUDGET,

@@ -4,9 +4,9 @@
 //! species-price bound, bisected up from that value), and the allocation the bound built
 //! from its coalitions where it beats the first search (the restarts' first start).
 //!
-//! The bound runs to a budget of work (`BOXES`, boxes its pricing searches open), not of time: what it
-//! proves is then the same on every run and machine, and the auction and its twin stop
-//! their restarts at the same round. Whatever it has proved when the budget runs out is
+//! The bound runs to a budget of work (`BOXES`, boxes its pricing searches open), not of
+//! time: what it proves is then the same on every run and machine, and the auction and its
+//! twin stop their restarts at the same round. Whatever it has proved when the budget runs out is
 //! still a bound (a step either proves its threshold or proves nothing).
 
 use super::{Cancel, Work, bound, greedy};

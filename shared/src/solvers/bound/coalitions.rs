@@ -137,8 +137,8 @@ impl Coalitions {
     ///
     /// Every coalition that reaches t is, at every step, in an open box, or costs at least
     /// `bar` (the cheapest found less the slack), so min(cheapest open box, bar) is a lower
-    /// bound throughout.
-    /// With the boxes it opened: the work a budget counts (`Cancel::charge`).
+    /// bound throughout. Returned with the boxes the search opened: the work a budget
+    /// counts (`Cancel::charge`).
     pub fn min_cost(
         &self,
         w: &[f64],
