@@ -534,3 +534,32 @@ fn a_solve_past_its_budget_stops_there_and_says_not_reached() {
     assert!(took < 2.5, "stopped at the deadline, not {took} s later");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Where the bound's own allocation beats the method's, `rata solve` says so, in the table
+/// and in the JSON: one local search on the 1000-robot swarm reaches 0.9909, the bound's
+/// coalitions 0.9920 (the bound takes about 0.25 s of its 10 s budget here, so it is not
+/// cut by time).
+#[test]
+fn a_solve_says_when_the_bounds_own_allocation_is_better() {
+    let file = scenario_path("swarm-1000x5x3.toml");
+    let file = file.to_str().unwrap();
+    let v = rata_json(&["solve", "--scenario", file, "--method", "greedy", "--json"]);
+    assert_eq!(v["reference"]["reached"], "bound");
+    assert_eq!(v["bound_allocation_better"], true);
+    let (got, bound_reached) = (
+        v["min_success"].as_f64().unwrap(),
+        v["bound"]["reached_min_success"].as_f64().unwrap(),
+    );
+    assert_eq!(
+        (format!("{got:.4}"), format!("{bound_reached:.4}")),
+        ("0.9909".into(), "0.9920".into())
+    );
+    let out = rata(&["solve", "--scenario", file, "--method", "greedy"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains(
+            "better      the bound's own allocation reaches 0.9920, above the 0.9909 shown here"
+        ),
+        "{text}"
+    );
+}

@@ -145,4 +145,29 @@ mod tests {
         };
         assert_eq!((rounds(100), rounds(2000)), (101, 246));
     }
+
+    /// Where the certificate is wide open (a held-out `wide` swarm of 150 robots, its first
+    /// search more than 1e-3 below the bound), steered restarts search past the plain work
+    /// budget, which ends them with the first search, and reach further.
+    #[test]
+    fn restarts_search_on_while_the_certificate_is_wide_open() {
+        let sc = instance(Family::Wide, 1, 2, 150);
+        let roster = Roster::prior(&sc);
+        let start = vec![Slot::Out; roster.num_robots()];
+        let never = Cancel::never();
+        let lanes = (Stages::RESTARTS, LANES);
+        let steered = twin(&sc, &roster, start.clone(), lanes, &never).unwrap();
+        let plain = run_in_lanes(&roster, start, Stages::RESTARTS, LANES, None, &never).unwrap();
+        let one = solve_roster(&roster, Stages::ALL).rounds;
+        assert_eq!((one, plain.rounds, steered.rounds), (156, 156, 824));
+        let min = |slots: &[Slot]| {
+            let x = to_assignment(&roster, slots);
+            crate::objective::min_log(&crate::success::assignment_log_success(&sc, &x))
+        };
+        let (got, before) = (min(&steered.slots), min(&plain.slots));
+        assert_eq!(
+            (format!("{got:.6}"), format!("{before:.6}")),
+            ("-3.706253".into(), "-3.884827".into())
+        );
+    }
 }
