@@ -513,6 +513,39 @@ fn sigterm_and_sigint_stop_the_whole_swarm_cleanly() {
     }
 }
 
+/// Ctrl-C while bidding waits for the certificate stops the run there: no round goes out.
+/// A held-out `wide` swarm of 2000 robots over channels is up in about 0.2 s, and its
+/// certificate takes about 2 s on a 2-core host, so a signal at 0.8 s lands in the wait.
+#[test]
+fn ctrl_c_while_the_certificate_is_awaited_stops_the_run_before_bidding() {
+    let dir = temp_dir("steering-sigint");
+    let out = rata_tests::rata(&[
+        "generate", "--family", "wide", "--count", "1", "--robots", "2000", "--seed", "1",
+    ]);
+    let suite: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let file = dir.join("wide-2000.json");
+    std::fs::write(&file, suite["instances"][0].to_string()).unwrap();
+    let file = file.to_str().unwrap();
+    // The table, not --json: 2000 robots' JSON outgrows the pipe the harness reads at the end.
+    let args = [
+        "run",
+        "--scenario",
+        file,
+        "--transport",
+        "channels",
+        "--no-optimum",
+    ];
+    let mut w = spawn_rata(&args);
+    std::thread::sleep(Duration::from_millis(800));
+    kill(w.child.id(), "-INT");
+    let (status, out) = w.finish(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(1));
+    assert!(out.contains(" in 0 rounds, 0 restarts in 8 lanes"), "{out}");
+    assert!(!out.contains("\nrestarts  "), "nothing steered: {out}");
+    assert!(out.contains("stopped      interrupted"), "{out}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn two_swarms_run_at_once_without_interference() {
     let (a, b) = (run_id("twin-a"), run_id("twin-b"));

@@ -51,7 +51,8 @@ impl<'a> Steering<'a> {
     }
 
     /// Hands the certificate over if the auctioneer waits for it, waiting for it as long
-    /// as it takes (its work is bounded), or until Ctrl-C (then it steers nothing).
+    /// as it takes (its work is bounded). Ctrl-C ends the wait without it: the driver then
+    /// stops the run, and bidding never begins.
     pub fn hand_over(&mut self, a: &mut Auctioneer) {
         if !a.awaits_certificate() {
             return;
@@ -62,8 +63,13 @@ impl<'a> Steering<'a> {
                     self.seconds = Some(seconds);
                     break c;
                 }
-                Err(RecvTimeoutError::Timeout) if !self.interrupted.load(Ordering::Relaxed) => {}
-                Err(_) => break None,
+                Err(RecvTimeoutError::Timeout) if self.interrupted.load(Ordering::Relaxed) => {
+                    self.stop.store(true, Ordering::Relaxed);
+                    return;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                // The computation died: nothing steers.
+                Err(RecvTimeoutError::Disconnected) => break None,
             }
         };
         self.stop.store(true, Ordering::Relaxed);
