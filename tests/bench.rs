@@ -88,7 +88,7 @@ fn hop_measures_every_transport_and_mode_and_writes_histograms() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-const COLUMNS: &str = "robots,transport,wait,repeat,startup_s,auction_s,rounds,mean_bidders,round_us,compute_us,communication_us,hop_one_way_us,floor_us,round_over_floor,latency_p50_us,latency_p99_us,messages,cpu_s,auctioneer_cpu_s,robots_cpu_s,peak_rss_mb,robot_peak_rss_mb,peak_shm_mb,min_success";
+const COLUMNS: &str = "robots,transport,wait,repeat,startup_s,auction_s,rounds,mean_bidders,round_us,compute_us,communication_us,hop_one_way_us,floor_us,round_over_floor,latency_p50_us,latency_p99_us,messages,cpu_s,auctioneer_cpu_s,robots_cpu_s,peak_rss_mb,robot_peak_rss_mb,peak_shm_mb,min_success,spawn_floor_s,agent_floor_s,startup_over_floor";
 
 #[test]
 fn swarm_sweeps_transports_and_modes_into_csv_json_and_plots() {
@@ -127,6 +127,20 @@ fn swarm_sweeps_transports_and_modes_into_csv_json_and_plots() {
             "{r}"
         );
     }
+    // Robots as processes carry the start-up's floor, measured beside them; threads none.
+    for r in results {
+        let startup = r["startup_s"].as_f64().unwrap();
+        if r["transport"] == "iceoryx2" {
+            let floor = r["spawn_floor_s"].as_f64().unwrap();
+            assert!(floor > 0.0 && r["agent_floor_s"].as_f64().unwrap() > 0.0, "{r}");
+            let ratio = r["startup_over_floor"].as_f64().unwrap();
+            assert!((ratio - startup / floor).abs() < 1e-9 * ratio, "{r}");
+        } else {
+            assert!(r["spawn_floor_s"].is_null() && r["startup_over_floor"].is_null());
+        }
+    }
+    let empty_floors = rows.iter().filter(|r| r[1] == "channels");
+    assert!(empty_floors.clone().count() == 4 && empty_floors.all(|r| r[24..] == ["", "", ""]));
     // The plots again from results.json alone, byte for byte the same.
     let svg = |name: &str| std::fs::read(dir.join("plots").join(format!("{name}.svg"))).unwrap();
     let before = svg("latency");

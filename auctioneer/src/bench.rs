@@ -4,7 +4,7 @@
 use crate::{Failure, output, plots};
 use rata_core::bench::hop::{self, Hop, HopReport, HopResult, HopTransport};
 use rata_core::bench::swarm::{self as bench_swarm, SwarmRow, SwarmSweep, SweepRow};
-use rata_core::bench::{self, Wait, histogram};
+use rata_core::bench::{self, Wait, histogram, spawn};
 use rata_core::swarm::TransportKind;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -307,12 +307,21 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
     for point in &points {
         let (t, w) = (point.transport, point.wait);
         bar.set_message(format!("{} robots, {}, {w}", point.robots, t.name()));
+        // The start-up's floor, measured beside each run of robots as processes.
+        let spawn_floors = (t != TransportKind::Channels)
+            .then(|| spawn::floors(&agent, point.robots))
+            .transpose()
+            .map_err(|e| Failure::Runtime(format!("spawn floor: {e}")))?;
         let row = bench_swarm::run(point, &agent, &interrupted, a.trace.as_deref())
             .map_err(Failure::Runtime)?;
         if interrupted.load(Ordering::Relaxed) {
             return Err(Failure::Runtime("interrupted".into()));
         }
-        results.push(SweepRow::new(row, one_way[&bench_swarm::hop_key(t, w)]));
+        results.push(SweepRow::new(
+            row,
+            one_way[&bench_swarm::hop_key(t, w)],
+            spawn_floors,
+        ));
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -352,6 +361,8 @@ fn print_sweep(doc: &SwarmSweep) {
         "transport",
         "wait",
         "start-up s",
+        "spawn s",
+        "x spawn",
         "auction ms",
         "rounds",
         "bidders",
@@ -371,6 +382,9 @@ fn print_sweep(doc: &SwarmSweep) {
             r.transport.clone(),
             r.wait.clone(),
             format!("{:.3}", r.startup_s),
+            v.spawn_floor_s.map_or("-".into(), |x| format!("{x:.3}")),
+            v.startup_over_floor
+                .map_or("-".into(), |x| format!("{x:.2}")),
             format!("{:.1}", r.auction_s * 1e3),
             r.rounds.to_string(),
             format!("{:.2}", r.mean_bidders),

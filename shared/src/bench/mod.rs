@@ -1,5 +1,5 @@
 //! Benchmarks (`rata bench`): a two-party ping-pong per transport (`hop`), sweeps of the
-//! whole swarm (`swarm`) and the auction against the optimum at swarm scale (`quality`),
+//! whole swarm (`swarm`, beside the floor of its start-up: `spawn`) and the auction against the optimum at swarm scale (`quality`),
 //! with the machine they ran on recorded beside the numbers.
 
 pub mod histogram;
@@ -7,6 +7,7 @@ pub mod hop;
 #[cfg(feature = "zenoh")]
 mod hop_zenoh;
 pub mod quality;
+pub mod spawn;
 pub mod swarm;
 
 use serde::Serialize;

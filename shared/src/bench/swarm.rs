@@ -216,16 +216,27 @@ pub struct SweepRow {
     pub floor_us: f64,
     /// `round_us` over `floor_us`.
     pub round_over_floor: f64,
+    /// Robots as processes: seconds to spawn and reap as many bare processes, one after
+    /// another, measured just before the run (see `spawn`).
+    pub spawn_floor_s: Option<f64>,
+    /// The same with the robot's binary exiting at once (`rata-agent --version`).
+    pub agent_floor_s: Option<f64>,
+    /// `startup_s` over `spawn_floor_s`.
+    pub startup_over_floor: Option<f64>,
 }
 
 impl SweepRow {
-    /// `row` beside a one-way hop of `one_way_us`.
-    pub fn new(row: SwarmRow, one_way_us: f64) -> Self {
+    /// `row` beside a one-way hop of `one_way_us` and, for robots as processes, the spawn
+    /// floors (bare, agent) measured before it.
+    pub fn new(row: SwarmRow, one_way_us: f64, spawn_floors: Option<(f64, f64)>) -> Self {
         let floor = floor_us(&row, one_way_us);
         SweepRow {
             round_over_floor: row.round_us / floor,
             floor_us: floor,
             hop_one_way_us: one_way_us,
+            spawn_floor_s: spawn_floors.map(|f| f.0),
+            agent_floor_s: spawn_floors.map(|f| f.1),
+            startup_over_floor: spawn_floors.map(|f| row.startup_s / f.0),
             row,
         }
     }
@@ -243,7 +254,7 @@ pub struct SwarmSweep {
 }
 
 /// The columns of results.csv, in order.
-const CSV_COLUMNS: [&str; 24] = [
+const CSV_COLUMNS: [&str; 27] = [
     "robots",
     "transport",
     "wait",
@@ -268,6 +279,9 @@ const CSV_COLUMNS: [&str; 24] = [
     "robot_peak_rss_mb",
     "peak_shm_mb",
     "min_success",
+    "spawn_floor_s",
+    "agent_floor_s",
+    "startup_over_floor",
 ];
 
 impl SwarmSweep {
@@ -280,6 +294,8 @@ impl SwarmSweep {
                 .iter()
                 .map(|c| match &v[*c] {
                     serde_json::Value::String(s) => s.clone(),
+                    // Robots as threads have no spawn floor: an empty cell.
+                    serde_json::Value::Null => String::new(),
                     other => other.to_string(),
                 })
                 .collect();

@@ -210,11 +210,32 @@ fn make_run_segment_private(run: u64) {
 /// The node of a run's process `name` (`may_create`: the first of the run, which makes the
 /// run's management segment private). The swarm's sides and the hop benchmark both use it.
 pub(crate) fn node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
+    node_with(run, name, may_create, config(run)?)
+}
+
+/// A robot's node: as any other, but its subscribers keep no room for the samples of
+/// publishers gone (iceoryx2 keeps 128 such connections per subscriber by default, each
+/// with its view of the publisher's segment: 471 KB of heap, zeroed, per subscriber, and a
+/// tenth of a robot's start-up). A robot's publishers are the auctioneer's, which outlive
+/// it; two is what one borrowed sample at a time can ever leave behind.
+fn robot_node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
+    let mut c = config(run)?;
+    c.defaults.publish_subscribe.subscriber_expired_connection_buffer =
+        c.defaults.publish_subscribe.subscriber_max_borrowed_samples;
+    node_with(run, name, may_create, c)
+}
+
+fn node_with(
+    run: u64,
+    name: &str,
+    may_create: bool,
+    config: Config,
+) -> Result<Node<Ipc>, TransportError> {
     quiet_logs();
     let name = NodeName::new(name).map_err(fail("node name"))?;
     let node = NodeBuilder::new()
         .name(&name)
-        .config(&config(run)?)
+        .config(&config)
         // We handle SIGINT/SIGTERM ourselves; iceoryx2's handlers would swallow them.
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
@@ -763,7 +784,7 @@ impl Joiner {
             traits,
             // A robot spawned by its auctioneer finds the run there; one started by hand
             // may come first and make the run's segment itself.
-            node: node(run, &format!("robot-{robot}"), !runtime::has_lock(run))?,
+            node: robot_node(run, &format!("robot-{robot}"), !runtime::has_lock(run))?,
         })
     }
 
