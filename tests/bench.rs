@@ -132,15 +132,22 @@ fn swarm_sweeps_transports_and_modes_into_csv_json_and_plots() {
         let startup = r["startup_s"].as_f64().unwrap();
         if r["transport"] == "iceoryx2" {
             let floor = r["spawn_floor_s"].as_f64().unwrap();
-            assert!(floor > 0.0 && r["agent_floor_s"].as_f64().unwrap() > 0.0, "{r}");
+            assert!(
+                floor > 0.0 && r["agent_floor_s"].as_f64().unwrap() > 0.0,
+                "{r}"
+            );
             let ratio = r["startup_over_floor"].as_f64().unwrap();
             assert!((ratio - startup / floor).abs() < 1e-9 * ratio, "{r}");
         } else {
             assert!(r["spawn_floor_s"].is_null() && r["startup_over_floor"].is_null());
         }
     }
-    let empty_floors = rows.iter().filter(|r| r[1] == "channels");
-    assert!(empty_floors.clone().count() == 4 && empty_floors.all(|r| r[24..] == ["", "", ""]));
+    let threads: Vec<&Vec<&str>> = rows.iter().filter(|r| r[1] == "channels").collect();
+    assert_eq!(threads.len(), 4);
+    assert!(
+        threads.iter().all(|r| r[24..] == ["", "", ""]),
+        "{threads:?}"
+    );
     // The plots again from results.json alone, byte for byte the same.
     let svg = |name: &str| std::fs::read(dir.join("plots").join(format!("{name}.svg"))).unwrap();
     let before = svg("latency");

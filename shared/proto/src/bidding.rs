@@ -618,7 +618,9 @@ fn growth_bid(roster: &Roster, board: &Board, available: u32, me: usize) -> Opti
         let after = roster.value_with_groups(m, c, None, into(have + 1));
         (before, after)
     };
-    let singles: Vec<f64> = (0..roster.num_tasks()).map(|m| join(m, 0).1).collect();
+    let singles: Vec<f64> = (0..roster.num_tasks())
+        .map(|m| roster.join_value(m, &board.coalitions[m], me))
+        .collect();
     // The best single join on the task values `values`, with task m's join worth `m_after`.
     let best_single = |values: &[f64], m: usize, m_after: f64| {
         let mut best: Option<(usize, Vec<f64>)> = None;

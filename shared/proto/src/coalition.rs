@@ -141,6 +141,8 @@ pub struct Roster {
     group_class: Vec<u32>,
     /// How many classes have two robots or more.
     group_classes: usize,
+    /// Single joins valued so far (see `join_value`).
+    join_memo: crate::join_memo::JoinMemo,
 }
 
 impl From<Roster> for RosterWire {
@@ -249,6 +251,7 @@ impl Roster {
             flat,
             group_class,
             group_classes,
+            join_memo: Default::default(),
         }
     }
 
@@ -440,6 +443,15 @@ impl Roster {
         into: Option<usize>,
     ) -> f64 {
         self.value_with_groups(m, c, out.map(|i| (i, 1)), into.map(|j| (j, 1)))
+    }
+
+    /// Task m's ln P_m with robot `me` joining its coalition `c`, as `value_with(m, c, None,
+    /// Some(me))`, remembered (`join_memo`): a growth bid values every task, and most are as
+    /// they were at the robot's last bid.
+    pub fn join_value(&self, m: usize, c: &Coalition, me: usize) -> f64 {
+        let key = (self.class_of[me], m as u16);
+        self.join_memo
+            .get_or(key, c, || self.value_with_groups(m, c, None, Some((me, 1))))
     }
 
     /// Same, with groups: `(robot, k)` stands for k robots of that robot's class (all of

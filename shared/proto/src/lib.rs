@@ -10,6 +10,7 @@ pub mod bidding;
 pub mod coalition;
 pub mod fixed;
 pub mod focus;
+pub mod join_memo;
 pub mod knowledge;
 pub mod lanes;
 pub mod model;

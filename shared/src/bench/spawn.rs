@@ -36,7 +36,11 @@ pub fn floor(program: &Path, args: &[&str], n: u32) -> Result<f64, String> {
     for child in &mut children {
         match child.wait() {
             Ok(status) if !status.success() && failure.is_none() => {
-                failure = Some(format!("{} {}: {status}", program.display(), args.join(" ")));
+                failure = Some(format!(
+                    "{} {}: {status}",
+                    program.display(),
+                    args.join(" ")
+                ));
             }
             Err(e) if failure.is_none() => {
                 failure = Some(format!("wait for {}: {e}", program.display()));

@@ -220,7 +220,9 @@ pub(crate) fn node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, 
 /// it; two is what one borrowed sample at a time can ever leave behind.
 fn robot_node(run: u64, name: &str, may_create: bool) -> Result<Node<Ipc>, TransportError> {
     let mut c = config(run)?;
-    c.defaults.publish_subscribe.subscriber_expired_connection_buffer =
+    c.defaults
+        .publish_subscribe
+        .subscriber_expired_connection_buffer =
         c.defaults.publish_subscribe.subscriber_max_borrowed_samples;
     node_with(run, name, may_create, c)
 }
