@@ -598,3 +598,58 @@ fn the_estimates_hold_against_the_recorded_runs() {
         );
     }
 }
+
+/// docs/bench/2026-12-23-estimates: exact on families no cost model was fitted on: `uneven`
+/// (3 species of uneven size, 4 traits, 4-6 tasks, wide variances, a third of the
+/// requirements 0) at 250, 500 and 1000 robots, and `wide` and `generalist` (4-6 species,
+/// 6-10 tasks) at 40. Each instance is drawn again from its name and robots; exact's
+/// estimate is within 2x of the recorded time and 1.3x of the memory.
+#[test]
+fn the_exact_estimate_holds_on_families_it_was_not_calibrated_on() {
+    use rata_core::study::generate;
+    let repo = rata_tests::repo();
+    let dir = rata_tests::temp_dir("held-out-estimates");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(
+        cores >= 2,
+        "the recorded runs had 2 cores; this machine has {cores}"
+    );
+    let mut seen = std::collections::BTreeSet::new();
+    for csv in ["uneven.csv", "wide-generalist-40.csv"] {
+        let path = repo.join("docs/bench/2026-12-23-estimates").join(csv);
+        for line in std::fs::read_to_string(path).unwrap().lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let (name, robots) = (f[0], f[1].parse::<u32>().unwrap());
+            let parts: Vec<&str> = name.rsplitn(3, '-').collect();
+            let (index, seed, family) = (parts[0], parts[1], parts[2]);
+            let family: generate::Family = family.parse().unwrap();
+            let (seed, index) = (seed.parse().unwrap(), index.parse().unwrap());
+            let sc = generate::instance(family, seed, index, robots);
+            assert_eq!((sc.name.as_str(), sc.num_robots() as u32), (name, robots));
+            let path = dir.join(format!("{name}-{robots}.json"));
+            std::fs::write(&path, rata_core::scenario::to_json(&sc).to_string()).unwrap();
+            let (seconds, bytes) = exact_estimate(&path, cores);
+            let (measured, peak) = (f[4].parse::<f64>().unwrap(), f[6].parse::<f64>().unwrap());
+            let time = (measured / seconds).max(seconds / measured);
+            let memory = (peak / bytes).max(bytes / peak);
+            assert!(time <= 2.0, "{name} ({robots}): time off by {time:.2}x");
+            assert!(
+                memory <= 1.3,
+                "{name} ({robots}): memory off by {memory:.2}x"
+            );
+            seen.insert(format!("{family} {robots}"));
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    let seen: Vec<String> = seen.into_iter().collect();
+    assert_eq!(
+        seen,
+        [
+            "generalist 40",
+            "uneven 1000",
+            "uneven 250",
+            "uneven 500",
+            "wide 40"
+        ]
+    );
+}

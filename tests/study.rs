@@ -72,6 +72,9 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                         && (6..=10).contains(&m)
                         && sc.num_robots() == 150
                 }
+                Family::Uneven => {
+                    s == 3 && u == 4 && (4..=6).contains(&m) && sc.num_robots() == 150
+                }
                 _ => s == 3 && u == 3 && m == 3,
             };
             assert!(shape_ok, "{name}: {s} species, {u} traits, {m} tasks");
@@ -87,6 +90,28 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                     // Strong in two traits: mean in [2, 3.5].
                     let strong = sp.mean.iter().filter(|&&x| (2.0..=3.5).contains(&x));
                     assert_eq!(strong.count(), 2, "{name}: {:?}", sp.mean);
+                    continue;
+                }
+                if family == Family::Uneven {
+                    // Strong in its own trait k, and maybe k + 2: mean in [1.5, 3.5],
+                    // variance in [0.5, 2.5]; weak (mean below 0.6) elsewhere.
+                    let strong: Vec<usize> = (0..u).filter(|&j| sp.mean[j] >= 1.5).collect();
+                    let mut two = vec![k, (k + 2) % u];
+                    two.sort();
+                    assert!(strong == [k] || strong == two, "{name}: {:?}", sp.mean);
+                    for j in 0..u {
+                        let (lo, hi) = if strong.contains(&j) {
+                            (0.5, 2.5)
+                        } else {
+                            (0.0, 0.3)
+                        };
+                        assert!(
+                            (lo..=hi).contains(&sp.variance[j]),
+                            "{name}: {:?}",
+                            sp.variance
+                        );
+                    }
+                    assert!(sp.count >= 1, "{name}");
                     continue;
                 }
                 if !family.takes_robots() {
@@ -119,6 +144,7 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
                     Family::Tight => total >= 0.9 * cap * 0.999 && total <= cap * 1.001,
                     Family::Swarm => col.iter().all(|r| *r <= 0.85 * 1.5 * fair * 1.001),
                     Family::Wide => col.iter().all(|r| *r <= 0.85 / 0.8 * 1.5 * fair * 1.001),
+                    Family::Uneven => col.iter().all(|r| *r <= 0.8 / 0.65 * 1.7 * fair * 1.001),
                     // 0.8-0.95 of the capacity over the tasks asking for the trait.
                     Family::Generalist => {
                         total == 0.0 || (total >= 0.8 * cap * 0.999 && total <= 0.95 * cap * 1.001)
@@ -145,10 +171,9 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
         "generate", "--family", "paper", "--count", "3", "--robots", "9",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&o.stderr)
-            .contains("--robots: only the swarm and contested families take it, got 9")
-    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains(
+        "--robots: only the swarm, contested, wide and generalist families take it, got 9"
+    ));
     let o = rata(&["generate", "--family", "big", "--count", "3"]);
     assert_eq!(o.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();

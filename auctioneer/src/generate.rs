@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm or contested (see
-    /// docs/guide.md)
+    /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm, contested, wide
+    /// or generalist (see docs/guide.md)
     #[arg(long)]
     family: Family,
     /// Instances to draw
@@ -13,7 +13,7 @@ pub struct Args {
     count: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Robots per instance (swarm and contested families only)
+    /// Robots per instance (swarm, contested, wide and generalist families only)
     #[arg(long)]
     robots: Option<u32>,
     /// Write the suite here (written whole, then renamed into place); default stdout
@@ -41,7 +41,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         (true, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),
         (false, Some(n)) => {
             return Err(Failure::BadInput(format!(
-                "--robots: only the swarm and contested families take it, got {n} with --family {}",
+                "--robots: only the swarm, contested, wide and generalist families take it, got {n} with --family {}",
                 a.family
             )));
         }

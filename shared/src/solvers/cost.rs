@@ -158,21 +158,61 @@ fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
 /// from the lattice's shape); the pairs, as a fraction of plane x rows, are
 /// `corner_row_fraction`. All measured by counting in the solver (docs/design/exact.md).
 pub fn thresholds(scenario: &Scenario) -> Cost {
+    thresholds_with(scenario, None)
+}
+
+/// Tables estimated to cost at most this are built, to count the pairs up front.
+const COUNT_TABLE_SECONDS: f64 = 1.0;
+
+/// `thresholds` with the pairs counted on the table at the centralized greedy's floor
+/// (`threshold::pair_fraction`), where the table and the greedy are each estimated within
+/// `COUNT_TABLE_SECONDS`; beyond, as `thresholds`. The count costs the table and a
+/// staircase per task: a tenth or so of the solve it estimates.
+pub fn thresholds_counted(scenario: &Scenario) -> Cost {
     let counts = scenario.counts();
+    let Some(g) = super::threshold::Geometry::new(&counts, usize::MAX >> 4) else {
+        return thresholds(scenario);
+    };
+    if table_seconds(scenario, &g) > COUNT_TABLE_SECONDS
+        || greedy(scenario).seconds > COUNT_TABLE_SECONDS
+    {
+        return thresholds(scenario);
+    }
+    let start = super::greedy::solve(scenario, super::greedy::Stages::ALL);
+    let values = crate::success::assignment_log_success(scenario, &start);
+    let floor = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let fraction = super::threshold::pair_fraction(scenario, &g, floor);
+    thresholds_with(scenario, Some(fraction))
+}
+
+fn threads() -> f64 {
+    std::thread::available_parallelism().map_or(1, |n| n.get()) as f64
+}
+
+/// The table's time: points x tasks x traits, 45 ns each, over the threads.
+fn table_seconds(scenario: &Scenario, g: &super::threshold::Geometry) -> f64 {
     let (m, u) = (scenario.num_tasks() as f64, scenario.num_traits() as f64);
+    g.points() as f64 * m * u * 45e-9 / threads()
+}
+
+/// `thresholds` with the pairs' fraction of plane x rows given (None: the fitted one).
+fn thresholds_with(scenario: &Scenario, fraction: Option<f64>) -> Cost {
+    let counts = scenario.counts();
+    let m = scenario.num_tasks() as f64;
     let Some(g) = super::threshold::Geometry::new(&counts, usize::MAX >> 4) else {
         return Cost {
             seconds: f64::INFINITY,
             bytes: f64::INFINITY,
         };
     };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let threads = threads();
     let (points, plane) = (g.points() as f64, g.plane_size as f64);
     let rows = plane / g.radix.first().copied().unwrap_or(1) as f64;
-    let table = points * m * u * 45e-9 / threads;
+    let table = table_seconds(scenario, &g);
     let tests = ((points * m).log2().max(1.0) + 2.0 * m) * ((m + 1.0) / 2.0).max(1.0);
     let scan = points * m * 1.0e-9 + m * 6e-6;
-    let pairs = corner_row_fraction(g.radix.len()) * plane * rows;
+    let fraction = fraction.unwrap_or_else(|| corner_row_fraction(g.radix.len()));
+    let pairs = fraction * plane * rows;
     let convolution = pairs * pair_ns() * 1e-9 + min_plus_runs(&g.radix) * 14e-9;
     let min_plus = (m - 2.0).max(0.0) * convolution / threads;
     let table_bytes = points * m * 8.0;
@@ -257,10 +297,12 @@ pub fn estimate(scenario: &Scenario, method: Method, options: &super::Options) -
 /// The solver's own time and memory.
 fn solver(scenario: &Scenario, method: Method, options: &super::Options) -> Cost {
     match method {
+        // The route by the fitted estimates (as `exact::route` takes it); the thresholds'
+        // time, where they are the route, with their pairs counted up front.
         Method::Exact => {
             let (dp, thresholds) = (exact_by_dynamic_program(scenario), thresholds(scenario));
             if super::exact::prefers_thresholds(&dp, &thresholds) {
-                thresholds
+                thresholds_counted(scenario)
             } else {
                 dp
             }

@@ -42,11 +42,15 @@ pub enum Family {
     /// Swarm scale: 4-6 species strong in two traits each, 4-6 traits, 6-10 tasks each
     /// asking for two or three traits (held out, as `wide`).
     Generalist,
+    /// Swarm scale: 3 species of uneven size, strong in one or two of 4 traits with wide
+    /// variances, 4-6 tasks of which each leaves about a third of the traits unasked (held
+    /// out from the estimates' calibration: other means, variances and shapes).
+    Uneven,
 }
 
 impl Family {
     /// Every family.
-    pub const ALL: [Family; 10] = [
+    pub const ALL: [Family; 11] = [
         Family::Paper,
         Family::Tight,
         Family::Desperate,
@@ -57,6 +61,7 @@ impl Family {
         Family::Contested,
         Family::Wide,
         Family::Generalist,
+        Family::Uneven,
     ];
     /// The family's name, as `--family` takes it.
     pub fn name(self) -> &'static str {
@@ -71,6 +76,7 @@ impl Family {
             Family::Contested => "contested",
             Family::Wide => "wide",
             Family::Generalist => "generalist",
+            Family::Uneven => "uneven",
         }
     }
     /// What the family is, for `--help` and the guide.
@@ -92,6 +98,9 @@ impl Family {
             Family::Generalist => {
                 "--robots N over 4-6 species strong in 2 traits, 4-6 traits, 6-10 tasks asking 2-3 traits, 0.8-0.95 of capacity"
             }
+            Family::Uneven => {
+                "--robots N over 3 species of uneven size, 4 traits, 4-6 tasks, a third of requirements 0"
+            }
         }
     }
 
@@ -99,7 +108,7 @@ impl Family {
     pub fn takes_robots(self) -> bool {
         matches!(
             self,
-            Family::Swarm | Family::Contested | Family::Wide | Family::Generalist
+            Family::Swarm | Family::Contested | Family::Wide | Family::Generalist | Family::Uneven
         )
     }
 }
@@ -142,6 +151,7 @@ pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenari
         Family::SingleTrait => (3, 1, 3),
         Family::Swarm => (4, 3, 5),
         Family::Contested => (3, 3, 5),
+        Family::Uneven => (3, 4, rng.random_range(4..=6)),
         Family::Wide | Family::Generalist => (
             rng.random_range(4..=6),
             rng.random_range(4..=6),
@@ -152,9 +162,12 @@ pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenari
     let mut species: Vec<Species> = match family {
         Family::Contested => (0..s).map(|k| contested_species(k, u)).collect(),
         Family::Generalist => (0..s).map(|k| generalist_species(&mut rng, k, u)).collect(),
+        Family::Uneven => (0..s).map(|k| uneven_species(&mut rng, k, u)).collect(),
         _ => (0..s).map(|k| paper_species(&mut rng, k, u)).collect(),
     };
-    if family.takes_robots() {
+    if family == Family::Uneven {
+        split_unevenly(&mut rng, &mut species, robots);
+    } else if family.takes_robots() {
         let per = robots / s as u32;
         for (k, sp) in species.iter_mut().enumerate() {
             sp.count = per + u32::from((k as u32) < robots % s as u32);
@@ -244,6 +257,46 @@ fn generalist_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
     }
 }
 
+/// An uneven swarm's species: strong in trait k and, half the time, in trait k + 2 (mean
+/// U(1.5, 3.5), variance U(0.5, 2.5)), weak elsewhere (U(0, 0.6) and U(0, 0.3)).
+fn uneven_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
+    let second = rng.random_bool(0.5);
+    let strong = |j: usize| j == k % traits || (second && j == (k + 2) % traits);
+    let (mut mean, mut variance) = (Vec::new(), Vec::new());
+    for j in 0..traits {
+        let (m, v) = if strong(j) {
+            (rng.random_range(1.5..3.5), rng.random_range(0.5..2.5))
+        } else {
+            (rng.random_range(0.0..0.6), rng.random_range(0.0..0.3))
+        };
+        mean.push(round(m));
+        variance.push(round(v));
+    }
+    Species {
+        name: format!("species-{}", k + 1),
+        count: 1,
+        mean,
+        variance,
+    }
+}
+
+/// `robots` split over the species by weights U(0.5, 3), at least one each.
+fn split_unevenly(rng: &mut StdRng, species: &mut [Species], robots: u32) {
+    let w: Vec<f64> = species.iter().map(|_| rng.random_range(0.5..3.0)).collect();
+    let sum: f64 = w.iter().sum();
+    let n = species.len() as u32;
+    let mut left = robots;
+    for (k, sp) in species.iter_mut().enumerate() {
+        let after = n - k as u32 - 1;
+        sp.count = if after == 0 {
+            left
+        } else {
+            ((robots as f64 * w[k] / sum).round() as u32).clamp(1, left - after)
+        };
+        left -= sp.count;
+    }
+}
+
 /// Each task asks for two or three traits: the rest of its row is cleared, and each
 /// trait's column rescaled to 0.8-0.95 of the capacity over the tasks that ask for it (a
 /// trait no task asks for stays unasked).
@@ -276,6 +329,15 @@ fn requirement_column(rng: &mut StdRng, family: Family, capacity: f64, tasks: us
             .collect(),
         Family::Swarm | Family::Generalist => (0..tasks)
             .map(|_| 0.85 * fair * rng.random_range(0.5..1.5))
+            .collect(),
+        Family::Uneven => (0..tasks)
+            .map(|_| {
+                if rng.random_bool(0.35) {
+                    0.0
+                } else {
+                    0.8 / 0.65 * fair * rng.random_range(0.3..1.7)
+                }
+            })
             .collect(),
         Family::Wide => (0..tasks)
             .map(|_| {

@@ -32,6 +32,23 @@ use table::Table;
 /// Candidate thresholds held at once; beyond it the bisection narrows by sampled pivots.
 const MAX_CANDIDATES: usize = 1 << 22;
 
+/// The pairs a feasibility test's convolutions cost at threshold `t`, as a fraction of
+/// plane x rows per convolution (the tasks' mean): counted on the table, built here. The
+/// estimate's constants guess this from the plane's dimensions alone, and missed it by up
+/// to 19x on families they were not fitted on (docs/design/exact.md). The tests'
+/// thresholds lie between a heuristic's floor and the optimum; at the floor it was within
+/// 1.9x of whole solves' counts.
+pub fn pair_fraction(scenario: &Scenario, geometry: &Geometry, t: f64) -> f64 {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let table = Table::new(scenario, geometry, threads);
+    let rows = geometry.plane_size / geometry.radix.first().copied().unwrap_or(1);
+    let tasks = scenario.num_tasks();
+    let pairs: f64 = (0..tasks)
+        .map(|m| Staircase::new(geometry, &table.values[m], t).pairs)
+        .sum();
+    pairs / tasks as f64 / (geometry.plane_size as f64 * rows as f64)
+}
+
 /// The leximin-optimal allocation. `lower` is an allocation's sorted task values known to
 /// be reachable (a heuristic's), or empty.
 pub fn solve(

@@ -23,6 +23,9 @@ pub struct Staircase {
     pub corners: Vec<(u32, Height)>,
     /// What a min-plus convolution with these corners costs (lattice points it visits).
     pub work: f64,
+    /// Its pairs of a corner and a row the corner reaches (rows at or above the corner in
+    /// every plane dimension but the first): one kernel call each.
+    pub pairs: f64,
 }
 
 /// The height meaning "no such point".
@@ -44,7 +47,7 @@ impl Staircase {
             .collect();
         let mut closure = first.clone();
         let mut corners = Vec::new();
-        let mut work = 0.0;
+        let (mut work, mut pairs) = (0.0, 0.0);
         let mut digits = vec![0usize; geometry.radix.len()];
         for q in 0..n {
             let mut below = inf;
@@ -57,6 +60,7 @@ impl Staircase {
             if own < below {
                 corners.push((q as u32, own));
                 work += box_size(geometry, &digits);
+                pairs += rows_above(geometry, &digits);
             }
             closure[q] = own.min(below);
             advance(&mut digits, &geometry.radix);
@@ -65,6 +69,7 @@ impl Staircase {
             closure,
             corners,
             work,
+            pairs,
         }
     }
 }
@@ -74,6 +79,16 @@ fn box_size(geometry: &Geometry, digits: &[usize]) -> f64 {
     digits
         .iter()
         .zip(&geometry.radix)
+        .map(|(&d, &r)| (r - d) as f64)
+        .product()
+}
+
+/// Rows of the plane (points along its first dimension) at or above `digits` in the others.
+fn rows_above(geometry: &Geometry, digits: &[usize]) -> f64 {
+    digits
+        .iter()
+        .zip(&geometry.radix)
+        .skip(1)
         .map(|(&d, &r)| (r - d) as f64)
         .product()
 }
