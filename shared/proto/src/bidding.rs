@@ -381,10 +381,22 @@ pub fn best_bids(
     };
     let mut best = Best::new(k);
     let tasks = (0..roster.num_tasks()).map(|m| Slot::Task(m as u16));
+    // Leaving `here` is the same move whatever the destination: valued once. Joining a
+    // task is valued as growth values it (remembered per coalition). The values are
+    // `change_of`'s, bit for bit.
+    let leave = here.task().map(|m| {
+        let c = &board.coalitions[m];
+        (m, roster.value_with_groups(m, c, Some((me, 1)), None))
+    });
     for to in tasks.chain(std::iter::once(Slot::Out)) {
         if to != here {
             let action = Action::MoveTo(to);
-            let change = change_of(roster, board, me, action, 1);
+            let join = to
+                .task()
+                .map(|t| (t, roster.join_value(t, &board.coalitions[t], me)));
+            let change = Change {
+                tasks: [leave, join],
+            };
             if let Some(single) = best.consider(board, action, 1, change) {
                 let most = group_limit(board.group_size(roster, me));
                 consider_groups(&mut best, roster, board, me, action, most, Some(single));

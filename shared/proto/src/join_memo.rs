@@ -1,16 +1,16 @@
-//! Remembered joins: a growth bid values its robot joining every task, and between two of a
+//! Remembered joins: a bid values its robot joining every task, and between two of a
 //! robot's bids only the tasks awarded in the rounds between changed. The value of a robot
 //! of a class joining a coalition is a function of the class, the task and the coalition's
-//! exact aggregates alone, so a value found for an equal
-//! coalition is the value: nothing is approximated, and the bids, rounds and allocation are
-//! those of the search without it. On 64 species, traits and tasks one search took 27.9 s,
-//! of it 16.4 s growth, where every bidder revalued all 64 tasks, 64 traits each, every
-//! round (docs/design/auction.md).
+//! exact aggregates alone, so a value found for an equal coalition is the value: nothing is
+//! approximated, and the bids, rounds and allocation are those of the search without it.
+//! On 64 species, traits and tasks one search took 30.6 s of CPU, 16.4 s of it in growth,
+//! where every bidder revalued all 64 tasks, 64 traits each, every round
+//! (docs/design/auction.md, "Wide inputs").
 //!
 //! Each key keeps the last few coalitions it was valued on, as many as the lanes that
-//! search side by side on boards of their own. The exchange stage's moves are not
-//! remembered: tried, it made that search slower (19.9 s against 15.5 s for the whole search
-//! on that instance), its boards changing under most of what it would keep.
+//! search side by side on boards of their own. Leaving a task and moving groups are not
+//! remembered: tried with them, the memo churned and that search was slower (19.9 s against
+//! 15.5 s); a leave is valued once per bid instead (`bidding::best_bids`).
 
 use crate::coalition::Coalition;
 use std::collections::HashMap;
@@ -23,6 +23,13 @@ const PER_KEY: usize = 8;
 /// 64 x 64 keys of up to 8 coalitions of 2.3 KB: 75 MB (at 64 MB, clearing it cost that
 /// search 2.5 s of its 15.5).
 const MAX_BYTES: usize = 128 << 20;
+
+/// Whether two coalitions are equal, the cheap differences first: most coalitions a key
+/// holds differ from the asked one in their members (a tenth of the search went into
+/// comparing the traits' sums first, as `==` does).
+fn same(a: &Coalition, b: &Coalition) -> bool {
+    a.size == b.size && a.species == b.species && a.mean == b.mean && a.variance == b.variance
+}
 
 /// Roughly what remembering `c` costs.
 fn bytes(c: &Coalition) -> usize {
@@ -60,7 +67,7 @@ impl JoinMemo {
     pub fn get_or(&self, key: Join, c: &Coalition, value: impl FnOnce() -> f64) -> f64 {
         if let Ok(memo) = self.memo.lock()
             && let Some(e) = memo.entries.get(&key)
-            && let Some((_, v)) = e.values.iter().find(|(seen, _)| seen == c)
+            && let Some((_, v)) = e.values.iter().find(|(seen, _)| same(seen, c))
         {
             return *v;
         }
