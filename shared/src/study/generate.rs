@@ -235,19 +235,23 @@ fn contested_species(k: usize, traits: usize) -> Species {
     }
 }
 
-/// A generalist's species: strong in traits k and k + 1 (mean U(2, 3.5), variance
-/// U(0.2, 1.5)), weak elsewhere (U(0, 1) and U(0, 1)).
-fn generalist_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
-    let strong = |j: usize| j == k % traits || j == (k + 1) % traits;
+/// Ranges of a trait's mean and variance.
+type Draw = (std::ops::Range<f64>, std::ops::Range<f64>);
+
+/// Species k, strong in the traits `strong` says (mean and variance from `high`), weak in
+/// the others (from `low`): per trait, its mean drawn, then its variance.
+fn two_level_species(
+    rng: &mut StdRng,
+    k: usize,
+    traits: usize,
+    strong: impl Fn(usize) -> bool,
+    (high, low): (Draw, Draw),
+) -> Species {
     let (mut mean, mut variance) = (Vec::new(), Vec::new());
     for j in 0..traits {
-        let (m, v) = if strong(j) {
-            (rng.random_range(2.0..3.5), rng.random_range(0.2..1.5))
-        } else {
-            (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0))
-        };
-        mean.push(round(m));
-        variance.push(round(v));
+        let (m, v) = if strong(j) { &high } else { &low };
+        mean.push(round(rng.random_range(m.clone())));
+        variance.push(round(rng.random_range(v.clone())));
     }
     Species {
         name: format!("species-{}", k + 1),
@@ -257,27 +261,21 @@ fn generalist_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
     }
 }
 
+/// A generalist's species: strong in traits k and k + 1 (mean U(2, 3.5), variance
+/// U(0.2, 1.5)), weak elsewhere (U(0, 1) and U(0, 1)).
+fn generalist_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
+    let strong = |j: usize| j == k % traits || j == (k + 1) % traits;
+    let ranges = ((2.0..3.5, 0.2..1.5), (0.0..1.0, 0.0..1.0));
+    two_level_species(rng, k, traits, strong, ranges)
+}
+
 /// An uneven swarm's species: strong in trait k and, half the time, in trait k + 2 (mean
 /// U(1.5, 3.5), variance U(0.5, 2.5)), weak elsewhere (U(0, 0.6) and U(0, 0.3)).
 fn uneven_species(rng: &mut StdRng, k: usize, traits: usize) -> Species {
     let second = rng.random_bool(0.5);
     let strong = |j: usize| j == k % traits || (second && j == (k + 2) % traits);
-    let (mut mean, mut variance) = (Vec::new(), Vec::new());
-    for j in 0..traits {
-        let (m, v) = if strong(j) {
-            (rng.random_range(1.5..3.5), rng.random_range(0.5..2.5))
-        } else {
-            (rng.random_range(0.0..0.6), rng.random_range(0.0..0.3))
-        };
-        mean.push(round(m));
-        variance.push(round(v));
-    }
-    Species {
-        name: format!("species-{}", k + 1),
-        count: 1,
-        mean,
-        variance,
-    }
+    let ranges = ((1.5..3.5, 0.5..2.5), (0.0..0.6, 0.0..0.3));
+    two_level_species(rng, k, traits, strong, ranges)
 }
 
 /// `robots` split over the species by weights U(0.5, 3), at least one each.
