@@ -504,31 +504,46 @@ fn every_json_document_is_what_docs_json_md_says() {
     });
 }
 
-/// `--max-seconds` is a deadline: a 40-robot swarm of the held-out `wide` family (6
-/// species, 6 traits, 8 tasks) whose exact optimum is estimated at 1.7 s takes about 4.8 s
-/// in truth (the lattice's shape, not its size, sets the work); with a budget of 2 s the
-/// solve stops at it, says so, exits 1, and names the allocation it has in hand.
+/// `--max-seconds` is a deadline: on a 1000-robot swarm of the held-out `wide` family (6
+/// species, 6 traits, 8 tasks) the auction's twin with restarts is estimated at 0.9 s and
+/// takes about 4.7 s in truth (its certificate stays open, so its restarts search on: the
+/// estimate does not see that); with a budget of 2 s the solve stops at it, says so, exits 1,
+/// and names the allocation it has in hand. (Exact's estimate, counted on its table, is no
+/// longer off enough on any instance of the held-out families to stand in here.)
 #[test]
 fn a_solve_past_its_budget_stops_there_and_says_not_reached() {
     let dir = rata_tests::temp_dir("deadline");
     let out = rata(&[
-        "generate", "--family", "wide", "--count", "3", "--robots", "40", "--seed", "2",
+        "generate", "--family", "wide", "--count", "1", "--robots", "1000",
     ]);
     let suite: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let file = dir.join("wide-40.json");
-    std::fs::write(&file, suite["instances"][2].to_string()).unwrap();
+    let file = dir.join("wide-1000.json");
+    std::fs::write(&file, suite["instances"][0].to_string()).unwrap();
     let file = file.to_str().unwrap();
-    let estimate = rata_json(&["solve", "--scenario", file, "--estimate", "--json"]);
+    let method = ["--method", "greedy-restarts"];
+    let estimate = rata_json(
+        &[
+            &["solve", "--scenario", file, "--estimate", "--json"][..],
+            &method,
+        ]
+        .concat(),
+    );
     assert!(estimate["seconds"].as_f64().unwrap() < 2.0, "{estimate}");
     let started = std::time::Instant::now();
-    let out = rata(&["solve", "--scenario", file, "--max-seconds", "2", "--json"]);
+    let args = [
+        &["solve", "--scenario", file, "--max-seconds", "2", "--json"][..],
+        &method,
+    ]
+    .concat();
+    let out = rata(&args);
     let took = started.elapsed().as_secs_f64();
     assert_eq!(out.status.code(), Some(1));
     assert!(out.stdout.is_empty(), "nothing half-written");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("exact not reached: stopped at its budget of 2.0 s (--max-seconds)")
-            && stderr.contains("in hand: one local search (--method greedy) reaches min success"),
+        stderr.contains(
+            "greedy-restarts not reached: stopped at its budget of 2.0 s (--max-seconds)"
+        ) && stderr.contains("in hand: one local search (--method greedy) reaches min success"),
         "{stderr}"
     );
     assert!(took < 2.5, "stopped at the deadline, not {took} s later");

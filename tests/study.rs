@@ -172,7 +172,7 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains(
-        "--robots: only the swarm, contested, wide and generalist families take it, got 9"
+        "--robots: only the swarm, contested, wide, generalist, uneven families take it, got 9"
     ));
     let o = rata(&["generate", "--family", "big", "--count", "3"]);
     assert_eq!(o.status.code(), Some(2));

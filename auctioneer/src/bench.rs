@@ -277,10 +277,8 @@ fn print_hops(doc: &HopReport, iterations: u64) {
     print!("{}", crate::report::table(&table));
 }
 
-fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
-    if let Some(dir) = &a.replot {
-        return replot(dir);
-    }
+/// The sweep's repeats and robot counts, in range.
+fn check_sweep(a: &SwarmArgs) -> Result<(), Failure> {
     if a.repeat == 0 || a.repeat > 100 {
         return Err(Failure::BadInput(format!(
             "--repeat: must be 1 to 100, got {}",
@@ -293,6 +291,14 @@ fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
             "--robots: each from 4 to {max}, got {n}"
         )));
     }
+    Ok(())
+}
+
+fn swarm_command(a: SwarmArgs) -> Result<(), Failure> {
+    if let Some(dir) = &a.replot {
+        return replot(dir);
+    }
+    check_sweep(&a)?;
     if let Some(dir) = &a.trace {
         std::fs::create_dir_all(dir)
             .map_err(|e| Failure::BadInput(format!("--trace {}: {e}", dir.display())))?;

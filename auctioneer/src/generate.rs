@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm, contested, wide
-    /// or generalist (see docs/guide.md)
+    /// paper, tight, desperate, many-species, many-tasks, single-trait, swarm, contested, wide,
+    /// generalist or uneven (see docs/guide.md)
     #[arg(long)]
     family: Family,
     /// Instances to draw
@@ -13,7 +13,7 @@ pub struct Args {
     count: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Robots per instance (swarm, contested, wide and generalist families only)
+    /// Robots per instance (swarm, contested, wide, generalist and uneven families only)
     #[arg(long)]
     robots: Option<u32>,
     /// Write the suite here (written whole, then renamed into place); default stdout
@@ -40,8 +40,14 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
         (true, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),
         (false, Some(n)) => {
+            let takers: Vec<&str> = Family::ALL
+                .iter()
+                .filter(|f| f.takes_robots())
+                .map(|f| f.name())
+                .collect();
             return Err(Failure::BadInput(format!(
-                "--robots: only the swarm, contested, wide and generalist families take it, got {n} with --family {}",
+                "--robots: only the {} families take it, got {n} with --family {}",
+                takers.join(", "),
                 a.family
             )));
         }
