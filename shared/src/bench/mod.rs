@@ -1,6 +1,7 @@
 //! Benchmarks (`rata bench`): a two-party ping-pong per transport (`hop`), sweeps of the
-//! whole swarm (`swarm`, beside the floor of its start-up: `spawn`) and the auction against the optimum at swarm scale (`quality`),
-//! with the machine they ran on recorded beside the numbers.
+//! whole swarm (`swarm`, beside the floor of its start-up: `spawn`) and the auction against
+//! the optimum at swarm scale (`quality`), with the machine they ran on recorded beside the
+//! numbers.
 
 pub mod histogram;
 pub mod hop;

@@ -158,7 +158,13 @@ fn relaxed(scenario: &Scenario, starts: usize) -> Cost {
 /// from the lattice's shape); the pairs, as a fraction of plane x rows, are
 /// `corner_row_fraction`. All measured by counting in the solver (docs/design/exact.md).
 pub fn thresholds(scenario: &Scenario) -> Cost {
-    thresholds_with(scenario, None)
+    match super::threshold::Geometry::new(&scenario.counts(), usize::MAX >> 4) {
+        Some(g) => thresholds_with(scenario, &g, None),
+        None => Cost {
+            seconds: f64::INFINITY,
+            bytes: f64::INFINITY,
+        },
+    }
 }
 
 /// Tables estimated to cost at most this are built, to count the pairs up front.
@@ -169,20 +175,19 @@ const COUNT_TABLE_SECONDS: f64 = 1.0;
 /// `COUNT_TABLE_SECONDS`; beyond, as `thresholds`. The count costs the table and a
 /// staircase per task: a tenth or so of the solve it estimates.
 pub fn thresholds_counted(scenario: &Scenario) -> Cost {
-    let counts = scenario.counts();
-    let Some(g) = super::threshold::Geometry::new(&counts, usize::MAX >> 4) else {
+    let Some(g) = super::threshold::Geometry::new(&scenario.counts(), usize::MAX >> 4) else {
         return thresholds(scenario);
     };
     if table_seconds(scenario, &g) > COUNT_TABLE_SECONDS
         || greedy(scenario).seconds > COUNT_TABLE_SECONDS
     {
-        return thresholds(scenario);
+        return thresholds_with(scenario, &g, None);
     }
     let start = super::greedy::solve(scenario, super::greedy::Stages::ALL);
     let values = crate::success::assignment_log_success(scenario, &start);
     let floor = values.iter().copied().fold(f64::INFINITY, f64::min);
     let fraction = super::threshold::pair_fraction(scenario, &g, floor);
-    thresholds_with(scenario, Some(fraction))
+    thresholds_with(scenario, &g, Some(fraction))
 }
 
 fn threads() -> f64 {
@@ -195,20 +200,18 @@ fn table_seconds(scenario: &Scenario, g: &super::threshold::Geometry) -> f64 {
     g.points() as f64 * m * u * 45e-9 / threads()
 }
 
-/// `thresholds` with the pairs' fraction of plane x rows given (None: the fitted one).
-fn thresholds_with(scenario: &Scenario, fraction: Option<f64>) -> Cost {
-    let counts = scenario.counts();
+/// `thresholds` on the lattice `g`, with the pairs' fraction of plane x rows given (None:
+/// the fitted one).
+fn thresholds_with(
+    scenario: &Scenario,
+    g: &super::threshold::Geometry,
+    fraction: Option<f64>,
+) -> Cost {
     let m = scenario.num_tasks() as f64;
-    let Some(g) = super::threshold::Geometry::new(&counts, usize::MAX >> 4) else {
-        return Cost {
-            seconds: f64::INFINITY,
-            bytes: f64::INFINITY,
-        };
-    };
     let threads = threads();
     let (points, plane) = (g.points() as f64, g.plane_size as f64);
     let rows = plane / g.radix.first().copied().unwrap_or(1) as f64;
-    let table = table_seconds(scenario, &g);
+    let table = table_seconds(scenario, g);
     let tests = ((points * m).log2().max(1.0) + 2.0 * m) * ((m + 1.0) / 2.0).max(1.0);
     let scan = points * m * 1.0e-9 + m * 6e-6;
     let fraction = fraction.unwrap_or_else(|| corner_row_fraction(g.radix.len()));

@@ -360,6 +360,18 @@ pub fn solve_with(
     cancel: &Cancel,
 ) -> Result<Solution, SolveError> {
     let cost = cost::estimate(scenario, method, options);
+    solve_estimated(scenario, method, options, cancel, cost)
+}
+
+/// `solve_with` where `cost` is `method`'s estimate on `scenario`, already in hand (an
+/// estimate may build exact's table to count its work: it is not taken twice).
+pub fn solve_estimated(
+    scenario: &Scenario,
+    method: Method,
+    options: &Options,
+    cancel: &Cancel,
+    cost: cost::Cost,
+) -> Result<Solution, SolveError> {
     if !cost.fits(&options.budget) {
         return Err(SolveError::OverBudget {
             method,

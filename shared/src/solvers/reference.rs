@@ -71,14 +71,15 @@ pub fn reference_above(
         options.reference_seconds,
     ));
     let budget = cancel.left();
-    let exact_seconds = super::cost::estimate(scenario, Method::Exact, options).seconds;
+    let exact_cost = super::cost::estimate(scenario, Method::Exact, options);
+    let exact_seconds = exact_cost.seconds;
     let fits_half = |c: &Cancel| {
         c.left()
             .is_none_or(|l| exact_seconds <= 0.5 * l.as_secs_f64())
     };
     if exact_seconds <= CHEAP_EXACT_SECONDS
         && fits_half(cancel)
-        && let Some(r) = exact_within(scenario, options, cancel, 0.6)?
+        && let Some(r) = exact_within(scenario, options, cancel, 0.6, exact_cost)?
     {
         return Ok(r);
     }
@@ -98,7 +99,7 @@ pub fn reference_above(
     if !tight
         && exact_may_follow
         && fits_half(cancel)
-        && let Some(r) = exact_within(scenario, options, cancel, 0.9)?
+        && let Some(r) = exact_within(scenario, options, cancel, 0.9, exact_cost)?
     {
         return Ok(r);
     }
@@ -110,17 +111,19 @@ pub fn reference_above(
 }
 
 /// Exact within `share` of the time left: the optimum, or None if it did not finish.
+/// `cost` is exact's estimate, taken once by the caller.
 fn exact_within(
     scenario: &Scenario,
     options: &Options,
     cancel: &Cancel,
     share: f64,
+    cost: super::cost::Cost,
 ) -> Result<Option<Reference>, SolveError> {
     let exact_cancel = match cancel.left() {
         Some(left) => cancel.within(left.mul_f64(share)),
         None => *cancel,
     };
-    match super::solve_with(scenario, Method::Exact, options, &exact_cancel) {
+    match super::solve_estimated(scenario, Method::Exact, options, &exact_cancel, cost) {
         Ok(s) => Ok(Some(Reference::Optimum(s))),
         Err(SolveError::Cancelled) if cancel.interrupted() => Err(SolveError::Cancelled),
         Err(_) => Ok(None),
