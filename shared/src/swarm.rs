@@ -604,7 +604,6 @@ fn run_processes(
         &mut link,
         &mut Vec::new,
     );
-    link.cleanup_dead_robots();
     drop(link);
     // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
     // next run's cleanup.

@@ -569,7 +569,8 @@ pub struct Endpoint {
     out: Sender,
     inbox: Receiver,
     watch: Option<RunWatch>,
-    node: Node<Ipc>,
+    /// Held, never read: the ports above are the node's, and fields drop in order.
+    _node: Node<Ipc>,
 }
 
 /// The auctioneer's side: announcements out, reports in.
@@ -656,7 +657,7 @@ impl Endpoint {
             out: broadcast,
             inbox: Receiver::new(subscribers, listener, true),
             watch: None,
-            node,
+            _node: node,
         })
     }
 
@@ -669,12 +670,6 @@ impl Endpoint {
     /// Spin only in the wait after a send (a robot's: see `Receiver::spin_after_send`).
     pub fn spin_after_send(&mut self) {
         self.inbox.spin_after_send = true;
-    }
-
-    /// Removes what dead robots of this run left (they were killed, or crashed).
-    pub fn cleanup_dead_robots(&self) -> usize {
-        let state = self.node.try_cleanup_dead_nodes();
-        state.cleanups as usize
     }
 }
 
@@ -800,7 +795,7 @@ impl Joiner {
                     out,
                     inbox,
                     watch,
-                    node: self.node,
+                    _node: self.node,
                 })
             }
             Err(e) => Err((self, e)),
@@ -943,6 +938,21 @@ fn clean_dead_nodes(run: u64) -> (usize, usize) {
     (alive, cleaned)
 }
 
+/// The nodes of `run` still alive (its dead ones are left as they are: their files go
+/// with the run's). Releasing a dead node's resources one by one costs tens of
+/// milliseconds each, seconds for a mission that killed hundreds of robots.
+fn live_nodes(run: u64) -> usize {
+    let Ok(cfg) = config(run) else {
+        return 0;
+    };
+    let mut alive = 0;
+    let _ = Node::<Ipc>::list(&cfg, |state| {
+        alive += usize::from(!matches!(state, NodeState::Dead(_)));
+        CallbackProgression::Continue
+    });
+    alive
+}
+
 /// Removes the files of `run` from shared memory and iceoryx2's root; returns how many.
 /// Only for a run known dead (its lock taken) or never started (no lock and no live node).
 fn remove_files_of(run: u64) -> usize {
@@ -954,8 +964,11 @@ fn remove_files_of(run: u64) -> usize {
         };
         let before = removed;
         for e in entries.flatten() {
+            // Files and the event sockets iceoryx2 binds (a killed process leaves its own);
+            // never a directory.
+            let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
             if run_of(&e.file_name().to_string_lossy(), &prefix) == Some(run)
-                && e.path().is_file()
+                && !is_dir
                 && std::fs::remove_file(e.path()).is_ok()
             {
                 removed += 1;
@@ -980,7 +993,7 @@ pub fn remove_run_files_when_alone(run: u64, patience: Duration) -> bool {
     let deadline = Instant::now() + patience;
     loop {
         // The caller's own node may still be listed while it goes: count only others.
-        if clean_dead_nodes(run).0 == 0 {
+        if live_nodes(run) == 0 {
             remove_files_of(run);
             return true;
         }
