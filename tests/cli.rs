@@ -137,6 +137,15 @@ fn clean_says_what_it_removed_and_leaves_live_runs_alone() {
     rata_tests::kill(killed.child.id(), "-KILL");
     let _ = killed.child.wait();
     assert!(!rata_tests::files_of(&dead).is_empty());
+    // A robot killed mid-run leaves the socket its event listener bound: it goes too.
+    let prefix = rata_core::transport::ipc::run_prefix(u64::from_str_radix(&dead, 16).unwrap());
+    let root = rata_core::transport::runtime::user_root().unwrap();
+    let socket = root
+        .join("iceoryx2")
+        .join(format!("{prefix}left_by_a_killed_robot.event"));
+    let bound = std::os::unix::net::UnixDatagram::bind(&socket).expect("bind a socket");
+    drop(bound);
+    assert!(rata_tests::files_of(&dead).contains(&socket.display().to_string()));
     let before = rata_tests::files_of(&live);
     let out = rata(&["clean"]);
     assert!(out.status.success());

@@ -376,7 +376,8 @@ fn exit_status(
 ) -> ExitCode {
     match end {
         Ok(RobotEnd::Exited) => match robot.exit() {
-            Some(RobotExit::Finished { .. }) => ExitCode::SUCCESS,
+            // Acknowledged, or left a mission as asked.
+            Some(RobotExit::Finished { .. } | RobotExit::Left) => ExitCode::SUCCESS,
             // Told to stop: the auctioneer says why.
             Some(RobotExit::Stopped(_)) => ExitCode::FAILURE,
             Some(other) => {

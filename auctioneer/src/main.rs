@@ -5,6 +5,7 @@ mod console;
 mod evaluate;
 mod generate;
 mod input;
+mod mission;
 mod output;
 mod plots;
 mod quality;
@@ -39,6 +40,9 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
+    /// Run a swarm through a mission: robots lost or leaving, requirements and tasks
+    /// changed, each event repaired live and checked against the new optimum
+    Mission(mission::Args),
     /// Latency benchmarks: a two-party hop per transport, and swarm sweeps
     Bench {
         #[command(subcommand)]
@@ -105,6 +109,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Run(a) => run::run(a),
+        Command::Mission(a) => mission::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Bench { command } => bench::run(command),
         Command::Study(a) => study::run(a),

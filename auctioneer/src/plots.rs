@@ -533,3 +533,45 @@ pub fn timeline(
     }
     Ok(())
 }
+
+/// A mission's min success event by event (mission.svg and .png in `dir`), on a log scale
+/// (ln): the swarm's allocation after each repair, nothing done after each event, the
+/// reference, and the risk-neutral and risk-averse allocations re-solved centrally.
+/// Events, not seconds, across: a mission's repairs take milliseconds, its waits anything.
+pub fn mission_plot(
+    dir: &Path,
+    r: &rata_core::mission::report::MissionReport,
+) -> Result<(), Failure> {
+    use rata_core::mission::report::Row;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Failure::Runtime(format!("--plots {}: {e}", dir.display())))?;
+    let rows: Vec<&Row> = std::iter::once(&r.start).chain(&r.events).collect();
+    let series = |name: &str, y: &dyn Fn(&Row) -> Option<f64>| {
+        let at = |(k, row): (usize, &&Row)| y(row).filter(|l| l.is_finite()).map(|l| (k as f64, l));
+        (
+            name.to_string(),
+            rows.iter().enumerate().filter_map(at).collect::<Vec<_>>(),
+        )
+    };
+    let figure = Figure::Lines {
+        name: "mission".into(),
+        title: format!("Min task success through the mission ({})", r.mission),
+        x_label: "event (0: the first allocation)".into(),
+        y_label: "ln min_m P_m".into(),
+        series: [
+            series("reference", &|row| {
+                row.reference.as_ref().map(|x| x.min_log_success)
+            }),
+            series("nothing done", &|row| row.damaged_min_log_success),
+            series("risk-neutral", &|row| row.risk_neutral_min_log_success),
+            series("risk-averse", &|row| row.risk_averse_min_log_success),
+            // Last, so that it is drawn over the reference it meets.
+            series("auction (repaired)", &|row| row.min_log_success),
+        ]
+        .into_iter()
+        // A series beyond every budget (the baselines' dynamic program at swarm scale).
+        .filter(|(_, points)| !points.is_empty())
+        .collect(),
+    };
+    write_all(dir, &[figure]).map(|_| ())
+}

@@ -95,10 +95,23 @@ pub struct Args {
     json: bool,
 }
 
-fn random_run_id() -> u64 {
+pub fn random_run_id() -> u64 {
     let mut bytes = [0u8; 8];
     rand::fill(&mut bytes);
     u64::from_le_bytes(bytes)
+}
+
+/// `--run-id`: up to 16 hex digits, or a random id.
+pub fn run_id(given: Option<&str>) -> Result<u64, Failure> {
+    match given {
+        None => Ok(random_run_id()),
+        Some(h) => u64::from_str_radix(h, 16)
+            .ok()
+            .filter(|_| !h.is_empty() && h.len() <= 16)
+            .ok_or_else(|| {
+                Failure::BadInput(format!("--run-id: expected up to 16 hex digits, got {h:?}"))
+            }),
+    }
 }
 
 pub fn agent_path() -> PathBuf {
@@ -143,13 +156,7 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
         },
     };
     let stages = a.stages;
-    let run = match &a.run_id {
-        None => random_run_id(),
-        Some(h) => u64::from_str_radix(h, 16)
-            .ok()
-            .filter(|_| !h.is_empty() && h.len() <= 16)
-            .ok_or_else(|| bad(format!("--run-id: expected up to 16 hex digits, got {h:?}")))?,
-    };
+    let run = run_id(a.run_id.as_deref())?;
     check_durations(a).map_err(bad)?;
     let config = SwarmConfig {
         transport: a.transport,
@@ -236,7 +243,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
 
 /// A progress line on stderr. A closed stderr (a reader that went away) must not stop the
 /// swarm halfway (`eprintln!` would panic), so errors are ignored.
-fn say(line: std::fmt::Arguments) {
+pub fn say(line: std::fmt::Arguments) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "{line}");
 }

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod fuzzing;
+pub mod mission;
 pub mod montecarlo;
 pub mod report;
 pub mod scenario;

@@ -159,7 +159,7 @@ fn format_of(path: &Path) -> Result<Format, ScenarioError> {
 
 /// Reads a file of at most `MAX_FILE_BYTES` (checked while reading, so a special file or
 /// one that grows cannot make us read more).
-fn read(path: &Path) -> Result<String, ScenarioError> {
+pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
     let io = |message: String| ScenarioError::Io {
         path: path.display().to_string(),
         message,
@@ -327,7 +327,11 @@ pub fn suite_from_json_str(text: &str, origin: &str) -> Result<Vec<Instance>, Sc
         .collect()
 }
 
-fn check_name(field: &str, name: &str, seen: &mut HashSet<String>) -> Result<(), ScenarioError> {
+pub(crate) fn check_name(
+    field: &str,
+    name: &str,
+    seen: &mut HashSet<String>,
+) -> Result<(), ScenarioError> {
     if name.trim().is_empty() {
         return Err(invalid(field, "must not be empty"));
     }
@@ -378,7 +382,7 @@ fn check_values(field: &str, values: &[f64], expected: usize) -> Result<(), Scen
     Ok(())
 }
 
-fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
+pub(crate) fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
     if !(v.is_finite() && v >= 0.0) {
         return Err(invalid(
             field,

@@ -3,6 +3,7 @@
 //! outcome set beside the centralized references.
 
 mod children;
+pub mod mission;
 pub mod preflight;
 mod report;
 mod resources;
@@ -434,6 +435,17 @@ pub fn run_auction(
     interrupted: &AtomicBool,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<(SwarmReport, Option<tracing::RunTrace>), SwarmError> {
+    run_directed(config, interrupted, progress, None)
+}
+
+/// `run_auction`, with a mission's director playing its events once the first allocation
+/// is confirmed (the swarm holds between them, and is dismissed after the last).
+fn run_directed(
+    config: &SwarmConfig,
+    interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+    director: Option<&mut mission::Director>,
+) -> Result<(SwarmReport, Option<tracing::RunTrace>), SwarmError> {
     check(config)?;
     let started = Instant::now();
     let usage = resources::Watch::start(config.run);
@@ -447,6 +459,7 @@ pub fn run_auction(
     // Restarts are steered by a certificate from the species' priors (robots of their own
     // beliefs have none: the species bound is not theirs).
     acfg.steered = config.steered && config.stages.restarts && config.knowledge == Knowledge::Prior;
+    acfg.mission = director.is_some();
     let steered = acfg.steered;
     let mut auctioneer = Auctioneer::new(&config.scenario, species.clone(), acfg, started);
     let stop_certificate = AtomicBool::new(false);
@@ -464,6 +477,7 @@ pub fn run_auction(
             heartbeat: None,
             trace,
             steering,
+            director,
         };
         drive_and_report(
             config,
@@ -521,7 +535,19 @@ fn drive_and_report(
     if let Some(t) = &mut trace {
         t.auctioneer.stretches(&outcome);
     }
-    let mut report = SwarmReport::new(config, &outcome, usage, started, auction_done);
+    // A mission's report names the tasks as its last event left them.
+    let named;
+    let reported = match &tracker.director {
+        Some(d) => {
+            named = SwarmConfig {
+                scenario: mission::final_scenario(d.plan()),
+                ..config.clone()
+            };
+            &named
+        }
+        None => config,
+    };
+    let mut report = SwarmReport::new(reported, &outcome, usage, started, auction_done);
     if let (Some(c), Some(s)) = (&mut report.certificate, certificate_s) {
         c.seconds = s;
     }
@@ -574,9 +600,10 @@ fn run_processes(
     // auctioneer does not step, such segments are removed (see `ipc::Unsticker`).
     let unsticker = ipc::Unsticker::start(config.run);
     tracker.heartbeat = Some(unsticker.heartbeat());
+    let tasks = config.scenario.num_tasks();
     let dims = ipc::Dimensions {
         robots: species.len(),
-        tasks: config.scenario.num_tasks(),
+        tasks: tracker.director.as_ref().map_or(tasks, |d| d.max_tasks()),
         traits: config.scenario.num_traits(),
     };
     let making = Instant::now();
@@ -694,6 +721,7 @@ fn spawn_and_drive(
         is_interrupted,
         &mut |a| {
             tracker.update(a);
+            tracker.direct(a, &mut |id| children.kill(id));
             for id in lost() {
                 a.robot_lost(Instant::now(), id, "robot's session ended");
             }
@@ -769,6 +797,8 @@ fn run_threads(
     // Robot threads that died (fault injection): the auctioneer is told at once, as it is
     // of a robot process that exits.
     let died: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
+    // Robot threads a mission kills: each stops at once, without a word.
+    let killed: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
     let mut told = vec![false; species.len()];
     let mut trace = tracker.trace.take();
     let tracing = trace.is_some();
@@ -776,7 +806,7 @@ fn run_threads(
         let mut robots = Vec::new();
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
             let fault = fault_of(config, id as u32);
-            let died = &died[id];
+            let (died, killed) = (&died[id], &killed[id]);
             if config.wait == crate::bench::Wait::Spin {
                 robot_link.spin = Some(ROBOT_SPIN_WINDOW);
             }
@@ -787,7 +817,7 @@ fn run_threads(
                 .spawn_scoped(scope, move || {
                     let mut robot_trace = tracing.then(|| RobotTrace::new(Recorder::in_memory()));
                     let mut robot = new_robot(config, id as u32, s, &secret, Instant::now());
-                    let quit = || abort.load(Ordering::Relaxed);
+                    let quit = || abort.load(Ordering::Relaxed) || killed.load(Ordering::Relaxed);
                     let mut dying;
                     let link: &mut dyn Link = match fault {
                         Some(n) => {
@@ -824,6 +854,9 @@ fn run_threads(
             is_interrupted,
             &mut |a| {
                 tracker.update(a);
+                tracker.direct(a, &mut |id| {
+                    killed[id as usize].store(true, Ordering::Relaxed)
+                });
                 for (id, d) in died.iter().enumerate() {
                     if !told[id] && d.load(Ordering::Relaxed) {
                         told[id] = true;
@@ -865,9 +898,18 @@ struct Tracker<'a> {
     trace: Option<tracing::RunTrace>,
     /// The certificate on its way to the auctioneer, if it steers.
     steering: Option<steering::Steering<'a>>,
+    /// A mission's director, playing its events.
+    director: Option<&'a mut mission::Director>,
 }
 
 impl Tracker<'_> {
+    /// A mission's next event, if it is due (`kill` ends a robot's process or thread).
+    fn direct(&mut self, a: &mut Auctioneer, kill: &mut dyn FnMut(u32)) {
+        if let Some(d) = &mut self.director {
+            d.direct(a, Instant::now(), kill);
+        }
+    }
+
     fn beat(&self) {
         if let Some(h) = &self.heartbeat {
             h.beat();

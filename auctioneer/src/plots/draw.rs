@@ -274,9 +274,20 @@ fn lines<DB: DrawingBackend>(
     // Shares fill 0..1, or from just below the least where all are near 1 (ratios to an
     // optimum: 0.95 and 0.999 would sit on one line from 0); anything else (microseconds,
     // milliseconds) its own range.
-    let share = ymax <= 1.0;
-    let top = if share { 1.002 } else { ymax * 1.1 };
-    let bottom = if share && ymin >= 0.8 {
+    // Logs (ln P, all <= 0) their own range with a margin.
+    let share = ymax <= 1.0 && ymin >= 0.0;
+    let logs = ymin < 0.0;
+    let span = (ymax - ymin).max(1e-3);
+    let top = if logs {
+        ymax + 0.05 * span
+    } else if share {
+        1.002
+    } else {
+        ymax * 1.1
+    };
+    let bottom = if logs {
+        ymin - 0.05 * span
+    } else if share && ymin >= 0.8 {
         ((ymin - 0.01) * 100.0).floor() / 100.0
     } else {
         0.0
@@ -315,7 +326,10 @@ fn tick_formats(
         .iter()
         .all(|(_, p)| p.iter().all(|q| q.0.fract() == 0.0));
     let x_format = move |x: &f64| {
-        if whole {
+        if whole && x.fract().abs() > 1e-9 {
+            // Only whole ticks are labelled (an axis of events 0 to 5 would say 0, 0, 1...).
+            String::new()
+        } else if whole {
             format!("{x:.0}")
         } else {
             let t = format!("{x:.3}");
@@ -328,6 +342,8 @@ fn tick_formats(
             format!("{y:.3}")
         } else if share {
             format!("{y:.2}")
+        } else if y_range.end - y_range.start < 10.0 {
+            format!("{y:.1}")
         } else {
             format!("{y:.0}")
         }
@@ -371,7 +387,9 @@ where
     }
     // Shares sit near the top (truth), costs rise to the right: the legend goes where
     // the lines are not.
-    let corner = if share {
+    // Logs of success fall as a mission goes on: its lower left is free.
+    let logs = chart.y_range().start < 0.0;
+    let corner = if share || logs {
         SeriesLabelPosition::LowerLeft
     } else {
         SeriesLabelPosition::UpperLeft

@@ -18,6 +18,7 @@ pub mod normal;
 pub mod objective;
 pub mod protocol;
 pub mod restarts;
+pub mod stability;
 pub mod success;
 
 pub use model::{Assignment, Scenario, Species, Task, VarianceModel};

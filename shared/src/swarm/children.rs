@@ -51,6 +51,14 @@ impl Children {
         self.running.iter().flatten().map(Child::id).collect()
     }
 
+    /// Kills robot `id`'s process (SIGKILL), if it still runs; its exit is noticed by
+    /// `exited` like any other.
+    pub(super) fn kill(&mut self, id: u32) {
+        if let Some(Some(child)) = self.running.get_mut(id as usize) {
+            let _ = child.kill();
+        }
+    }
+
     /// Robots whose process has exited since the last call, with how it ended.
     pub(super) fn exited(&mut self) -> Vec<(u32, ExitStatus)> {
         use std::os::unix::process::ExitStatusExt;

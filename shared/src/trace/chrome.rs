@@ -250,6 +250,9 @@ fn message_name(c: u16) -> &'static str {
         sent::READY => "start confirmation",
         sent::BID => "bid",
         sent::ACK => "acknowledgement",
+        sent::REVISE => "revised roster",
+        sent::LEAVE => "leave",
+        sent::GOODBYE => "goodbye",
         _ => "message",
     }
 }
@@ -260,6 +263,7 @@ fn stretch_name(c: u16) -> &'static str {
         stretch::REGISTRATION => "registration",
         stretch::START => "start",
         stretch::AUCTION => "auction",
+        stretch::REPAIR => "mission event and its repair",
         _ => "final and dismissal",
     }
 }

@@ -150,6 +150,8 @@ impl AuctioneerTrace {
             }
             Announcement::Dismiss => (sent::DISMISS, 0),
             Announcement::Stop { .. } => (sent::STOP, 0),
+            Announcement::Revise { .. } => (sent::REVISE, 0),
+            Announcement::Leave { .. } => (sent::LEAVE, 0),
         };
         let woken = match wake {
             Wake::All => robots,
@@ -227,6 +229,7 @@ pub fn report_code(report: &Report) -> u16 {
         Report::Ready => sent::READY,
         Report::Bid { .. } => sent::BID,
         Report::Ack { .. } => sent::ACK,
+        Report::Goodbye => sent::GOODBYE,
     }
 }
 

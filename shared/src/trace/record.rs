@@ -104,6 +104,12 @@ pub mod sent {
     pub const BID: u16 = 8;
     /// An acknowledgement of the final allocation.
     pub const ACK: u16 = 9;
+    /// A mission's revised roster.
+    pub const REVISE: u16 = 10;
+    /// Robots asked to leave a mission.
+    pub const LEAVE: u16 = 11;
+    /// A robot's goodbye.
+    pub const GOODBYE: u16 = 12;
 }
 
 /// Which stretch of the run a `Stretch` record spans.
@@ -118,6 +124,8 @@ pub mod stretch {
     pub const AUCTION: u16 = 4;
     /// The final allocation to the dismissal.
     pub const FINAL: u16 = 5;
+    /// A mission's event (its index in `a`) to its repair confirmed by every robot.
+    pub const REPAIR: u16 = 6;
 }
 
 /// Which reference a `Reference` record spans.

@@ -14,6 +14,8 @@ use serde::Serialize;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
+mod mission;
+
 /// How the auctioneer runs one auction.
 #[derive(Clone)]
 pub struct AuctioneerConfig {
@@ -34,6 +36,10 @@ pub struct AuctioneerConfig {
     /// Bidding waits, once every robot has confirmed the start, for the driver's
     /// certificate (`Auctioneer::steer`), which steers the restarts.
     pub steered: bool,
+    /// A mission: once every robot has confirmed an allocation, the swarm holds (robots
+    /// stay) for the driver's next event (`lose`, `release`, `revise`) or its end
+    /// (`end_mission`), instead of being dismissed.
+    pub mission: bool,
 }
 
 impl AuctioneerConfig {
@@ -47,6 +53,7 @@ impl AuctioneerConfig {
             stages: Stages::RESTARTS,
             lanes: LANES,
             steered: false,
+            mission: false,
         }
     }
 }
@@ -226,6 +233,20 @@ enum State {
         deadline: Instant,
         resend_at: Instant,
     },
+    /// A mission's allocation is confirmed by every robot: waiting for its next event.
+    Holding,
+    /// A revised roster is out; waiting for every robot to confirm it, then a repair.
+    Revising {
+        deadline: Instant,
+    },
+    /// Robots were asked to leave; waiting for their goodbyes, then a repair.
+    Releasing {
+        waiting: Vec<u32>,
+        deadline: Instant,
+    },
+    /// A repair's warm search is over: waiting for the new situation's certificate, which
+    /// says whether restarts can gain (`steer_repair`).
+    RepairSteering,
     Done,
 }
 
@@ -258,6 +279,15 @@ pub struct Auctioneer {
     /// The next round goes to every robot: robots that confirmed a final allocation learn
     /// it is being repaired (they skip the round unread unless asked in it).
     reopen: bool,
+    /// A mission repair's stage: its warm search, or the restarts after it.
+    repair_stage: Option<mission::RepairStage>,
+    /// The certificate of the situation being repaired: None until the driver gives it
+    /// (`steer_repair`); Some(None) when none comes.
+    repair_certificate: Option<Option<Certificate>>,
+    /// The allocation a mission repair started from, until it ends.
+    repair_from: Option<Vec<Slot>>,
+    /// A repair's warm search's allocation, while its restarts run.
+    repair_warm: Option<Vec<Slot>>,
     /// When each robot's repeated registration last made us resend the start.
     start_resent: Vec<Option<Instant>>,
     state: State,
@@ -334,6 +364,10 @@ impl Auctioneer {
             repairs: 0,
             final_lost_member: false,
             reopen: false,
+            repair_stage: None,
+            repair_certificate: None,
+            repair_from: None,
+            repair_warm: None,
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
             rounds: 0,
@@ -429,13 +463,15 @@ impl Auctioneer {
         match &self.state {
             State::Registering { deadline }
             | State::Starting { deadline }
+            | State::Revising { deadline }
+            | State::Releasing { deadline, .. }
             | State::Bidding { deadline, .. } => Some(*deadline),
             State::Finishing {
                 deadline,
                 resend_at,
                 ..
             } => Some((*deadline).min(*resend_at)),
-            State::Steering | State::Done => None,
+            State::Steering | State::Holding | State::RepairSteering | State::Done => None,
         }
     }
 
@@ -568,6 +604,22 @@ impl Auctioneer {
                 }
                 self.settle_final(now);
             }
+            State::Revising { deadline } if now >= *deadline => {
+                let ms = self.config.bid_timeout.as_millis();
+                for i in 0..self.num_robots() {
+                    if !self.ready[i] {
+                        self.drop_robot(i, format!("did not confirm the revision within {ms} ms"));
+                    }
+                }
+                self.mission_repair(now);
+            }
+            State::Releasing { waiting, deadline } if now >= *deadline => {
+                let ms = self.config.bid_timeout.as_millis();
+                for i in std::mem::take(waiting) {
+                    self.drop_robot(i as usize, format!("did not say goodbye within {ms} ms"));
+                }
+                self.mission_repair(now);
+            }
             State::Finishing {
                 round, resend_at, ..
             } if now >= *resend_at => {
@@ -581,6 +633,7 @@ impl Auctioneer {
                     Announcement::Final {
                         round,
                         slots: Slots::encode(&self.slots),
+                        hold: self.config.mission,
                     },
                     Wake::Only(late),
                 ));
@@ -620,7 +673,9 @@ impl Auctioneer {
         match report {
             Report::Register { belief } => self.handle_register(now, robot, belief),
             Report::Ready => match self.state {
-                State::Starting { .. } if self.slots[robot] != Slot::Gone => {
+                State::Starting { .. } | State::Revising { .. }
+                    if self.slots[robot] != Slot::Gone =>
+                {
                     if std::mem::replace(&mut self.ready[robot], true) {
                         self.ignored.repeats += 1;
                     } else {
@@ -654,6 +709,22 @@ impl Auctioneer {
                 }
                 _ => self.rejected.unexpected += 1,
             },
+            Report::Goodbye => self.handle_goodbye(now, robot),
+        }
+    }
+
+    fn handle_goodbye(&mut self, now: Instant, robot: usize) {
+        let State::Releasing { waiting, .. } = &mut self.state else {
+            return self.rejected.unexpected += 1;
+        };
+        let Some(k) = waiting.iter().position(|&w| w as usize == robot) else {
+            return self.rejected.unexpected += 1;
+        };
+        waiting.swap_remove(k);
+        let done = waiting.is_empty();
+        self.drop_robot(robot, "left the mission".into());
+        if done {
+            self.mission_repair(now);
         }
     }
 
@@ -799,6 +870,8 @@ impl Auctioneer {
     fn settle_final(&mut self, now: Instant) {
         if self.final_lost_member && self.repairs < MAX_REPAIRS {
             self.repair(now);
+        } else if self.config.mission {
+            self.state = State::Holding;
         } else {
             self.dismiss(now);
         }
@@ -871,7 +944,11 @@ impl Auctioneer {
 
     fn begin_if_all_ready(&mut self, now: Instant) {
         if (0..self.num_robots()).all(|i| self.ready[i] || self.slots[i] == Slot::Gone) {
-            self.begin_bidding(now);
+            if matches!(self.state, State::Revising { .. }) {
+                self.mission_repair(now);
+            } else {
+                self.begin_bidding(now);
+            }
         }
     }
 
@@ -898,6 +975,9 @@ impl Auctioneer {
         let planned = lanes.plan(roster);
         if planned.is_empty() {
             self.slots = lanes.allocation();
+            if self.after_warm_search(now) {
+                return;
+            }
             return self.finish(now);
         }
         // Each lead's bids come from its class's delegate: one robot woken per class asked.
@@ -968,12 +1048,24 @@ impl Auctioneer {
             return self.finish_if_all_answered(now);
         }
         self.drop_robot(i, reason.to_string());
-        match &self.state {
+        match &mut self.state {
             State::Registering { .. } => self.start_if_all_registered(now),
-            State::Starting { .. } => self.begin_if_all_ready(now),
+            State::Starting { .. } | State::Revising { .. } => self.begin_if_all_ready(now),
             // The boards changed under the bids: ask again.
             State::Bidding { .. } => self.start_round(now),
-            State::Steering | State::Finishing { .. } | State::Done => {}
+            // A mission's robot lost between events: the allocation is repaired without
+            // it, by its warm search alone (no certificate comes for it).
+            State::Holding => {
+                self.repair_certificate = Some(None);
+                self.mission_repair(now)
+            }
+            State::Releasing { waiting, .. } => {
+                waiting.retain(|&w| w != robot);
+                if waiting.is_empty() {
+                    self.mission_repair(now);
+                }
+            }
+            State::Steering | State::RepairSteering | State::Finishing { .. } | State::Done => {}
         }
     }
 
@@ -1016,6 +1108,8 @@ impl Auctioneer {
     }
 
     fn finish(&mut self, now: Instant) {
+        self.repair_stage = None;
+        self.settle_repair();
         self.rounds += 1;
         self.reopen = false;
         self.final_at = Some(now);
@@ -1030,6 +1124,7 @@ impl Auctioneer {
             Announcement::Final {
                 round: self.rounds,
                 slots: Slots::encode(&self.slots),
+                hold: self.config.mission,
             },
             Wake::All,
         ));

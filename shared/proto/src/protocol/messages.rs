@@ -192,6 +192,9 @@ pub enum Announcement {
         round: u32,
         /// The allocation.
         slots: Slots,
+        /// A mission goes on after it: stay until dismissed (without, a robot leaves on
+        /// its own once `robot::DISMISS_GRACE` has passed).
+        hold: bool,
     },
     /// The run is over (every acknowledgement is in, or its time is up): exit.
     Dismiss,
@@ -200,12 +203,26 @@ pub enum Announcement {
         /// Why.
         reason: String,
     },
+    /// A mission's situation changed (its tasks or requirements, or who is in the swarm):
+    /// the roster now. Answer with Ready; a repair of the allocation follows.
+    Revise {
+        /// The tasks and every robot's belief, as they are now.
+        roster: Roster,
+    },
+    /// These robots leave the mission: each says goodbye and exits.
+    Leave {
+        /// The robots leaving.
+        robots: Bidders,
+    },
 }
 
 impl Announcement {
-    /// Large and rare (the roster): a transport may carry it apart from the rest.
+    /// Large and rare (a roster): a transport may carry it apart from the rest.
     pub fn is_bulk(&self) -> bool {
-        matches!(self, Announcement::Start { .. })
+        matches!(
+            self,
+            Announcement::Start { .. } | Announcement::Revise { .. }
+        )
     }
 }
 
@@ -228,6 +245,10 @@ pub enum AnnouncementHead {
     Dismiss,
     /// A stop.
     Stop,
+    /// A revised roster.
+    Revise,
+    /// Robots leaving.
+    Leave,
 }
 
 /// Whom a transport wakes for a message (every robot may receive every message).
@@ -267,6 +288,8 @@ pub enum Report {
         /// My true traits, one per trait.
         true_traits: Vec<f64>,
     },
+    /// I am leaving the mission, as asked (`Announcement::Leave`).
+    Goodbye,
 }
 
 impl Report {
@@ -276,7 +299,7 @@ impl Report {
         let traits_ok = |v: &[f64]| v.iter().all(|x| x.is_finite() && *x >= 0.0);
         match self {
             Report::Register { belief } => traits_ok(&belief.mean) && traits_ok(&belief.variance),
-            Report::Ready => true,
+            Report::Ready | Report::Goodbye => true,
             Report::Bid { lanes, .. } => lanes
                 .iter()
                 .flatten()
@@ -352,8 +375,12 @@ mod tests {
         let ann = |a: &Announcement| wire::frame_len(a);
         let all: Vec<u32> = (0..n as u32).collect();
         let widest_slots = Slots::encode(&vec![Slot::Gone; n]);
+        let revise = Announcement::Revise {
+            roster: roster.clone(),
+        };
         let start = Announcement::Start { roster };
         assert!(ann(&start) <= start_capacity(n, m, u), "{}", ann(&start));
+        assert!(ann(&revise) <= start_capacity(n, m, u), "{}", ann(&revise));
         let lanes = |bidders: &[u32], phase| {
             let lane = |l: usize| LaneBoard {
                 lane: (u8::MAX as usize - MAX_LANES + l) as u8,
@@ -377,6 +404,10 @@ mod tests {
             Announcement::Final {
                 round: u32::MAX,
                 slots: widest_slots,
+                hold: true,
+            },
+            Announcement::Leave {
+                robots: Bidders::new(&all, n),
             },
             Announcement::Stop {
                 reason: "x".repeat(MAX_REASON),

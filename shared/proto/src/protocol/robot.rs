@@ -41,6 +41,8 @@ pub enum RobotExit {
     AuctioneerLost,
     /// The auction started without this robot.
     NotAdmitted,
+    /// Left the mission when asked (and said goodbye).
+    Left,
 }
 
 /// A robot's state machine: it registers, bids when asked, acknowledges the final
@@ -61,6 +63,9 @@ pub struct Robot {
     held_round: Option<Announcement>,
     /// Set once the final allocation came (acknowledged): the robot's task in it, and when.
     task: Option<(Option<usize>, Instant)>,
+    /// The last final allocation said a mission goes on: wait for the dismissal, however
+    /// long it takes.
+    hold: bool,
     outbox: VecDeque<Report>,
     next_register: Option<Instant>,
     register_every: Duration,
@@ -91,6 +96,7 @@ impl Robot {
             exit: None,
             held_round: None,
             task: None,
+            hold: false,
             outbox: VecDeque::new(),
             next_register: Some(now),
             register_every: REGISTER_REPEAT,
@@ -151,7 +157,7 @@ impl Robot {
         if self.exit.is_some() {
             return None;
         }
-        let dismissal = self.task.map(|(_, at)| at + DISMISS_GRACE);
+        let dismissal = (self.task.filter(|_| !self.hold)).map(|(_, at)| at + DISMISS_GRACE);
         match (self.next_register, dismissal) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
@@ -165,6 +171,7 @@ impl Robot {
             return;
         }
         if let Some((task, at)) = self.task
+            && !self.hold
             && now >= at + DISMISS_GRACE
         {
             self.exit = Some(RobotExit::Finished { task });
@@ -335,18 +342,18 @@ impl Robot {
                 if self.roster.is_some() {
                     return; // resent for another robot (see handle_bytes)
                 }
-                let admitted = me < roster.num_robots() && *roster.belief(me) == self.belief;
-                if !admitted {
-                    self.exit = Some(RobotExit::NotAdmitted);
-                    return;
-                }
-                self.roster = Some(roster);
-                self.next_register = None;
-                self.outbox.push_back(Report::Ready);
-                self.warm_up();
-                // A round that came before the start we missed: bid on it now.
-                if let Some(round) = self.held_round.take() {
-                    self.handle(now, round);
+                self.take_roster(now, roster);
+            }
+            Announcement::Revise { roster } => {
+                // Boards of the old roster are of no use under the new one.
+                self.boards = vec![None; MAX_LANES];
+                self.task = None;
+                self.take_roster(now, roster);
+            }
+            Announcement::Leave { robots } => {
+                if robots.contains(self.id) {
+                    self.outbox.push_back(Report::Goodbye);
+                    self.exit = Some(RobotExit::Left);
                 }
             }
             Announcement::Round {
@@ -389,7 +396,7 @@ impl Robot {
                     compute_us,
                 });
             }
-            Announcement::Final { round, slots } => {
+            Announcement::Final { round, slots, hold } => {
                 if self.roster.is_none() {
                     // We never had the roster: we took no part.
                     self.exit = Some(RobotExit::NotAdmitted);
@@ -404,6 +411,7 @@ impl Robot {
                 }
                 let at = self.task.map_or(now, |(_, at)| at);
                 self.task = Some((slots[me].task(), at));
+                self.hold = hold;
                 self.next_register = None;
                 self.outbox.push_back(Report::Ack {
                     round,
@@ -412,6 +420,27 @@ impl Robot {
             }
             Announcement::Dismiss => self.exit = Some(self.finished_or(RobotExit::NotAdmitted)),
             Announcement::Stop { reason } => self.exit = Some(RobotExit::Stopped(reason)),
+        }
+    }
+}
+
+impl Robot {
+    /// The roster of a start or a revision: taken if it admits us as we are, and
+    /// confirmed; a round held back for want of it is bid on now.
+    fn take_roster(&mut self, now: Instant, roster: Roster) {
+        let me = self.id as usize;
+        let admitted = me < roster.num_robots() && *roster.belief(me) == self.belief;
+        if !admitted {
+            self.exit = Some(RobotExit::NotAdmitted);
+            return;
+        }
+        self.roster = Some(roster);
+        self.next_register = None;
+        self.outbox.push_back(Report::Ready);
+        self.warm_up();
+        // A round that came before the start we missed: bid on it now.
+        if let Some(round) = self.held_round.take() {
+            self.handle(now, round);
         }
     }
 }

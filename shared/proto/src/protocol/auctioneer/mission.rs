@@ -1,0 +1,256 @@
+//! A mission's events, as the auctioneer takes them: once every robot has confirmed an
+//! allocation the swarm holds, and each event (robots lost, robots asked to leave, the
+//! tasks revised) damages the allocation, which a warm search repairs from the board as
+//! it stands; every robot then confirms the repair, and the swarm holds again.
+
+use super::{Announcement, Auctioneer, Bidders, Lanes, Roster, Scenario, Slot, State, Wake};
+use crate::coalition::Board;
+use crate::objective::{Leximin, min_log};
+use crate::restarts::{Certificate, Steering};
+use std::time::Instant;
+
+/// A mission repair's stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum RepairStage {
+    /// One search from the damaged allocation.
+    Warm,
+    /// Restarts after it, steered by the situation's certificate.
+    Restarts,
+}
+
+impl Auctioneer {
+    /// Every robot has confirmed the allocation out now, and the mission waits for its next
+    /// event (only with `AuctioneerConfig::mission`).
+    pub fn settled(&self) -> bool {
+        matches!(self.state, State::Holding)
+    }
+
+    /// Every robot's slot in the allocation as it stands.
+    pub fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    /// The tasks and beliefs in force, once the start is out.
+    pub fn roster(&self) -> Option<&Roster> {
+        self.roster.as_ref()
+    }
+
+    /// Messages sent and received so far.
+    pub fn messages(&self) -> (u64, u64) {
+        (self.messages_sent, self.messages_received)
+    }
+
+    /// Rounds so far, finals included.
+    pub fn rounds(&self) -> u32 {
+        self.rounds
+    }
+
+    /// A repair's warm search is followed by restarts where the new situation's
+    /// certificate (`steer_repair`) says they can gain: with steered restarts.
+    pub fn steers_repairs(&self) -> bool {
+        self.config.steered && self.config.stages.restarts
+    }
+
+    /// A repair's warm search is over, and its restarts wait for the certificate.
+    pub fn awaits_repair_certificate(&self) -> bool {
+        matches!(self.state, State::RepairSteering)
+    }
+
+    /// The certificate of the situation the last event made (None: none could be had),
+    /// given once per event, whenever it is ready: the repair's warm search never waits for
+    /// it, and the restarts after it only when the search ends first.
+    pub fn steer_repair(&mut self, now: Instant, certificate: Option<Certificate>) {
+        self.repair_certificate = Some(certificate.clone());
+        if matches!(self.state, State::RepairSteering) && !self.restart_repair(now, certificate) {
+            self.finish(now);
+        }
+    }
+
+    /// An event is taken: its repair's certificate is still to come, if repairs are
+    /// steered.
+    fn await_certificate(&mut self) {
+        self.repair_certificate = if self.steers_repairs() {
+            None
+        } else {
+            Some(None)
+        };
+    }
+
+    /// A mission repair's allocation, relabeled within classes to move the fewest robots
+    /// from where the event left them (the same coalitions, so the same success).
+    pub(super) fn settle_repair(&mut self) {
+        let Some(roster) = &self.roster else {
+            return;
+        };
+        if let Some(warm) = self.repair_warm.take() {
+            let value = |slots: &[Slot]| {
+                Leximin::new(&Board::compute(roster, slots.to_vec()).task_log_success)
+            };
+            // Robots dropped since the warm search ended are gone in both.
+            let gone = |s: &Slot, now: &Slot| if *now == Slot::Gone { Slot::Gone } else { *s };
+            let warm: Vec<Slot> = warm
+                .iter()
+                .zip(&self.slots)
+                .map(|(s, n)| gone(s, n))
+                .collect();
+            if value(&warm) > value(&self.slots) {
+                self.slots = warm;
+            }
+        }
+        if let Some(from) = self.repair_from.take() {
+            self.slots = crate::stability::fewest_moves(roster, &from, &self.slots);
+        }
+    }
+
+    /// A search has ended with `slots`: true if it was a repair's warm search and the
+    /// repair goes on (restarts, or a wait for the certificate that decides).
+    pub(super) fn after_warm_search(&mut self, now: Instant) -> bool {
+        if self.repair_stage != Some(RepairStage::Warm) {
+            return false;
+        }
+        match self.repair_certificate.clone() {
+            None => {
+                self.state = State::RepairSteering;
+                true
+            }
+            Some(c) => self.restart_repair(now, c),
+        }
+    }
+
+    /// Restarts from the warm search's allocation, steered by `certificate`, unless it
+    /// certifies that allocation already (or there is none): whether they run.
+    fn restart_repair(&mut self, now: Instant, certificate: Option<Certificate>) -> bool {
+        self.repair_stage = Some(RepairStage::Restarts);
+        let roster = self.roster.as_ref().expect("a repair after the start");
+        let warm = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
+        let Some(certificate) = certificate.filter(|c| !c.certifies(warm)) else {
+            return false;
+        };
+        // The auction as from scratch (every robot left out, its first search and its
+        // restarts: what its centralized twin runs), the warm search's allocation kept
+        // if it ends better: a repair is never below either. The allocation it ends with
+        // keeps the robots where they can stay (`settle_repair`).
+        let (stages, width) = (self.config.stages, self.config.lanes);
+        let out = self.slots.iter().map(|s| {
+            if *s == Slot::Gone {
+                Slot::Gone
+            } else {
+                Slot::Out
+            }
+        });
+        let mut lanes = Lanes::new(roster, out.collect(), stages, width);
+        lanes.steer(&Steering {
+            certificate,
+            one_search: false,
+        });
+        self.repair_warm = Some(self.slots.clone());
+        self.lanes = Some(lanes);
+        self.start_round(now);
+        true
+    }
+
+    /// Robots known gone (killed: their processes will never answer), all at once: they
+    /// leave the allocation, and one repair follows. False (nothing done) unless settled.
+    pub fn lose(&mut self, now: Instant, robots: &[u32], reason: &str) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        let n = self.num_robots();
+        for &r in robots.iter().filter(|&&r| (r as usize) < n) {
+            self.drop_robot(r as usize, reason.to_string());
+        }
+        self.await_certificate();
+        self.mission_repair(now);
+        true
+    }
+
+    /// Asks robots to leave: each says goodbye, and once all have (or the bid timeout has
+    /// passed) the allocation is repaired without them. False unless settled.
+    pub fn release(&mut self, now: Instant, robots: &[u32]) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        let mut waiting: Vec<u32> = robots
+            .iter()
+            .copied()
+            .filter(|&r| (r as usize) < self.num_robots() && self.slots[r as usize] != Slot::Gone)
+            .collect();
+        waiting.sort_unstable();
+        waiting.dedup();
+        self.await_certificate();
+        if waiting.is_empty() {
+            self.mission_repair(now);
+            return true;
+        }
+        let robots = Bidders::new(&waiting, self.num_robots());
+        self.outbox
+            .push_back((Announcement::Leave { robots }, Wake::All));
+        self.state = State::Releasing {
+            waiting,
+            deadline: now + self.config.bid_timeout,
+        };
+        true
+    }
+
+    /// The mission's tasks change to `scenario`'s (the same species and traits): robots at
+    /// task `m` go to `task_map[m]` (None: the task is gone, and they are out). The revised
+    /// roster goes out, every robot confirms it, and a repair follows. False unless settled.
+    pub fn revise(&mut self, now: Instant, scenario: Scenario, task_map: &[Option<usize>]) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        assert_eq!(scenario.num_traits(), self.scenario.num_traits(), "traits");
+        assert_eq!(
+            scenario.num_species(),
+            self.scenario.num_species(),
+            "species"
+        );
+        self.await_certificate();
+        let old = self.roster.as_ref().expect("settled after the start");
+        let beliefs = (0..self.num_robots()).map(|i| old.belief(i).clone());
+        let roster = Roster::new(&scenario, beliefs.collect());
+        for slot in &mut self.slots {
+            if let Some(m) = slot.task() {
+                *slot = task_map[m].map_or(Slot::Out, |t| Slot::Task(t as u16));
+            }
+        }
+        self.scenario = scenario;
+        let stages = self.config.stages;
+        self.lanes = Some(Lanes::new(&roster, self.slots.clone(), stages, 1));
+        self.roster = Some(roster.clone());
+        self.ready.iter_mut().for_each(|r| *r = false);
+        self.outbox
+            .push_back((Announcement::Revise { roster }, Wake::All));
+        // Every robot decodes the new roster: as long as a start may take.
+        self.state = State::Revising {
+            deadline: now + self.config.register_timeout,
+        };
+        true
+    }
+
+    /// The mission is over: robots are dismissed. False (nothing done) unless settled.
+    pub fn end_mission(&mut self, now: Instant) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        self.dismiss(now);
+        true
+    }
+
+    /// A warm search from the allocation as it stands (one search, never cut by the
+    /// budget: the repair moves what the damage asks for, not the whole swarm), ending in
+    /// an allocation every robot confirms.
+    pub(super) fn mission_repair(&mut self, now: Instant) {
+        self.repairs = 0;
+        self.final_lost_member = false;
+        self.acks.iter_mut().for_each(|a| *a = None);
+        self.reopen = true;
+        self.repair_stage = Some(RepairStage::Warm);
+        self.repair_from = Some(self.slots.clone());
+        let roster = self.roster.as_ref().expect("a repair after the start");
+        let mut lanes = Lanes::new(roster, self.slots.clone(), self.config.stages, 1);
+        lanes.repair(roster, &self.slots);
+        self.lanes = Some(lanes);
+        self.start_round(now);
+    }
+}

@@ -1,0 +1,131 @@
+//! Missions: a swarm that lives through events. A mission file names a scenario and lists
+//! events (robots lost or leaving, requirements changed, tasks added or removed), each at a
+//! time after the first allocation is confirmed or once the previous repair has settled.
+//! Planning resolves every event against the swarm as it will stand (which robots, chosen
+//! by the mission's seed; the tasks after it), so a bad mission is refused before anything
+//! starts and the same mission plays the same way on every run and transport.
+
+mod file;
+mod plan;
+pub mod report;
+
+pub use file::{MAX_EVENTS, load, parse};
+pub use plan::attrition;
+use plan::plan_events;
+
+use crate::model::Scenario;
+use serde::Serialize;
+use std::fmt;
+
+/// When an event happens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum When {
+    /// This many milliseconds after the first allocation is confirmed (an event whose time
+    /// comes while a repair runs waits for it to settle).
+    AtMs(u64),
+    /// As soon as the previous repair has settled.
+    Settled,
+}
+
+/// How lost robots go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum How {
+    /// Their processes are killed (SIGKILL; a thread robot stops without a word).
+    Killed,
+    /// Each is asked to leave, says goodbye and exits.
+    Leaving,
+}
+
+/// What an event does to the swarm, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Change {
+    /// These robots (ascending ids) go.
+    Lose {
+        /// The robots.
+        robots: Vec<u32>,
+        /// How.
+        how: How,
+    },
+    /// The tasks change to the step's situation's: a robot at task m goes to
+    /// `task_map[m]` (None: that task is gone).
+    Revise {
+        /// Old task index to new.
+        task_map: Vec<Option<usize>>,
+    },
+}
+
+/// One event, resolved against the swarm as it stands when it comes.
+#[derive(Debug, Clone)]
+pub struct Step {
+    /// Its place in the mission (0-based).
+    pub index: usize,
+    /// The event's kind as the file names it (`lose`, `require`, `add_task`, `remove_task`).
+    pub kind: &'static str,
+    /// What it does, in words.
+    pub label: String,
+    /// When.
+    pub when: When,
+    /// What changes.
+    pub change: Change,
+    /// The situation after it: the scenario's species with the robots left, and the
+    /// tasks as they are then.
+    pub situation: Scenario,
+}
+
+/// A mission ready to play: its scenario, seed and resolved events.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The mission's name (its file's stem, or the generator's description).
+    pub name: String,
+    /// The swarm at the start.
+    pub scenario: Scenario,
+    /// The seed of the robots' traits and of the events' choices.
+    pub seed: u64,
+    /// The events, in order.
+    pub steps: Vec<Step>,
+}
+
+impl Plan {
+    /// Most tasks the swarm ever has (what the transport's roster messages must hold).
+    pub fn max_tasks(&self) -> usize {
+        let during = self.steps.iter().map(|s| s.situation.num_tasks());
+        during.fold(self.scenario.num_tasks(), usize::max)
+    }
+}
+
+/// Why a mission cannot be played: its file, its scenario, or an event's field.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionError {
+    /// The file could not be read or parsed.
+    File(String),
+    /// Its scenario is not valid.
+    Scenario(crate::scenario::ScenarioError),
+    /// A field of the mission holds a value it cannot take.
+    Invalid {
+        /// The field (`event[2] (lose).count`).
+        field: String,
+        /// What is wrong with its value.
+        message: String,
+    },
+}
+
+impl fmt::Display for MissionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MissionError::File(m) => write!(f, "{m}"),
+            MissionError::Scenario(e) => write!(f, "scenario: {e}"),
+            MissionError::Invalid { field, message } => write!(f, "{field}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for MissionError {}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> MissionError {
+    MissionError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
+}

@@ -1,0 +1,386 @@
+//! A mission's report: per event, the repair as the swarm made it (its time, rounds,
+//! messages and robots moved), the allocation it damaged, and, computed after the mission
+//! (off every repair's critical path), the new situation's reference (the exact optimum or
+//! its certified bound), a from-scratch auction (the centralized twin) and the risk-neutral
+//! and risk-averse allocations re-solved centrally.
+
+use super::{Change, Plan, Step};
+use crate::coalition::{Belief, Board, Roster, Slot};
+use crate::model::{Assignment, Scenario};
+use crate::objective::min_log;
+use crate::solvers::{Cancel, Method, Options, greedy, reference};
+use crate::swarm::mission::{Director, Played, Snapshot};
+use crate::swarm::{Reached, SwarmConfig, SwarmReport, Verdict};
+use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+/// The whole mission: the first allocation, then a row per event.
+#[derive(Debug, Clone, Serialize)]
+pub struct MissionReport {
+    /// The mission's name.
+    pub mission: String,
+    /// Its scenario's.
+    pub scenario: String,
+    /// The transport.
+    pub transport: String,
+    /// The seed of the robots' traits and of the events' choices.
+    pub seed: u64,
+    /// Robots at the start.
+    pub robots: usize,
+    /// Every event was played and its repair confirmed by every robot (and the run was
+    /// complete): the mission asked for.
+    pub complete: bool,
+    /// The first allocation (`index` null).
+    pub start: Row,
+    /// The events, in order.
+    pub events: Vec<Row>,
+    /// The whole run as `rata run` reports one: its allocation is the last.
+    pub swarm: SwarmReport,
+}
+
+/// The swarm after one event (or the start).
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// The event's place in the mission (null: the start).
+    pub index: Option<usize>,
+    /// `start`, `lose`, `require`, `add_task` or `remove_task`.
+    pub kind: String,
+    /// What happened, in words.
+    pub label: String,
+    /// When it was planned: ms after the first allocation was confirmed (null: once the
+    /// previous repair settled).
+    pub at_ms: Option<u64>,
+    /// When it was applied, ms after the first allocation was confirmed.
+    pub applied_ms: f64,
+    /// How long it waited past its time for a repair to settle (ms).
+    pub waited_ms: f64,
+    /// Robots left.
+    pub robots: usize,
+    /// Tasks.
+    pub tasks: usize,
+    /// The repair (for the start: the first allocation), if it settled.
+    pub repair: Option<Repair>,
+    /// ln of the min success of the allocation the event left, nothing done (null at the start).
+    pub damaged_min_log_success: Option<f64>,
+    /// ln of the min success of the swarm's allocation after it.
+    pub min_log_success: Option<f64>,
+    /// The situation's reference, within the budget.
+    pub reference: Option<RowReference>,
+    /// The repair's min success over the reference's (a lower bound on its ratio to the
+    /// optimum where the reference is a bound).
+    pub ratio: Option<f64>,
+    /// A from-scratch auction on the same situation (the centralized twin).
+    pub from_scratch: Option<FromScratch>,
+    /// ln min success of the risk-neutral allocation, re-solved centrally.
+    pub risk_neutral_min_log_success: Option<f64>,
+    /// ln min success of the risk-averse allocation (lambda 1), re-solved centrally.
+    pub risk_averse_min_log_success: Option<f64>,
+}
+
+/// A repair as the swarm made it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Repair {
+    /// From the event to every robot's confirmation (s).
+    pub seconds: f64,
+    /// Rounds, the final included.
+    pub rounds: u32,
+    /// Messages sent and received.
+    pub messages: u64,
+    /// Robots whose slot (task, or none) changed.
+    pub moved: usize,
+}
+
+/// The reference of a situation.
+#[derive(Debug, Clone, Serialize)]
+pub struct RowReference {
+    /// Optimum or bound.
+    pub reached: Reached,
+    /// Its ln min success.
+    pub min_log_success: f64,
+    /// Seconds it took.
+    pub seconds: f64,
+}
+
+/// The centralized twin from scratch on a situation.
+#[derive(Debug, Clone, Serialize)]
+pub struct FromScratch {
+    /// ln of its min success.
+    pub min_log_success: f64,
+    /// Its rounds.
+    pub rounds: u32,
+    /// The fewest robots it must move from the damaged allocation (robots of a species
+    /// are interchangeable, so this is its best case); null at the start.
+    pub moved: Option<usize>,
+}
+
+/// What the report computes after the mission, and within what.
+pub struct Referencing<'a> {
+    /// Seconds each situation's reference (and twin) may take (0: none).
+    pub seconds: f64,
+    /// Stops the computation.
+    pub interrupted: &'a AtomicBool,
+}
+
+/// The mission's report from the run's and the director's records.
+pub fn build(
+    config: &SwarmConfig,
+    swarm: SwarmReport,
+    director: &Director,
+    refs: &Referencing<'_>,
+) -> MissionReport {
+    let plan = director.plan();
+    let species_of = crate::swarm::species_of(&plan.scenario);
+    let start = start_row(config, plan, director.first.as_ref(), &species_of, refs);
+    let t0 = director.first.as_ref().map(|s| s.at);
+    let events: Vec<Row> = director
+        .played
+        .iter()
+        .map(|p| event_row(config, plan, p, t0, &species_of, refs))
+        .collect();
+    let settled = events.len() == plan.steps.len() && events.iter().all(|r| r.repair.is_some());
+    MissionReport {
+        mission: plan.name.clone(),
+        scenario: plan.scenario.name.clone(),
+        transport: config.transport.name().into(),
+        seed: plan.seed,
+        robots: species_of.len(),
+        complete: settled && swarm.verdict == Verdict::Complete,
+        start,
+        events,
+        swarm,
+    }
+}
+
+/// Every robot of the start with its species' prior, the tasks of `situation`.
+fn roster_at(plan: &Plan, species_of: &[u16], situation: &Scenario) -> Roster {
+    let belief = |&s: &u16| {
+        let sp = &plan.scenario.species[s as usize];
+        Belief {
+            species: s,
+            mean: sp.mean.clone(),
+            variance: sp.variance.clone(),
+        }
+    };
+    Roster::new(situation, species_of.iter().map(belief).collect())
+}
+
+fn min_log_of(roster: &Roster, slots: &[Slot]) -> f64 {
+    min_log(&Board::compute(roster, slots.to_vec()).task_log_success)
+}
+
+fn start_row(
+    config: &SwarmConfig,
+    plan: &Plan,
+    first: Option<&Snapshot>,
+    species_of: &[u16],
+    refs: &Referencing<'_>,
+) -> Row {
+    let roster = roster_at(plan, species_of, &plan.scenario);
+    let reached = first.map(|s| min_log_of(&roster, &s.slots));
+    let mut row = Row {
+        index: None,
+        kind: "start".into(),
+        label: "the first allocation".into(),
+        at_ms: None,
+        applied_ms: 0.0,
+        waited_ms: 0.0,
+        robots: species_of.len(),
+        tasks: plan.scenario.num_tasks(),
+        repair: first.map(|s| Repair {
+            seconds: 0.0,
+            rounds: s.rounds,
+            messages: s.messages.0 + s.messages.1,
+            moved: 0,
+        }),
+        damaged_min_log_success: None,
+        min_log_success: reached,
+        reference: None,
+        ratio: None,
+        from_scratch: None,
+        risk_neutral_min_log_success: None,
+        risk_averse_min_log_success: None,
+    };
+    let out = vec![Slot::Out; species_of.len()];
+    centralized(
+        config,
+        &plan.scenario,
+        (&out, species_of, reached),
+        refs,
+        &mut row,
+    );
+    row
+}
+
+/// The slots an event leaves, nothing done: lost robots gone, robots of a removed task out.
+fn damaged(before: &[Slot], change: &Change) -> Vec<Slot> {
+    let mut slots = before.to_vec();
+    match change {
+        Change::Lose { robots, .. } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone),
+        Change::Revise { task_map } => {
+            for s in &mut slots {
+                if let Some(m) = s.task() {
+                    *s = task_map[m].map_or(Slot::Out, |t| Slot::Task(t as u16));
+                }
+            }
+        }
+    }
+    slots
+}
+
+fn ms_between(a: Option<Instant>, b: Instant) -> f64 {
+    a.map_or(0.0, |a| b.saturating_duration_since(a).as_secs_f64() * 1e3)
+}
+
+fn event_row(
+    config: &SwarmConfig,
+    plan: &Plan,
+    played: &Played,
+    t0: Option<Instant>,
+    species_of: &[u16],
+    refs: &Referencing<'_>,
+) -> Row {
+    let step: &Step = &plan.steps[played.step];
+    let roster = roster_at(plan, species_of, &step.situation);
+    let hit = damaged(&played.before.slots, &step.change);
+    let after = played.settled.as_ref();
+    let moved = |s: &Snapshot| {
+        let changed = hit.iter().zip(&s.slots);
+        changed.filter(|(a, b)| **a != Slot::Gone && a != b).count()
+    };
+    let b = &played.before;
+    let repair = after.map(|s| Repair {
+        seconds: s.at.saturating_duration_since(b.at).as_secs_f64(),
+        rounds: s.rounds - b.rounds,
+        messages: (s.messages.0 + s.messages.1) - (b.messages.0 + b.messages.1),
+        moved: moved(s),
+    });
+    let reached = after.map(|s| min_log_of(&roster, &s.slots));
+    let mut row = Row {
+        index: Some(step.index),
+        kind: step.kind.into(),
+        label: step.label.clone(),
+        at_ms: match step.when {
+            super::When::AtMs(ms) => Some(ms),
+            super::When::Settled => None,
+        },
+        applied_ms: ms_between(t0, b.at),
+        waited_ms: b.at.saturating_duration_since(played.due).as_secs_f64() * 1e3,
+        robots: step
+            .situation
+            .species
+            .iter()
+            .map(|s| s.count as usize)
+            .sum(),
+        tasks: step.situation.num_tasks(),
+        repair,
+        damaged_min_log_success: Some(min_log_of(&roster, &hit)),
+        min_log_success: reached,
+        reference: None,
+        ratio: None,
+        from_scratch: None,
+        risk_neutral_min_log_success: None,
+        risk_averse_min_log_success: None,
+    };
+    centralized(
+        config,
+        &step.situation,
+        (&hit, species_of, reached),
+        refs,
+        &mut row,
+    );
+    row
+}
+
+/// The situation's centralized figures: the twin from scratch (its moves counted from
+/// `hit`), the baselines, and the reference above the best allocation in hand.
+fn centralized(
+    config: &SwarmConfig,
+    situation: &Scenario,
+    (hit, species_of, reached): (&[Slot], &[u16], Option<f64>),
+    refs: &Referencing<'_>,
+    row: &mut Row,
+) {
+    if refs.seconds <= 0.0 {
+        return;
+    }
+    let started = Instant::now();
+    let cancel = Cancel::on(refs.interrupted).within(Duration::from_secs_f64(refs.seconds));
+    let prior = Roster::prior(situation);
+    let start = vec![Slot::Out; prior.num_robots()];
+    let width = (config.stages, config.lanes);
+    if let Some(t) = greedy::twin(situation, &prior, start, width, &cancel) {
+        let x = greedy::to_assignment(&prior, &t.slots);
+        row.from_scratch = Some(FromScratch {
+            min_log_success: min_log_of(&prior, &t.slots),
+            rounds: t.rounds,
+            moved: (row.index.is_some()).then(|| fewest_moves(situation, species_of, hit, &x)),
+        });
+    }
+    // The baselines within what is left of the budget (their dynamic program is refused,
+    // not run, where its estimate is past it).
+    let baseline = |method| {
+        let left = cancel.left().map_or(0.0, |d| d.as_secs_f64());
+        let budget = crate::solvers::cost::Budget {
+            seconds: left.max(1e-3),
+            ..Default::default()
+        };
+        let options = Options {
+            budget,
+            ..Options::default()
+        };
+        let solved = crate::solvers::solve_with(situation, method, &options, &cancel);
+        solved.ok().map(|s| s.min_log_success())
+    };
+    row.risk_neutral_min_log_success = baseline(Method::RiskNeutral);
+    row.risk_averse_min_log_success = baseline(Method::RiskAverse);
+    let scratch = row.from_scratch.as_ref().map(|f| f.min_log_success);
+    let best = [reached, scratch].into_iter().flatten().reduce(f64::max);
+    let options = Options {
+        reference_seconds: cancel.left().map_or(0.0, |d| d.as_secs_f64()),
+        ..Options::default()
+    };
+    if options.reference_seconds <= 0.0 {
+        return;
+    }
+    let r = reference::reference_above(situation, &options, &cancel, best);
+    if let Ok(r) = &r {
+        row.reference = Some(RowReference {
+            reached: Reached::of(&Ok(r.clone())),
+            min_log_success: r.min_log_success(),
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        row.ratio = reached.and_then(|m| r.ratio(m));
+    }
+}
+
+/// The fewest robots an allocation of counts `x` moves from `hit` (robot i of species
+/// `species_of[i]`; robots of a species are interchangeable): per species, those not
+/// already where `x` wants some.
+fn fewest_moves(situation: &Scenario, species_of: &[u16], hit: &[Slot], x: &Assignment) -> usize {
+    let (m, s) = (situation.num_tasks(), situation.num_species());
+    // Where the damaged allocation has each species' live robots: per task, and out (m).
+    let mut have = vec![vec![0usize; m + 1]; s];
+    for (slot, &sp) in hit.iter().zip(species_of) {
+        match slot {
+            Slot::Gone => {}
+            Slot::Out => have[sp as usize][m] += 1,
+            Slot::Task(t) => have[sp as usize][*t as usize] += 1,
+        }
+    }
+    let mut moved = 0;
+    for (sp, here) in have.iter().enumerate() {
+        let live: usize = here.iter().sum();
+        let assigned: usize = (0..m).map(|t| x.get(t, sp) as usize).sum();
+        let want = |t: usize| {
+            if t < m {
+                x.get(t, sp) as usize
+            } else {
+                live - assigned
+            }
+        };
+        let kept: usize = (0..=m).map(|t| want(t).min(here[t])).sum();
+        moved += live - kept;
+    }
+    moved
+}

@@ -1,0 +1,275 @@
+//! A mission on the live swarm: the director plays the plan's events on the auctioneer as
+//! the transport drives it (killing robot processes or threads itself for a loss by
+//! killing), and records each event's before and after; the mission's report is made from
+//! those records once the swarm is dismissed.
+
+use super::{Progress, SwarmConfig, SwarmError, SwarmReport};
+use crate::coalition::Slot;
+use crate::mission::{Change, How, Plan, When};
+use crate::model::Scenario;
+use crate::protocol::Auctioneer;
+use crate::restarts::Certificate;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError, channel};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// How long one step of the driver waits for a certificate its repair waits for.
+const CERTIFICATE_POLL: std::time::Duration = std::time::Duration::from_millis(25);
+
+/// The certificate of an event's situation, computed on a thread of its own beside the
+/// repair's warm search.
+struct Coming {
+    receiver: Receiver<Option<Certificate>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    started: Instant,
+}
+
+impl Coming {
+    fn start(situation: Scenario) -> Self {
+        let (send, receiver) = channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let work = move || {
+            let c = crate::solvers::certificate::certificate(
+                &situation,
+                &crate::solvers::Cancel::on(&flag),
+            );
+            let _ = send.send(c);
+        };
+        let thread = std::thread::Builder::new()
+            .name("repair certificate".into())
+            .spawn(work)
+            .expect("spawn the certificate's thread");
+        Coming {
+            receiver,
+            stop,
+            thread: Some(thread),
+            started: Instant::now(),
+        }
+    }
+}
+
+impl Drop for Coming {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The swarm at one moment: its allocation and its counters.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// When.
+    pub at: Instant,
+    /// Every robot's slot.
+    pub slots: Vec<Slot>,
+    /// Rounds so far (finals included).
+    pub rounds: u32,
+    /// Messages sent and received so far.
+    pub messages: (u64, u64),
+}
+
+impl Snapshot {
+    fn of(a: &Auctioneer, at: Instant) -> Self {
+        Snapshot {
+            at,
+            slots: a.slots().to_vec(),
+            rounds: a.rounds(),
+            messages: a.messages(),
+        }
+    }
+}
+
+/// One event as it was played.
+#[derive(Debug, Clone)]
+pub struct Played {
+    /// The plan's step.
+    pub step: usize,
+    /// When it was due.
+    pub due: Instant,
+    /// The swarm just before it was applied.
+    pub before: Snapshot,
+    /// The swarm once its repair settled (every robot confirmed it); None if it never did.
+    pub settled: Option<Snapshot>,
+    /// Seconds the situation's certificate took, beside the repair (None: not steered, or
+    /// not in before the end).
+    pub certificate_s: Option<f64>,
+}
+
+/// Plays a plan's events on the auctioneer, one at a time, each once the swarm holds.
+pub struct Director {
+    plan: Plan,
+    next: usize,
+    /// The first allocation, once every robot has confirmed it.
+    pub first: Option<Snapshot>,
+    /// The events played, in order.
+    pub played: Vec<Played>,
+    /// The last event's certificate, on its way.
+    coming: Option<Coming>,
+}
+
+impl Director {
+    /// A director for `plan`.
+    pub fn new(plan: Plan) -> Self {
+        Director {
+            plan,
+            next: 0,
+            first: None,
+            played: Vec::new(),
+            coming: None,
+        }
+    }
+
+    /// The plan it plays.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// Most tasks the swarm ever has.
+    pub fn max_tasks(&self) -> usize {
+        self.plan.max_tasks()
+    }
+
+    /// Called at every step of the driver: once the swarm holds, records the settled
+    /// allocation and plays the next event if it is due, or ends the mission after the
+    /// last. `kill` ends a robot's process or thread.
+    pub fn direct(&mut self, a: &mut Auctioneer, now: Instant, kill: &mut dyn FnMut(u32)) {
+        self.hand_over(a, now);
+        if !a.settled() {
+            return;
+        }
+        let first = self.first.get_or_insert_with(|| Snapshot::of(a, now)).at;
+        let mut last_settled = first;
+        if let Some(p) = self.played.last_mut() {
+            let s = p.settled.get_or_insert_with(|| Snapshot::of(a, now));
+            last_settled = s.at;
+        }
+        let Some(step) = self.plan.steps.get(self.next) else {
+            a.end_mission(now);
+            return;
+        };
+        let due = match step.when {
+            When::AtMs(ms) => first + std::time::Duration::from_millis(ms),
+            When::Settled => last_settled,
+        };
+        if now < due {
+            return;
+        }
+        let before = Snapshot::of(a, now);
+        match &step.change {
+            Change::Lose {
+                robots,
+                how: How::Killed,
+            } => {
+                robots.iter().for_each(|&r| kill(r));
+                a.lose(now, robots, "killed by the mission");
+            }
+            Change::Lose {
+                robots,
+                how: How::Leaving,
+            } => {
+                a.release(now, robots);
+            }
+            Change::Revise { task_map } => {
+                a.revise(now, step.situation.clone(), task_map);
+            }
+        }
+        if a.steers_repairs() {
+            self.coming = Some(Coming::start(step.situation.clone()));
+        }
+        self.played.push(Played {
+            step: self.next,
+            due,
+            before,
+            settled: None,
+            certificate_s: None,
+        });
+        self.next += 1;
+    }
+
+    /// The certificate, once it is in.
+    fn hand_over(&mut self, a: &mut Auctioneer, now: Instant) {
+        let Some(c) = &self.coming else {
+            return;
+        };
+        // While the repair waits for it, nothing else is coming: wait on it here (a
+        // step at a time, so Ctrl-C is still seen) rather than on the transport.
+        let received = if a.awaits_repair_certificate() {
+            c.receiver
+                .recv_timeout(CERTIFICATE_POLL)
+                .map_err(|e| match e {
+                    RecvTimeoutError::Timeout => TryRecvError::Empty,
+                    RecvTimeoutError::Disconnected => TryRecvError::Disconnected,
+                })
+        } else {
+            c.receiver.try_recv()
+        };
+        let certificate = match received {
+            Ok(certificate) => certificate,
+            Err(TryRecvError::Empty) => return,
+            Err(TryRecvError::Disconnected) => None,
+        };
+        if let Some(p) = self.played.last_mut() {
+            p.certificate_s = Some(c.started.elapsed().as_secs_f64());
+        }
+        self.coming = None;
+        a.steer_repair(now, certificate);
+    }
+}
+
+/// The scenario the swarm's ids stand for at the end: every robot of the start (lost ones
+/// included, as the report's robot lines name them), the tasks as the last event left them.
+pub fn final_scenario(plan: &Plan) -> Scenario {
+    let mut sc = plan.scenario.clone();
+    if let Some(last) = plan.steps.last() {
+        sc.tasks = last.situation.tasks.clone();
+    }
+    sc
+}
+
+/// Runs `plan` on a live swarm configured by `config` (its scenario and seed are the
+/// plan's): the report of the whole run, its allocation the last, and the director's
+/// records of every event. The references are not computed here (see `mission::report`).
+pub fn run(
+    config: &SwarmConfig,
+    plan: Plan,
+    interrupted: &AtomicBool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(SwarmReport, Director), SwarmError> {
+    let mut config = config.clone();
+    config.scenario = plan.scenario.clone();
+    config.seed = plan.seed;
+    let mut director = Director::new(plan);
+    let (mut report, mut trace) =
+        super::run_directed(&config, interrupted, progress, Some(&mut director))?;
+    if let Some(t) = &mut trace {
+        mark_events(&mut t.auctioneer, &director.played);
+    }
+    // The run's report names the final tasks.
+    let mut named = config.clone();
+    named.scenario = final_scenario(director.plan());
+    super::write_trace(&mut report, &named, trace)?;
+    Ok((report, director))
+}
+
+/// Each event and its repair on the auctioneer's timeline.
+fn mark_events(trace: &mut crate::trace::AuctioneerTrace, played: &[Played]) {
+    use crate::trace::record::stretch;
+    for p in played {
+        if let Some(settled) = &p.settled {
+            let rec = trace.recorder();
+            let span = rec.record(crate::trace::Kind::Stretch, p.before.at, settled.at);
+            let r = crate::trace::record::Record {
+                c: stretch::REPAIR,
+                a: p.step as u32,
+                ..span
+            };
+            rec.push(r);
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Missions on live swarms: `rata mission` plays its events on real robot processes (and
+//! on threads), repairs each live, and checks each repair against the new optimum.
+
+use rata_tests::{files_of, rata, rata_json, robots_of, run_id, scenario_path, temp_dir};
+use serde_json::Value;
+
+fn mission(transport: &str, run: &str) -> Value {
+    let file = scenario_path("mission-emergency.toml");
+    let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+    rata_json(&[&args[..], &["--run-id", run, "--json"]].concat())
+}
+
+/// Per event: robots left, robots the repair moved, its rounds, and its ln min success.
+fn events(v: &Value) -> Vec<(u64, u64, u64, String)> {
+    let rows = v["events"].as_array().expect("events");
+    let row = |e: &Value| {
+        let repair = &e["repair"];
+        (
+            e["robots"].as_u64().unwrap(),
+            repair["moved"].as_u64().unwrap(),
+            repair["rounds"].as_u64().unwrap(),
+            format!("{:.6}", e["min_log_success"].as_f64().unwrap()),
+        )
+    };
+    rows.iter().map(row).collect()
+}
+
+/// The example mission on the paper's swarm: two robots killed (their processes get
+/// SIGKILL), a requirement raised, two robots called away (each says goodbye), a task
+/// added and another removed. Every repair is confirmed by every robot, reaches the exact
+/// optimum of its new situation, and moves no more robots than the from-scratch twin must;
+/// the robot processes and the threads give the same allocations, and nothing is left.
+#[test]
+fn a_mission_repairs_every_event_to_the_new_optimum_on_processes_as_on_threads() {
+    let run = run_id("mission");
+    let processes = mission("iceoryx2", &run);
+    let threads = mission("channels", &run_id("mission-threads"));
+    assert_eq!(processes["complete"], true);
+    let expected = vec![
+        (13, 1, 3, "-1.176085".to_string()),
+        (13, 0, 2, "-1.841195".to_string()),
+        (11, 1, 3, "-3.181222".to_string()),
+        (11, 1, 3, "-5.178988".to_string()),
+        (11, 5, 7, "-0.434989".to_string()),
+    ];
+    assert_eq!(events(&processes), expected);
+    assert_eq!(events(&threads), expected);
+    assert_eq!(
+        processes["swarm"]["assignment"],
+        threads["swarm"]["assignment"]
+    );
+    assert_eq!(
+        processes["swarm"]["assignment"],
+        serde_json::json!([[4, 5], [0, 2]])
+    );
+    for e in processes["events"].as_array().unwrap() {
+        assert_eq!(e["reference"]["reached"], "optimum", "{e}");
+        assert_eq!(e["ratio"], 1.0, "{e}");
+        assert!(
+            e["repair"]["moved"].as_u64() <= e["from_scratch"]["moved"].as_u64(),
+            "{e}"
+        );
+    }
+    // What nothing done leaves after the losses and the new task, below the repair (null:
+    // minus infinity, the new task has nobody).
+    let damaged = |k: usize| {
+        let v = &processes["events"][k]["damaged_min_log_success"];
+        v.as_f64().unwrap_or(f64::NEG_INFINITY)
+    };
+    assert!(processes["events"][3]["damaged_min_log_success"].is_null());
+    let repaired = |k: usize| processes["events"][k]["min_log_success"].as_f64().unwrap();
+    for k in [0, 2, 3] {
+        assert!(damaged(k) < repaired(k), "event {k}");
+    }
+    // (Goodbyes come in any order.)
+    let mut dropped: Vec<(u64, String)> = processes["swarm"]["dropped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| {
+            (
+                d["robot"].as_u64().unwrap(),
+                d["reason"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    dropped.sort();
+    let killed = "killed by the mission".to_string();
+    let left = "left the mission".to_string();
+    assert_eq!(
+        dropped,
+        vec![
+            (0, killed.clone()),
+            (1, killed),
+            (7, left.clone()),
+            (8, left)
+        ]
+    );
+    assert!(
+        robots_of(&run).is_empty(),
+        "robots left: {:?}",
+        robots_of(&run)
+    );
+    assert!(
+        files_of(&run).is_empty(),
+        "files left: {:?}",
+        files_of(&run)
+    );
+}
+
+fn refused(text: &str, expected: &str) {
+    let dir = temp_dir("bad-mission");
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = rata(&["mission", file.to_str().unwrap(), "--transport", "channels"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{text}\n{stderr}");
+    assert!(stderr.contains(expected), "{expected:?} not in {stderr:?}");
+    assert!(
+        !stderr.contains("swarm up"),
+        "a bad mission started a swarm: {stderr}"
+    );
+    assert!(
+        out.stdout.is_empty(),
+        "nothing half-written: {:?}",
+        out.stdout
+    );
+}
+
+/// A bad mission is refused before anything starts, with the event, the field and the value.
+#[test]
+fn a_bad_mission_names_the_event_the_field_and_the_value() {
+    let lose = |rest: &str| format!("[[event]]\nkind = \"lose\"\n{rest}\n");
+    refused(
+        &lose("species = \"species-1\"\ncount = 7"),
+        "event[0] (lose).count: must be 1 to the 6 robots left there, got 7",
+    );
+    refused(
+        &lose("robots = [3, 99]"),
+        "event[0] (lose).robots[1]: no robot 99 (robots are 0 to 14)",
+    );
+    refused(
+        &format!("{}{}", lose("robots = [3]"), lose("robots = [3]")),
+        "event[1] (lose).robots[0]: robot 3 is lost already",
+    );
+    refused(
+        &lose("fraction = 1.5"),
+        "event[0] (lose).fraction: must be more than 0 and less than 1, got 1.5",
+    );
+    refused(
+        &lose("count = 15"),
+        "event[0] (lose).count: would lose all 15 robots left: a mission keeps one",
+    );
+    refused(
+        &lose("how = \"melted\"\ncount = 1"),
+        "event[0] (lose).how: killed or leaving, got \"melted\"",
+    );
+    refused(
+        &lose("count = 1\ntask = \"task-1\""),
+        "event[0] (lose).task: a lose event has no field task",
+    );
+    refused(
+        "[[event]]\nkind = \"explode\"\n",
+        "event[0].kind: unknown kind \"explode\"",
+    );
+    refused(
+        "[[event]]\nkind = \"require\"\ntask = \"task-9\"\ntrait = \"water\"\nvalue = 1.0\n",
+        "event[0] (require).task: no task \"task-9\" now (tasks are [\"task-1\", \"task-2\"])",
+    );
+    refused(
+        "[[event]]\nkind = \"require\"\ntask = \"task-1\"\ntrait = \"water\"\nvalue = -1.0\n",
+        "event[0] (require).value: must be finite and >= 0, got -1",
+    );
+    refused(
+        "[[event]]\nkind = \"remove_task\"\ntask = \"task-1\"\n[[event]]\nkind = \"remove_task\"\ntask = \"task-2\"\n",
+        "event[1] (remove_task).task: would remove the last task: a mission keeps one",
+    );
+    refused(
+        "[[event]]\nkind = \"lose\"\ncount = 1\nat_ms = 50\n[[event]]\nkind = \"lose\"\ncount = 1\nat_ms = 10\n",
+        "event[1] (lose).at_ms: must be from 50 (the previous event's) to a day, got 10",
+    );
+    refused("scenario = \"nowhere.toml\"\n", "scenario: ");
+    refused("colour = \"red\"\n", "unknown field `colour`");
+}
+
+/// The attrition generator on a 200-robot swarm over threads: three waves of random
+/// losses totalling a fifth of the swarm, each repaired to within 0.999 of its certified
+/// reference, the robots left as many as the plan says.
+#[test]
+fn attrition_loses_its_fraction_in_waves_and_each_repair_is_checked() {
+    let sc = scenario_path("swarm-200x5x3.toml");
+    let v = rata_json(&[
+        "mission",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--attrition",
+        "0.2",
+        "--waves",
+        "3",
+        "--transport",
+        "channels",
+        "--json",
+    ]);
+    assert_eq!(v["complete"], true);
+    let robots: Vec<u64> = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["robots"].as_u64().unwrap())
+        .collect();
+    assert_eq!(robots, vec![187, 173, 160]);
+    for e in v["events"].as_array().unwrap() {
+        assert!(e["ratio"].as_f64().unwrap() >= 0.999, "{e}");
+    }
+}
+
+/// `rata mission --json` has exactly the fields docs/json.md lists (the run's own report
+/// under `swarm` is `rata run --json`'s, checked there).
+#[test]
+fn the_json_of_rata_mission_is_what_docs_json_md_says() {
+    let v = mission("channels", &run_id("mission-json"));
+    let normal = |p: &str| {
+        if p.starts_with("swarm.") {
+            "swarm".to_string()
+        } else {
+            p.to_string()
+        }
+    };
+    rata_tests::assert_documented("`rata mission --json`", &[v], &normal);
+}
