@@ -227,14 +227,14 @@ fn cells(row: &Row) -> Vec<String> {
         Some(i) => format!("{i} {}", report::name(&row.label)),
     };
     let repair = row.repair.as_ref();
-    let reference = row.reference.as_ref().map_or("-".into(), |x| {
+    let reference = row.checked.reference.as_ref().map_or("-".into(), |x| {
         let mark = match x.reached {
             swarm::Reached::Optimum => "o",
             _ => "b",
         };
         format!("{}{mark}", p(Some(x.min_log_success)))
     });
-    let scratch = row.from_scratch.as_ref();
+    let scratch = row.checked.from_scratch.as_ref();
     vec![
         label,
         format!("{:.0}", row.applied_ms),
@@ -245,13 +245,13 @@ fn cells(row: &Row) -> Vec<String> {
         p(row.damaged_min_log_success),
         p(row.min_log_success),
         reference,
-        row.ratio.map_or("-".into(), |x| format!("{x:.4}")),
+        row.checked.ratio.map_or("-".into(), |x| format!("{x:.4}")),
         p(scratch.map(|s| s.min_log_success)),
         scratch
             .and_then(|s| s.moved)
             .map_or("-".into(), |m| m.to_string()),
-        p(row.risk_neutral_min_log_success),
-        p(row.risk_averse_min_log_success),
+        p(row.checked.risk_neutral_min_log_success),
+        p(row.checked.risk_averse_min_log_success),
     ]
 }
 
@@ -264,8 +264,8 @@ pub fn csv(r: &MissionReport) -> String {
     let num = |v: Option<f64>| opt(v.map(|x| x.to_string()));
     for row in std::iter::once(&r.start).chain(&r.events) {
         let repair = row.repair.as_ref();
-        let scratch = row.from_scratch.as_ref();
-        let reference = row.reference.as_ref();
+        let scratch = row.checked.from_scratch.as_ref();
+        let reference = row.checked.reference.as_ref();
         let fields = [
             opt(row.index.map(|i| i.to_string())),
             row.kind.clone(),
@@ -283,12 +283,12 @@ pub fn csv(r: &MissionReport) -> String {
             num(row.min_log_success),
             opt(reference.map(|x| format!("{:?}", x.reached).to_lowercase())),
             num(reference.map(|x| x.min_log_success)),
-            num(row.ratio),
+            num(row.checked.ratio),
             num(scratch.map(|s| s.min_log_success)),
             opt(scratch.map(|s| s.rounds.to_string())),
             opt(scratch.and_then(|s| s.moved).map(|m| m.to_string())),
-            num(row.risk_neutral_min_log_success),
-            num(row.risk_averse_min_log_success),
+            num(row.checked.risk_neutral_min_log_success),
+            num(row.checked.risk_averse_min_log_success),
         ];
         out += &fields.join(",");
         out.push('\n');

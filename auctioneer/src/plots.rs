@@ -560,11 +560,15 @@ pub fn mission_plot(
         y_label: "ln min_m P_m".into(),
         series: [
             series("reference", &|row| {
-                row.reference.as_ref().map(|x| x.min_log_success)
+                row.checked.reference.as_ref().map(|x| x.min_log_success)
             }),
             series("nothing done", &|row| row.damaged_min_log_success),
-            series("risk-neutral", &|row| row.risk_neutral_min_log_success),
-            series("risk-averse", &|row| row.risk_averse_min_log_success),
+            series("risk-neutral", &|row| {
+                row.checked.risk_neutral_min_log_success
+            }),
+            series("risk-averse", &|row| {
+                row.checked.risk_averse_min_log_success
+            }),
             // Last, so that it is drawn over the reference it meets.
             series("auction (repaired)", &|row| row.min_log_success),
         ]

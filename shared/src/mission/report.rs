@@ -65,7 +65,15 @@ pub struct Row {
     pub damaged_min_log_success: Option<f64>,
     /// ln of the min success of the swarm's allocation after it.
     pub min_log_success: Option<f64>,
-    /// The situation's reference, within the budget.
+    /// The centralized figures of the situation, computed after the mission.
+    #[serde(flatten)]
+    pub checked: Checked,
+}
+
+/// A situation's centralized figures, each within the budget (None: none reached).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Checked {
+    /// The situation's reference.
     pub reference: Option<RowReference>,
     /// The repair's min success over the reference's (a lower bound on its ratio to the
     /// optimum where the reference is a bound).
@@ -195,20 +203,11 @@ fn start_row(
         }),
         damaged_min_log_success: None,
         min_log_success: reached,
-        reference: None,
-        ratio: None,
-        from_scratch: None,
-        risk_neutral_min_log_success: None,
-        risk_averse_min_log_success: None,
+        checked: Checked::default(),
     };
     let out = vec![Slot::Out; species_of.len()];
-    centralized(
-        config,
-        &plan.scenario,
-        (&out, species_of, reached),
-        refs,
-        &mut row,
-    );
+    let figures = (&out[..], species_of, reached);
+    row.checked = centralized(config, &plan.scenario, figures, refs, true);
     row
 }
 
@@ -276,53 +275,47 @@ fn event_row(
         repair,
         damaged_min_log_success: Some(min_log_of(&roster, &hit)),
         min_log_success: reached,
-        reference: None,
-        ratio: None,
-        from_scratch: None,
-        risk_neutral_min_log_success: None,
-        risk_averse_min_log_success: None,
+        checked: Checked::default(),
     };
-    centralized(
-        config,
-        &step.situation,
-        (&hit, species_of, reached),
-        refs,
-        &mut row,
-    );
+    let figures = (&hit[..], species_of, reached);
+    row.checked = centralized(config, &step.situation, figures, refs, false);
     row
 }
 
 /// The situation's centralized figures: the twin from scratch (its moves counted from
-/// `hit`), the baselines, and the reference above the best allocation in hand.
+/// `hit`, but not at the start), the baselines, and the reference above the best
+/// allocation in hand (`reached`, the swarm's).
 fn centralized(
     config: &SwarmConfig,
     situation: &Scenario,
     (hit, species_of, reached): (&[Slot], &[u16], Option<f64>),
     refs: &Referencing<'_>,
-    row: &mut Row,
-) {
+    at_start: bool,
+) -> Checked {
+    let mut checked = Checked::default();
     if refs.seconds <= 0.0 {
-        return;
+        return checked;
     }
     let started = Instant::now();
     let cancel = Cancel::on(refs.interrupted).within(Duration::from_secs_f64(refs.seconds));
     let prior = Roster::prior(situation);
     let start = vec![Slot::Out; prior.num_robots()];
     let width = (config.stages, config.lanes);
-    if let Some(t) = greedy::twin(situation, &prior, start, width, &cancel) {
+    checked.from_scratch = greedy::twin(situation, &prior, start, width, &cancel).map(|t| {
         let x = greedy::to_assignment(&prior, &t.slots);
-        row.from_scratch = Some(FromScratch {
+        FromScratch {
             min_log_success: min_log_of(&prior, &t.slots),
             rounds: t.rounds,
-            moved: (row.index.is_some()).then(|| fewest_moves(situation, species_of, hit, &x)),
-        });
-    }
+            moved: (!at_start).then(|| fewest_moves(situation, species_of, hit, &x)),
+        }
+    });
     // The baselines within what is left of the budget (their dynamic program is refused,
     // not run, where its estimate is past it).
+    let left = || cancel.left().map_or(0.0, |d| d.as_secs_f64());
     let baseline = |method| {
-        let left = cancel.left().map_or(0.0, |d| d.as_secs_f64());
+        let seconds = left().max(1e-3);
         let budget = crate::solvers::cost::Budget {
-            seconds: left.max(1e-3),
+            seconds,
             ..Default::default()
         };
         let options = Options {
@@ -332,26 +325,26 @@ fn centralized(
         let solved = crate::solvers::solve_with(situation, method, &options, &cancel);
         solved.ok().map(|s| s.min_log_success())
     };
-    row.risk_neutral_min_log_success = baseline(Method::RiskNeutral);
-    row.risk_averse_min_log_success = baseline(Method::RiskAverse);
-    let scratch = row.from_scratch.as_ref().map(|f| f.min_log_success);
+    checked.risk_neutral_min_log_success = baseline(Method::RiskNeutral);
+    checked.risk_averse_min_log_success = baseline(Method::RiskAverse);
+    let scratch = checked.from_scratch.as_ref().map(|f| f.min_log_success);
     let best = [reached, scratch].into_iter().flatten().reduce(f64::max);
     let options = Options {
-        reference_seconds: cancel.left().map_or(0.0, |d| d.as_secs_f64()),
+        reference_seconds: left(),
         ..Options::default()
     };
     if options.reference_seconds <= 0.0 {
-        return;
+        return checked;
     }
-    let r = reference::reference_above(situation, &options, &cancel, best);
-    if let Ok(r) = &r {
-        row.reference = Some(RowReference {
+    if let Ok(r) = reference::reference_above(situation, &options, &cancel, best) {
+        checked.ratio = reached.and_then(|m| r.ratio(m));
+        checked.reference = Some(RowReference {
             reached: Reached::of(&Ok(r.clone())),
             min_log_success: r.min_log_success(),
             seconds: started.elapsed().as_secs_f64(),
         });
-        row.ratio = reached.and_then(|m| r.ratio(m));
     }
+    checked
 }
 
 /// The fewest robots an allocation of counts `x` moves from `hit` (robot i of species
