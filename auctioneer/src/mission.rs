@@ -48,7 +48,8 @@ pub struct Args {
     /// A robot asked to bid and silent this long is dropped (milliseconds)
     #[arg(long, default_value_t = 1000)]
     bid_timeout: u64,
-    /// Auction stages of the first allocation (repairs are one warm search from the board)
+    /// Auction stages: the first allocation's, and with restarts a repair's (one warm search
+    /// from the board, then restarts where the new situation's certificate says they gain)
     #[arg(long, default_value = "restarts")]
     stages: Stages,
     /// Seconds each situation's reference may take (the exact optimum or its certified
@@ -58,11 +59,11 @@ pub struct Args {
     /// Write one CSV row per event (the start included) to FILE
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
-    /// Write the plot of min success over the mission (mission.svg, mission.png) into DIR
+    /// Write the plot of min success event by event (mission.svg, mission.png) into DIR
     #[arg(long, value_name = "DIR")]
     plots: Option<PathBuf>,
-    /// Write the run's timeline to FILE (Chrome trace-event format; events and repairs are
-    /// its finals and rounds)
+    /// Write the run's timeline to FILE (Chrome trace-event format; each event and its
+    /// repair is a stretch on the auctioneer's track)
     #[arg(long, value_name = "FILE")]
     trace: Option<PathBuf>,
     /// The run's id in hex (names its shared-memory services); default: random
