@@ -61,6 +61,40 @@ fn the_default_swarm_over_zenoh_equals_iceoryx2_robot_by_robot() {
     assert_eq!(v["rounds"], reference["rounds"]);
 }
 
+/// The example mission over zenoh: robots killed and called away, a requirement raised, a
+/// task added and one removed, each repair the same as over iceoryx2, event by event.
+#[test]
+fn the_example_mission_over_zenoh_equals_iceoryx2s_event_by_event() {
+    let file = rata_tests::scenario_path("mission-emergency.toml");
+    let mission = |transport: &str| {
+        let run = run_id(&format!("zenoh-mission-{transport}"));
+        let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+        rata_json(
+            &[
+                &args[..],
+                &["--run-id", &run, "--reference-seconds", "0", "--json"],
+            ]
+            .concat(),
+        )
+    };
+    let (over_zenoh, over_iceoryx2) = (mission("zenoh"), mission("iceoryx2"));
+    assert_eq!(over_zenoh["complete"], true);
+    let rows = |v: &Value| -> Vec<Value> {
+        let row = |e: &Value| {
+            json!([
+                e["robots"],
+                e["repair"]["moved"],
+                e["repair"]["rounds"],
+                e["min_log_success"]
+            ])
+        };
+        v["events"].as_array().unwrap().iter().map(row).collect()
+    };
+    assert_eq!(rows(&over_zenoh), rows(&over_iceoryx2));
+    assert_eq!(rows(&over_zenoh).len(), 5);
+    assert_eq!(over_zenoh["swarm"]["assignment"], json!([[4, 5], [0, 2]]));
+}
+
 #[test]
 fn robots_as_if_on_other_hosts_hand_their_traces_over_and_their_offsets_are_estimated() {
     // Each robot records into a directory of its own, as on another host: the auctioneer
