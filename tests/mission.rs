@@ -164,6 +164,10 @@ fn a_bad_mission_names_the_event_the_field_and_the_value() {
         "event[0].kind: unknown kind \"explode\"",
     );
     refused(
+        "[[event]]\nkind = \"join\"\nspecies = \"species-1\"\ncount = 1986\n",
+        "event[0] (join).count: must be 1 to 1985 (a mission has at most 2000 robots, lost ones included), got 1986",
+    );
+    refused(
         "[[event]]\nkind = \"require\"\ntask = \"task-9\"\ntrait = \"water\"\nvalue = 1.0\n",
         "event[0] (require).task: no task \"task-9\" now (tasks are [\"task-1\", \"task-2\"])",
     );
@@ -227,4 +231,67 @@ fn the_json_of_rata_mission_is_what_docs_json_md_says() {
         }
     };
     rata_tests::assert_documented("`rata mission --json`", &[v], &normal);
+}
+
+/// Robots join a live swarm: new processes (threads) register into it mid-mission, the
+/// roster with them goes out, and the repair puts them to work; then robots are lost, the
+/// joined ones among those that may go. The same on processes as on threads.
+#[test]
+fn robots_that_join_register_into_the_live_swarm_and_are_put_to_work() {
+    let dir = temp_dir("join-mission");
+    let file = dir.join("join.toml");
+    let scenario = scenario_path("emergency-response.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 3\n\
+         [[event]]\nkind = \"lose\"\nspecies = \"species-2\"\ncount = 4\n\
+         [[event]]\nkind = \"join\"\nspecies = \"species-2\"\ncount = 3\n\
+         [[event]]\nkind = \"lose\"\nrobots = [15, 2]\n",
+        scenario.display().to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    let run = run_id("join");
+    let play = |transport: &str, run: &str| {
+        let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+        rata_json(&[&args[..], &["--run-id", run, "--json"]].concat())
+    };
+    let processes = play("iceoryx2", &run);
+    let threads = play("channels", &run_id("join-threads"));
+    assert_eq!(processes["complete"], true);
+    assert_eq!(events(&processes), events(&threads));
+    let robots: Vec<u64> = events(&processes).iter().map(|e| e.0).collect();
+    assert_eq!(robots, vec![11, 14, 12]);
+    let moved: Vec<u64> = events(&processes).iter().map(|e| e.1).collect();
+    assert_eq!(moved, vec![2, 4, 0]);
+    for e in processes["events"].as_array().unwrap() {
+        assert_eq!(e["ratio"], 1.0, "{e}");
+    }
+    // The joined robots (15, 16 and 17) are put to work; 15 is lost again.
+    let lines = processes["swarm"]["robots"].as_array().unwrap();
+    assert_eq!(lines.len(), 18);
+    let task = |id: usize| lines[id]["task"].clone();
+    assert_eq!(
+        (task(15), task(16), task(17)),
+        (Value::Null, "task-2".into(), "task-2".into())
+    );
+    let dropped: Vec<u64> = processes["swarm"]["dropped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d["robot"].as_u64().unwrap())
+        .collect();
+    assert!(dropped.contains(&15) && dropped.contains(&2), "{dropped:?}");
+    assert_eq!(
+        processes["swarm"]["assignment"],
+        threads["swarm"]["assignment"]
+    );
+    assert!(
+        robots_of(&run).is_empty(),
+        "robots left: {:?}",
+        robots_of(&run)
+    );
+    assert!(
+        files_of(&run).is_empty(),
+        "files left: {:?}",
+        files_of(&run)
+    );
 }

@@ -40,7 +40,7 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
-    /// Run a swarm through a mission: robots lost or leaving, requirements and tasks
+    /// Run a swarm through a mission: robots lost, leaving or joining, requirements and tasks
     /// changed, each event repaired live and checked against the new optimum
     Mission(mission::Args),
     /// Latency benchmarks: a two-party hop per transport, and swarm sweeps

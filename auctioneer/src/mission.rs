@@ -16,6 +16,7 @@ A mission file names a scenario and lists events (docs/guide.md, \"Missions\";
 scenarios/mission-emergency.toml is an example):
   [[event]]  kind = \"lose\", how = \"killed\" | \"leaving\", robots = [ids] | species = \"s\",
              count = N | count = N | fraction = F
+  [[event]]  kind = \"join\", species = \"s\", count = N
   [[event]]  kind = \"require\", task = \"t\", trait = \"u\", value = V
   [[event]]  kind = \"add_task\", task = \"t\", requirement = { u = V, ... }
   [[event]]  kind = \"remove_task\", task = \"t\"

@@ -449,7 +449,10 @@ fn run_directed(
     check(config)?;
     let started = Instant::now();
     let usage = resources::Watch::start(config.run);
-    let species = species_of(&config.scenario);
+    // A mission's swarm has ids for the robots that join it later, reserved from the start.
+    let species = director
+        .as_ref()
+        .map_or_else(|| species_of(&config.scenario), |d| d.robots().to_vec());
     let secret = RunSecret::random();
     let mut acfg = AuctioneerConfig::new(config.run, secret.clone());
     acfg.bid_timeout = config.bid_timeout;
@@ -462,6 +465,9 @@ fn run_directed(
     acfg.mission = director.is_some();
     let steered = acfg.steered;
     let mut auctioneer = Auctioneer::new(&config.scenario, species.clone(), acfg, started);
+    if let Some(d) = &director {
+        auctioneer.reserve(d.initial());
+    }
     let stop_certificate = AtomicBool::new(false);
     let trace = tracing::RunTrace::begin(config, &secret)?;
     std::thread::scope(|scope| {
@@ -689,9 +695,14 @@ fn spawn_and_drive(
     let mut children = Children::new();
     let mut failure = None;
     let mut trace = tracker.trace.take();
+    // A mission's robots that join later are spawned when they do.
+    let first_wave = tracker
+        .director
+        .as_ref()
+        .map_or(species.len(), |d| d.initial());
     if !config.attach {
         let spawning = Instant::now();
-        for (id, &s) in species.iter().enumerate() {
+        for (id, &s) in species.iter().enumerate().take(first_wave) {
             tracker.beat();
             let start = Instant::now();
             let spawned = spawn_robot(config, id as u32, s, secret, children.group());
@@ -699,7 +710,7 @@ fn spawn_and_drive(
                 t.auctioneer.span_since(Kind::Spawn, 0, start, id as u32);
             }
             match spawned {
-                Ok(child) => children.push(child),
+                Ok(child) => children.push(id as u32, child),
                 Err(e) => {
                     let message = format!("spawn {}: {e}", config.agent.display());
                     // Stop the robots already up; reaping and cleanup follow below.
@@ -721,7 +732,17 @@ fn spawn_and_drive(
         is_interrupted,
         &mut |a| {
             tracker.update(a);
-            tracker.direct(a, &mut |id| children.kill(id));
+            tracker.direct(a, &mut |order| match order {
+                mission::Order::Kill(id) => {
+                    children.kill(id);
+                    true
+                }
+                mission::Order::Spawn(id) => {
+                    let s = species[id as usize];
+                    let spawned = spawn_robot(config, id, s, secret, children.group());
+                    spawned.map(|child| children.push(id, child)).is_ok()
+                }
+            });
             for id in lost() {
                 a.robot_lost(Instant::now(), id, "robot's session ended");
             }
@@ -797,8 +818,16 @@ fn run_threads(
     // Robot threads that died (fault injection): the auctioneer is told at once, as it is
     // of a robot process that exits.
     let died: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
-    // Robot threads a mission kills: each stops at once, without a word.
+    // Robot threads a mission kills: each stops at once, without a word. Those that join
+    // later wait to be started.
     let killed: Vec<AtomicBool> = (0..species.len()).map(|_| AtomicBool::new(false)).collect();
+    let first_wave = tracker
+        .director
+        .as_ref()
+        .map_or(species.len(), |d| d.initial());
+    let started: Vec<AtomicBool> = (0..species.len())
+        .map(|id| AtomicBool::new(id < first_wave))
+        .collect();
     let mut told = vec![false; species.len()];
     let mut trace = tracker.trace.take();
     let tracing = trace.is_some();
@@ -806,7 +835,7 @@ fn run_threads(
         let mut robots = Vec::new();
         for (id, mut robot_link) in robot_links.into_iter().enumerate() {
             let fault = fault_of(config, id as u32);
-            let (died, killed) = (&died[id], &killed[id]);
+            let (died, killed, started) = (&died[id], &killed[id], &started[id]);
             if config.wait == crate::bench::Wait::Spin {
                 robot_link.spin = Some(ROBOT_SPIN_WINDOW);
             }
@@ -815,6 +844,15 @@ fn run_threads(
             let thread = std::thread::Builder::new()
                 .stack_size(256 << 10)
                 .spawn_scoped(scope, move || {
+                    if !started.load(Ordering::Relaxed) {
+                        while !started.load(Ordering::Relaxed) {
+                            if abort.load(Ordering::Relaxed) {
+                                return None;
+                            }
+                            std::thread::park_timeout(Duration::from_millis(5));
+                        }
+                        robot_link.forget_history();
+                    }
                     let mut robot_trace = tracing.then(|| RobotTrace::new(Recorder::in_memory()));
                     let mut robot = new_robot(config, id as u32, s, &secret, Instant::now());
                     let quit = || abort.load(Ordering::Relaxed) || killed.load(Ordering::Relaxed);
@@ -854,8 +892,13 @@ fn run_threads(
             is_interrupted,
             &mut |a| {
                 tracker.update(a);
-                tracker.direct(a, &mut |id| {
-                    killed[id as usize].store(true, Ordering::Relaxed)
+                tracker.direct(a, &mut |order| {
+                    let (flags, id) = match order {
+                        mission::Order::Kill(id) => (&killed, id),
+                        mission::Order::Spawn(id) => (&started, id),
+                    };
+                    flags[id as usize].store(true, Ordering::Relaxed);
+                    true
                 });
                 for (id, d) in died.iter().enumerate() {
                     if !told[id] && d.load(Ordering::Relaxed) {
@@ -903,10 +946,11 @@ struct Tracker<'a> {
 }
 
 impl Tracker<'_> {
-    /// A mission's next event, if it is due (`kill` ends a robot's process or thread).
-    fn direct(&mut self, a: &mut Auctioneer, kill: &mut dyn FnMut(u32)) {
+    /// A mission's next event, if it is due (`order` kills or starts a robot's process or
+    /// thread, and says whether it could).
+    fn direct(&mut self, a: &mut Auctioneer, order: &mut dyn FnMut(mission::Order) -> bool) {
         if let Some(d) = &mut self.director {
-            d.direct(a, Instant::now(), kill);
+            d.direct(a, Instant::now(), order);
         }
     }
 

@@ -72,11 +72,12 @@ pub fn parse(
             format!("at most {MAX_EVENTS} events, got {}", raw.events.len()),
         ));
     }
-    let steps = plan_events(&base, raw.seed, &raw.events)?;
+    let (steps, robots) = plan_events(&base, raw.seed, &raw.events)?;
     Ok(Plan {
         name: name.to_string(),
         scenario: base,
         seed: raw.seed,
         steps,
+        robots,
     })
 }

@@ -48,6 +48,12 @@ pub enum Change {
         /// How.
         how: How,
     },
+    /// These robots (ascending ids, past every robot before them) join: new processes
+    /// that register into the running swarm.
+    Join {
+        /// The robots.
+        robots: Vec<u32>,
+    },
     /// The tasks change to the step's situation's: a robot at task m goes to
     /// `task_map[m]` (None: that task is gone).
     Revise {
@@ -61,7 +67,8 @@ pub enum Change {
 pub struct Step {
     /// Its place in the mission (0-based).
     pub index: usize,
-    /// The event's kind as the file names it (`lose`, `require`, `add_task`, `remove_task`).
+    /// The event's kind as the file names it (`lose`, `join`, `require`, `add_task`,
+    /// `remove_task`).
     pub kind: &'static str,
     /// What it does, in words.
     pub label: String,
@@ -85,6 +92,16 @@ pub struct Plan {
     pub seed: u64,
     /// The events, in order.
     pub steps: Vec<Step>,
+    /// The species of every robot the mission ever has: the start's (numbered species by
+    /// species), then those that join, in the order they do.
+    pub robots: Vec<u16>,
+}
+
+impl Plan {
+    /// Robots at the start (those after them join later).
+    pub fn initial(&self) -> usize {
+        self.scenario.species.iter().map(|s| s.count as usize).sum()
+    }
 }
 
 impl Plan {

@@ -24,6 +24,17 @@ impl Swarm {
             .map(|i| i as u32)
     }
 
+    /// The situation's species counts: the robots alive.
+    fn recount(&mut self) {
+        let sc = &mut self.situation;
+        sc.species.iter_mut().for_each(|sp| sp.count = 0);
+        for (i, &s) in self.species_of.iter().enumerate() {
+            if self.alive[i] {
+                sc.species[s as usize].count += 1;
+            }
+        }
+    }
+
     fn live_of(&self, species: u16) -> Vec<u32> {
         self.live()
             .filter(|&i| self.species_of[i as usize] == species)
@@ -35,6 +46,7 @@ impl Swarm {
 fn fields_of(kind: &str) -> Option<&'static [&'static str]> {
     Some(match kind {
         "lose" => &["how", "robots", "species", "count", "fraction"],
+        "join" => &["species", "count"],
         "require" => &["task", "trait", "value"],
         "add_task" => &["task", "requirement"],
         "remove_task" => &["task"],
@@ -43,12 +55,13 @@ fn fields_of(kind: &str) -> Option<&'static [&'static str]> {
 }
 
 /// Resolves `events` in order against `scenario`'s swarm (robots numbered species by
-/// species), choosing robots by `seed`.
+/// species), choosing robots by `seed`: the steps, and the species of every robot the
+/// mission ever has.
 pub(super) fn plan_events(
     scenario: &Scenario,
     seed: u64,
     events: &[RawEvent],
-) -> Result<Vec<Step>, MissionError> {
+) -> Result<(Vec<Step>, Vec<u16>), MissionError> {
     let species_of = crate::swarm::species_of(scenario);
     let mut swarm = Swarm {
         alive: vec![true; species_of.len()],
@@ -63,7 +76,7 @@ pub(super) fn plan_events(
             invalid(
                 format!("event[{index}].kind"),
                 format!(
-                    "unknown kind {:?} (lose, require, add_task or remove_task)",
+                    "unknown kind {:?} (lose, join, require, add_task or remove_task)",
                     e.kind
                 ),
             )
@@ -92,6 +105,7 @@ pub(super) fn plan_events(
         let rng_seed = seed ^ (index as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         let (label, change) = match e.kind.as_str() {
             "lose" => lose(&mut swarm, e, &field, rng_seed)?,
+            "join" => join(&mut swarm, e, &field)?,
             "require" => require(&mut swarm, e, &field)?,
             "add_task" => add_task(&mut swarm, e, &field)?,
             _ => remove_task(&mut swarm, e, &field)?,
@@ -105,12 +119,13 @@ pub(super) fn plan_events(
             situation: swarm.situation.clone(),
         });
     }
-    Ok(steps)
+    Ok((steps, swarm.species_of))
 }
 
 fn fields_kind(kind: &str) -> &'static str {
     match kind {
         "lose" => "lose",
+        "join" => "join",
         "require" => "require",
         "add_task" => "add_task",
         _ => "remove_task",
@@ -169,15 +184,7 @@ fn lose(
     for &r in &robots {
         swarm.alive[r as usize] = false;
     }
-    let sc = &mut swarm.situation;
-    for sp in &mut sc.species {
-        sp.count = 0;
-    }
-    for i in 0..swarm.alive.len() {
-        if swarm.alive[i] {
-            sc.species[swarm.species_of[i] as usize].count += 1;
-        }
-    }
+    swarm.recount();
     let how_word = if how == How::Killed {
         "killed"
     } else {
@@ -185,6 +192,59 @@ fn lose(
     };
     let label = format!("lose {} robots ({how_word})", robots.len());
     Ok((label, Change::Lose { robots, how }))
+}
+
+/// New robots of a species: the next ids, past every robot the mission has had.
+fn join(
+    swarm: &mut Swarm,
+    e: &RawEvent,
+    field: &dyn Fn(&str) -> String,
+) -> Result<(String, Change), MissionError> {
+    let name = e
+        .species
+        .as_deref()
+        .ok_or_else(|| invalid(field("species"), "missing"))?;
+    let species = swarm
+        .situation
+        .species
+        .iter()
+        .position(|sp| sp.name == name);
+    let species = species.ok_or_else(|| {
+        let names: Vec<&str> = swarm
+            .situation
+            .species
+            .iter()
+            .map(|sp| sp.name.as_str())
+            .collect();
+        invalid(
+            field("species"),
+            format!("unknown species {name:?} (species are {names:?})"),
+        )
+    })?;
+    let most = crate::swarm::MAX_ROBOTS as usize - swarm.alive.len();
+    let count = e.count.ok_or_else(|| invalid(field("count"), "missing"))?;
+    if count < 1 || count as usize > most {
+        return Err(invalid(
+            field("count"),
+            format!(
+                "must be 1 to {most} (a mission has at most {} robots, lost ones included), got {count}",
+                crate::swarm::MAX_ROBOTS
+            ),
+        ));
+    }
+    let first = swarm.alive.len() as u32;
+    let robots: Vec<u32> = (first..first + count as u32).collect();
+    swarm
+        .species_of
+        .extend(std::iter::repeat_n(species as u16, count as usize));
+    swarm
+        .alive
+        .extend(std::iter::repeat_n(true, count as usize));
+    swarm.recount();
+    Ok((
+        format!("join {count} robots of {name}"),
+        Change::Join { robots },
+    ))
 }
 
 /// The robots a loss names: by id, N of a species, N of any, or a fraction of those left.
@@ -457,10 +517,12 @@ pub fn attrition(
             ..RawEvent::default()
         })
         .collect();
+    let (steps, robots) = plan_events(scenario, seed, &events)?;
     Ok(Plan {
         name: format!("attrition {fraction} in {waves} waves"),
         scenario: scenario.clone(),
         seed,
-        steps: plan_events(scenario, seed, &events)?,
+        steps,
+        robots,
     })
 }

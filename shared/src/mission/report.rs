@@ -44,7 +44,7 @@ pub struct MissionReport {
 pub struct Row {
     /// The event's place in the mission (null: the start).
     pub index: Option<usize>,
-    /// `start`, `lose`, `require`, `add_task` or `remove_task`.
+    /// `start`, `lose`, `join`, `require`, `add_task` or `remove_task`.
     pub kind: String,
     /// What happened, in words.
     pub label: String,
@@ -138,7 +138,7 @@ pub fn build(
     refs: &Referencing<'_>,
 ) -> MissionReport {
     let plan = director.plan();
-    let species_of = crate::swarm::species_of(&plan.scenario);
+    let species_of = plan.robots.clone();
     let start = start_row(config, plan, director.first.as_ref(), &species_of, refs);
     let t0 = director.first.as_ref().map(|s| s.at);
     let events: Vec<Row> = director
@@ -152,7 +152,7 @@ pub fn build(
         scenario: plan.scenario.name.clone(),
         transport: config.transport.name().into(),
         seed: plan.seed,
-        robots: species_of.len(),
+        robots: plan.initial(),
         complete: settled && swarm.verdict == Verdict::Complete,
         start,
         events,
@@ -193,7 +193,7 @@ fn start_row(
         at_ms: None,
         applied_ms: 0.0,
         waited_ms: 0.0,
-        robots: species_of.len(),
+        robots: plan.initial(),
         tasks: plan.scenario.num_tasks(),
         repair: first.map(|s| Repair {
             seconds: 0.0,
@@ -205,7 +205,16 @@ fn start_row(
         min_log_success: reached,
         checked: Checked::default(),
     };
-    let out = vec![Slot::Out; species_of.len()];
+    // Robots that join later take no part at the start.
+    let out: Vec<Slot> = (0..species_of.len())
+        .map(|i| {
+            if i < plan.initial() {
+                Slot::Out
+            } else {
+                Slot::Gone
+            }
+        })
+        .collect();
     let figures = (&out[..], species_of, reached);
     row.checked = centralized(config, &plan.scenario, figures, refs, true);
     row
@@ -216,6 +225,7 @@ fn damaged(before: &[Slot], change: &Change) -> Vec<Slot> {
     let mut slots = before.to_vec();
     match change {
         Change::Lose { robots, .. } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone),
+        Change::Join { robots } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Out),
         Change::Revise { task_map } => {
             for s in &mut slots {
                 if let Some(m) = s.task() {

@@ -39,11 +39,15 @@ impl Children {
         self.group.map_or(0, |g| g as i32)
     }
 
-    /// Adds robot `running.len()`'s process.
-    pub(super) fn push(&mut self, child: Child) {
+    /// Adds robot `id`'s process.
+    pub(super) fn push(&mut self, id: u32, child: Child) {
         self.group.get_or_insert(child.id());
-        self.ids.insert(child.id(), self.running.len());
-        self.running.push(Some(child));
+        self.ids.insert(child.id(), id as usize);
+        let id = id as usize;
+        if self.running.len() <= id {
+            self.running.resize_with(id + 1, || None);
+        }
+        self.running[id] = Some(child);
     }
 
     /// The process ids, in robot order.

@@ -61,6 +61,15 @@ impl Drop for Coming {
     }
 }
 
+/// What the director has the driver do to a robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Order {
+    /// End its process (SIGKILL) or thread, without a word.
+    Kill(u32),
+    /// Start it: a robot that joins.
+    Spawn(u32),
+}
+
 /// The swarm at one moment: its allocation and its counters.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
@@ -135,10 +144,26 @@ impl Director {
         self.plan.max_tasks()
     }
 
+    /// The species of every robot the mission ever has (those past `initial` join later).
+    pub fn robots(&self) -> &[u16] {
+        &self.plan.robots
+    }
+
+    /// Robots at the start.
+    pub fn initial(&self) -> usize {
+        self.plan.initial()
+    }
+
     /// Called at every step of the driver: once the swarm holds, records the settled
     /// allocation and plays the next event if it is due, or ends the mission after the
-    /// last. `kill` ends a robot's process or thread.
-    pub fn direct(&mut self, a: &mut Auctioneer, now: Instant, kill: &mut dyn FnMut(u32)) {
+    /// last. `order` has the driver kill or start a robot's process or thread, and says
+    /// whether it could.
+    pub fn direct(
+        &mut self,
+        a: &mut Auctioneer,
+        now: Instant,
+        order: &mut dyn FnMut(Order) -> bool,
+    ) {
         self.hand_over(a, now);
         if !a.settled() {
             return;
@@ -166,7 +191,9 @@ impl Director {
                 robots,
                 how: How::Killed,
             } => {
-                robots.iter().for_each(|&r| kill(r));
+                robots.iter().for_each(|&r| {
+                    order(Order::Kill(r));
+                });
                 a.lose(now, robots, "killed by the mission");
             }
             Change::Lose {
@@ -177,6 +204,15 @@ impl Director {
             }
             Change::Revise { task_map } => {
                 a.revise(now, step.situation.clone(), task_map);
+            }
+            Change::Join { robots } => {
+                // Listening for them first: a registration is never early.
+                a.admit(now, robots);
+                for &r in robots {
+                    if !order(Order::Spawn(r)) {
+                        a.robot_lost(now, r, "its process could not be started");
+                    }
+                }
             }
         }
         if a.steers_repairs() {

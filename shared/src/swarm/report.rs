@@ -381,7 +381,8 @@ impl SwarmReport {
         let min_log = min_log(&board.task_log_success);
         let took_part = outcome.registered;
         let left = outcome.slots.iter().filter(|s| **s != Slot::Gone).count();
-        let of = outcome.slots.len();
+        // (A mission's robots that join later are not asked for at the start.)
+        let of = outcome.expected;
         let verdict = match &outcome.stopped {
             Some(reason) => Verdict::Stopped(reason.clone()),
             None if took_part == 0 => Verdict::NoRobots,

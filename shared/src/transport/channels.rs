@@ -161,6 +161,14 @@ impl Link for AuctioneerLink {
     }
 }
 
+impl RobotLink {
+    /// Forgets what came before: a robot that joins a running swarm starts as a new process
+    /// subscribes, with no history (iceoryx2 keeps none either).
+    pub fn forget_history(&mut self) {
+        lock(&self.mailbox).clear();
+    }
+}
+
 impl Link for RobotLink {
     fn send(
         &mut self,

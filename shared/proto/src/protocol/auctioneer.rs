@@ -149,6 +149,9 @@ pub struct Outcome {
     pub registered: usize,
     /// Robots in the auction when bidding began (registered and confirmed the start).
     pub joined: usize,
+    /// Robots asked for at the start (all of them, but those a mission reserves to join
+    /// later).
+    pub expected: usize,
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,
     /// Bidding rounds, over every local search.
@@ -244,6 +247,14 @@ enum State {
         waiting: Vec<u32>,
         deadline: Instant,
     },
+    /// Robots that join were started: waiting for them to register, then a revision.
+    Admitting {
+        /// Still to register.
+        waiting: Vec<u32>,
+        /// Registered.
+        joined: Vec<u32>,
+        deadline: Instant,
+    },
     /// A repair's warm search is over: waiting for the new situation's certificate, which
     /// says whether restarts can gain (`steer_repair`).
     RepairSteering,
@@ -284,6 +295,8 @@ pub struct Auctioneer {
     /// The certificate of the situation being repaired: None until the driver gives it
     /// (`steer_repair`); Some(None) when none comes.
     repair_certificate: Option<Option<Certificate>>,
+    /// Robots a mission reserved to join later (the last ids).
+    reserved: usize,
     /// The allocation a mission repair started from, until it ends.
     repair_from: Option<Vec<Slot>>,
     /// A repair's warm search's allocation, while its restarts run.
@@ -368,6 +381,7 @@ impl Auctioneer {
             repair_certificate: None,
             repair_from: None,
             repair_warm: None,
+            reserved: 0,
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
             rounds: 0,
@@ -465,6 +479,7 @@ impl Auctioneer {
             | State::Starting { deadline }
             | State::Revising { deadline }
             | State::Releasing { deadline, .. }
+            | State::Admitting { deadline, .. }
             | State::Bidding { deadline, .. } => Some(*deadline),
             State::Finishing {
                 deadline,
@@ -613,6 +628,20 @@ impl Auctioneer {
                 }
                 self.mission_repair(now);
             }
+            State::Admitting {
+                waiting, deadline, ..
+            } if now >= *deadline => {
+                let secs = self.config.register_timeout.as_secs_f64();
+                for robot in std::mem::take(waiting) {
+                    let reason = format!("did not register within {secs} s of joining");
+                    self.dropped.push(Dropped {
+                        robot,
+                        reason,
+                        had_joined: false,
+                    });
+                }
+                self.finish_admission(now);
+            }
             State::Releasing { waiting, deadline } if now >= *deadline => {
                 let ms = self.config.bid_timeout.as_millis();
                 for i in std::mem::take(waiting) {
@@ -729,6 +758,9 @@ impl Auctioneer {
     }
 
     fn handle_register(&mut self, now: Instant, robot: usize, belief: Belief) {
+        if self.is_joining(robot) {
+            return self.register_joining(now, robot, belief);
+        }
         if self.slots[robot] == Slot::Gone {
             return self.rejected.unregistered += 1;
         }
@@ -1035,6 +1067,9 @@ impl Auctioneer {
     /// and are not lost.
     pub fn robot_lost(&mut self, now: Instant, robot: u32, reason: &str) {
         let i = robot as usize;
+        if self.is_joining(i) {
+            return self.joining_lost(now, robot, reason);
+        }
         if i >= self.num_robots()
             || self.slots[i] == Slot::Gone
             || self.acks[i].is_some()
@@ -1065,7 +1100,11 @@ impl Auctioneer {
                     self.mission_repair(now);
                 }
             }
-            State::Steering | State::RepairSteering | State::Finishing { .. } | State::Done => {}
+            State::Steering
+            | State::RepairSteering
+            | State::Admitting { .. }
+            | State::Finishing { .. }
+            | State::Done => {}
         }
     }
 
@@ -1146,6 +1185,7 @@ impl Auctioneer {
             slots: self.slots.clone(),
             registered: self.registered(),
             joined: self.joined,
+            expected: self.num_robots() - self.reserved,
             true_traits: self.acks.clone(),
             rounds: self.rounds,
             restarts: self.restarts(),

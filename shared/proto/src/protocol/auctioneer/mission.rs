@@ -3,7 +3,9 @@
 //! tasks revised) damages the allocation, which a warm search repairs from the board as
 //! it stands; every robot then confirms the repair, and the swarm holds again.
 
-use super::{Announcement, Auctioneer, Bidders, Lanes, Roster, Scenario, Slot, State, Wake};
+use super::{
+    Announcement, Auctioneer, Belief, Bidders, Dropped, Lanes, Roster, Scenario, Slot, State, Wake,
+};
 use crate::coalition::Board;
 use crate::objective::{Leximin, min_log};
 use crate::restarts::{Certificate, Steering};
@@ -215,6 +217,12 @@ impl Auctioneer {
             }
         }
         self.scenario = scenario;
+        self.send_revision(now, roster);
+        true
+    }
+
+    /// The roster now goes out, and every robot confirms it before the repair.
+    fn send_revision(&mut self, now: Instant, roster: Roster) {
         let stages = self.config.stages;
         self.lanes = Some(Lanes::new(&roster, self.slots.clone(), stages, 1));
         self.roster = Some(roster.clone());
@@ -225,7 +233,107 @@ impl Auctioneer {
         self.state = State::Revising {
             deadline: now + self.config.register_timeout,
         };
+    }
+
+    /// Robots `from..` join later (`admit`): they take no part until then (Gone on every
+    /// board, never waited for). Call before the start.
+    pub fn reserve(&mut self, from: usize) {
+        self.reserved = self.num_robots().saturating_sub(from);
+        for slot in self.slots.iter_mut().skip(from) {
+            *slot = Slot::Gone;
+        }
+    }
+
+    /// Robots (reserved ones) join: their registrations are taken until the register
+    /// timeout; then the roster with them goes out, every robot confirms it, and a repair
+    /// follows. The driver starts their processes. False unless settled.
+    pub fn admit(&mut self, now: Instant, robots: &[u32]) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        self.await_certificate();
+        let n = self.num_robots();
+        let waiting: Vec<u32> = robots
+            .iter()
+            .copied()
+            .filter(|&r| (r as usize) < n && self.slots[r as usize] == Slot::Gone)
+            .collect();
+        if waiting.is_empty() {
+            self.mission_repair(now);
+            return true;
+        }
+        self.state = State::Admitting {
+            waiting,
+            joined: Vec::new(),
+            deadline: now + self.config.register_timeout,
+        };
         true
+    }
+
+    /// A robot being admitted that has not registered yet.
+    pub(super) fn is_joining(&self, robot: usize) -> bool {
+        let robot = robot as u32;
+        matches!(&self.state, State::Admitting { waiting, .. } if waiting.contains(&robot))
+    }
+
+    /// A joining robot's registration: taken if its belief fits; the roster goes out once
+    /// every joining robot has registered.
+    pub(super) fn register_joining(&mut self, now: Instant, robot: usize, belief: Belief) {
+        if !self.belief_fits(robot, &belief) {
+            return self.rejected.invalid += 1;
+        }
+        self.beliefs[robot] = Some(belief);
+        let State::Admitting {
+            waiting, joined, ..
+        } = &mut self.state
+        else {
+            unreachable!("joining while admitting")
+        };
+        waiting.retain(|&w| w as usize != robot);
+        joined.push(robot as u32);
+        if waiting.is_empty() {
+            self.finish_admission(now);
+        }
+    }
+
+    /// A joining robot's process ended before it registered.
+    pub(super) fn joining_lost(&mut self, now: Instant, robot: u32, reason: &str) {
+        let State::Admitting { waiting, .. } = &mut self.state else {
+            return;
+        };
+        waiting.retain(|&w| w != robot);
+        let done = waiting.is_empty();
+        self.dropped.push(Dropped {
+            robot,
+            reason: reason.to_string(),
+            had_joined: false,
+        });
+        if done {
+            self.finish_admission(now);
+        }
+    }
+
+    /// The robots that registered take part (out of every coalition, for the repair to
+    /// place): the roster with their beliefs goes out. With none, the repair follows at once.
+    pub(super) fn finish_admission(&mut self, now: Instant) {
+        let State::Admitting { joined, .. } = std::mem::replace(&mut self.state, State::Holding)
+        else {
+            return;
+        };
+        if joined.is_empty() {
+            return self.mission_repair(now);
+        }
+        let old = self.roster.as_ref().expect("admitted after the start");
+        let belief = |i: usize| match &self.beliefs[i] {
+            Some(b) if joined.contains(&(i as u32)) => b.clone(),
+            _ => old.belief(i).clone(),
+        };
+        let beliefs = (0..self.num_robots()).map(belief).collect();
+        let roster = Roster::new(&self.scenario, beliefs);
+        for &r in &joined {
+            self.slots[r as usize] = Slot::Out;
+        }
+        self.send_revision(now, roster);
     }
 
     /// The mission is over: robots are dismissed. False (nothing done) unless settled.
