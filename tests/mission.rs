@@ -164,6 +164,10 @@ fn a_bad_mission_names_the_event_the_field_and_the_value() {
         "event[0].kind: unknown kind \"explode\"",
     );
     refused(
+        "[[event]]\nkind = \"join\"\nspecies = \"species-9\"\ncount = 1\n",
+        "event[0] (join).species: unknown species \"species-9\" (species are [\"species-1\", \"species-2\"])",
+    );
+    refused(
         "[[event]]\nkind = \"join\"\nspecies = \"species-1\"\ncount = 1986\n",
         "event[0] (join).count: must be 1 to 1985 (a mission has at most 2000 robots, lost ones included), got 1986",
     );

@@ -194,6 +194,25 @@ fn lose(
     Ok((label, Change::Lose { robots, how }))
 }
 
+/// The species named `name`, or an error naming the event's `species` field.
+fn species_index(
+    swarm: &Swarm,
+    name: &str,
+    field: &dyn Fn(&str) -> String,
+) -> Result<usize, MissionError> {
+    let species = &swarm.situation.species;
+    species
+        .iter()
+        .position(|sp| sp.name == name)
+        .ok_or_else(|| {
+            let names: Vec<&str> = species.iter().map(|sp| sp.name.as_str()).collect();
+            invalid(
+                field("species"),
+                format!("unknown species {name:?} (species are {names:?})"),
+            )
+        })
+}
+
 /// New robots of a species: the next ids, past every robot the mission has had.
 fn join(
     swarm: &mut Swarm,
@@ -204,23 +223,7 @@ fn join(
         .species
         .as_deref()
         .ok_or_else(|| invalid(field("species"), "missing"))?;
-    let species = swarm
-        .situation
-        .species
-        .iter()
-        .position(|sp| sp.name == name);
-    let species = species.ok_or_else(|| {
-        let names: Vec<&str> = swarm
-            .situation
-            .species
-            .iter()
-            .map(|sp| sp.name.as_str())
-            .collect();
-        invalid(
-            field("species"),
-            format!("unknown species {name:?} (species are {names:?})"),
-        )
-    })?;
+    let species = species_index(swarm, name, field)?;
     let most = crate::swarm::MAX_ROBOTS as usize - swarm.alive.len();
     let count = e.count.ok_or_else(|| invalid(field("count"), "missing"))?;
     if count < 1 || count as usize > most {
@@ -266,26 +269,7 @@ fn chosen(
     }
     let pool = match &e.species {
         None => swarm.live().collect::<Vec<_>>(),
-        Some(name) => {
-            let s = swarm
-                .situation
-                .species
-                .iter()
-                .position(|sp| sp.name == *name);
-            let s = s.ok_or_else(|| {
-                let names: Vec<&str> = swarm
-                    .situation
-                    .species
-                    .iter()
-                    .map(|sp| sp.name.as_str())
-                    .collect();
-                invalid(
-                    field("species"),
-                    format!("unknown species {name:?} (species are {names:?})"),
-                )
-            })?;
-            swarm.live_of(s as u16)
-        }
+        Some(name) => swarm.live_of(species_index(swarm, name, field)? as u16),
     };
     let count = match (e.count, e.fraction) {
         (Some(n), _) if n < 1 || n as usize > pool.len() => {
