@@ -61,6 +61,15 @@ pub enum Slot {
 }
 
 impl Slot {
+    /// The slot once the tasks are renumbered: a robot at task m goes to `task_map[m]`, or
+    /// out where that task is gone.
+    pub fn remapped(self, task_map: &[Option<usize>]) -> Slot {
+        match self.task() {
+            Some(m) => task_map[m].map_or(Slot::Out, |t| Slot::Task(t as u16)),
+            None => self,
+        }
+    }
+
     /// The task, for a robot at one.
     pub fn task(self) -> Option<usize> {
         match self {

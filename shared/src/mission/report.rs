@@ -226,13 +226,7 @@ fn damaged(before: &[Slot], change: &Change) -> Vec<Slot> {
     match change {
         Change::Lose { robots, .. } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone),
         Change::Join { robots } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Out),
-        Change::Revise { task_map } => {
-            for s in &mut slots {
-                if let Some(m) = s.task() {
-                    *s = task_map[m].map_or(Slot::Out, |t| Slot::Task(t as u16));
-                }
-            }
-        }
+        Change::Revise { task_map } => slots.iter_mut().for_each(|s| *s = s.remapped(task_map)),
     }
     slots
 }

@@ -211,11 +211,9 @@ impl Auctioneer {
         let old = self.roster.as_ref().expect("settled after the start");
         let beliefs = (0..self.num_robots()).map(|i| old.belief(i).clone());
         let roster = Roster::new(&scenario, beliefs.collect());
-        for slot in &mut self.slots {
-            if let Some(m) = slot.task() {
-                *slot = task_map[m].map_or(Slot::Out, |t| Slot::Task(t as u16));
-            }
-        }
+        self.slots
+            .iter_mut()
+            .for_each(|s| *s = s.remapped(task_map));
         self.scenario = scenario;
         self.send_revision(now, roster);
         true
