@@ -266,6 +266,38 @@ pub fn files_of(run: &str) -> Vec<String> {
     out
 }
 
+/// No robot process of run `run` alive, none of its files left.
+pub fn assert_nothing_left(run: &str) {
+    let robots = robots_of(run);
+    assert!(
+        robots.is_empty(),
+        "robots of run {run} still alive: {robots:?}"
+    );
+    let files = files_of(run);
+    assert!(files.is_empty(), "files of run {run} left: {files:?}");
+}
+
+/// The pid of robot `robot` of run `run` once it has stopped itself (`--freeze-at`:
+/// state T); panics if it has not within `timeout`.
+pub fn stopped_robot(run: &str, robot: u32, timeout: std::time::Duration) -> u32 {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        if let Some(pid) = robot_process(run, robot) {
+            let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            // The state follows the command name's closing parenthesis.
+            let state = stat.rsplit_once(") ").map(|(_, rest)| rest.chars().next());
+            if state == Some(Some('T')) {
+                return pid;
+            }
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "robot {robot} of run {run} did not stop within {timeout:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
 /// Files in shared memory or this user's directory that someone else may read or write.
 pub fn loose_files() -> Vec<String> {
     use std::os::unix::fs::MetadataExt;

@@ -1,8 +1,12 @@
 //! Missions on live swarms: `rata mission` plays its events on real robot processes (and
 //! on threads), repairs each live, and checks each repair against the new optimum.
 
-use rata_tests::{files_of, rata, rata_json, robots_of, run_id, scenario_path, temp_dir};
+use rata_tests::{
+    agent_wrapper, assert_nothing_left, bin, kill, rata, rata_json, run_id, scenario_path,
+    spawn_command, stopped_robot, temp_dir,
+};
 use serde_json::Value;
+use std::time::Duration;
 
 fn mission(transport: &str, run: &str) -> Value {
     let file = scenario_path("mission-emergency.toml");
@@ -25,6 +29,42 @@ fn events(v: &Value) -> Vec<(u64, u64, u64, String)> {
     rows.iter().map(row).collect()
 }
 
+/// The example mission's rows (see `events`), played with nothing going wrong.
+fn plain_events() -> Vec<(u64, u64, u64, String)> {
+    let row = |robots, moved, rounds, l: &str| (robots, moved, rounds, l.to_string());
+    vec![
+        row(13, 1, 3, "-1.176085"),
+        row(13, 0, 2, "-1.841195"),
+        row(11, 1, 3, "-3.181222"),
+        row(11, 1, 3, "-5.178988"),
+        row(11, 5, 7, "-0.434989"),
+    ]
+}
+
+/// The example mission's robot losses, robot by robot (goodbyes come in any order).
+fn dropped(v: &Value) -> Vec<(u64, String)> {
+    let list = v["swarm"]["dropped"].as_array().expect("dropped");
+    let row = |d: &Value| {
+        let reason = d["reason"].as_str().unwrap().to_string();
+        (d["robot"].as_u64().unwrap(), reason)
+    };
+    let mut out: Vec<_> = list.iter().map(row).collect();
+    out.sort();
+    out
+}
+
+/// The example mission's planned losses: robots 0 and 1 killed, 7 and 8 called away.
+fn planned_losses() -> Vec<(u64, String)> {
+    let killed = "killed by the mission".to_string();
+    let left = "left the mission".to_string();
+    vec![
+        (0, killed.clone()),
+        (1, killed),
+        (7, left.clone()),
+        (8, left),
+    ]
+}
+
 /// The example mission on the paper's swarm: two robots killed (their processes get
 /// SIGKILL), a requirement raised, two robots called away (each says goodbye), a task
 /// added and another removed. Every repair is confirmed by every robot, reaches the exact
@@ -36,13 +76,7 @@ fn a_mission_repairs_every_event_to_the_new_optimum_on_processes_as_on_threads()
     let processes = mission("iceoryx2", &run);
     let threads = mission("channels", &run_id("mission-threads"));
     assert_eq!(processes["complete"], true);
-    let expected = vec![
-        (13, 1, 3, "-1.176085".to_string()),
-        (13, 0, 2, "-1.841195".to_string()),
-        (11, 1, 3, "-3.181222".to_string()),
-        (11, 1, 3, "-5.178988".to_string()),
-        (11, 5, 7, "-0.434989".to_string()),
-    ];
+    let expected = plain_events();
     assert_eq!(events(&processes), expected);
     assert_eq!(events(&threads), expected);
     assert_eq!(
@@ -72,40 +106,8 @@ fn a_mission_repairs_every_event_to_the_new_optimum_on_processes_as_on_threads()
     for k in [0, 2, 3] {
         assert!(damaged(k) < repaired(k), "event {k}");
     }
-    // (Goodbyes come in any order.)
-    let mut dropped: Vec<(u64, String)> = processes["swarm"]["dropped"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|d| {
-            (
-                d["robot"].as_u64().unwrap(),
-                d["reason"].as_str().unwrap().to_string(),
-            )
-        })
-        .collect();
-    dropped.sort();
-    let killed = "killed by the mission".to_string();
-    let left = "left the mission".to_string();
-    assert_eq!(
-        dropped,
-        vec![
-            (0, killed.clone()),
-            (1, killed),
-            (7, left.clone()),
-            (8, left)
-        ]
-    );
-    assert!(
-        robots_of(&run).is_empty(),
-        "robots left: {:?}",
-        robots_of(&run)
-    );
-    assert!(
-        files_of(&run).is_empty(),
-        "files left: {:?}",
-        files_of(&run)
-    );
+    assert_eq!(dropped(&processes), planned_losses());
+    assert_nothing_left(&run);
 }
 
 fn refused(text: &str, expected: &str) {
@@ -288,14 +290,194 @@ fn robots_that_join_register_into_the_live_swarm_and_are_put_to_work() {
         processes["swarm"]["assignment"],
         threads["swarm"]["assignment"]
     );
-    assert!(
-        robots_of(&run).is_empty(),
-        "robots left: {:?}",
-        robots_of(&run)
+    assert_nothing_left(&run);
+}
+
+/// A robot executable that freezes robot 9 (species-2, at task-2) in the mission's first
+/// repair: it stops itself on the repair's first message.
+fn robot_9_frozen_in_the_first_repair(dir: &std::path::Path) -> std::path::PathBuf {
+    let prelude = r#"case " $* " in *" --robot 9 "*) set -- "$@" --freeze-at repair;; esac"#;
+    agent_wrapper(dir, "freeze-9-at-repair", prelude)
+}
+
+/// `rata mission FILE --json` with its robots started by `agent`, watched.
+fn spawn_mission(
+    file: &std::path::Path,
+    run: &str,
+    agent: &std::path::Path,
+) -> rata_tests::Watched {
+    let mut cmd = std::process::Command::new(bin("rata"));
+    cmd.args(["mission", file.to_str().unwrap(), "--run-id", run, "--json"])
+        .env("RATA_AGENT", agent);
+    spawn_command(cmd)
+}
+
+const MISSION_LIMIT: Duration = Duration::from_secs(120);
+
+/// Every repair reached the optimum of the situation as it turned out.
+fn assert_every_repair_optimal(v: &Value) {
+    for e in v["events"].as_array().unwrap() {
+        assert_eq!(e["reference"]["reached"], "optimum", "{e}");
+        assert_eq!(e["ratio"], 1.0, "{e}");
+    }
+}
+
+/// A robot killed while the first repair waits for its bid: dropped at once (its process's
+/// exit seen), the repair goes on without it, and every later situation counts the robots
+/// there are (12, not the plan's 13), each repair at its optimum.
+#[test]
+fn a_robot_killed_during_a_repair_is_dropped_and_every_repair_is_checked_without_it() {
+    let dir = temp_dir("mission-kill-in-repair");
+    let agent = robot_9_frozen_in_the_first_repair(&dir);
+    let run = run_id("mission-kill-in-repair");
+    let file = scenario_path("mission-emergency.toml");
+    let mut w = spawn_mission(&file, &run, &agent);
+    let victim = stopped_robot(&run, 9, MISSION_LIMIT);
+    kill(victim, "-KILL");
+    let (status, out) = w.finish(MISSION_LIMIT);
+    assert!(status.success(), "{status}: {:?}", w.stderr);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["complete"], true);
+    let mut expected = planned_losses();
+    expected.push((9, "robot process exited (signal: 9 (SIGKILL))".into()));
+    expected.sort();
+    assert_eq!(dropped(&v), expected);
+    let rows: Vec<_> = events(&v).into_iter().map(|e| (e.0, e.1, e.3)).collect();
+    let row = |robots, moved, l: &str| (robots, moved, l.to_string());
+    assert_eq!(
+        rows,
+        vec![
+            row(12, 0, "-2.088956"),
+            row(12, 1, "-2.093794"),
+            row(10, 1, "-5.178988"),
+            row(10, 1, "-6.081101"),
+            row(10, 5, "-0.693148"),
+        ]
     );
-    assert!(
-        files_of(&run).is_empty(),
-        "files left: {:?}",
-        files_of(&run)
+    assert_every_repair_optimal(&v);
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A robot frozen in a repair (asked for no bid in it) is dropped when it does not
+/// acknowledge the repaired allocation; the event due meanwhile waits for that repair to
+/// settle, then is played on the swarm without the robot.
+#[test]
+fn a_robot_frozen_in_a_repair_is_dropped_at_the_ack_timeout_and_the_next_event_waits() {
+    let dir = temp_dir("mission-freeze-in-repair");
+    let agent = robot_9_frozen_in_the_first_repair(&dir);
+    let file = dir.join("queued.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 7\n\
+         [[event]]\nkind = \"lose\"\nat_ms = 100\nspecies = \"species-1\"\ncount = 2\n\
+         [[event]]\nkind = \"require\"\nat_ms = 150\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
+        scenario_path("emergency-response.toml")
+            .display()
+            .to_string()
     );
+    std::fs::write(&file, text).unwrap();
+    let run = run_id("mission-freeze-in-repair");
+    let mut w = spawn_mission(&file, &run, &agent);
+    let (status, out) = w.finish(MISSION_LIMIT);
+    assert!(status.success(), "{status}: {:?}", w.stderr);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["complete"], true);
+    let frozen = (
+        9,
+        "did not acknowledge the final allocation within 1000 ms".to_string(),
+    );
+    let mut expected = vec![frozen];
+    expected.extend(dropped(&v).into_iter().filter(|d| d.0 != 9));
+    expected.sort();
+    assert_eq!(dropped(&v), expected);
+    // The first repair waited an acknowledgement's timeout for robot 9; the second
+    // event, due 50 ms after the first, waited for it.
+    let first = &v["events"][0];
+    assert!(
+        first["repair"]["seconds"].as_f64().unwrap() >= 1.0,
+        "{first}"
+    );
+    let waited = v["events"][1]["waited_ms"].as_f64().unwrap();
+    assert!(waited >= 900.0, "the second event waited {waited} ms");
+    let rows: Vec<_> = events(&v).into_iter().map(|e| (e.0, e.3)).collect();
+    assert_eq!(
+        rows,
+        vec![(12, "-2.088956".into()), (12, "-2.093794".into())]
+    );
+    assert_every_repair_optimal(&v);
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The auctioneer stopped (SIGSTOP) in the middle of a repair, past every bid timeout,
+/// then continued: no robot is lost for its pause, and the mission plays as it does with
+/// nothing wrong.
+#[test]
+fn an_auctioneer_stopped_during_a_repair_and_continued_loses_no_robot() {
+    let dir = temp_dir("mission-stopped-auctioneer");
+    let agent = robot_9_frozen_in_the_first_repair(&dir);
+    let run = run_id("mission-stopped-auctioneer");
+    let file = scenario_path("mission-emergency.toml");
+    let mut w = spawn_mission(&file, &run, &agent);
+    let robot = stopped_robot(&run, 9, MISSION_LIMIT);
+    kill(w.child.id(), "-STOP");
+    kill(robot, "-CONT");
+    std::thread::sleep(Duration::from_millis(2500));
+    kill(w.child.id(), "-CONT");
+    let (status, out) = w.finish(MISSION_LIMIT);
+    assert!(status.success(), "{status}: {:?}", w.stderr);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["complete"], true);
+    assert_eq!(dropped(&v), planned_losses());
+    assert_eq!(events(&v), plain_events());
+    assert_eq!(
+        v["swarm"]["assignment"],
+        serde_json::json!([[4, 5], [0, 2]])
+    );
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A robot that was to join whose process fails before it registers: the others join and
+/// are put to work, the situation counts the robots there are, and the mission, not the
+/// swarm it asked for, exits 1 and says why.
+#[test]
+fn a_joining_robot_that_never_registers_leaves_the_mission_degraded() {
+    let dir = temp_dir("mission-failed-join");
+    let agent = agent_wrapper(
+        &dir,
+        "robot-15-fails",
+        r#"case " $* " in *" --robot 15 "*) exit 3;; esac"#,
+    );
+    let file = dir.join("join.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 3\n\
+         [[event]]\nkind = \"join\"\nspecies = \"species-2\"\ncount = 2\n",
+        scenario_path("emergency-response.toml")
+            .display()
+            .to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    let run = run_id("mission-failed-join");
+    let mut w = spawn_mission(&file, &run, &agent);
+    let (status, out) = w.finish(MISSION_LIMIT);
+    assert_eq!(status.code(), Some(1), "{:?}", w.stderr);
+    let error =
+        "error: 1 of the 17 robots never took part: 1 robot process exited (exit status: 3)";
+    assert!(w.stderr.iter().any(|l| l == error), "{:?}", w.stderr);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["complete"], false);
+    assert_eq!(
+        v["swarm"]["verdict"],
+        serde_json::json!({"degraded": {"joined": 16, "of": 17}})
+    );
+    assert_eq!(
+        dropped(&v),
+        vec![(15, "robot process exited (exit status: 3)".into())]
+    );
+    assert_eq!(v["events"][0]["robots"], 16);
+    assert_eq!(v["swarm"]["robots"][16]["task"], "task-2");
+    assert_every_repair_optimal(&v);
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

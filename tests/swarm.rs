@@ -13,8 +13,8 @@ use rata_core::study::generate::Family;
 use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use rata_core::transport::ipc::ReportInjector;
 use rata_tests::{
-    agent_wrapper, bin, files_of, kill, loose_files, rata, rata_json, robots_of, run_id,
-    scenario_path, spawn_rata, temp_dir,
+    agent_wrapper, assert_nothing_left, bin, files_of, kill, loose_files, rata, rata_json,
+    robots_of, run_id, scenario_path, spawn_rata, temp_dir,
 };
 use serde_json::{Value, json};
 use std::os::unix::process::CommandExt;
@@ -22,19 +22,6 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 const RUN_LIMIT: Duration = Duration::from_secs(60);
-
-fn assert_nothing_left(run: &str) {
-    assert!(
-        robots_of(run).is_empty(),
-        "robots of run {run} still alive: {:?}",
-        robots_of(run)
-    );
-    assert!(
-        files_of(run).is_empty(),
-        "files of run {run} left: {:?}",
-        files_of(run)
-    );
-}
 
 fn channels_config(sc: rata_core::Scenario, knowledge: Knowledge, seed: u64) -> SwarmConfig {
     SwarmConfig {

@@ -66,7 +66,7 @@ struct Args {
     #[arg(long, hide = true)]
     die_after_messages: Option<u32>,
     /// Fault injection: SIGSTOP this robot at the first moment of a phase it takes part in
-    /// (registration, growth, exchange or final)
+    /// (registration, growth, exchange, final, or a mission's first repair)
     #[arg(long, hide = true)]
     freeze_at: Option<transport::dying::FreezeAt>,
     /// Exit when the parent process (the auctioneer that spawned us) dies

@@ -137,14 +137,20 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
     };
     let (swarm, director) = swarm::mission::run(&config, plan, &interrupted, &mut progress)?;
-    if config.reference_seconds > 0.0 && swarm.verdict == swarm::Verdict::Complete {
+    // A degraded mission (a robot that was to join never did) still played: each
+    // situation, counted from the robots there were, has its reference.
+    let played = matches!(
+        swarm.verdict,
+        swarm::Verdict::Complete | swarm::Verdict::Degraded { .. }
+    );
+    if config.reference_seconds > 0.0 && played {
         say(format_args!(
             "rata: mission played; computing each situation's references (at most {} s each, Ctrl-C skips them)",
             rata_core::scenario::show(config.reference_seconds)
         ));
     }
     let refs = Referencing {
-        seconds: if swarm.verdict == swarm::Verdict::Complete {
+        seconds: if played {
             config.reference_seconds
         } else {
             0.0

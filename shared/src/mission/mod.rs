@@ -13,6 +13,7 @@ pub use file::{MAX_EVENTS, load, parse};
 pub use plan::attrition;
 use plan::plan_events;
 
+use crate::coalition::Slot;
 use crate::model::Scenario;
 use serde::Serialize;
 use std::fmt;
@@ -60,6 +61,45 @@ pub enum Change {
         /// Old task index to new.
         task_map: Vec<Option<usize>>,
     },
+}
+
+impl Change {
+    /// The slots it leaves, nothing done: lost robots gone, joining ones out, robots of a
+    /// removed task out.
+    pub fn damage(&self, before: &[Slot]) -> Vec<Slot> {
+        let mut slots = before.to_vec();
+        match self {
+            Change::Lose { robots, .. } => {
+                robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone)
+            }
+            Change::Join { robots } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Out),
+            Change::Revise { task_map } => slots.iter_mut().for_each(|s| *s = s.remapped(task_map)),
+        }
+        slots
+    }
+}
+
+/// `situation` with its species counted from the robots alive: robot i, of species
+/// `species_of[i]`, where `alive(i)`.
+pub fn recounted(
+    situation: &Scenario,
+    species_of: &[u16],
+    alive: impl Fn(usize) -> bool,
+) -> Scenario {
+    let mut sc = situation.clone();
+    sc.species.iter_mut().for_each(|sp| sp.count = 0);
+    for (i, &s) in species_of.iter().enumerate() {
+        if alive(i) {
+            sc.species[s as usize].count += 1;
+        }
+    }
+    sc
+}
+
+/// The situation robots in `slots` stand in: `situation`'s tasks, the robots not gone.
+/// Robots lost outside the plan (a fault) count as they are, not as planned.
+pub fn situation_of(situation: &Scenario, species_of: &[u16], slots: &[Slot]) -> Scenario {
+    recounted(situation, species_of, |i| slots[i] != Slot::Gone)
 }
 
 /// One event, resolved against the swarm as it stands when it comes.

@@ -26,13 +26,8 @@ impl Swarm {
 
     /// The situation's species counts: the robots alive.
     fn recount(&mut self) {
-        let sc = &mut self.situation;
-        sc.species.iter_mut().for_each(|sp| sp.count = 0);
-        for (i, &s) in self.species_of.iter().enumerate() {
-            if self.alive[i] {
-                sc.species[s as usize].count += 1;
-            }
-        }
+        let alive = &self.alive;
+        self.situation = super::recounted(&self.situation, &self.species_of, |i| alive[i]);
     }
 
     fn live_of(&self, species: u16) -> Vec<u32> {

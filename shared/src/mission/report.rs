@@ -4,7 +4,7 @@
 //! its certified bound), a from-scratch auction (the centralized twin) and the risk-neutral
 //! and risk-averse allocations re-solved centrally.
 
-use super::{Change, Plan, Step};
+use super::{Plan, Step};
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
 use crate::objective::min_log;
@@ -220,17 +220,6 @@ fn start_row(
     row
 }
 
-/// The slots an event leaves, nothing done: lost robots gone, robots of a removed task out.
-fn damaged(before: &[Slot], change: &Change) -> Vec<Slot> {
-    let mut slots = before.to_vec();
-    match change {
-        Change::Lose { robots, .. } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone),
-        Change::Join { robots } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Out),
-        Change::Revise { task_map } => slots.iter_mut().for_each(|s| *s = s.remapped(task_map)),
-    }
-    slots
-}
-
 fn ms_between(a: Option<Instant>, b: Instant) -> f64 {
     a.map_or(0.0, |a| b.saturating_duration_since(a).as_secs_f64() * 1e3)
 }
@@ -245,10 +234,16 @@ fn event_row(
 ) -> Row {
     let step: &Step = &plan.steps[played.step];
     let roster = roster_at(plan, species_of, &step.situation);
-    let hit = damaged(&played.before.slots, &step.change);
+    let hit = step.change.damage(&played.before.slots);
     let after = played.settled.as_ref();
+    // The situation as it turned out: robots lost during the repair (a fault, not the
+    // plan) are gone from it, and neither moved nor kept.
+    let truth = after.map_or(&hit, |s| &s.slots);
+    let situation = super::situation_of(&step.situation, species_of, truth);
+    let live = |(a, t): (&Slot, &Slot)| if *t == Slot::Gone { Slot::Gone } else { *a };
+    let hit_live: Vec<Slot> = hit.iter().zip(truth).map(live).collect();
     let moved = |s: &Snapshot| {
-        let changed = hit.iter().zip(&s.slots);
+        let changed = hit_live.iter().zip(&s.slots);
         changed.filter(|(a, b)| **a != Slot::Gone && a != b).count()
     };
     let b = &played.before;
@@ -269,20 +264,15 @@ fn event_row(
         },
         applied_ms: ms_between(t0, b.at),
         waited_ms: b.at.saturating_duration_since(played.due).as_secs_f64() * 1e3,
-        robots: step
-            .situation
-            .species
-            .iter()
-            .map(|s| s.count as usize)
-            .sum(),
-        tasks: step.situation.num_tasks(),
+        robots: situation.species.iter().map(|s| s.count as usize).sum(),
+        tasks: situation.num_tasks(),
         repair,
         damaged_min_log_success: Some(min_log_of(&roster, &hit)),
         min_log_success: reached,
         checked: Checked::default(),
     };
-    let figures = (&hit[..], species_of, reached);
-    row.checked = centralized(config, &step.situation, figures, refs, false);
+    let figures = (&hit_live[..], species_of, reached);
+    row.checked = centralized(config, &situation, figures, refs, false);
     row
 }
 

@@ -216,7 +216,10 @@ impl Director {
             }
         }
         if a.steers_repairs() {
-            self.coming = Some(Coming::start(step.situation.clone()));
+            // The situation as the swarm stands, robots lost outside the plan gone.
+            let hit = step.change.damage(&before.slots);
+            let situation = crate::mission::situation_of(&step.situation, &self.plan.robots, &hit);
+            self.coming = Some(Coming::start(situation));
         }
         self.played.push(Played {
             step: self.next,

@@ -228,7 +228,7 @@ pub enum Verdict {
     /// The auction ran, but without robots that failed to join it (to start, register or
     /// confirm the start) for reasons of their own: not the swarm asked for.
     Degraded {
-        /// Robots in the auction when bidding began.
+        /// Robots in the auction when bidding began (and a mission's that joined later).
         joined: usize,
         /// Robots the swarm has.
         of: usize,

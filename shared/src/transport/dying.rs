@@ -106,6 +106,9 @@ pub enum FreezeAt {
     Exchange,
     /// On the final allocation, before acknowledging it.
     Final,
+    /// On a mission's first repair: the first round, revised roster or call to leave after
+    /// the swarm first holds (a final with `hold`), before handling it.
+    Repair,
 }
 
 impl std::str::FromStr for FreezeAt {
@@ -116,8 +119,9 @@ impl std::str::FromStr for FreezeAt {
             "growth" => Ok(FreezeAt::Growth),
             "exchange" => Ok(FreezeAt::Exchange),
             "final" => Ok(FreezeAt::Final),
+            "repair" => Ok(FreezeAt::Repair),
             _ => Err(format!(
-                "expected registration, growth, exchange or final, got {s:?}"
+                "expected registration, growth, exchange, final or repair, got {s:?}"
             )),
         }
     }
@@ -130,6 +134,8 @@ pub struct Freezing<'a> {
     at: FreezeAt,
     robot: u32,
     frozen: bool,
+    /// A final that holds the swarm has come (a mission's repair may follow).
+    held: bool,
 }
 
 impl<'a> Freezing<'a> {
@@ -140,6 +146,7 @@ impl<'a> Freezing<'a> {
             at,
             robot,
             frozen: false,
+            held: false,
         };
         if at == FreezeAt::Registration {
             f.freeze();
@@ -164,21 +171,29 @@ fn is_final(bytes: &[u8]) -> bool {
     matches!(head, Some(AnnouncementHead::Final))
 }
 
-/// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`.
-fn is_the_moment(at: FreezeAt, robot: u32, bytes: &[u8]) -> bool {
+/// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`, `held` once a
+/// final that holds the swarm has come (and set by one).
+fn is_the_moment(at: FreezeAt, robot: u32, held: &mut bool, bytes: &[u8]) -> bool {
     use crate::bidding::Phase;
     use crate::protocol::messages::Announcement;
     // A robot asked in a lane of the phase (read before authentication: a test harness).
     match crate::protocol::wire::peek_body::<Announcement>(bytes) {
-        Some(Announcement::Round { lanes, .. }) => lanes.iter().any(|l| {
-            l.bidders.contains(robot)
-                && match at {
-                    FreezeAt::Growth => l.phase == Phase::Growth,
-                    FreezeAt::Exchange => l.phase != Phase::Growth,
-                    _ => false,
-                }
-        }),
-        Some(Announcement::Final { .. }) => at == FreezeAt::Final,
+        Some(Announcement::Round { lanes, .. }) if at != FreezeAt::Repair => {
+            lanes.iter().any(|l| {
+                l.bidders.contains(robot)
+                    && match at {
+                        FreezeAt::Growth => l.phase == Phase::Growth,
+                        FreezeAt::Exchange => l.phase != Phase::Growth,
+                        _ => false,
+                    }
+            })
+        }
+        Some(Announcement::Final { hold, .. }) => {
+            *held |= hold;
+            at == FreezeAt::Final
+        }
+        Some(Announcement::Round { .. } | Announcement::Revise { .. })
+        | Some(Announcement::Leave { .. }) => at == FreezeAt::Repair && *held,
         _ => false,
     }
 }
@@ -195,8 +210,8 @@ impl Link for Freezing<'_> {
     }
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         let mut moment = false;
-        let (frozen, at, robot) = (self.frozen, self.at, self.robot);
-        let is_moment = |bytes: &[u8]| !frozen && is_the_moment(at, robot, bytes);
+        let (frozen, at, robot, held) = (self.frozen, self.at, self.robot, &mut self.held);
+        let mut is_moment = |bytes: &[u8]| !frozen && is_the_moment(at, robot, held, bytes);
         let mut held: Vec<Vec<u8>> = Vec::new();
         self.inner.drain(&mut |bytes| {
             if moment || is_moment(bytes) {

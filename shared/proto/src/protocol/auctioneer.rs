@@ -147,10 +147,11 @@ pub struct Outcome {
     pub slots: Vec<Slot>,
     /// Robots that registered.
     pub registered: usize,
-    /// Robots in the auction when bidding began (registered and confirmed the start).
+    /// Robots in the auction when bidding began (registered and confirmed the start), and
+    /// those a mission admitted later.
     pub joined: usize,
-    /// Robots asked for at the start (all of them, but those a mission reserves to join
-    /// later).
+    /// Robots asked for: all of them, but those a mission reserves to join later and has
+    /// not yet asked to.
     pub expected: usize,
     /// Per robot, the true traits it reported with its acknowledgement.
     pub true_traits: Vec<Option<Vec<f64>>>,

@@ -260,6 +260,8 @@ impl Auctioneer {
             self.mission_repair(now);
             return true;
         }
+        // Asked for now: one that never registers leaves the swarm short of what was asked.
+        self.reserved = self.reserved.saturating_sub(waiting.len());
         self.state = State::Admitting {
             waiting,
             joined: Vec::new(),
@@ -318,6 +320,7 @@ impl Auctioneer {
         else {
             return;
         };
+        self.joined += joined.len();
         if joined.is_empty() {
             return self.mission_repair(now);
         }
