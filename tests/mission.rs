@@ -481,3 +481,95 @@ fn a_joining_robot_that_never_registers_leaves_the_mission_degraded() {
     assert_nothing_left(&run);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The emergency-response swarm loses one named robot (robot 3, of species-1): the repair,
+/// on processes as on threads, reaches the best min success of the 14 robots left, found
+/// here by trying every allocation.
+#[test]
+fn losing_one_named_robot_repairs_to_the_brute_force_optimum_of_the_robots_left() {
+    use rata_core::success::assignment_log_success;
+    let dir = temp_dir("mission-lose-one");
+    let file = dir.join("lose-3.toml");
+    let scenario = scenario_path("emergency-response.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 7\n[[event]]\nkind = \"lose\"\nrobots = [3]\n",
+        scenario.display().to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    let mut sc = rata_core::model::emergency_response();
+    sc.species[0].count -= 1;
+    let (a, b) = (sc.species[0].count, sc.species[1].count);
+    let mut best = f64::NEG_INFINITY;
+    for (a1, b1) in (0..=a).flat_map(|x| (0..=b).map(move |y| (x, y))) {
+        for (a2, b2) in (0..=a - a1).flat_map(|x| (0..=b - b1).map(move |y| (x, y))) {
+            let x = rata_core::Assignment::from_rows(&[vec![a1, b1], vec![a2, b2]]).unwrap();
+            let task = assignment_log_success(&sc, &x);
+            best = best.max(task.iter().copied().fold(f64::INFINITY, f64::min));
+        }
+    }
+    for transport in ["iceoryx2", "channels"] {
+        let run = run_id(&format!("mission-lose-one-{transport}"));
+        let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+        let v = rata_json(&[&args[..], &["--run-id", &run, "--json"]].concat());
+        let event = &v["events"][0];
+        assert_eq!(event["robots"], 14, "{transport}");
+        let reached = event["min_log_success"].as_f64().unwrap();
+        assert!(
+            (reached - best).abs() < 1e-12,
+            "{transport}: {reached} vs {best}"
+        );
+        assert_eq!(event["reference"]["reached"], "optimum", "{transport}");
+        assert_nothing_left(&run);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A mission that loses every robot of the only species with the trait a task needs:
+/// certain failure (ln min success minus infinity, null in the JSON), the exact optimum
+/// no better, and no ratio; robots of that species join and the swarm recovers to the
+/// new optimum. The mission itself played as asked: exit 0, nothing left.
+#[test]
+fn losing_every_robot_a_task_needs_is_certain_failure_until_such_robots_join() {
+    let dir = temp_dir("mission-no-pumps");
+    std::fs::write(
+        dir.join("pumps.toml"),
+        "name = \"pumps-and-carriers\"\ntraits = [\"water\", \"payload\"]\n\
+         [[species]]\nname = \"pump\"\ncount = 4\nmean = [3.0, 0.0]\nvariance = [0.5, 0.0]\n\
+         [[species]]\nname = \"carrier\"\ncount = 6\nmean = [0.0, 2.0]\nvariance = [0.0, 0.5]\n\
+         [[tasks]]\nname = \"fire\"\nrequirement = { water = 5.0 }\n\
+         [[tasks]]\nname = \"debris\"\nrequirement = { payload = 6.0 }\n",
+    )
+    .unwrap();
+    let file = dir.join("no-pumps.toml");
+    std::fs::write(
+        &file,
+        "scenario = \"pumps.toml\"\nseed = 1\n\
+         [[event]]\nkind = \"lose\"\nspecies = \"pump\"\ncount = 4\n\
+         [[event]]\nkind = \"join\"\nspecies = \"pump\"\ncount = 2\n",
+    )
+    .unwrap();
+    let run = run_id("mission-no-pumps");
+    let args = [
+        "mission",
+        file.to_str().unwrap(),
+        "--run-id",
+        &run,
+        "--json",
+    ];
+    let v = rata_json(&args);
+    assert_eq!(v["complete"], true);
+    let lost = &v["events"][0];
+    assert_eq!(lost["robots"], 6);
+    for field in ["damaged_min_log_success", "min_log_success", "ratio"] {
+        assert!(lost[field].is_null(), "{field}: {lost}");
+    }
+    assert_eq!(lost["reference"]["reached"], "optimum");
+    assert!(lost["reference"]["min_log_success"].is_null(), "{lost}");
+    let joined = &v["events"][1];
+    assert_eq!(joined["robots"], 8);
+    assert_eq!(joined["repair"]["moved"], 2);
+    assert_eq!(joined["ratio"], 1.0);
+    assert_eq!(joined["reference"]["reached"], "optimum");
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
