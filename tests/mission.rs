@@ -189,6 +189,25 @@ fn a_bad_mission_names_the_event_the_field_and_the_value() {
         "[[event]]\nkind = \"lose\"\ncount = 1\nat_ms = 50\n[[event]]\nkind = \"lose\"\ncount = 1\nat_ms = 10\n",
         "event[1] (lose).at_ms: must be from 50 (the previous event's) to a day, got 10",
     );
+    let observe = |rest: &str| format!("[[event]]\nkind = \"observe\"\n{rest}\n");
+    refused(&observe(""), "event[0] (observe).noise: missing");
+    refused(
+        &observe("noise = 0.0"),
+        "event[0] (observe).noise: must be finite, > 0 and at most 1e6, got 0",
+    );
+    refused(
+        &observe("noise = 0.1\nhow = \"killed\""),
+        "event[0] (observe).how: an observe event has no field how",
+    );
+    let dir = temp_dir("bad-mission");
+    let correlated = std::fs::read_to_string(scenario_path("emergency-response.toml"))
+        .unwrap()
+        .replace("\"independent\"", "\"correlated\"");
+    std::fs::write(dir.join("correlated.toml"), correlated).unwrap();
+    refused(
+        &format!("scenario = \"correlated.toml\"\n{}", observe("noise = 0.1")),
+        "event[0] (observe).kind: needs variance_model = \"independent\"",
+    );
     refused("scenario = \"nowhere.toml\"\n", "scenario: ");
     refused("colour = \"red\"\n", "unknown field `colour`");
 }
@@ -570,6 +589,76 @@ fn losing_every_robot_a_task_needs_is_certain_failure_until_such_robots_join() {
     assert_eq!(joined["repair"]["moved"], 2);
     assert_eq!(joined["ratio"], 1.0);
     assert_eq!(joined["reference"]["reached"], "optimum");
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Robots observe their own traits mid-mission (every robot, then those of one species):
+/// each measures itself again, registers its updated belief, the roster with them goes out
+/// and the repair puts the robots where what they now believe says. Every repair reaches
+/// the optimum over those beliefs, and processes and threads give the same allocations.
+#[test]
+fn robots_that_observe_themselves_are_reallocated_by_what_they_now_believe() {
+    let dir = temp_dir("observe-mission");
+    let file = dir.join("observe.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 7\n\
+         [[event]]\nkind = \"observe\"\nnoise = 0.3\n\
+         [[event]]\nkind = \"lose\"\nspecies = \"species-1\"\ncount = 2\n\
+         [[event]]\nkind = \"observe\"\nspecies = \"species-2\"\nnoise = 0.3\n",
+        scenario_path("emergency-response.toml")
+            .display()
+            .to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    let run = run_id("observe");
+    let play = |transport: &str, run: &str| {
+        let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+        rata_json(&[&args[..], &["--run-id", run, "--json"]].concat())
+    };
+    let processes = play("iceoryx2", &run);
+    let threads = play("channels", &run_id("observe-threads"));
+    assert_eq!(processes["complete"], true);
+    assert_eq!(events(&processes), events(&threads));
+    assert_eq!(
+        processes["swarm"]["assignment"],
+        threads["swarm"]["assignment"]
+    );
+    let labels: Vec<&str> = processes["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        labels,
+        vec![
+            "observe 15 robots (noise 0.3)",
+            "lose 2 robots (killed)",
+            "observe 9 robots (noise 0.3)"
+        ]
+    );
+    let rows: Vec<_> = events(&processes)
+        .into_iter()
+        .map(|e| (e.0, e.1, e.3))
+        .collect();
+    let row = |robots, moved, l: &str| (robots, moved, l.to_string());
+    assert_eq!(
+        rows,
+        vec![
+            row(15, 6, "-0.000004"),
+            row(13, 2, "-0.292760"),
+            row(13, 2, "-0.050715"),
+        ]
+    );
+    // What nothing done leaves, scored on the new beliefs, differs from what the start
+    // reached on the old: the beliefs changed.
+    let start = processes["start"]["min_log_success"].as_f64().unwrap();
+    let damaged = processes["events"][0]["damaged_min_log_success"]
+        .as_f64()
+        .unwrap();
+    assert!((start - damaged).abs() > 0.1, "{start} {damaged}");
+    assert_every_repair_optimal(&processes);
     assert_nothing_left(&run);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -235,7 +235,8 @@ fn main() -> ExitCode {
         mean: a.mean.clone(),
         variance: a.variance.clone(),
     };
-    let (belief, truth) = sample_robot(&species, a.species, knowledge, robot_seed(a.seed, a.robot));
+    let seed = robot_seed(a.seed, a.robot);
+    let traits = sample_robot(&species, a.species, knowledge, seed);
     let quit = match quit_on_signals() {
         Ok(q) => q,
         Err(e) => return bad(e),
@@ -259,7 +260,7 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     let robot_key = keys.robot.clone();
-    let mut robot = Robot::new(run, a.robot, keys, belief, truth, Instant::now());
+    let mut robot = Robot::new(run, a.robot, keys, traits, seed, Instant::now());
     let (mut dying, mut freezing);
     let link: &mut dyn transport::Link = match (a.die_after_messages, a.freeze_at) {
         (Some(n), _) => {

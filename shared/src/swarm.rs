@@ -991,6 +991,7 @@ pub fn new_robot(
     now: Instant,
 ) -> Robot {
     let sp = &config.scenario.species[species as usize];
-    let (belief, truth) = sample_robot(sp, species, config.knowledge, robot_seed(config.seed, id));
-    Robot::new(config.run, id, secret.credentials(id), belief, truth, now)
+    let seed = robot_seed(config.seed, id);
+    let traits = sample_robot(sp, species, config.knowledge, seed);
+    Robot::new(config.run, id, secret.credentials(id), traits, seed, now)
 }

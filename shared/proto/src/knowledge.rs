@@ -106,24 +106,42 @@ pub fn sample_robot(
             variance: species.variance.clone(),
         },
         Knowledge::Measured { obs_noise } => {
-            let noise_var = obs_noise * obs_noise;
-            let (mut mean, mut variance) = (Vec::new(), Vec::new());
-            for ((&m, &v), &t) in species.mean.iter().zip(&species.variance).zip(&truth) {
-                let e: f64 = StandardNormal.sample(&mut rng);
-                let observed = t + obs_noise * e;
-                // Gaussian prior N(m, v), observation N(t, noise_var): the conjugate update.
-                let gain = v / (v + noise_var);
-                mean.push((m + gain * (observed - m)).max(0.0));
-                variance.push(v * noise_var / (v + noise_var));
-            }
-            Belief {
+            let prior = Belief {
                 species: species_index,
-                mean,
-                variance,
-            }
+                mean: species.mean.clone(),
+                variance: species.variance.clone(),
+            };
+            observe(&prior, &truth, obs_noise, &mut rng)
         }
     };
     (belief, truth)
+}
+
+/// The belief after one more measurement of the true traits `truth`, with Gaussian noise of
+/// standard deviation `noise` (drawn from `rng`): the conjugate update, `belief` the prior.
+pub fn observe(belief: &Belief, truth: &[f64], noise: f64, rng: &mut StdRng) -> Belief {
+    let noise_var = noise * noise;
+    let (mut mean, mut variance) = (Vec::new(), Vec::new());
+    for ((&m, &v), &t) in belief.mean.iter().zip(&belief.variance).zip(truth) {
+        let e: f64 = StandardNormal.sample(rng);
+        let observed = t + noise * e;
+        // Gaussian prior N(m, v), observation N(t, noise_var).
+        let gain = v / (v + noise_var);
+        mean.push((m + gain * (observed - m)).max(0.0));
+        variance.push(v * noise_var / (v + noise_var));
+    }
+    Belief {
+        species: belief.species,
+        mean,
+        variance,
+    }
+}
+
+/// The randomness of a robot's `index`-th observation during a mission: its own stream
+/// (`robot_seed`) mixed with the index, so each observation is new and the same on every
+/// run and transport.
+pub fn observation_rng(robot_seed: u64, index: u32) -> StdRng {
+    StdRng::seed_from_u64(self::robot_seed(robot_seed ^ 0x6f62_7365_7276_6500, index))
 }
 
 #[cfg(test)]
@@ -149,6 +167,27 @@ mod tests {
         let (prior, truth2) = sample_robot(&species(), 0, Knowledge::Prior, 3);
         assert_eq!(prior.mean, species().mean);
         assert_eq!(truth, truth2, "the truth does not depend on the knowledge");
+    }
+
+    #[test]
+    fn observations_narrow_the_belief_towards_the_truth() {
+        let truth = vec![2.7, 0.4];
+        let mut belief = Belief {
+            species: 0,
+            mean: species().mean,
+            variance: species().variance,
+        };
+        for k in 0..200 {
+            let next = observe(&belief, &truth, 0.5, &mut observation_rng(11, k));
+            assert!(next.variance[0] < belief.variance[0]);
+            belief = next;
+        }
+        // 200 observations of noise 0.25 (variance): posterior variance about 0.25 / 200.
+        assert!(belief.variance[0] < 0.0013 && belief.variance[0] > 0.0012);
+        assert!((belief.mean[0] - 2.7).abs() < 0.15, "{}", belief.mean[0]);
+        let once = |k| observe(&belief, &truth, 0.5, &mut observation_rng(11, k));
+        assert_ne!(once(1).mean, once(2).mean, "each observation is new");
+        assert_eq!(once(1), once(1), "and the same every time");
     }
 
     #[test]

@@ -37,6 +37,7 @@ pub(super) struct RawEvent {
     pub trait_name: Option<String>,
     pub value: Option<f64>,
     pub requirement: Option<BTreeMap<String, f64>>,
+    pub noise: Option<f64>,
 }
 
 /// Reads and plans the mission at `path`; its scenario is found relative to it.

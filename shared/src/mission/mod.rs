@@ -1,5 +1,6 @@
 //! Missions: a swarm that lives through events. A mission file names a scenario and lists
-//! events (robots lost or leaving, requirements changed, tasks added or removed), each at a
+//! events (robots lost, leaving or joining, robots observing their own traits, requirements
+//! changed, tasks added or removed), each at a
 //! time after the first allocation is confirmed or once the previous repair has settled.
 //! Planning resolves every event against the swarm as it will stand (which robots, chosen
 //! by the mission's seed; the tasks after it), so a bad mission is refused before anything
@@ -13,8 +14,8 @@ pub use file::{MAX_EVENTS, load, parse};
 pub use plan::attrition;
 use plan::plan_events;
 
-use crate::coalition::Slot;
-use crate::model::Scenario;
+use crate::coalition::{Roster, Slot};
+use crate::model::{Scenario, Species};
 use serde::Serialize;
 use std::fmt;
 
@@ -55,6 +56,14 @@ pub enum Change {
         /// The robots.
         robots: Vec<u32>,
     },
+    /// These robots (ascending ids) measure their own traits once more, with noise of
+    /// standard deviation `noise`, and update their beliefs; the roster follows.
+    Observe {
+        /// The robots.
+        robots: Vec<u32>,
+        /// The measurement noise's standard deviation.
+        noise: f64,
+    },
     /// The tasks change to the step's situation's: a robot at task m goes to
     /// `task_map[m]` (None: that task is gone).
     Revise {
@@ -73,6 +82,7 @@ impl Change {
                 robots.iter().for_each(|&r| slots[r as usize] = Slot::Gone)
             }
             Change::Join { robots } => robots.iter().for_each(|&r| slots[r as usize] = Slot::Out),
+            Change::Observe { .. } => {}
             Change::Revise { task_map } => slots.iter_mut().for_each(|s| *s = s.remapped(task_map)),
         }
         slots
@@ -100,6 +110,45 @@ pub fn recounted(
 /// Robots lost outside the plan (a fault) count as they are, not as planned.
 pub fn situation_of(situation: &Scenario, species_of: &[u16], slots: &[Slot]) -> Scenario {
     recounted(situation, species_of, |i| slots[i] != Slot::Gone)
+}
+
+/// The situation as the swarm sees it, the robots in `slots` believing what `roster` says:
+/// `situation`'s tasks and the robots not gone, with the species of every robot. While
+/// every robot believes its species' prior, these are `situation`'s species, recounted.
+/// Once robots have observed themselves (each its own belief), each class of robots that
+/// believe alike is a species of its own, in the order robot ids first show them: the
+/// optimum of that scenario is the optimum over what the robots believe.
+pub fn believed_situation(
+    situation: &Scenario,
+    roster: &Roster,
+    slots: &[Slot],
+) -> (Scenario, Vec<u16>) {
+    let n = roster.num_robots();
+    let species_of: Vec<u16> = (0..n).map(|i| roster.belief(i).species).collect();
+    let prior = |c: &crate::coalition::Belief| {
+        let sp = &situation.species[c.species as usize];
+        c.mean == sp.mean && c.variance == sp.variance
+    };
+    if roster.classes.iter().all(prior) {
+        return (situation_of(situation, &species_of, slots), species_of);
+    }
+    let species = roster.classes.iter().enumerate().map(|(k, c)| Species {
+        name: format!("{} ({k})", situation.species[c.species as usize].name),
+        count: 0,
+        mean: c.mean.clone(),
+        variance: c.variance.clone(),
+    });
+    let mut sc = Scenario {
+        species: species.collect(),
+        ..situation.clone()
+    };
+    let class_of: Vec<u16> = roster.class_of.iter().map(|&c| c as u16).collect();
+    for (i, &c) in class_of.iter().enumerate() {
+        if slots[i] != Slot::Gone {
+            sc.species[c as usize].count += 1;
+        }
+    }
+    (sc, class_of)
 }
 
 /// One event, resolved against the swarm as it stands when it comes.

@@ -42,6 +42,7 @@ fn fields_of(kind: &str) -> Option<&'static [&'static str]> {
     Some(match kind {
         "lose" => &["how", "robots", "species", "count", "fraction"],
         "join" => &["species", "count"],
+        "observe" => &["robots", "species", "count", "fraction", "noise"],
         "require" => &["task", "trait", "value"],
         "add_task" => &["task", "requirement"],
         "remove_task" => &["task"],
@@ -71,7 +72,7 @@ pub(super) fn plan_events(
             invalid(
                 format!("event[{index}].kind"),
                 format!(
-                    "unknown kind {:?} (lose, join, require, add_task or remove_task)",
+                    "unknown kind {:?} (lose, join, observe, require, add_task or remove_task)",
                     e.kind
                 ),
             )
@@ -79,7 +80,7 @@ pub(super) fn plan_events(
         if let Some(f) = present(e).into_iter().find(|f| !allowed.contains(f)) {
             return Err(invalid(
                 field(f),
-                format!("a {} event has no field {f}", e.kind),
+                format!("{} {} event has no field {f}", article(&e.kind), e.kind),
             ));
         }
         let when = match e.at_ms {
@@ -101,6 +102,7 @@ pub(super) fn plan_events(
         let (label, change) = match e.kind.as_str() {
             "lose" => lose(&mut swarm, e, &field, rng_seed)?,
             "join" => join(&mut swarm, e, &field)?,
+            "observe" => observe(&swarm, e, &field, rng_seed)?,
             "require" => require(&mut swarm, e, &field)?,
             "add_task" => add_task(&mut swarm, e, &field)?,
             _ => remove_task(&mut swarm, e, &field)?,
@@ -117,10 +119,19 @@ pub(super) fn plan_events(
     Ok((steps, swarm.species_of))
 }
 
+/// "a" or "an", before `word`.
+fn article(word: &str) -> &'static str {
+    match word.chars().next() {
+        Some('a' | 'e' | 'i' | 'o' | 'u') => "an",
+        _ => "a",
+    }
+}
+
 fn fields_kind(kind: &str) -> &'static str {
     match kind {
         "lose" => "lose",
         "join" => "join",
+        "observe" => "observe",
         "require" => "require",
         "add_task" => "add_task",
         _ => "remove_task",
@@ -139,6 +150,7 @@ fn present(e: &RawEvent) -> Vec<&'static str> {
         ("trait", e.trait_name.is_some()),
         ("value", e.value.is_some()),
         ("requirement", e.requirement.is_some()),
+        ("noise", e.noise.is_some()),
     ];
     set.into_iter()
         .filter(|(_, s)| *s)
@@ -243,6 +255,40 @@ fn join(
         format!("join {count} robots of {name}"),
         Change::Join { robots },
     ))
+}
+
+/// Robots measure their own traits once more: those named as a loss names them, or every
+/// robot left (of `species`, if given). Their beliefs become individual, so the variance
+/// model must be independent, as for `--knowledge measured`.
+fn observe(
+    swarm: &Swarm,
+    e: &RawEvent,
+    field: &dyn Fn(&str) -> String,
+    rng_seed: u64,
+) -> Result<(String, Change), MissionError> {
+    let noise = e.noise.ok_or_else(|| invalid(field("noise"), "missing"))?;
+    crate::knowledge::check_obs_noise(noise).map_err(|why| {
+        let why = why.trim_start_matches("--obs-noise: ").to_string();
+        invalid(field("noise"), why)
+    })?;
+    if swarm.situation.variance_model != crate::model::VarianceModel::Independent {
+        return Err(invalid(
+            field("kind"),
+            "needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"",
+        ));
+    }
+    let named = e.robots.is_some() || e.count.is_some() || e.fraction.is_some();
+    let robots = match (&e.species, named) {
+        (_, true) => chosen(swarm, e, field, rng_seed)?,
+        (Some(name), false) => swarm.live_of(species_index(swarm, name, field)? as u16),
+        (None, false) => swarm.live().collect(),
+    };
+    let label = format!(
+        "observe {} robots (noise {})",
+        robots.len(),
+        crate::model::show(noise)
+    );
+    Ok((label, Change::Observe { robots, noise }))
 }
 
 /// The robots a loss names: by id, N of a species, N of any, or a fraction of those left.

@@ -233,13 +233,25 @@ fn event_row(
     refs: &Referencing<'_>,
 ) -> Row {
     let step: &Step = &plan.steps[played.step];
-    let roster = roster_at(plan, species_of, &step.situation);
-    let hit = step.change.damage(&played.before.slots);
     let after = played.settled.as_ref();
+    // What the robots believe once the repair settled (an observation changes it), on the
+    // new situation's tasks.
+    let beliefs = after
+        .or(Some(&played.before))
+        .and_then(|s| s.roster.as_ref());
+    let roster = match beliefs {
+        Some(r) => {
+            let each = (0..r.num_robots()).map(|i| r.belief(i).clone());
+            Roster::new(&step.situation, each.collect())
+        }
+        None => roster_at(plan, species_of, &step.situation),
+    };
+    let hit = step.change.damage(&played.before.slots);
     // The situation as it turned out: robots lost during the repair (a fault, not the
     // plan) are gone from it, and neither moved nor kept.
     let truth = after.map_or(&hit, |s| &s.slots);
-    let situation = super::situation_of(&step.situation, species_of, truth);
+    let (situation, species_of) = super::believed_situation(&step.situation, &roster, truth);
+    let species_of = &species_of[..];
     let live = |(a, t): (&Slot, &Slot)| if *t == Slot::Gone { Slot::Gone } else { *a };
     let hit_live: Vec<Slot> = hit.iter().zip(truth).map(live).collect();
     let moved = |s: &Snapshot| {

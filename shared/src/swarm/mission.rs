@@ -4,7 +4,7 @@
 //! those records once the swarm is dismissed.
 
 use super::{Progress, SwarmConfig, SwarmError, SwarmReport};
-use crate::coalition::Slot;
+use crate::coalition::{Roster, Slot};
 use crate::mission::{Change, How, Plan, When};
 use crate::model::Scenario;
 use crate::protocol::Auctioneer;
@@ -81,6 +81,8 @@ pub struct Snapshot {
     pub rounds: u32,
     /// Messages sent and received so far.
     pub messages: (u64, u64),
+    /// The tasks and beliefs in force (None before the start).
+    pub roster: Option<Roster>,
 }
 
 impl Snapshot {
@@ -90,6 +92,7 @@ impl Snapshot {
             slots: a.slots().to_vec(),
             rounds: a.rounds(),
             messages: a.messages(),
+            roster: a.roster().cloned(),
         }
     }
 }
@@ -120,6 +123,8 @@ pub struct Director {
     pub played: Vec<Played>,
     /// The last event's certificate, on its way.
     coming: Option<Coming>,
+    /// An observation's situation, to certify once the robots' new beliefs are in.
+    certify_once_admitted: Option<Scenario>,
 }
 
 impl Director {
@@ -131,6 +136,7 @@ impl Director {
             first: None,
             played: Vec::new(),
             coming: None,
+            certify_once_admitted: None,
         }
     }
 
@@ -164,6 +170,12 @@ impl Director {
         now: Instant,
         order: &mut dyn FnMut(Order) -> bool,
     ) {
+        if !a.admitting()
+            && let Some(situation) = self.certify_once_admitted.take()
+        {
+            let slots = a.slots().to_vec();
+            self.coming = Some(certify(a, &situation, &slots));
+        }
         self.hand_over(a, now);
         if !a.settled() {
             return;
@@ -205,6 +217,9 @@ impl Director {
             Change::Revise { task_map } => {
                 a.revise(now, step.situation.clone(), task_map);
             }
+            Change::Observe { robots, noise } => {
+                a.observe(now, robots, *noise);
+            }
             Change::Join { robots } => {
                 // Listening for them first: a registration is never early.
                 a.admit(now, robots);
@@ -216,10 +231,13 @@ impl Director {
             }
         }
         if a.steers_repairs() {
-            // The situation as the swarm stands, robots lost outside the plan gone.
-            let hit = step.change.damage(&before.slots);
-            let situation = crate::mission::situation_of(&step.situation, &self.plan.robots, &hit);
-            self.coming = Some(Coming::start(situation));
+            if let Change::Observe { .. } = step.change {
+                // Its beliefs are not in yet: certified once they are.
+                self.certify_once_admitted = Some(step.situation.clone());
+            } else {
+                let hit = step.change.damage(&before.slots);
+                self.coming = Some(certify(a, &step.situation, &hit));
+            }
         }
         self.played.push(Played {
             step: self.next,
@@ -259,6 +277,14 @@ impl Director {
         self.coming = None;
         a.steer_repair(now, certificate);
     }
+}
+
+/// Starts the certificate of `situation` as the swarm stands: robots lost outside the plan
+/// gone, beliefs as the robots hold them.
+fn certify(a: &Auctioneer, situation: &Scenario, slots: &[Slot]) -> Coming {
+    let roster = a.roster().expect("an event after the start");
+    let (believed, _) = crate::mission::believed_situation(situation, roster, slots);
+    Coming::start(believed)
 }
 
 /// The scenario the swarm's ids stand for at the end: every robot of the start (lost ones

@@ -253,6 +253,7 @@ fn message_name(c: u16) -> &'static str {
         sent::REVISE => "revised roster",
         sent::LEAVE => "leave",
         sent::GOODBYE => "goodbye",
+        sent::OBSERVE => "observe",
         _ => "message",
     }
 }

@@ -152,6 +152,7 @@ impl AuctioneerTrace {
             Announcement::Stop { .. } => (sent::STOP, 0),
             Announcement::Revise { .. } => (sent::REVISE, 0),
             Announcement::Leave { .. } => (sent::LEAVE, 0),
+            Announcement::Observe { .. } => (sent::OBSERVE, 0),
         };
         let woken = match wake {
             Wake::All => robots,

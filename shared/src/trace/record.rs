@@ -110,6 +110,8 @@ pub mod sent {
     pub const LEAVE: u16 = 11;
     /// A robot's goodbye.
     pub const GOODBYE: u16 = 12;
+    /// Robots asked to observe their traits again in a mission.
+    pub const OBSERVE: u16 = 13;
 }
 
 /// Which stretch of the run a `Stretch` record spans.

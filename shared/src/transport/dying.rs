@@ -192,8 +192,12 @@ fn is_the_moment(at: FreezeAt, robot: u32, held: &mut bool, bytes: &[u8]) -> boo
             *held |= hold;
             at == FreezeAt::Final
         }
-        Some(Announcement::Round { .. } | Announcement::Revise { .. })
-        | Some(Announcement::Leave { .. }) => at == FreezeAt::Repair && *held,
+        Some(
+            Announcement::Round { .. }
+            | Announcement::Revise { .. }
+            | Announcement::Leave { .. }
+            | Announcement::Observe { .. },
+        ) => at == FreezeAt::Repair && *held,
         _ => false,
     }
 }

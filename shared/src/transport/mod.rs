@@ -163,15 +163,19 @@ pub fn drive_auctioneer(
     supervise: &mut dyn FnMut(&mut Auctioneer),
     mut trace: Option<&mut AuctioneerTrace>,
 ) -> Result<(), TransportError> {
+    let mut pause = Pause::new(Instant::now());
     loop {
         let now = Instant::now();
-        if auctioneer.poll_timeout().is_some_and(|t| t <= now) {
+        let grace = pause.grace(now);
+        if grace.is_none() && auctioneer.poll_timeout().is_some_and(|t| t <= now) {
             // What came before the deadline counts: a driver descheduled or stopped past
             // it must read what is waiting before it drops robots as silent.
             drain_into(auctioneer, link, trace.as_deref_mut())?;
         }
         let now = Instant::now();
-        auctioneer.handle_timeout(now);
+        if grace.is_none() {
+            auctioneer.handle_timeout(now);
+        }
         if interrupted() {
             auctioneer.stop(now, "interrupted");
         }
@@ -184,12 +188,57 @@ pub fn drive_auctioneer(
         if auctioneer.is_done() {
             return Ok(());
         }
-        link.wait(until(
-            auctioneer.poll_timeout(),
+        let wait = until(
+            grace.or(auctioneer.poll_timeout()),
             Instant::now(),
             AUCTIONEER_POLL,
-        ))?;
+        );
+        pause.waiting(Instant::now(), wait);
+        link.wait(wait)?;
         drain_into(auctioneer, link, trace.as_deref_mut())?;
+    }
+}
+
+/// The auctioneer's driver away far longer than it meant to be (stopped by SIGSTOP, or
+/// descheduled): past it, the deadlines that passed meanwhile are no fault of the robots.
+const PAUSED: Duration = Duration::from_millis(500);
+/// After such a pause, the robots get this long to answer what was sent before it (or
+/// during it, half-sent) before any deadline is acted on.
+const PAUSE_GRACE: Duration = Duration::from_secs(1);
+
+/// Notices the driver's own pauses: a step's work, or its wait past what it asked for,
+/// taking longer than `PAUSED`.
+struct Pause {
+    /// When the step began, or when its wait should end.
+    mark: Instant,
+    grace_until: Option<Instant>,
+}
+
+impl Pause {
+    fn new(now: Instant) -> Self {
+        Pause {
+            mark: now,
+            grace_until: None,
+        }
+    }
+
+    fn check(&mut self, now: Instant) {
+        if now.saturating_duration_since(self.mark) > PAUSED {
+            self.grace_until = Some(now + PAUSE_GRACE);
+        }
+    }
+
+    /// The step's work is done: it waits `wait` from `now`.
+    fn waiting(&mut self, now: Instant, wait: Duration) {
+        self.check(now);
+        self.mark = now + wait;
+    }
+
+    /// At the top of a step: the end of the grace the robots have, if in one.
+    fn grace(&mut self, now: Instant) -> Option<Instant> {
+        self.check(now);
+        self.mark = now;
+        self.grace_until.filter(|&g| now < g)
     }
 }
 

@@ -298,6 +298,8 @@ pub struct Auctioneer {
     repair_certificate: Option<Option<Certificate>>,
     /// Robots a mission reserved to join later (the last ids).
     reserved: usize,
+    /// A mission's observations so far (each robot takes each once).
+    observations: u32,
     /// The allocation a mission repair started from, until it ends.
     repair_from: Option<Vec<Slot>>,
     /// A repair's warm search's allocation, while its restarts run.
@@ -383,6 +385,7 @@ impl Auctioneer {
             repair_from: None,
             repair_warm: None,
             reserved: 0,
+            observations: 0,
             start_resent: vec![None; n],
             outbox: VecDeque::new(),
             rounds: 0,
@@ -634,12 +637,12 @@ impl Auctioneer {
             } if now >= *deadline => {
                 let secs = self.config.register_timeout.as_secs_f64();
                 for robot in std::mem::take(waiting) {
-                    let reason = format!("did not register within {secs} s of joining");
-                    self.dropped.push(Dropped {
-                        robot,
-                        reason,
-                        had_joined: false,
-                    });
+                    let reason = if self.slots[robot as usize] == Slot::Gone {
+                        format!("did not register within {secs} s of joining")
+                    } else {
+                        format!("did not report its observation within {secs} s")
+                    };
+                    self.not_admitted(robot, reason);
                 }
                 self.finish_admission(now);
             }

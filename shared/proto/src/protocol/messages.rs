@@ -214,6 +214,16 @@ pub enum Announcement {
         /// The robots leaving.
         robots: Bidders,
     },
+    /// These robots measure their own traits once more and register again with the
+    /// updated belief (`knowledge::observe`); the roster with those beliefs follows.
+    Observe {
+        /// The robots observing.
+        robots: Bidders,
+        /// The measurement noise's standard deviation.
+        noise: f64,
+        /// The mission's observation, counted from 1 (a robot takes each once).
+        index: u32,
+    },
 }
 
 impl Announcement {
@@ -249,6 +259,8 @@ pub enum AnnouncementHead {
     Revise,
     /// Robots leaving.
     Leave,
+    /// Robots observing.
+    Observe,
 }
 
 /// Whom a transport wakes for a message (every robot may receive every message).
@@ -408,6 +420,11 @@ mod tests {
             },
             Announcement::Leave {
                 robots: Bidders::new(&all, n),
+            },
+            Announcement::Observe {
+                robots: Bidders::new(&all, n),
+                noise: f64::MAX,
+                index: u32::MAX,
             },
             Announcement::Stop {
                 reason: "x".repeat(MAX_REASON),

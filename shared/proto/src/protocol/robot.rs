@@ -54,6 +54,10 @@ pub struct Robot {
     keys: Credentials,
     belief: Belief,
     true_traits: Vec<f64>,
+    /// The robot's own stream of randomness (`knowledge::robot_seed`), for observations.
+    seed: u64,
+    /// The last mission observation taken (0: none).
+    observed: u32,
     roster: Option<Roster>,
     /// Per lane, the board of the last round we bid in there, and its slots' wire bytes,
     /// kept so the next round costs only its changes (found by comparing bytes).
@@ -75,14 +79,14 @@ pub struct Robot {
 }
 
 impl Robot {
-    /// Robot `id` of run `run`, with its keys, belief and true traits; its registration is
-    /// queued at `now`.
+    /// Robot `id` of run `run`, with its keys, belief, true traits and its own seed (that
+    /// of its traits: `knowledge::robot_seed`); its registration is queued at `now`.
     pub fn new(
         run: u64,
         id: u32,
         keys: Credentials,
-        belief: Belief,
-        true_traits: Vec<f64>,
+        (belief, true_traits): (Belief, Vec<f64>),
+        seed: u64,
         now: Instant,
     ) -> Self {
         let mut r = Robot {
@@ -91,6 +95,8 @@ impl Robot {
             keys,
             belief,
             true_traits,
+            seed,
+            observed: 0,
             roster: None,
             boards: vec![None; MAX_LANES],
             exit: None,
@@ -356,6 +362,11 @@ impl Robot {
                     self.exit = Some(RobotExit::Left);
                 }
             }
+            Announcement::Observe {
+                robots,
+                noise,
+                index,
+            } => self.observe(now, &robots, noise, index),
             Announcement::Round {
                 round,
                 asked,
@@ -425,6 +436,28 @@ impl Robot {
 }
 
 impl Robot {
+    /// A mission's observation: if we are asked (and have not taken this one), measure our
+    /// traits again, update our belief and register with it until the roster has it.
+    fn observe(&mut self, now: Instant, robots: &Bidders, noise: f64, index: u32) {
+        let Some(roster) = &self.roster else {
+            return;
+        };
+        if !robots.fits(roster.num_robots()) || crate::knowledge::check_obs_noise(noise).is_err() {
+            return self.rejected += 1;
+        }
+        if !robots.contains(self.id) || index <= self.observed {
+            return;
+        }
+        self.observed = index;
+        let mut rng = crate::knowledge::observation_rng(self.seed, index);
+        self.belief = crate::knowledge::observe(&self.belief, &self.true_traits, noise, &mut rng);
+        // A final allocation we confirmed is being repaired.
+        self.task = None;
+        self.next_register = Some(now);
+        self.register_every = REGISTER_REPEAT;
+        self.handle_timeout(now);
+    }
+
     /// The roster of a start or a revision: taken if it admits us as we are, and
     /// confirmed; a round held back for want of it is bid on now.
     fn take_roster(&mut self, now: Instant, roster: Roster) {

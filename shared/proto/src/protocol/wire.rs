@@ -13,7 +13,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 /// Bumped whenever a message changes shape or meaning.
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 /// The sender id of the auctioneer.
 pub const AUCTIONEER: u32 = u32::MAX;
 const MAGIC: [u8; 2] = *b"RT";

@@ -270,6 +270,46 @@ impl Auctioneer {
         true
     }
 
+    /// Robots observe their own traits once more (noise of standard deviation `noise`):
+    /// each registers again with its updated belief, until the register timeout; then the
+    /// roster with those beliefs goes out, every robot confirms it, and a repair follows.
+    /// False unless settled.
+    pub fn observe(&mut self, now: Instant, robots: &[u32], noise: f64) -> bool {
+        if !self.settled() {
+            return false;
+        }
+        self.await_certificate();
+        let n = self.num_robots();
+        let waiting: Vec<u32> = robots
+            .iter()
+            .copied()
+            .filter(|&r| (r as usize) < n && self.slots[r as usize] != Slot::Gone)
+            .collect();
+        if waiting.is_empty() {
+            self.mission_repair(now);
+            return true;
+        }
+        self.observations += 1;
+        let observe = Announcement::Observe {
+            robots: Bidders::new(&waiting, n),
+            noise,
+            index: self.observations,
+        };
+        self.outbox
+            .push_back((observe, Wake::Only(waiting.clone())));
+        self.state = State::Admitting {
+            waiting,
+            joined: Vec::new(),
+            deadline: now + self.config.register_timeout,
+        };
+        true
+    }
+
+    /// Robots that join or observe are being waited for (their beliefs not yet in).
+    pub fn admitting(&self) -> bool {
+        matches!(self.state, State::Admitting { .. })
+    }
+
     /// A robot being admitted that has not registered yet.
     pub(super) fn is_joining(&self, robot: usize) -> bool {
         let robot = robot as u32;
@@ -296,21 +336,30 @@ impl Auctioneer {
         }
     }
 
-    /// A joining robot's process ended before it registered.
+    /// A joining (or observing) robot's process ended before it registered.
     pub(super) fn joining_lost(&mut self, now: Instant, robot: u32, reason: &str) {
         let State::Admitting { waiting, .. } = &mut self.state else {
             return;
         };
         waiting.retain(|&w| w != robot);
         let done = waiting.is_empty();
-        self.dropped.push(Dropped {
-            robot,
-            reason: reason.to_string(),
-            had_joined: false,
-        });
+        self.not_admitted(robot, reason.to_string());
         if done {
             self.finish_admission(now);
         }
+    }
+
+    /// A robot being admitted will not be: one joining never took part, one observing
+    /// (in the swarm) is dropped from it.
+    pub(super) fn not_admitted(&mut self, robot: u32, reason: String) {
+        if self.slots[robot as usize] != Slot::Gone {
+            return self.drop_robot(robot as usize, reason);
+        }
+        self.dropped.push(Dropped {
+            robot,
+            reason,
+            had_joined: false,
+        });
     }
 
     /// The robots that registered take part (out of every coalition, for the repair to
@@ -320,7 +369,6 @@ impl Auctioneer {
         else {
             return;
         };
-        self.joined += joined.len();
         if joined.is_empty() {
             return self.mission_repair(now);
         }
@@ -331,8 +379,12 @@ impl Auctioneer {
         };
         let beliefs = (0..self.num_robots()).map(belief).collect();
         let roster = Roster::new(&self.scenario, beliefs);
+        // Robots that join come in out of every coalition; robots that observed stay put.
         for &r in &joined {
-            self.slots[r as usize] = Slot::Out;
+            if self.slots[r as usize] == Slot::Gone {
+                self.slots[r as usize] = Slot::Out;
+                self.joined += 1;
+            }
         }
         self.send_revision(now, roster);
     }
