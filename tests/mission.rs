@@ -662,3 +662,41 @@ fn robots_that_observe_themselves_are_reallocated_by_what_they_now_believe() {
     assert_nothing_left(&run);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A robot killed while the swarm holds between events (a fault, not the plan): its exit
+/// is seen at once and the allocation repaired without it, so the next event neither waits
+/// for it nor counts it.
+#[test]
+fn a_robot_killed_between_events_is_dropped_at_once() {
+    let dir = temp_dir("mission-kill-between");
+    let file = dir.join("hold.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = 7\n\
+         [[event]]\nkind = \"require\"\nat_ms = 1500\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
+        scenario_path("emergency-response.toml")
+            .display()
+            .to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    let run = run_id("mission-kill-between");
+    let mut w = spawn_mission(&file, &run, &bin("rata-agent"));
+    w.wait_for("swarm up", MISSION_LIMIT);
+    // The first allocation of 15 robots settles within milliseconds; the event is due
+    // 1.5 s after it.
+    std::thread::sleep(Duration::from_millis(500));
+    kill(
+        rata_tests::robot_process(&run, 5).expect("robot 5 runs"),
+        "-KILL",
+    );
+    let (status, out) = w.finish(MISSION_LIMIT);
+    assert!(status.success(), "{status}: {:?}", w.stderr);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["complete"], true);
+    let killed = (5, "robot process exited (signal: 9 (SIGKILL))".to_string());
+    assert_eq!(dropped(&v), vec![killed]);
+    let rows: Vec<_> = events(&v).into_iter().map(|e| (e.0, e.3)).collect();
+    assert_eq!(rows, vec![(14, "-0.697231".to_string())]);
+    assert_every_repair_optimal(&v);
+    assert_nothing_left(&run);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

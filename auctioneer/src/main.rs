@@ -40,8 +40,9 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
-    /// Run a swarm through a mission: robots lost, leaving or joining, requirements and tasks
-    /// changed, each event repaired live and checked against the new optimum
+    /// Run a swarm through a mission: robots lost, leaving, joining or observing themselves,
+    /// requirements and tasks changed, each event repaired live and checked against the new
+    /// optimum
     Mission(mission::Args),
     /// Latency benchmarks: a two-party hop per transport, and swarm sweeps
     Bench {

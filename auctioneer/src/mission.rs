@@ -17,6 +17,7 @@ scenarios/mission-emergency.toml is an example):
   [[event]]  kind = \"lose\", how = \"killed\" | \"leaving\", robots = [ids] | species = \"s\",
              count = N | count = N | fraction = F
   [[event]]  kind = \"join\", species = \"s\", count = N
+  [[event]]  kind = \"observe\", noise = SIGMA, and (optionally) the robots as for lose
   [[event]]  kind = \"require\", task = \"t\", trait = \"u\", value = V
   [[event]]  kind = \"add_task\", task = \"t\", requirement = { u = V, ... }
   [[event]]  kind = \"remove_task\", task = \"t\"
@@ -25,7 +26,8 @@ repair has settled.
 
 Exit status: 0 when every event was played and every repair confirmed by every robot; 1 when
 the mission was stopped (Ctrl-C, SIGTERM, a failure) or the swarm was not the one asked for
-(the report is printed first); 2 for bad input (nothing is started).")]
+(a robot that was to join never registered; the report is printed first); 2 for bad input
+(nothing is started).")]
 pub struct Args {
     /// The mission file (TOML); without it, --attrition and --waves make one
     mission: Option<PathBuf>,

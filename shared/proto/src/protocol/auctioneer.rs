@@ -624,10 +624,11 @@ impl Auctioneer {
                 self.settle_final(now);
             }
             State::Revising { deadline } if now >= *deadline => {
-                let ms = self.config.bid_timeout.as_millis();
+                // (A revision gets as long as a start: every robot decodes a roster.)
+                let secs = self.config.register_timeout.as_secs_f64();
                 for i in 0..self.num_robots() {
                     if !self.ready[i] {
-                        self.drop_robot(i, format!("did not confirm the revision within {ms} ms"));
+                        self.drop_robot(i, format!("did not confirm the revision within {secs} s"));
                     }
                 }
                 self.mission_repair(now);
@@ -1068,17 +1069,17 @@ impl Auctioneer {
 
     /// A robot is known to be gone (its process exited): drop it now rather than at its
     /// next timeout. Robots that acknowledged the final allocation out now have finished
-    /// and are not lost.
+    /// and are not lost, unless a mission holds them for its next event.
     pub fn robot_lost(&mut self, now: Instant, robot: u32, reason: &str) {
         let i = robot as usize;
         if self.is_joining(i) {
             return self.joining_lost(now, robot, reason);
         }
-        if i >= self.num_robots()
-            || self.slots[i] == Slot::Gone
-            || self.acks[i].is_some()
-            || self.is_done()
-        {
+        if i >= self.num_robots() || self.slots[i] == Slot::Gone || self.is_done() {
+            return;
+        }
+        // (A mission holding between events still counts on every robot that confirmed.)
+        if self.acks[i].is_some() && !matches!(self.state, State::Holding) {
             return;
         }
         if let State::Finishing { .. } = self.state {
