@@ -139,7 +139,8 @@ pub fn build(
 ) -> MissionReport {
     let plan = director.plan();
     let species_of = plan.robots.clone();
-    let start = start_row(config, plan, director.first.as_ref(), &species_of, refs);
+    let first = (director.auction_began, director.first.as_ref());
+    let start = start_row(config, plan, first, &species_of, refs);
     let t0 = director.first.as_ref().map(|s| s.at);
     let events: Vec<Row> = director
         .played
@@ -180,7 +181,7 @@ fn min_log_of(roster: &Roster, slots: &[Slot]) -> f64 {
 fn start_row(
     config: &SwarmConfig,
     plan: &Plan,
-    first: Option<&Snapshot>,
+    (began, first): (Option<Instant>, Option<&Snapshot>),
     species_of: &[u16],
     refs: &Referencing<'_>,
 ) -> Row {
@@ -196,7 +197,7 @@ fn start_row(
         robots: plan.initial(),
         tasks: plan.scenario.num_tasks(),
         repair: first.map(|s| Repair {
-            seconds: 0.0,
+            seconds: ms_between(began, s.at) / 1e3,
             rounds: s.rounds,
             messages: s.messages.0 + s.messages.1,
             moved: 0,

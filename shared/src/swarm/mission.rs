@@ -117,6 +117,8 @@ pub struct Played {
 pub struct Director {
     plan: Plan,
     next: usize,
+    /// When the first auction began: the start (the roster) out.
+    pub auction_began: Option<Instant>,
     /// The first allocation, once every robot has confirmed it.
     pub first: Option<Snapshot>,
     /// The events played, in order.
@@ -133,6 +135,7 @@ impl Director {
         Director {
             plan,
             next: 0,
+            auction_began: None,
             first: None,
             played: Vec::new(),
             coming: None,
@@ -170,6 +173,9 @@ impl Director {
         now: Instant,
         order: &mut dyn FnMut(Order) -> bool,
     ) {
+        if self.auction_began.is_none() && a.roster().is_some() {
+            self.auction_began = Some(now);
+        }
         if !a.admitting()
             && let Some(situation) = self.certify_once_admitted.take()
         {
