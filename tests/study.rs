@@ -552,3 +552,161 @@ fn resume_refuses_other_row_settings_naming_the_flag_and_samples_must_be_one_or_
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn study(args: &[&str]) {
+    let o = rata(&[&["study"], args].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Runs the same study whole and as two shards, merges the shards, and returns the whole
+/// and merged results.csv.
+fn whole_and_merged(dir: &Path, args: &[&str]) -> (String, String) {
+    let out = |name: &str| dir.join(name).display().to_string();
+    study(&[args, &["--out", &out("whole")]].concat());
+    study(&[args, &["--shard", "1/2", "--out", &out("part-1")]].concat());
+    study(&[args, &["--shard", "2/2", "--out", &out("part-2")]].concat());
+    let parts = format!("{},{}", out("part-1"), out("part-2"));
+    study(&["--merge", &parts, "--out", &out("merged")]);
+    let read = |name: &str| std::fs::read_to_string(dir.join(name).join("results.csv")).unwrap();
+    (read("whole"), read("merged"))
+}
+
+/// The attrition study on four `paper`-family instances, two seeds, four levels: every
+/// row of every mission, the five methods' curves and the share of tasks short in
+/// expectation. Its two shards, merged, are the whole study row for row.
+#[test]
+fn an_attrition_study_draws_success_against_losses_and_its_shards_merge_into_it() {
+    let dir = scratch("attrition");
+    let suite = generate(&dir, "paper", "4", "1", &[]);
+    let args = [
+        "--suite",
+        suite.to_str().unwrap(),
+        "--attrition",
+        "0,0.2,0.4,0.6",
+        "--seeds",
+        "2",
+    ];
+    let (whole, merged) = whole_and_merged(&dir, &args);
+    assert_eq!(whole, merged);
+    let mut reader = csv::Reader::from_reader(whole.as_bytes());
+    let rows: Vec<rata_core::study::attrition::AttritionRow> =
+        reader.deserialize().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 4 * 2 * 4 * 5);
+    let cell = |r: &rata_core::study::attrition::AttritionRow, method: &str| {
+        let same = |o: &&rata_core::study::attrition::AttritionRow| {
+            o.instance == r.instance && o.seed == r.seed && o.attrition == r.attrition
+        };
+        let of = rows
+            .iter()
+            .filter(same)
+            .find(|o| o.method == method)
+            .unwrap();
+        of.min_success.unwrap()
+    };
+    for r in rows.iter().filter(|r| r.method == "auction") {
+        // The repair starts from what nothing done leaves and only improves on it; no
+        // allocation beats the exact re-optimum.
+        assert!(
+            r.min_success.unwrap() >= cell(r, "nothing") - 1e-12,
+            "{r:?}"
+        );
+        assert!(
+            r.min_success.unwrap() <= cell(r, "reference") + 1e-12,
+            "{r:?}"
+        );
+        if r.attrition == 0.0 {
+            assert_eq!(r.min_success.unwrap(), cell(r, "nothing"), "{r:?}");
+        }
+    }
+    // The curves, as summary.json has them: the auction holds the re-optimum as robots
+    // are lost, above the baselines, while more and more tasks are short in expectation.
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("merged/summary.json")).unwrap())
+            .unwrap();
+    let curve = |method: &str, field: &str| -> Vec<String> {
+        let groups = summary["groups"].as_array().unwrap();
+        let of = groups.iter().filter(|g| g["method"] == method);
+        of.map(|g| format!("{:.4}", g[field].as_f64().unwrap()))
+            .collect()
+    };
+    assert_eq!(
+        curve("auction", "min_success"),
+        ["0.8105", "0.4321", "0.0690", "0.0000"]
+    );
+    assert_eq!(
+        curve("reference", "min_success"),
+        curve("auction", "min_success")
+    );
+    assert_eq!(
+        curve("risk-neutral", "min_success"),
+        ["0.4342", "0.2744", "0.0645", "0.0000"]
+    );
+    assert_eq!(
+        curve("nothing", "min_success"),
+        ["0.8105", "0.1233", "0.0194", "0.0000"]
+    );
+    assert_eq!(
+        curve("auction", "short_in_expectation"),
+        ["0.0000", "0.4583", "0.8333", "1.0000"]
+    );
+    for plot in ["attrition-paper", "attrition-short-paper"] {
+        let png = dir.join("merged/plots").join(format!("{plot}.png"));
+        assert_eq!(png_size(&png), (1280, 720), "{plot}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A study of every method, two shards merged: the whole study's rows, but for their wall
+/// times; a merge of overlapping parts, or of parts of different studies, is refused.
+#[test]
+fn a_study_in_shards_merges_into_the_whole_and_a_bad_merge_is_refused() {
+    let dir = scratch("shards");
+    let suite = generate(&dir, "paper", "3", "2", &[]);
+    let args = [
+        "--suite",
+        suite.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--methods",
+        "auction,exact,greedy,risk-neutral",
+        "--samples",
+        "200",
+    ];
+    let (whole, merged) = whole_and_merged(&dir, &args);
+    let table = |text: &str| {
+        let path = dir.join("table.csv");
+        std::fs::write(&path, text).unwrap();
+        without_seconds(read_rows(&path))
+    };
+    assert_eq!(table(&whole), table(&merged));
+    assert_eq!(table(&whole).len(), 3 * 2 * 4);
+    let out = |name: &str| dir.join(name).display().to_string();
+    let refused = |parts: String, expected: &str| {
+        let o = rata(&["study", "--merge", &parts, "--out", &out("refused")]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(expected), "{expected:?} not in {err:?}");
+        assert!(
+            !dir.join("refused/results.csv").exists(),
+            "nothing half-written"
+        );
+    };
+    refused(
+        format!("{},{}", out("part-1"), out("whole")),
+        "parts overlap",
+    );
+    let att = out("attrition");
+    study(&[
+        "--suite",
+        suite.to_str().unwrap(),
+        "--attrition",
+        "0",
+        "--out",
+        &att,
+    ]);
+    refused(
+        format!("{},{att}", out("part-1")),
+        "has kind \"attrition\" but",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -13,6 +13,8 @@ mod report;
 mod run;
 mod solve;
 mod study;
+mod study_attrition;
+mod study_merge;
 mod suite;
 mod trace;
 

@@ -538,6 +538,65 @@ pub fn timeline(
 /// (ln): the swarm's allocation after each repair, nothing done after each event, the
 /// reference, and the risk-neutral and risk-averse allocations re-solved centrally.
 /// Events, not seconds, across: a mission's repairs take milliseconds, its waits anything.
+/// An attrition study's figures, two per family: mean min success against the fraction
+/// of the swarm lost, a line per method; and the share of tasks the auction's repaired
+/// allocation leaves short in expectation.
+pub fn attrition_plots(dir: &Path, summary: &serde_json::Value) -> Result<usize, Failure> {
+    let groups = summary["groups"].as_array().cloned().unwrap_or_default();
+    let mut families: Vec<String> = groups
+        .iter()
+        .filter_map(|g| g["family"].as_str().map(String::from))
+        .collect();
+    families.dedup();
+    let figures: Vec<Figure> = families
+        .iter()
+        .flat_map(|family| {
+            let line = |method: &str, field: &str| {
+                let points = groups.iter().filter(|g| {
+                    g["family"].as_str() == Some(family) && g["method"].as_str() == Some(method)
+                });
+                let at =
+                    |g: &serde_json::Value| Some((g["attrition"].as_f64()?, g[field].as_f64()?));
+                points.filter_map(at).collect::<Vec<_>>()
+            };
+            // The auction last, drawn over the re-optimum it meets.
+            let methods = rata_core::study::attrition::METHODS.iter().rev();
+            let series = methods.map(|m| (name_of(m).to_string(), line(m, "min_success")));
+            let short = (
+                "tasks short in expectation (auction's allocation)".to_string(),
+                line("auction", "short_in_expectation"),
+            );
+            [
+                Figure::Lines {
+                    name: format!("attrition-{family}"),
+                    title: format!("Min task success as robots are lost ({family})"),
+                    x_label: "robots lost (fraction of the swarm)".into(),
+                    y_label: "min_m P_m (mean over instances and seeds)".into(),
+                    series: series.filter(|(_, p)| !p.is_empty()).collect(),
+                },
+                Figure::Lines {
+                    name: format!("attrition-short-{family}"),
+                    title: format!("Tasks short in expectation as robots are lost ({family})"),
+                    x_label: "robots lost (fraction of the swarm)".into(),
+                    y_label: "share of tasks (mean over instances and seeds)".into(),
+                    series: vec![short],
+                },
+            ]
+        })
+        .collect();
+    write_all(dir, &figures)
+}
+
+fn name_of(method: &str) -> &str {
+    match method {
+        "auction" => "auction (risk-adaptive, repaired live)",
+        "reference" => "exact re-optimum (or its bound)",
+        "risk-neutral" => "risk-neutral, re-solved",
+        "risk-averse" => "risk-averse, re-solved",
+        _ => "nothing done",
+    }
+}
+
 pub fn mission_plot(
     dir: &Path,
     r: &rata_core::mission::report::MissionReport,

@@ -18,47 +18,59 @@ const ALL_METHODS: &str =
 #[derive(clap::Args)]
 pub struct Args {
     /// Suite file (from `rata generate`, or any suite `rata suite` reads)
-    #[arg(long, required_unless_present = "paper", conflicts_with = "paper")]
-    suite: Option<PathBuf>,
+    #[arg(long, required_unless_present_any = ["paper", "merge"], conflicts_with = "paper")]
+    pub(crate) suite: Option<PathBuf>,
     /// The paper's study: its 100 instances, every method, prior knowledge, and its figures
     #[arg(long)]
-    paper: bool,
+    pub(crate) paper: bool,
     /// Directory for results.csv, summary.json, study.json and plots/
     #[arg(long)]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Seeds 0..K per instance (the robots' true traits and measurements, random's draw)
     #[arg(long, default_value_t = 1)]
-    seeds: u64,
+    pub(crate) seeds: u64,
     #[arg(long, value_delimiter = ',', default_value = ALL_METHODS)]
-    methods: Vec<StudyMethod>,
+    pub(crate) methods: Vec<StudyMethod>,
     /// prior, measured or both (measured runs on independent-model instances only)
     #[arg(long, value_delimiter = ',', default_value = "prior")]
-    knowledge: Vec<KnowledgeKind>,
+    pub(crate) knowledge: Vec<KnowledgeKind>,
     /// Self-measurement noise levels (standard deviations), one condition each, with measured
     #[arg(long, value_delimiter = ',', default_value = "0.5")]
-    obs_noise: Vec<f64>,
+    pub(crate) obs_noise: Vec<f64>,
     /// channels (robots as threads) or iceoryx2 (robots as processes)
     #[arg(long, default_value = "channels")]
-    transport: TransportKind,
+    pub(crate) transport: TransportKind,
     /// Robots killed mid-auction in every auction (each after a number of messages drawn
     /// from the seed); the centralized methods plan for the whole swarm
     #[arg(long, default_value_t = 0)]
-    drop_robots: u32,
+    pub(crate) drop_robots: u32,
     /// The auction's stages (see `rata run --help`); greedy is the twin of `all`,
     /// greedy-restarts of `restarts`
     #[arg(long, default_value = "restarts")]
-    stages: rata_core::bidding::Stages,
+    pub(crate) stages: rata_core::bidding::Stages,
     /// Monte Carlo worlds per allocation for the truth columns
     #[arg(long, default_value_t = 1000)]
-    samples: u64,
+    pub(crate) samples: u64,
     /// Cells run at once (default: the cores)
     #[arg(long)]
-    jobs: Option<usize>,
+    pub(crate) jobs: Option<usize>,
     /// Keep the rows already in DIR/results.csv and run only the missing ones
     #[arg(long)]
-    resume: bool,
+    pub(crate) resume: bool,
+    /// An attrition study instead: each instance x seed x level (the fraction of the swarm
+    /// killed at once, 0 to 0.9) a live mission on robots as threads, its repair beside the
+    /// exact re-optimum, risk-neutral and risk-averse re-solved, and nothing done
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["methods", "knowledge", "obs_noise", "transport", "drop_robots", "samples", "resume"])]
+    pub(crate) attrition: Option<Vec<f64>>,
+    /// Run the K-th of N disjoint parts of the study's cells (K/N); `--merge` joins them
+    #[arg(long, default_value = "1/1")]
+    pub(crate) shard: study::Shard,
+    /// Join the studies in these directories (the parts `--shard` ran) into --out: their
+    /// rows, then the summary and plots from them
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["suite", "paper", "attrition", "shard", "resume"])]
+    pub(crate) merge: Option<Vec<PathBuf>>,
     #[command(flatten)]
-    solver: input::SolverArgs,
+    pub(crate) solver: input::SolverArgs,
 }
 
 fn conditions(a: &Args) -> Result<Vec<Condition>, Failure> {
@@ -107,10 +119,16 @@ pub fn paper_instances() -> Vec<Instance> {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    if let Some(dirs) = &a.merge {
+        return crate::study_merge::merge(dirs, &a.out);
+    }
+    if let Some(levels) = &a.attrition {
+        return crate::study_attrition::run(&a, levels, instances(&a)?);
+    }
     let plan = plan(&a)?;
     let csv = prepare(&a, &plan)?;
     let mut all = run_cells(&plan, &csv)?;
-    rows::rewrite_sorted(&csv, &mut all).map_err(Failure::Runtime)?;
+    rows::rewrite_sorted(&csv, &mut all, study::Row::key).map_err(Failure::Runtime)?;
     let dir = &a.out;
     let mut summary = summary::summary(&all);
     if a.paper {
@@ -134,24 +152,16 @@ fn plan(a: &Args) -> Result<Plan, Failure> {
     let bad = |flag: &str, range: &str, v: String| {
         Failure::BadInput(format!("{flag}: must be {range}, got {v}"))
     };
-    if a.seeds == 0 || a.seeds > 10_000 {
-        return Err(bad("--seeds", "1 to 10000", a.seeds.to_string()));
-    }
     if a.samples == 0 || a.samples > 10_000_000 {
         return Err(bad("--samples", "1 to 1e7", a.samples.to_string()));
     }
     if a.methods.is_empty() {
         return Err(Failure::BadInput("--methods: name at least one".into()));
     }
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if jobs == 0 || jobs > 256 {
-        return Err(bad("--jobs", "1 to 256", jobs.to_string()));
-    }
+    let jobs = jobs(a)?;
     let plan = Plan {
         instances: instances(a)?,
-        seeds: (0..a.seeds).collect(),
+        seeds: seeds(a)?,
         conditions: conditions(a)?,
         settings: Settings {
             methods: a.methods.clone(),
@@ -163,6 +173,7 @@ fn plan(a: &Args) -> Result<Plan, Failure> {
             stages: a.stages,
         },
         jobs,
+        shard: a.shard,
     };
     let n = a.drop_robots;
     if let Some(small) = plan.instances.iter().find(|i| i.scenario.num_robots() <= n) {
@@ -201,7 +212,7 @@ fn prepare(a: &Args, plan: &Plan) -> Result<PathBuf, Failure> {
 /// Runs the cells results.csv does not hold yet, appending each cell's rows as it ends;
 /// returns every row, kept and new.
 fn run_cells(plan: &Plan, csv: &std::path::Path) -> Result<Vec<study::Row>, Failure> {
-    let mut all = rows::read(csv).map_err(Failure::Runtime)?;
+    let mut all: Vec<study::Row> = rows::read(csv).map_err(Failure::Runtime)?;
     let done = rows::keys(&all);
     let todo = plan.todo(&done);
     let interrupted = crate::console::interrupted_flag()?;
@@ -297,9 +308,40 @@ fn study_json(a: &Args, plan: &Plan) -> serde_json::Value {
         "samples": a.samples,
         "drop_robots": a.drop_robots,
         "row_settings": row_settings(a),
+        "kind": "methods",
+        "shard": shard_json(a.shard),
         "jobs": plan.jobs,
         "rata": env!("CARGO_PKG_VERSION"),
     })
+}
+
+/// The shard a study's directory holds.
+pub fn shard_json(shard: study::Shard) -> serde_json::Value {
+    json!({"k": shard.k, "n": shard.n})
+}
+
+/// `--jobs`, or the cores.
+pub fn jobs(a: &Args) -> Result<usize, Failure> {
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 || jobs > 256 {
+        return Err(Failure::BadInput(format!(
+            "--jobs: must be 1 to 256, got {jobs}"
+        )));
+    }
+    Ok(jobs)
+}
+
+/// `--seeds`: 1 to 10000.
+pub fn seeds(a: &Args) -> Result<Vec<u64>, Failure> {
+    if a.seeds == 0 || a.seeds > 10_000 {
+        return Err(Failure::BadInput(format!(
+            "--seeds: must be 1 to 10000, got {}",
+            a.seeds
+        )));
+    }
+    Ok((0..a.seeds).collect())
 }
 
 fn print_table(summary: &serde_json::Value) {

@@ -389,7 +389,19 @@ where
     // the lines are not.
     // Logs of success fall as a mission goes on: its lower left is free.
     let logs = chart.y_range().start < 0.0;
-    let corner = if share || logs {
+    // Lines that all fall from left to right (success as robots are lost) leave the
+    // upper right free; lines that all rise, the upper left.
+    let falls = |(_, p): &(String, Vec<(f64, f64)>)| {
+        p.len() >= 2 && p.last().map(|l| l.1) <= p.first().map(|f| f.1)
+    };
+    let rises = |(_, p): &(String, Vec<(f64, f64)>)| {
+        p.len() >= 2 && p.last().map(|l| l.1) > p.first().map(|f| f.1)
+    };
+    let corner = if series.iter().all(falls) {
+        SeriesLabelPosition::UpperRight
+    } else if series.iter().all(rises) {
+        SeriesLabelPosition::UpperLeft
+    } else if share || logs {
         SeriesLabelPosition::LowerLeft
     } else {
         SeriesLabelPosition::UpperLeft

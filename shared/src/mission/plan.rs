@@ -233,6 +233,15 @@ fn join(
     let species = species_index(swarm, name, field)?;
     let most = crate::swarm::MAX_ROBOTS as usize - swarm.alive.len();
     let count = e.count.ok_or_else(|| invalid(field("count"), "missing"))?;
+    if most == 0 {
+        return Err(invalid(
+            field("count"),
+            format!(
+                "no robot can join: the mission has had {} robots (lost ones included), the most it may",
+                crate::swarm::MAX_ROBOTS
+            ),
+        ));
+    }
     if count < 1 || count as usize > most {
         return Err(invalid(
             field("count"),

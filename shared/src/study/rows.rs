@@ -24,7 +24,7 @@ pub fn key(instance: &str, seed: u64, c: &Condition, method: &str) -> Key {
 
 /// The rows already in `path` (none if it does not exist). A last line without its newline
 /// (the study was killed mid-write) is cut off the file.
-pub fn read(path: &Path) -> Result<Vec<Row>, String> {
+pub fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
     let mut file = match OpenOptions::new().read(true).write(true).open(path) {
         Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -48,7 +48,7 @@ pub fn read(path: &Path) -> Result<Vec<Row>, String> {
 }
 
 /// Appends rows to `path`, with the header first if the file is new or empty.
-pub fn append(path: &Path, rows: &[Row]) -> Result<(), String> {
+pub fn append<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), String> {
     let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
     let mut file = OpenOptions::new()
         .create(true)
@@ -68,9 +68,13 @@ pub fn append(path: &Path, rows: &[Row]) -> Result<(), String> {
     Ok(())
 }
 
-/// Rewrites `path` with `rows` sorted by their key, through a temporary file and a rename.
-pub fn rewrite_sorted(path: &Path, rows: &mut [Row]) -> Result<(), String> {
-    rows.sort_by_key(Row::key);
+/// Rewrites `path` with `rows` sorted by `key`, through a temporary file and a rename.
+pub fn rewrite_sorted<T: serde::Serialize, K: Ord>(
+    path: &Path,
+    rows: &mut [T],
+    key: impl Fn(&T) -> K,
+) -> Result<(), String> {
+    rows.sort_by_key(key);
     let tmp = path.with_extension("csv.tmp");
     let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", tmp.display());
     {
