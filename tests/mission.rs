@@ -110,6 +110,24 @@ fn a_mission_repairs_every_event_to_the_new_optimum_on_processes_as_on_threads()
     assert_nothing_left(&run);
 }
 
+/// A mission file `name` in `dir` on the paper's emergency-response swarm: its seed and
+/// events (TOML).
+fn emergency_mission(
+    dir: &std::path::Path,
+    name: &str,
+    seed: u64,
+    events: &str,
+) -> std::path::PathBuf {
+    let file = dir.join(name);
+    let scenario = scenario_path("emergency-response.toml");
+    let text = format!(
+        "scenario = {:?}\nseed = {seed}\n{events}",
+        scenario.display().to_string()
+    );
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
 fn refused(text: &str, expected: &str) {
     let dir = temp_dir("bad-mission");
     let file = dir.join("bad.toml");
@@ -264,16 +282,15 @@ fn the_json_of_rata_mission_is_what_docs_json_md_says() {
 #[test]
 fn robots_that_join_register_into_the_live_swarm_and_are_put_to_work() {
     let dir = temp_dir("join-mission");
-    let file = dir.join("join.toml");
-    let scenario = scenario_path("emergency-response.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 3\n\
+    let file = emergency_mission(
+        &dir,
+        "join.toml",
+        3,
+        "\
          [[event]]\nkind = \"lose\"\nspecies = \"species-2\"\ncount = 4\n\
          [[event]]\nkind = \"join\"\nspecies = \"species-2\"\ncount = 3\n\
          [[event]]\nkind = \"lose\"\nrobots = [15, 2]\n",
-        scenario.display().to_string()
     );
-    std::fs::write(&file, text).unwrap();
     let run = run_id("join");
     let play = |transport: &str, run: &str| {
         let args = ["mission", file.to_str().unwrap(), "--transport", transport];
@@ -385,16 +402,14 @@ fn a_robot_killed_during_a_repair_is_dropped_and_every_repair_is_checked_without
 fn a_robot_frozen_in_a_repair_is_dropped_at_the_ack_timeout_and_the_next_event_waits() {
     let dir = temp_dir("mission-freeze-in-repair");
     let agent = robot_9_frozen_in_the_first_repair(&dir);
-    let file = dir.join("queued.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 7\n\
+    let file = emergency_mission(
+        &dir,
+        "queued.toml",
+        7,
+        "\
          [[event]]\nkind = \"lose\"\nat_ms = 100\nspecies = \"species-1\"\ncount = 2\n\
          [[event]]\nkind = \"require\"\nat_ms = 150\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
-        scenario_path("emergency-response.toml")
-            .display()
-            .to_string()
     );
-    std::fs::write(&file, text).unwrap();
     let run = run_id("mission-freeze-in-repair");
     let mut w = spawn_mission(&file, &run, &agent);
     let (status, out) = w.finish(MISSION_LIMIT);
@@ -468,15 +483,13 @@ fn a_joining_robot_that_never_registers_leaves_the_mission_degraded() {
         "robot-15-fails",
         r#"case " $* " in *" --robot 15 "*) exit 3;; esac"#,
     );
-    let file = dir.join("join.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 3\n\
+    let file = emergency_mission(
+        &dir,
+        "join.toml",
+        3,
+        "\
          [[event]]\nkind = \"join\"\nspecies = \"species-2\"\ncount = 2\n",
-        scenario_path("emergency-response.toml")
-            .display()
-            .to_string()
     );
-    std::fs::write(&file, text).unwrap();
     let run = run_id("mission-failed-join");
     let mut w = spawn_mission(&file, &run, &agent);
     let (status, out) = w.finish(MISSION_LIMIT);
@@ -508,13 +521,12 @@ fn a_joining_robot_that_never_registers_leaves_the_mission_degraded() {
 fn losing_one_named_robot_repairs_to_the_brute_force_optimum_of_the_robots_left() {
     use rata_core::success::assignment_log_success;
     let dir = temp_dir("mission-lose-one");
-    let file = dir.join("lose-3.toml");
-    let scenario = scenario_path("emergency-response.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 7\n[[event]]\nkind = \"lose\"\nrobots = [3]\n",
-        scenario.display().to_string()
+    let file = emergency_mission(
+        &dir,
+        "lose-3.toml",
+        7,
+        "[[event]]\nkind = \"lose\"\nrobots = [3]\n",
     );
-    std::fs::write(&file, text).unwrap();
     let mut sc = rata_core::model::emergency_response();
     sc.species[0].count -= 1;
     let (a, b) = (sc.species[0].count, sc.species[1].count);
@@ -600,17 +612,15 @@ fn losing_every_robot_a_task_needs_is_certain_failure_until_such_robots_join() {
 #[test]
 fn robots_that_observe_themselves_are_reallocated_by_what_they_now_believe() {
     let dir = temp_dir("observe-mission");
-    let file = dir.join("observe.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 7\n\
+    let file = emergency_mission(
+        &dir,
+        "observe.toml",
+        7,
+        "\
          [[event]]\nkind = \"observe\"\nnoise = 0.3\n\
          [[event]]\nkind = \"lose\"\nspecies = \"species-1\"\ncount = 2\n\
          [[event]]\nkind = \"observe\"\nspecies = \"species-2\"\nnoise = 0.3\n",
-        scenario_path("emergency-response.toml")
-            .display()
-            .to_string()
     );
-    std::fs::write(&file, text).unwrap();
     let run = run_id("observe");
     let play = |transport: &str, run: &str| {
         let args = ["mission", file.to_str().unwrap(), "--transport", transport];
@@ -669,15 +679,13 @@ fn robots_that_observe_themselves_are_reallocated_by_what_they_now_believe() {
 #[test]
 fn a_robot_killed_between_events_is_dropped_at_once() {
     let dir = temp_dir("mission-kill-between");
-    let file = dir.join("hold.toml");
-    let text = format!(
-        "scenario = {:?}\nseed = 7\n\
+    let file = emergency_mission(
+        &dir,
+        "hold.toml",
+        7,
+        "\
          [[event]]\nkind = \"require\"\nat_ms = 1500\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
-        scenario_path("emergency-response.toml")
-            .display()
-            .to_string()
     );
-    std::fs::write(&file, text).unwrap();
     let run = run_id("mission-kill-between");
     let mut w = spawn_mission(&file, &run, &bin("rata-agent"));
     w.wait_for("swarm up", MISSION_LIMIT);

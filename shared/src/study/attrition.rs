@@ -213,10 +213,27 @@ pub const METHODS: [&str; 5] = [
     "nothing",
 ];
 
-/// Per family, level and method: rows, mean min success (over the rows that have one),
-/// and on the auction's rows the mean ratio to the reference and the mean share of tasks
-/// short in expectation.
+/// Per family, level and method: the mean min success over the cells where every method
+/// has one (a reference or baseline past its budget leaves its cell out, so that each
+/// curve is over the same cells), and on the auction's rows the mean ratio to the
+/// reference and the mean share of tasks short in expectation. `cells` counts the cells
+/// in the means, `left_out` those left out.
 pub fn summary(rows: &[AttritionRow]) -> serde_json::Value {
+    use std::collections::BTreeMap;
+    type CellKey = (String, u64, String, u64);
+    let cell_of = |r: &AttritionRow| {
+        (
+            r.family.clone(),
+            r.attrition.to_bits(),
+            r.instance.clone(),
+            r.seed,
+        )
+    };
+    let mut valued: BTreeMap<CellKey, usize> = BTreeMap::new();
+    for r in rows {
+        *valued.entry(cell_of(r)).or_default() += usize::from(r.min_success.is_some());
+    }
+    let complete = |r: &AttritionRow| valued.get(&cell_of(r)) == Some(&METHODS.len());
     let mut keys: Vec<(String, u64, usize)> = rows
         .iter()
         .map(|r| {
@@ -233,22 +250,22 @@ pub fn summary(rows: &[AttritionRow]) -> serde_json::Value {
     let groups: Vec<serde_json::Value> = keys
         .iter()
         .map(|(family, level, rank)| {
-            let of: Vec<&AttritionRow> = rows
-                .iter()
-                .filter(|r| {
-                    &r.family == family
-                        && r.attrition.to_bits() == *level
-                        && method_rank(&r.method) == *rank
-                })
-                .collect();
+            let here = |r: &&AttritionRow| {
+                &r.family == family
+                    && r.attrition.to_bits() == *level
+                    && method_rank(&r.method) == *rank
+            };
+            let of: Vec<&AttritionRow> = rows.iter().filter(here).collect();
+            let kept: Vec<&AttritionRow> = of.iter().copied().filter(|r| complete(r)).collect();
             let pick = |f: &dyn Fn(&AttritionRow) -> Option<f64>| {
-                mean(of.iter().filter_map(|r| f(r)).collect())
+                mean(kept.iter().filter_map(|r| f(r)).collect())
             };
             serde_json::json!({
                 "family": family,
                 "attrition": f64::from_bits(*level),
                 "method": of[0].method,
-                "rows": of.len(),
+                "cells": kept.len(),
+                "left_out": of.len() - kept.len(),
                 "min_success": pick(&|r| r.min_success),
                 "ratio_to_reference": pick(&|r| r.ratio_to_reference),
                 "short_in_expectation": pick(&|r| r.short_in_expectation),

@@ -246,27 +246,13 @@ impl Auctioneer {
     /// timeout; then the roster with them goes out, every robot confirms it, and a repair
     /// follows. The driver starts their processes. False unless settled.
     pub fn admit(&mut self, now: Instant, robots: &[u32]) -> bool {
-        if !self.settled() {
-            return false;
-        }
-        self.await_certificate();
-        let n = self.num_robots();
-        let waiting: Vec<u32> = robots
-            .iter()
-            .copied()
-            .filter(|&r| (r as usize) < n && self.slots[r as usize] == Slot::Gone)
-            .collect();
-        if waiting.is_empty() {
-            self.mission_repair(now);
-            return true;
-        }
+        let waiting = match self.admission(now, robots, true) {
+            Ok(waiting) => waiting,
+            Err(taken) => return taken,
+        };
         // Asked for now: one that never registers leaves the swarm short of what was asked.
         self.reserved = self.reserved.saturating_sub(waiting.len());
-        self.state = State::Admitting {
-            waiting,
-            joined: Vec::new(),
-            deadline: now + self.config.register_timeout,
-        };
+        self.wait_for_registrations(now, waiting);
         true
     }
 
@@ -275,34 +261,48 @@ impl Auctioneer {
     /// roster with those beliefs goes out, every robot confirms it, and a repair follows.
     /// False unless settled.
     pub fn observe(&mut self, now: Instant, robots: &[u32], noise: f64) -> bool {
+        let waiting = match self.admission(now, robots, false) {
+            Ok(waiting) => waiting,
+            Err(taken) => return taken,
+        };
+        self.observations += 1;
+        let observe = Announcement::Observe {
+            robots: Bidders::new(&waiting, self.num_robots()),
+            noise,
+            index: self.observations,
+        };
+        self.outbox
+            .push_back((observe, Wake::Only(waiting.clone())));
+        self.wait_for_registrations(now, waiting);
+        true
+    }
+
+    /// The event's robots to wait for (those `gone` or not, as it asks). Err(false): not
+    /// settled, nothing done; Err(true): none to wait for, the repair started at once.
+    fn admission(&mut self, now: Instant, robots: &[u32], gone: bool) -> Result<Vec<u32>, bool> {
         if !self.settled() {
-            return false;
+            return Err(false);
         }
         self.await_certificate();
         let n = self.num_robots();
         let waiting: Vec<u32> = robots
             .iter()
             .copied()
-            .filter(|&r| (r as usize) < n && self.slots[r as usize] != Slot::Gone)
+            .filter(|&r| (r as usize) < n && (self.slots[r as usize] == Slot::Gone) == gone)
             .collect();
         if waiting.is_empty() {
             self.mission_repair(now);
-            return true;
+            return Err(true);
         }
-        self.observations += 1;
-        let observe = Announcement::Observe {
-            robots: Bidders::new(&waiting, n),
-            noise,
-            index: self.observations,
-        };
-        self.outbox
-            .push_back((observe, Wake::Only(waiting.clone())));
+        Ok(waiting)
+    }
+
+    fn wait_for_registrations(&mut self, now: Instant, waiting: Vec<u32>) {
         self.state = State::Admitting {
             waiting,
             joined: Vec::new(),
             deadline: now + self.config.register_timeout,
         };
-        true
     }
 
     /// Robots that join or observe are being waited for (their beliefs not yet in).
