@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Missions at swarm scale, over iceoryx2, one mission at a time. Three parts:
+"""Missions at swarm scale, over iceoryx2, one mission at a time. Four parts:
 
 - kill10:   10% of swarm-1000x5x3 killed at once, one seed per mission: the repair's time
             and messages over the first auction's (from scratch, on the whole swarm, in the
@@ -8,11 +8,15 @@
             confirmation of the repaired allocation (their processes spawned, registered,
             the roster revised, the repair);
 - long2000: ten mixed events at 2000 robots (no joins: a mission has at most 2000 robots,
-            lost ones included), then whether any robot process or file of the run is left.
+            lost ones included), then whether any robot process or file of the run is left;
+- kill1:    one robot's process killed from outside while a 1000-robot swarm holds (a
+            fault, not an event): from the death to the confirmed repair, against the
+            repair's own time (the report's fault row, placed on this clock by
+            `first_allocation_clock_ns`).
 
 Prints a markdown section per part; --out DIR keeps every mission's JSON.
 
-Usage: scripts/mission-targets.py [--parts kill10,join100,long2000] [--seeds 20]
+Usage: scripts/mission-targets.py [--parts kill10,join100,long2000,kill1] [--seeds 20]
                                   [--rata target/release/rata] [--out DIR]
 """
 import argparse
@@ -44,7 +48,7 @@ def mission(rata, args, out, name, env=None):
 
 def leftovers(run):
     """Robot processes and shared-memory files of run `run` (hex id) still there."""
-    procs = subprocess.run(["pgrep", "-f", f"--run {run}"], capture_output=True, text=True)
+    procs = subprocess.run(["pgrep", "-f", "--", f"--run {run}"], capture_output=True, text=True)
     files = [f for f in os.listdir("/dev/shm") if run[-8:] in f]
     return len(procs.stdout.split()), len(files)
 
@@ -142,9 +146,41 @@ def long2000(rata, out, tmp):
     print()
 
 
+def kill1(rata, out, tmp):
+    path = tmp / "kill1.toml"
+    write_mission(path, REPO / "scenarios/swarm-1000x5x3.toml", 3,
+                  [{"kind": "require", "at_ms": 5000, "task": "task-1", "trait": "payload",
+                    "value": 0.0}])
+    run = "00000000" + os.urandom(4).hex()
+    cmd = [rata, "mission", str(path), "--run-id", run, "--json"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in p.stderr:
+        if "swarm up" in line:
+            break
+    # The first allocation settles within a second; the event is due 5 s after it.
+    time.sleep(2.5)
+    victim = subprocess.run(["pgrep", "-f", "--", f"--run {run} .*--robot 17 "],
+                            capture_output=True, text=True).stdout.split()
+    killed_ns = time.monotonic_ns()  # CLOCK_MONOTONIC, as the report's clock
+    subprocess.run(["kill", "-KILL", victim[0]])
+    stdout, _ = p.communicate()
+    v = json.loads(stdout)
+    if out:
+        (out / "kill1.json").write_text(stdout)
+    f = v["faults"][0]
+    noticed_ns = v["first_allocation_clock_ns"] + f["noticed_ms"] * 1e6
+    to_notice = (noticed_ns - killed_ns) / 1e9
+    repair = f["repair"]["seconds"]
+    print("## One robot killed from outside while 1000 robots hold\n")
+    print(f"exit {p.returncode}; lost {f['lost']}; from the death to the repair noticed "
+          f"{to_notice * 1e3:.1f} ms, the repair {repair * 1e3:.1f} ms "
+          f"({f['repair']['rounds']} rounds, {f['repair']['moved']} moved): death to "
+          f"confirmed repair {(to_notice + repair) / repair:.2f}x the repair's own time.\n")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--parts", default="kill10,join100,long2000")
+    ap.add_argument("--parts", default="kill10,join100,long2000,kill1")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--rata", default=str(REPO / "target/release/rata"))
     ap.add_argument("--out", type=Path)
@@ -160,6 +196,8 @@ def main():
             join100(a.rata, a.out, tmp)
         if "long2000" in parts:
             long2000(a.rata, a.out, tmp)
+        if "kill1" in parts:
+            kill1(a.rata, a.out, tmp)
 
 
 if __name__ == "__main__":

@@ -273,7 +273,9 @@ fn the_json_of_rata_mission_is_what_docs_json_md_says() {
             p.to_string()
         }
     };
-    rata_tests::assert_documented("`rata mission --json`", &[v], &normal);
+    // A mission with a fault row beside the example mission.
+    let (with_fault, _) = robot_5_killed_between_events("mission-json-fault");
+    rata_tests::assert_documented("`rata mission --json`", &[v, with_fault], &normal);
 }
 
 /// Robots join a live swarm: new processes (threads) register into it mid-mission, the
@@ -673,20 +675,17 @@ fn robots_that_observe_themselves_are_reallocated_by_what_they_now_believe() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A robot killed while the swarm holds between events (a fault, not the plan): its exit
-/// is seen at once and the allocation repaired without it, so the next event neither waits
-/// for it nor counts it.
-#[test]
-fn a_robot_killed_between_events_is_dropped_at_once() {
-    let dir = temp_dir("mission-kill-between");
+/// The mission `hold.toml` (one event, 1.5 s after the first allocation) with robot 5's
+/// process killed while the swarm holds before it: the report, the run.
+fn robot_5_killed_between_events(name: &str) -> (Value, String) {
+    let dir = temp_dir(name);
     let file = emergency_mission(
         &dir,
         "hold.toml",
         7,
-        "\
-         [[event]]\nkind = \"require\"\nat_ms = 1500\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
+        "[[event]]\nkind = \"require\"\nat_ms = 1500\ntask = \"task-1\"\ntrait = \"water\"\nvalue = 12.0\n",
     );
-    let run = run_id("mission-kill-between");
+    let run = run_id(name);
     let mut w = spawn_mission(&file, &run, &bin("rata-agent"));
     w.wait_for("swarm up", MISSION_LIMIT);
     // The first allocation of 15 robots settles within milliseconds; the event is due
@@ -698,13 +697,35 @@ fn a_robot_killed_between_events_is_dropped_at_once() {
     );
     let (status, out) = w.finish(MISSION_LIMIT);
     assert!(status.success(), "{status}: {:?}", w.stderr);
-    let v: Value = serde_json::from_str(&out).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (serde_json::from_str(&out).unwrap(), run)
+}
+
+/// A robot killed while the swarm holds between events (a fault, not the plan): its exit
+/// is seen at once and the allocation repaired without it (a fault row), so the next
+/// event neither waits for it nor counts it.
+#[test]
+fn a_robot_killed_between_events_is_dropped_at_once() {
+    let (v, run) = robot_5_killed_between_events("mission-kill-between");
     assert_eq!(v["complete"], true);
     let killed = (5, "robot process exited (signal: 9 (SIGKILL))".to_string());
-    assert_eq!(dropped(&v), vec![killed]);
+    assert_eq!(dropped(&v), vec![killed.clone()]);
     let rows: Vec<_> = events(&v).into_iter().map(|e| (e.0, e.3)).collect();
     assert_eq!(rows, vec![(14, "-0.697231".to_string())]);
     assert_every_repair_optimal(&v);
+    let faults = v["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let f = &faults[0];
+    assert!(f["after_event"].is_null(), "{f}");
+    assert_eq!(
+        f["lost"],
+        serde_json::json!([{"robot": 5, "reason": killed.1}])
+    );
+    assert_eq!(f["robots"], 14);
+    assert_eq!(f["repair"]["moved"], 0);
+    assert_eq!(
+        format!("{:.6}", f["min_log_success"].as_f64().unwrap()),
+        "-0.694567"
+    );
     assert_nothing_left(&run);
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -182,6 +182,30 @@ pub fn run(a: Args) -> Result<(), Failure> {
     Ok(())
 }
 
+/// A repair no event asked for, on a line of its own.
+fn fault_line(f: &rata_core::mission::report::FaultRow) -> String {
+    let lost: Vec<String> = f
+        .lost
+        .iter()
+        .map(|d| format!("robot {} ({})", d.robot, d.reason))
+        .collect();
+    let repair = f.repair.as_ref().map_or("never settled".to_string(), |r| {
+        format!(
+            "repaired in {:.1} ms, {} rounds, {} moved, min success {}",
+            r.seconds * 1e3,
+            r.rounds,
+            r.moved,
+            p(f.min_log_success)
+        )
+    });
+    format!(
+        "fault at {:.0} ms: {} lost; {} robots left, {repair}\n",
+        f.noticed_ms,
+        lost.join(", "),
+        f.robots
+    )
+}
+
 /// A min success from its ln: four decimals, or two digits where it is desperately small.
 fn p(l: Option<f64>) -> String {
     let show = |l: f64| match l.exp() {
@@ -228,6 +252,9 @@ fn table(r: &MissionReport) -> String {
     }
     out += &report::table(&rows);
     out += "\n(min success; moved: robots whose task changed; scratch: the centralized twin from scratch, with the fewest moves its counts need; reference: o optimum, b certified bound)\n";
+    for f in &r.faults {
+        out += &fault_line(f);
+    }
     out
 }
 

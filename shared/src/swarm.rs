@@ -732,6 +732,16 @@ fn spawn_and_drive(
         is_interrupted,
         &mut |a| {
             tracker.update(a);
+            for id in lost() {
+                a.robot_lost(Instant::now(), id, "robot's session ended");
+            }
+            // A robot process that exited before the end is lost: no need to wait for its bid
+            // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
+            // clean exit follows an acknowledgement that may still be in flight. Before the
+            // director looks, so that it sees the repair a death starts in the same step.
+            for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
+                a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
+            }
             tracker.direct(a, &mut |order| match order {
                 mission::Order::Kill(id) => {
                     children.kill(id);
@@ -743,15 +753,6 @@ fn spawn_and_drive(
                     spawned.map(|child| children.push(id, child)).is_ok()
                 }
             });
-            for id in lost() {
-                a.robot_lost(Instant::now(), id, "robot's session ended");
-            }
-            // A robot process that exited before the end is lost: no need to wait for its bid
-            // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
-            // clean exit follows an acknowledgement that may still be in flight.
-            for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {
-                a.robot_lost(Instant::now(), id, &runtime::exit_reason(status));
-            }
         },
         trace.as_mut().map(|t| &mut t.auctioneer),
     );
@@ -892,14 +893,7 @@ fn run_threads(
             is_interrupted,
             &mut |a| {
                 tracker.update(a);
-                tracker.direct(a, &mut |order| {
-                    let (flags, id) = match order {
-                        mission::Order::Kill(id) => (&killed, id),
-                        mission::Order::Spawn(id) => (&started, id),
-                    };
-                    flags[id as usize].store(true, Ordering::Relaxed);
-                    true
-                });
+                // (Before the director looks, as for processes.)
                 for (id, d) in died.iter().enumerate() {
                     if !told[id] && d.load(Ordering::Relaxed) {
                         told[id] = true;
@@ -910,6 +904,14 @@ fn run_threads(
                         );
                     }
                 }
+                tracker.direct(a, &mut |order| {
+                    let (flags, id) = match order {
+                        mission::Order::Kill(id) => (&killed, id),
+                        mission::Order::Spawn(id) => (&started, id),
+                    };
+                    flags[id as usize].store(true, Ordering::Relaxed);
+                    true
+                });
             },
             trace.as_mut().map(|t| &mut t.auctioneer),
         );

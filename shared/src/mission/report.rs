@@ -8,8 +8,9 @@ use super::{Plan, Step};
 use crate::coalition::{Belief, Board, Roster, Slot};
 use crate::model::{Assignment, Scenario};
 use crate::objective::min_log;
+use crate::protocol::auctioneer::Dropped;
 use crate::solvers::{Cancel, Method, Options, greedy, reference};
-use crate::swarm::mission::{Director, Played, Snapshot};
+use crate::swarm::mission::{Director, Fault, Played, Snapshot};
 use crate::swarm::{Reached, SwarmConfig, SwarmReport, Verdict};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
@@ -35,6 +36,12 @@ pub struct MissionReport {
     pub start: Row,
     /// The events, in order.
     pub events: Vec<Row>,
+    /// Repairs no event asked for (a robot died or stopped answering while the swarm
+    /// held), in order.
+    pub faults: Vec<FaultRow>,
+    /// CLOCK_MONOTONIC (ns) at the first allocation's confirmation, as the driver saw it:
+    /// `applied_ms` and `noticed_ms` count from here.
+    pub first_allocation_clock_ns: Option<u64>,
     /// The whole run as `rata run` reports one: its allocation is the last.
     pub swarm: SwarmReport,
 }
@@ -122,6 +129,23 @@ pub struct FromScratch {
     pub moved: Option<usize>,
 }
 
+/// A repair no event asked for.
+#[derive(Debug, Clone, Serialize)]
+pub struct FaultRow {
+    /// The last event before it (null: the first allocation).
+    pub after_event: Option<usize>,
+    /// When the driver saw the swarm repairing, ms after the first allocation.
+    pub noticed_ms: f64,
+    /// The robots it lost, and why.
+    pub lost: Vec<Dropped>,
+    /// Robots left once it settled.
+    pub robots: usize,
+    /// The repair, once every robot confirmed it (null: it never settled).
+    pub repair: Option<Repair>,
+    /// ln min success after it (null: minus infinity, or never settled).
+    pub min_log_success: Option<f64>,
+}
+
 /// What the report computes after the mission, and within what.
 pub struct Referencing<'a> {
     /// Seconds each situation's reference (and twin) may take (0: none).
@@ -147,6 +171,11 @@ pub fn build(
         .iter()
         .map(|p| event_row(config, plan, p, t0, &species_of, refs))
         .collect();
+    let faults = director
+        .faults
+        .iter()
+        .map(|f| fault_row(plan, f, t0, &species_of))
+        .collect();
     let settled = events.len() == plan.steps.len() && events.iter().all(|r| r.repair.is_some());
     MissionReport {
         mission: plan.name.clone(),
@@ -157,7 +186,41 @@ pub fn build(
         complete: settled && swarm.verdict == Verdict::Complete,
         start,
         events,
+        faults,
+        first_allocation_clock_ns: director.first_clock_ns,
         swarm,
+    }
+}
+
+fn fault_row(plan: &Plan, f: &Fault, t0: Option<Instant>, species_of: &[u16]) -> FaultRow {
+    let after = f.settled.as_ref();
+    let b = &f.before;
+    let tasks = match f.after_event {
+        Some(k) => &plan.steps[k].situation,
+        None => &plan.scenario,
+    };
+    let repair = after.map(|s| {
+        let changed = b.slots.iter().zip(&s.slots);
+        Repair {
+            seconds: s.at.saturating_duration_since(f.noticed).as_secs_f64(),
+            rounds: s.rounds - b.rounds,
+            messages: (s.messages.0 + s.messages.1) - (b.messages.0 + b.messages.1),
+            moved: changed.filter(|(x, y)| **y != Slot::Gone && x != y).count(),
+        }
+    });
+    let roster = after.and_then(|s| s.roster.as_ref()).map(|r| {
+        let each = (0..r.num_robots()).map(|i| r.belief(i).clone());
+        Roster::new(tasks, each.collect())
+    });
+    let roster = roster.unwrap_or_else(|| roster_at(plan, species_of, tasks));
+    let slots = after.map_or(&b.slots, |s| &s.slots);
+    FaultRow {
+        after_event: f.after_event,
+        noticed_ms: ms_between(t0, f.noticed),
+        lost: f.lost.clone(),
+        robots: slots.iter().filter(|s| **s != Slot::Gone).count(),
+        repair,
+        min_log_success: after.map(|s| min_log_of(&roster, &s.slots)),
     }
 }
 

@@ -83,6 +83,8 @@ pub struct Snapshot {
     pub messages: (u64, u64),
     /// The tasks and beliefs in force (None before the start).
     pub roster: Option<Roster>,
+    /// Robots dropped so far.
+    pub dropped: usize,
 }
 
 impl Snapshot {
@@ -93,6 +95,7 @@ impl Snapshot {
             rounds: a.rounds(),
             messages: a.messages(),
             roster: a.roster().cloned(),
+            dropped: a.dropped().len(),
         }
     }
 }
@@ -113,6 +116,23 @@ pub struct Played {
     pub certificate_s: Option<f64>,
 }
 
+/// A repair no event asked for: a robot died (or stopped answering) while the swarm held.
+#[derive(Debug, Clone)]
+pub struct Fault {
+    /// The last event played before it (None: it came after the first allocation).
+    pub after_event: Option<usize>,
+    /// When the driver first saw the swarm repairing.
+    pub noticed: Instant,
+    /// The swarm as it last held, before the fault.
+    pub before: Snapshot,
+    /// Robots dropped so far when it was noticed (those after, up to `settled`, are its).
+    pub dropped_before: usize,
+    /// The swarm once the repair settled; None if it never did.
+    pub settled: Option<Snapshot>,
+    /// The robots it lost, and why (once settled).
+    pub lost: Vec<crate::protocol::auctioneer::Dropped>,
+}
+
 /// Plays a plan's events on the auctioneer, one at a time, each once the swarm holds.
 pub struct Director {
     plan: Plan,
@@ -121,8 +141,17 @@ pub struct Director {
     pub auction_began: Option<Instant>,
     /// The first allocation, once every robot has confirmed it.
     pub first: Option<Snapshot>,
+    /// CLOCK_MONOTONIC (ns) when the director saw the first allocation confirmed: a
+    /// script's clock can place the report's times by it.
+    pub first_clock_ns: Option<u64>,
     /// The events played, in order.
     pub played: Vec<Played>,
+    /// Repairs no event asked for, in order.
+    pub faults: Vec<Fault>,
+    /// The swarm the last time it held.
+    last_held: Option<Snapshot>,
+    /// The last event is played and settled: the swarm is being dismissed.
+    ending: bool,
     /// The last event's certificate, on its way.
     coming: Option<Coming>,
     /// An observation's situation, to certify once the robots' new beliefs are in.
@@ -137,7 +166,11 @@ impl Director {
             next: 0,
             auction_began: None,
             first: None,
+            first_clock_ns: None,
             played: Vec::new(),
+            faults: Vec::new(),
+            last_held: None,
+            ending: false,
             coming: None,
             certify_once_admitted: None,
         }
@@ -184,7 +217,17 @@ impl Director {
         }
         self.hand_over(a, now);
         if !a.settled() {
+            self.notice_fault(now);
             return;
+        }
+        if let Some(f) = self.faults.last_mut()
+            && f.settled.is_none()
+        {
+            f.settled = Some(Snapshot::of(a, now));
+            f.lost = a.dropped()[f.dropped_before.min(a.dropped().len())..].to_vec();
+        }
+        if self.first.is_none() {
+            self.first_clock_ns = Some(crate::trace::clock::monotonic_ns());
         }
         let first = self.first.get_or_insert_with(|| Snapshot::of(a, now)).at;
         let mut last_settled = first;
@@ -192,8 +235,9 @@ impl Director {
             let s = p.settled.get_or_insert_with(|| Snapshot::of(a, now));
             last_settled = s.at;
         }
+        self.last_held = Some(Snapshot::of(a, now));
         let Some(step) = self.plan.steps.get(self.next) else {
-            a.end_mission(now);
+            self.ending = a.end_mission(now);
             return;
         };
         let due = match step.when {
@@ -253,6 +297,26 @@ impl Director {
             certificate_s: None,
         });
         self.next += 1;
+    }
+
+    /// The swarm repairs though no event is in play: a fault (noted once).
+    fn notice_fault(&mut self, now: Instant) {
+        let event_in_play = self.played.last().is_some_and(|p| p.settled.is_none());
+        let fault_open = self.faults.last().is_some_and(|f| f.settled.is_none());
+        let Some(before) = &self.last_held else {
+            return;
+        };
+        if event_in_play || fault_open || self.ending {
+            return;
+        }
+        self.faults.push(Fault {
+            after_event: self.played.len().checked_sub(1),
+            noticed: now,
+            before: before.clone(),
+            dropped_before: before.dropped,
+            settled: None,
+            lost: Vec::new(),
+        });
     }
 
     /// The certificate, once it is in.

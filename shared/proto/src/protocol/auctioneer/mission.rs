@@ -37,6 +37,11 @@ impl Auctioneer {
         self.roster.as_ref()
     }
 
+    /// Robots dropped so far, and why, in the order they were.
+    pub fn dropped(&self) -> &[super::Dropped] {
+        &self.dropped
+    }
+
     /// Messages sent and received so far.
     pub fn messages(&self) -> (u64, u64) {
         (self.messages_sent, self.messages_received)
