@@ -156,8 +156,9 @@ pub fn run(
         #[cfg(feature = "zenoh")]
         HopTransport::Zenoh => {
             let id = super::hop_zenoh::id_with_port(id)?;
+            let side = super::hop_zenoh::router(id)?;
             let mut child = spawn_peer(id)?;
-            let result = super::hop_zenoh::initiate(hop, id, &mut child);
+            let result = super::hop_zenoh::initiate(hop, side, &mut child);
             finish(child, result)
         }
         #[cfg(not(feature = "zenoh"))]

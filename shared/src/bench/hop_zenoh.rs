@@ -22,7 +22,8 @@ pub fn id_with_port(id: u64) -> Result<u64, String> {
     Ok((id & !0xffff) | port as u64)
 }
 
-struct Side {
+/// One end of the hop: a session, its publisher and its subscriber.
+pub struct Side {
     out: Publisher<'static>,
     inbox: Subscriber<FifoChannelHandler<Sample>>,
     _session: Session,
@@ -108,14 +109,19 @@ impl Side {
     }
 }
 
-/// The initiator: pings until the first echo (declarations reach the peer asynchronously),
-/// then warm-up and measured round trips.
+/// The initiator's end, a router listening on the port in `id`: open it before the peer
+/// starts, since a client that finds no router fails at once.
+pub fn router(id: u64) -> Result<Side, String> {
+    side(id, true)
+}
+
+/// The initiator on its end `s`: pings until the first echo (declarations reach the peer
+/// asynchronously), then warm-up and measured round trips.
 pub fn initiate(
     hop: &Hop,
-    id: u64,
+    s: Side,
     peer: &mut std::process::Child,
 ) -> Result<Histogram<u64>, String> {
-    let s = side(id, true)?;
     let first = Instant::now() + PATIENCE;
     loop {
         s.send(0, hop.size)?;
