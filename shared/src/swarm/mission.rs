@@ -148,8 +148,6 @@ pub struct Director {
     pub played: Vec<Played>,
     /// Repairs no event asked for, in order.
     pub faults: Vec<Fault>,
-    /// The swarm the last time it held.
-    last_held: Option<Snapshot>,
     /// The last event is played and settled: the swarm is being dismissed.
     ending: bool,
     /// The last event's certificate, on its way.
@@ -169,7 +167,6 @@ impl Director {
             first_clock_ns: None,
             played: Vec::new(),
             faults: Vec::new(),
-            last_held: None,
             ending: false,
             coming: None,
             certify_once_admitted: None,
@@ -235,7 +232,6 @@ impl Director {
             let s = p.settled.get_or_insert_with(|| Snapshot::of(a, now));
             last_settled = s.at;
         }
-        self.last_held = Some(Snapshot::of(a, now));
         let Some(step) = self.plan.steps.get(self.next) else {
             self.ending = a.end_mission(now);
             return;
@@ -303,12 +299,16 @@ impl Director {
     fn notice_fault(&mut self, now: Instant) {
         let event_in_play = self.played.last().is_some_and(|p| p.settled.is_none());
         let fault_open = self.faults.last().is_some_and(|f| f.settled.is_none());
-        let Some(before) = &self.last_held else {
-            return;
-        };
         if event_in_play || fault_open || self.ending {
             return;
         }
+        // The swarm as it last held: the latest settled allocation on record.
+        let settled = self.played.iter().filter_map(|p| p.settled.as_ref());
+        let faults = self.faults.iter().filter_map(|f| f.settled.as_ref());
+        let latest = self.first.iter().chain(settled).chain(faults);
+        let Some(before) = latest.max_by_key(|s| s.at) else {
+            return;
+        };
         self.faults.push(Fault {
             after_event: self.played.len().checked_sub(1),
             noticed: now,
