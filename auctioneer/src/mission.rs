@@ -158,6 +158,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
             0.0
         },
         interrupted: &interrupted,
+        start: true,
     };
     let report = mission::report::build(&config, swarm, &director, &refs);
     if let Some(path) = &a.csv {

@@ -152,6 +152,9 @@ pub struct Referencing<'a> {
     pub seconds: f64,
     /// Stops the computation.
     pub interrupted: &'a AtomicBool,
+    /// The start row's references too (a caller that reads only the events' rows, as the
+    /// attrition study does, saves them).
+    pub start: bool,
 }
 
 /// The mission's report from the run's and the director's records.
@@ -164,7 +167,17 @@ pub fn build(
     let plan = director.plan();
     let species_of = plan.robots.clone();
     let first = (director.auction_began, director.first.as_ref());
-    let start = start_row(config, plan, first, &species_of, refs);
+    let none = Referencing {
+        seconds: 0.0,
+        ..*refs
+    };
+    let start = start_row(
+        config,
+        plan,
+        first,
+        &species_of,
+        if refs.start { refs } else { &none },
+    );
     let t0 = director.first.as_ref().map(|s| s.at);
     let events: Vec<Row> = director
         .played

@@ -128,11 +128,14 @@ pub fn run_cell(
     config.with_optimum = false;
     config.stages = settings.stages;
     config.reference_seconds = settings.reference_seconds;
+    // Only the last row is read: the start's references only where it is the last.
+    let start = plan.steps.is_empty();
     let (report, director) = swarm::mission::run(&config, plan, interrupted, &mut |_| {})
         .map_err(|e| format!("{}: mission: {e}", sc.name))?;
     let refs = Referencing {
         seconds: settings.reference_seconds,
         interrupted,
+        start,
     };
     let m = mission::report::build(&config, report, &director, &refs);
     if !m.complete {
