@@ -68,20 +68,22 @@ def kill10(rata, seeds, out):
             "first_s": start["seconds"], "first_msgs": start["messages"],
             "repair_s": e["repair"]["seconds"], "repair_msgs": e["repair"]["messages"],
             "moved": e["repair"]["moved"], "ratio": e["ratio"],
+            "rounds": e["repair"]["rounds"], "scratch_rounds": e["from_scratch"]["rounds"],
             "reached": (e["reference"] or {}).get("reached"),
         }))
     print("## 10% of swarm-1000x5x3 killed at once\n")
-    print("| seed | first auction s | repair s | time ratio | first msgs | repair msgs | msgs ratio | moved | ratio to reference |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| seed | first auction s | repair s | time ratio | first msgs | repair msgs | msgs ratio | repair rounds | from-scratch rounds | moved | ratio to reference |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     ok = [r for _, r in rows if r]
     for seed, r in rows:
         if r is None:
-            print(f"| {seed} | failed | | | | | | | |")
+            print(f"| {seed} | failed | | | | | | | | | |")
             continue
         ratio = "-" if r["ratio"] is None else f"{r['ratio']:.4f} ({r['reached']})"
         print(f"| {seed} | {r['first_s']:.3f} | {r['repair_s']:.3f} | "
               f"{r['repair_s'] / r['first_s']:.3f} | {r['first_msgs']} | {r['repair_msgs']} | "
-              f"{r['repair_msgs'] / r['first_msgs']:.3f} | {r['moved']} | {ratio} |")
+              f"{r['repair_msgs'] / r['first_msgs']:.3f} | {r['rounds']} | {r['scratch_rounds']} | "
+              f"{r['moved']} | {ratio} |")
     if ok:
         ratios = [r["ratio"] for r in ok if r["ratio"] is not None]
         print(f"\n{len(ok)} of {seeds} missions played; time ratio at most "

@@ -111,6 +111,19 @@ impl Lanes {
         }
     }
 
+    /// Restarts after a search that has ended at `slots` (a mission repair's warm search):
+    /// every lane idle, each taking kicks of that allocation (`Restarts::after`); the
+    /// outcome is the best found, that allocation included.
+    pub fn after(roster: &Roster, slots: Vec<Slot>, stages: Stages, width: usize) -> Self {
+        let mut lanes = Lanes::new(roster, slots, stages, width);
+        lanes.lanes[0].searching = false;
+        lanes.first = None;
+        lanes.restarts = stages
+            .restarts
+            .then(|| Restarts::after(lanes.lanes.len(), roster, &lanes.lanes[0].board));
+        lanes
+    }
+
     /// The same searches with exchange rounds focused as `focus` says (the auction's is
     /// `Focus::AUCTION`).
     pub fn with_focus(mut self, focus: Focus) -> Self {

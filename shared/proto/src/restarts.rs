@@ -22,6 +22,10 @@
 //! deterministically (the same rounds in `greedy` and in every auction). The centralized
 //! `greedy` runs this same driver in the same lanes, so the auction still equals it robot
 //! by robot.
+//!
+//! A mission's repair restarts after its warm search (`Restarts::after`): from the
+//! certificate's allocation, then kicks of the best, never the matching starts, and with
+//! stops of their own (`REPAIR_PATIENCE`).
 
 use crate::coalition::{Board, Roster, Slot};
 use crate::objective::{Leximin, cmp_sorted};
@@ -67,6 +71,19 @@ pub const OPEN_GAP: f64 = 1e-3;
 pub const ROUND_BUDGET: u64 = 700;
 /// See `ROUND_BUDGET`.
 pub const ROBOT_ROUNDS: u64 = 700_000;
+/// A mission repair's restarts (after its warm search, which is never cut; their first
+/// start the certificate's allocation, where it has one) stop, besides every other stop:
+/// - where the best allocation is within `OPEN_GAP` of the ceiling (what is left is mostly
+///   the bound's slack), once this many rounds have passed without improving it;
+/// - elsewhere (the certificate open, or none), after `REPAIR_FAILING_LIMIT` kicks per lane
+///   in a row that did not improve it: a count of searches, so it waits longer where each
+///   search is longer (2000 robots with 30% lost, tasks short in expectation, where kicks
+///   keep gaining for hundreds of rounds).
+///
+/// Sized in docs/design/missions.md (`examples/repair_sweep.rs`).
+pub const REPAIR_PATIENCE: u64 = 32;
+/// See `REPAIR_PATIENCE`.
+pub const REPAIR_FAILING_LIMIT: u32 = 4;
 /// Every species-to-task map is a start while there are at most this many (see
 /// `matching_starts`): 3 species on 3 tasks make 27, where the desperate family's optima
 /// pool species (measured on 200 instances: the 2M one-to-one maps alone leave 5 below 0.99
@@ -256,21 +273,24 @@ fn kicks(roster: &Roster, best: &Board) -> Vec<Kick> {
 }
 
 /// The board of an allocation given as robots of each species at each task: each species'
-/// robots in id order fill the tasks in order, the rest stay out; robots gone from `slots`
-/// stay gone (their seats are left empty).
+/// robots still taking part, in id order, fill the tasks in order, the rest stay out;
+/// robots gone from `slots` stay gone and take no seat (a mission's certificate counts
+/// only the robots left; at the start, a robot lost leaves the last seat empty).
 fn board_of(roster: &Roster, counts: &[Vec<u32>], slots: &[Slot]) -> Vec<Slot> {
     let mut left: Vec<Vec<u32>> = counts.to_vec();
     (0..slots.len())
         .map(|i| {
+            if slots[i] == Slot::Gone {
+                return Slot::Gone;
+            }
             let s = roster.species(i) as usize;
             let task = (0..left.len()).find(|&m| left[m].get(s).is_some_and(|&k| k > 0));
-            if let Some(m) = task {
-                left[m][s] -= 1;
-            }
-            match (slots[i], task) {
-                (Slot::Gone, _) => Slot::Gone,
-                (_, Some(m)) => Slot::Task(m as u16),
-                (_, None) => Slot::Out,
+            match task {
+                Some(m) => {
+                    left[m][s] -= 1;
+                    Slot::Task(m as u16)
+                }
+                None => Slot::Out,
             }
         })
         .collect()
@@ -343,6 +363,11 @@ pub struct Restarts {
     ceiling: Option<f64>,
     /// The certificate's allocation, the first start while it is not taken.
     seed: Option<Vec<Vec<u32>>>,
+    /// Restarts of a mission repair (`after`): they also stop `REPAIR_PATIENCE` rounds
+    /// after the last improvement.
+    repair: bool,
+    /// Rounds run when the best allocation last improved.
+    improved_at: u64,
 }
 
 impl Restarts {
@@ -362,7 +387,22 @@ impl Restarts {
             lanes,
             ceiling: None,
             seed: None,
+            repair: false,
+            improved_at: 0,
         }
+    }
+
+    /// Restarts after a search that has already ended at `board` (a mission repair's warm
+    /// search): its allocation is the best so far, and the restarts are kicks of it, never
+    /// the matching starts (boards from scratch, each a whole search: what a repair must
+    /// not pay for again).
+    pub fn after(lanes: usize, roster: &Roster, board: &Board) -> Self {
+        let mut r = Restarts::new(lanes);
+        r.repair = true;
+        r.offer(board);
+        r.stage = Stage::Kicks;
+        r.reload_kicks(roster);
+        r
     }
 
     /// Starts handed out (local searches after the first, begun or not).
@@ -422,7 +462,15 @@ impl Restarts {
     /// The budget is spent, or the best allocation certified: searches other than the
     /// first end, and none start.
     pub fn spent(&self) -> bool {
-        self.work >= self.work_budget() || self.rounds >= self.round_budget || self.certified()
+        let tight = match (self.ceiling, self.best_min()) {
+            (Some(ceiling), Some(best)) => best >= ceiling - OPEN_GAP,
+            _ => false,
+        };
+        let patience = self.repair && tight && self.rounds >= self.improved_at + REPAIR_PATIENCE;
+        self.work >= self.work_budget()
+            || self.rounds >= self.round_budget
+            || self.certified()
+            || patience
     }
 
     /// The best allocation found so far.
@@ -437,6 +485,7 @@ impl Restarts {
         if improved {
             self.best = Some(board.clone());
             self.best_value = value;
+            self.improved_at = self.rounds;
         }
         improved
     }
@@ -465,7 +514,12 @@ impl Restarts {
     /// The next start for a lane with no search (robots gone from `slots` stay gone), or
     /// None: kicks wait for a best allocation, and none come once the search is over.
     pub fn spare(&mut self, roster: &Roster, slots: &[Slot]) -> Option<Vec<Slot>> {
-        let failing_limit = FAILING_LIMIT * self.lanes as u32;
+        let per_lane = if self.repair {
+            REPAIR_FAILING_LIMIT
+        } else {
+            FAILING_LIMIT
+        };
+        let failing_limit = per_lane * self.lanes as u32;
         if self.restarts >= MAX_RESTARTS || self.failing >= failing_limit || self.spent() {
             return None;
         }
@@ -566,7 +620,8 @@ mod tests {
         };
         let mut restarts = Restarts::new(1);
         restarts.steer(&certificate);
-        // Its first start is the allocation, robot 0 (of species 1) still gone.
+        // Its first start is the allocation, robot 0 (of species 0) still gone and taking
+        // no seat: its species' other 5 robots fill task 0's 6 seats as far as they go.
         let start = restarts
             .spare(&roster, &slots)
             .expect("the certificate's start");
@@ -583,5 +638,60 @@ mod tests {
         // A search ends at a board within the gap of the ceiling: nothing more starts.
         assert_eq!(restarts.next(&roster, &optimum, true), None);
         assert!(restarts.certified() && restarts.spent());
+    }
+
+    #[test]
+    fn a_robot_gone_takes_no_seat_in_the_certificates_start() {
+        let roster = Roster::prior(&emergency_response());
+        let mut slots = vec![Slot::Out; roster.num_robots()];
+        // Robot 6 is species 1's first: the counts (a mission's, of the 14 robots left)
+        // seat the next one at task 0, and every other robot somewhere.
+        slots[6] = Slot::Gone;
+        let start = board_of(&roster, &[vec![6, 1], vec![0, 7]], &slots);
+        assert_eq!(start[6], Slot::Gone);
+        assert_eq!(start[7], Slot::Task(0));
+        assert!(start.iter().all(|s| *s != Slot::Out));
+    }
+
+    #[test]
+    fn a_repairs_restarts_kick_the_warm_allocation_and_stop_once_they_stop_gaining() {
+        let roster = Roster::prior(&emergency_response());
+        let n = roster.num_robots();
+        let warm: Vec<Slot> = (0..n).map(|i| Slot::Task((i % 2) as u16)).collect();
+        let board = Board::compute(&roster, warm.clone());
+        let better = Board::compute(&roster, board_of(&roster, &[vec![6, 1], vec![0, 8]], &warm));
+        let charge = |restarts: &mut Restarts, rounds| {
+            (0..rounds).for_each(|_| restarts.charge(1, n));
+        };
+        // No certificate: kicks, no matching start, until REPAIR_FAILING_LIMIT of them end
+        // in a row without improving, however many rounds that takes.
+        let mut open = Restarts::after(1, &roster, &board);
+        assert_eq!(open.best(), Some(warm.as_slice()));
+        let first_kick = kicks(&roster, &board)[0].apply(&roster, &warm);
+        assert_eq!(open.spare(&roster, &warm), Some(first_kick));
+        charge(&mut open, 10 * REPAIR_PATIENCE);
+        for _ in 1..REPAIR_FAILING_LIMIT {
+            assert!(open.next(&roster, &board, false).is_some());
+        }
+        assert_eq!(open.next(&roster, &board, false), None);
+        // Within OPEN_GAP of a ceiling: REPAIR_PATIENCE rounds after the last improvement.
+        let value = *Leximin::new(&better.task_log_success).0.first().unwrap();
+        let mut tight = Restarts::after(1, &roster, &board);
+        tight.steer(&Certificate {
+            ceiling: value + OPEN_GAP / 2.0,
+            first_search: f64::NEG_INFINITY,
+            allocation: None,
+        });
+        charge(&mut tight, REPAIR_PATIENCE);
+        assert!(
+            !tight.spent(),
+            "the warm allocation is far below the ceiling"
+        );
+        assert!(tight.offer(&better));
+        charge(&mut tight, REPAIR_PATIENCE - 1);
+        assert!(!tight.spent());
+        charge(&mut tight, 1);
+        assert!(tight.spent());
+        assert_eq!(tight.spare(&roster, &warm), None);
     }
 }

@@ -133,19 +133,11 @@ impl Auctioneer {
         let Some(certificate) = certificate.filter(|c| !c.certifies(warm)) else {
             return false;
         };
-        // The auction as from scratch (every robot left out, its first search and its
-        // restarts: what its centralized twin runs), the warm search's allocation kept
-        // if it ends better: a repair is never below either. The allocation it ends with
-        // keeps the robots where they can stay (`settle_repair`).
+        // Kicks of the warm search's allocation, the best so far: a repair never starts a
+        // search from scratch, and ends once certified or at the restarts' budget. The
+        // allocation it ends with keeps the robots where they can stay (`settle_repair`).
         let (stages, width) = (self.config.stages, self.config.lanes);
-        let out = self.slots.iter().map(|s| {
-            if *s == Slot::Gone {
-                Slot::Gone
-            } else {
-                Slot::Out
-            }
-        });
-        let mut lanes = Lanes::new(roster, out.collect(), stages, width);
+        let mut lanes = Lanes::after(roster, self.slots.clone(), stages, width);
         lanes.steer(&Steering {
             certificate,
             one_search: false,
