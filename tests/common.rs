@@ -370,17 +370,16 @@ pub fn agent_wrapper(dir: &Path, name: &str, prelude: &str) -> PathBuf {
     path
 }
 
-/// Whether a test that needs `what` (root, network namespaces) can run here; if not, it
-/// says why and skips, except under CI (`CI=true`), where a skipped test would pass
-/// without testing anything: there it fails.
-pub fn can_run(ok: bool, what: &str) -> bool {
-    if !ok && std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true: this test cannot run here ({what}), and under CI it may not skip");
-    }
-    if !ok {
-        eprintln!("skipped: {what}");
-    }
-    ok
+/// Fails unless this process is root: for the tests that need it (a second user, a mount
+/// or network namespace), each `#[ignore]`d with its reason. A plain `cargo test` lists them
+/// as ignored; `-- --ignored` (as `.ci/run` does, as root) runs them, and there a test that
+/// cannot do what it says fails instead of passing without testing anything.
+pub fn require_root(what: &str) {
+    let root = rata_core::transport::runtime::uid() == 0;
+    assert!(
+        root,
+        "this test needs root ({what}): run it as root with -- --ignored"
+    );
 }
 
 /// The leaf paths of a JSON document, `a.b` for fields and `a[].b` inside arrays of

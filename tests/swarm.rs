@@ -814,11 +814,9 @@ fn a_hundred_runs_four_at_a_time_never_clean_up_each_other() {
 }
 
 #[test]
+#[ignore = "needs root: runs a swarm as a second user (nobody)"]
 fn two_users_run_swarms_on_one_machine_at_once() {
-    let root = rata_core::transport::runtime::uid() == 0;
-    if !rata_tests::can_run(root, "needs root to run a swarm as a second user (nobody)") {
-        return;
-    }
+    rata_tests::require_root("a swarm run as a second user, nobody");
     let mut other = std::process::Command::new("setpriv");
     other
         .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
@@ -1085,15 +1083,10 @@ fn rata_solve_checks_against_a_reference_within_its_budget() {
 }
 
 #[test]
+#[ignore = "needs root: a mount namespace with a small /dev/shm"]
 fn a_dev_shm_too_small_for_the_swarm_is_refused_before_any_robot_starts() {
     // A private 12 MB tmpfs on /dev/shm (a mount namespace: the machine's is untouched).
-    let root = rata_core::transport::runtime::uid() == 0;
-    if !rata_tests::can_run(
-        root,
-        "needs root for a mount namespace with a small /dev/shm",
-    ) {
-        return;
-    }
+    rata_tests::require_root("a mount namespace with a small /dev/shm");
     let script = format!(
         "mount -t tmpfs -o size=12m tmpfs /dev/shm || exit 97; {} run --scenario {} --no-optimum --json; rc=$?; echo \"files $(find /dev/shm -type f | wc -l)\" >&2; exit $rc",
         bin("rata").display(),

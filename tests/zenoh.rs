@@ -1,5 +1,6 @@
 //! The zenoh transport (feature `zenoh`): real robot processes over TCP, on loopback and
-//! across two network namespaces (as root; otherwise those tests say why they skip).
+//! across two network namespaces (as root: those tests are ignored unless asked for, with
+//! `-- --ignored`, and fail there without root).
 
 use rata_tests::{
     agent_wrapper, bin, kill, rata_json, robot_process, run_id, spawn_command, success_json,
@@ -234,19 +235,10 @@ fn robots_that_fail_authentication_are_refused_and_the_run_says_so() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Network namespaces need root: false (and the reason printed) otherwise.
-fn root_or_skip() -> bool {
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
-    rata_tests::can_run(root, "network namespaces need root")
-}
-
-/// `scripts/netns-swarm.sh` with `args`; None (and the reason printed) where it cannot
-/// run here: not root, or a kernel without what it needs.
-fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> Option<(std::process::Output, Duration)> {
-    if !root_or_skip() {
-        return None;
-    }
+/// `scripts/netns-swarm.sh` with `args` (as root: these tests are ignored unless asked
+/// for); it fails where the kernel lacks what it needs.
+fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> (std::process::Output, Duration) {
+    rata_tests::require_root("network namespaces");
     let script = rata_tests::repo().join("scripts/netns-swarm.sh");
     let mut cmd = Command::new(script);
     cmd.args(args).env("RATA", bin("rata"));
@@ -255,11 +247,13 @@ fn netns_swarm(args: &[&str], env: &[(&str, &Path)]) -> Option<(std::process::Ou
     }
     let started = Instant::now();
     let out = cmd.output().unwrap();
-    if out.status.code() == Some(77) {
-        rata_tests::can_run(false, String::from_utf8_lossy(&out.stderr).trim());
-        return None;
-    }
-    Some((out, started.elapsed()))
+    assert_ne!(
+        out.status.code(),
+        Some(77),
+        "netns-swarm.sh cannot run here: {}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    (out, started.elapsed())
 }
 
 fn namespaces_left() -> String {
@@ -272,11 +266,10 @@ fn namespaces_left() -> String {
 }
 
 #[test]
+#[ignore = "needs root: network namespaces"]
 fn across_two_network_namespaces_the_allocation_equals_iceoryx2s() {
     let _one = netns_lock();
-    let Some((out, _)) = netns_swarm(&[], &[]) else {
-        return;
-    };
+    let (out, _) = netns_swarm(&[], &[]);
     let v = success_json(&out, "netns-swarm.sh");
     assert_eq!(v["transport"], "zenoh");
     assert_eq!(v["verdict"], "complete");
@@ -285,15 +278,14 @@ fn across_two_network_namespaces_the_allocation_equals_iceoryx2s() {
 }
 
 #[test]
+#[ignore = "needs root: network namespaces"]
 fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() {
     let _one = netns_lock();
+    rata_tests::require_root("network namespaces");
     let dir = temp_dir("netns-kill");
     let slow = agent_wrapper(&dir, "slow-robot-0", SLOW_ROBOT_0);
     let run = run_id("netns-kill");
     let script = rata_tests::repo().join("scripts/netns-swarm.sh");
-    if !root_or_skip() {
-        return;
-    }
     let mut cmd = Command::new(script);
     cmd.args(["--", "--run-id", &run, "--bid-timeout", "120000"])
         .env("RATA", bin("rata"))
@@ -304,20 +296,17 @@ fn across_namespaces_a_robot_killed_mid_auction_is_dropped_within_two_seconds() 
 }
 
 #[test]
+#[ignore = "needs root: network namespaces"]
 fn across_a_slow_link_the_auction_completes_and_each_round_pays_the_round_trip() {
     let _one = netns_lock();
-    let Some((plain, _)) = netns_swarm(&[], &[]) else {
-        return;
-    };
+    let (plain, _) = netns_swarm(&[], &[]);
     let plain = success_json(&plain, "netns-swarm.sh");
     let mut line = format!(
         "auction over the plain link {:.3} s",
         plain["timings"]["auction_s"].as_f64().unwrap()
     );
     for delay_ms in [2.0, 10.0] {
-        let Some((out, _)) = netns_swarm(&["--delay", &delay_ms.to_string()], &[]) else {
-            return;
-        };
+        let (out, _) = netns_swarm(&["--delay", &delay_ms.to_string()], &[]);
         let v = success_json(&out, &format!("netns-swarm.sh --delay {delay_ms}"));
         assert_eq!(v["verdict"], "complete");
         assert_eq!(v["robots"], plain["robots"]);
