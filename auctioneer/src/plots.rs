@@ -274,6 +274,15 @@ pub enum Figure {
         y_label: String,
         series: Vec<(String, Vec<(f64, f64)>)>,
     },
+    /// Ratios to a reference, drawn as what they miss of it (1 - ratio) on a log axis, so
+    /// that 0.99, 0.999 and 1 stay apart; a ratio of 1 (or within `SHORTFALL_FLOOR`) sits
+    /// on the floor.
+    Shortfall {
+        name: String,
+        title: String,
+        x_label: String,
+        series: Vec<(String, Vec<(f64, f64)>)>,
+    },
     /// Stacked bars: per category, the series on top of each other.
     Stacked {
         name: String,
@@ -491,18 +500,16 @@ pub fn quality_plots(
             .collect()
     };
     let figures = vec![
-        Figure::Lines {
+        Figure::Shortfall {
             name: "quality-median".into(),
-            title: "The auction's min success over the optimum's (or its bound's), median".into(),
+            title: "What the auction's min success misses of the reference's, median".into(),
             x_label: "robots".into(),
-            y_label: "ratio to the reference".into(),
             series: series(|s| s.median),
         },
-        Figure::Lines {
+        Figure::Shortfall {
             name: "quality-min".into(),
-            title: "The auction's min success over the optimum's (or its bound's), least".into(),
+            title: "What the auction's min success misses of the reference's, worst".into(),
             x_label: "robots".into(),
-            y_label: "ratio to the reference".into(),
             series: series(|s| s.min),
         },
     ];
@@ -534,10 +541,6 @@ pub fn timeline(
     Ok(())
 }
 
-/// A mission's min success event by event (mission.svg and .png in `dir`), on a log scale
-/// (ln): the swarm's allocation after each repair, nothing done after each event, the
-/// reference, and the risk-neutral and risk-averse allocations re-solved centrally.
-/// Events, not seconds, across: a mission's repairs take milliseconds, its waits anything.
 /// An attrition study's figures, two per family: mean min success against the fraction
 /// of the swarm lost, a line per method; and the share of tasks the auction's repaired
 /// allocation leaves short in expectation.
@@ -597,6 +600,10 @@ fn name_of(method: &str) -> &str {
     }
 }
 
+/// A mission's min success event by event (mission.svg and .png in `dir`), on a log scale
+/// (ln): the swarm's allocation after each repair, nothing done after each event, the
+/// reference, and the risk-neutral and risk-averse allocations re-solved centrally.
+/// Events, not seconds, across: a mission's repairs take milliseconds, its waits anything.
 pub fn mission_plot(
     dir: &Path,
     r: &rata_core::mission::report::MissionReport,

@@ -32,6 +32,7 @@ pub fn figure(dir: &Path, f: &Figure) -> Result<(), String> {
         Figure::Boxes { name, .. }
         | Figure::Cdf { name, .. }
         | Figure::Lines { name, .. }
+        | Figure::Shortfall { name, .. }
         | Figure::Stacked { name, .. }
         | Figure::Bars { name, .. } => name,
     };
@@ -78,6 +79,12 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
             series,
             ..
         } => lines(&root, title, x_label, y_label, series)?,
+        Figure::Shortfall {
+            title,
+            x_label,
+            series,
+            ..
+        } => shortfall(&root, title, x_label, series)?,
         Figure::Bars {
             title,
             y_label,
@@ -311,6 +318,74 @@ fn lines<DB: DrawingBackend>(
             .map_err(fail)?;
         draw_lines(chart, x_label, y_label, series, share)
     }
+}
+
+/// The least shortfall a log axis shows: ratios closer to 1 sit on it.
+const SHORTFALL_FLOOR: f64 = 1e-5;
+
+/// Ratios to a reference as 1 - ratio on a log axis from `SHORTFALL_FLOOR` to 1, a line per
+/// series, with the 0.99 line (a shortfall of 0.01) dashed.
+fn shortfall<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    let xs = || series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let xmax = xs().fold(0.0f64, f64::max).max(1e-3);
+    let xmin = xs().fold(xmax, f64::min);
+    let (left, right) = (
+        xmin - 0.1 * (xmax - xmin),
+        xmax + 0.05 * (xmax - xmin).max(1.0),
+    );
+    let miss = |r: f64| (1.0 - r).clamp(SHORTFALL_FLOOR, 1.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(90)
+        // Up to 30, unlabelled above 1 (nothing misses more): room for the legend.
+        .build_cartesian_2d(left..right, (SHORTFALL_FLOOR..30.0).log_scale())
+        .map_err(fail)?;
+    let y_format = |y: &f64| match *y {
+        y if y > 1.001 => String::new(),
+        y if y > 0.999 => "1".to_string(),
+        y if y <= SHORTFALL_FLOOR * 1.001 => "≤ 1e-5".to_string(),
+        y => format!("{y:.0e}"),
+    };
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("1 - ratio to the reference (log)")
+        .x_label_formatter(&|x: &f64| format!("{x:.0}"))
+        .y_label_formatter(&y_format)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(fail)?;
+    let target = DashedLineSeries::new(vec![(left, 0.01), (right, 0.01)], 8, 6, BLACK.into());
+    chart
+        .draw_series(target)
+        .map_err(fail)?
+        .label("0.99 of the reference")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK));
+    // Each line narrower than the one before, so that lines on top of each other (one
+    // search already at the optimum: its restarts change nothing) both show.
+    let n = series.len() as u32;
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let (c, width) = (color(i), 2 * (n - 1 - i as u32) + 3);
+        let pts: Vec<(f64, f64)> = pts.iter().map(|&(x, r)| (x, miss(r))).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
+            .map_err(fail)?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+        let dot = |p| Circle::new(p, width + 2, c.filled());
+        chart
+            .draw_series(pts.iter().map(|&p| dot(p)))
+            .map_err(fail)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 /// Tick labels of a line chart: whole numbers where every x is one (robot counts), else

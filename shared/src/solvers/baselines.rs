@@ -34,7 +34,6 @@ pub fn risk_averse(
     dp::solve(
         &scenario.counts(),
         scenario.num_tasks(),
-        (scenario.num_species() * scenario.num_traits()) as f64,
         &SumCombine,
         |m, x| {
             let (mean, var) = coalition_aggregate(scenario, x);

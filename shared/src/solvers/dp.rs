@@ -38,7 +38,6 @@ pub fn work_estimate(lattice: &Lattice, tasks: usize, table_cost: f64) -> f64 {
 pub fn solve<C: Combine>(
     counts: &[u32],
     tasks: usize,
-    table_cost: f64,
     combine: &C,
     score: impl Fn(usize, &[u32]) -> f64,
     cancel: &Cancel,
@@ -47,7 +46,6 @@ pub fn solve<C: Combine>(
         states: counts.iter().map(|&c| c as f64 + 1.0).product(),
     };
     let lattice = Lattice::new(counts, MAX_STATES).ok_or_else(too_large)?;
-    let _ = table_cost;
     let (n, s) = (lattice.size, counts.len());
     let mut x = vec![0u32; s];
 

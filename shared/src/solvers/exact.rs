@@ -61,7 +61,6 @@ pub fn by_dynamic_program(scenario: &Scenario, cancel: &Cancel) -> Result<Assign
     dp::solve(
         &scenario.counts(),
         scenario.num_tasks(),
-        (scenario.num_species() * scenario.num_traits()) as f64,
         &LeximinCombine,
         |m, x| task_log_success(scenario, m, x),
         cancel,

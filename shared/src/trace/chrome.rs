@@ -320,168 +320,136 @@ pub fn build(tracks: &RunTracks) -> TraceFile {
     }
 }
 
+impl Args {
+    /// Arguments naming a round, if there is one (round 0 is none).
+    fn of_round(r: &Record) -> Self {
+        Args {
+            round: (r.round > 0).then_some(r.round),
+            ..Args::default()
+        }
+    }
+
+    /// Arguments naming a process or a thread.
+    fn named(name: &str) -> Self {
+        Args {
+            name: Some(name.into()),
+            ..Args::default()
+        }
+    }
+
+    fn robot(mut self, robot: u32) -> Self {
+        self.robot = Some(robot);
+        self
+    }
+}
+
 fn auctioneer_events(t: &mut Timeline, tracks: &RunTracks) {
     let pid = tracks.pid;
-    let name = |n: &str| Args {
-        name: Some(n.into()),
-        ..Args::default()
-    };
-    t.metadata("process_name", (pid, 0), name("auctioneer"));
-    t.metadata(
-        "process_sort_index",
-        (pid, 0),
-        Args {
-            sort_index: Some(-1),
-            ..Args::default()
-        },
-    );
-    for (tid, n) in [
-        (AUCTIONEER_TID, "auctioneer"),
-        (ROUNDS_TID, "rounds"),
-        (RUN_TID, "run"),
-    ] {
-        t.metadata("thread_name", (pid, tid), name(n));
-    }
+    auctioneer_tracks(t, pid);
     let round_end: HashMap<u32, u64> = tracks
         .auctioneer
         .iter()
         .filter(|r| r.kind == Kind::Round)
         .map(|r| (r.round, r.end_ns))
         .collect();
-    let main = (pid, AUCTIONEER_TID);
     for r in &tracks.auctioneer {
-        let round = (r.round > 0).then_some(r.round);
-        match r.kind {
-            Kind::Spawn => t.push(
-                r,
-                "spawn robot",
-                "startup",
-                (pid, RUN_TID),
-                Args {
-                    robot: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::Services => t.push(
-                r,
-                "node and services",
-                "startup",
-                (pid, RUN_TID),
-                Args::default(),
-            ),
-            Kind::Registered => t.push(
-                r,
-                "registered",
-                "startup",
-                main,
-                Args {
-                    robot: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::Broadcast => {
-                let what = message_name(r.c);
-                t.push(
-                    r,
-                    &format!("broadcast {what}"),
-                    "broadcast",
-                    main,
-                    Args {
-                        round,
-                        woken: Some(r.a),
-                        ..Args::default()
-                    },
-                );
-                if let Some(&end) = round_end.get(&r.round).filter(|_| r.c == sent::ROUND) {
-                    let wait = Record::new(Kind::Broadcast, r.end_ns, end.max(r.end_ns));
-                    t.push(
-                        &wait,
-                        "waiting for bids",
-                        "wait",
-                        main,
-                        Args {
-                            round,
-                            ..Args::default()
-                        },
-                    );
-                }
-            }
-            Kind::BidReceived => t.push(
-                r,
-                "bid received",
-                "bid",
-                main,
-                Args {
-                    round,
-                    robot: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::AckReceived => t.push(
-                r,
-                "ack received",
-                "ack",
-                main,
-                Args {
-                    round,
-                    robot: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::Round => t.push(
-                r,
-                &format!("round {}", r.round),
-                "round",
-                (pid, ROUNDS_TID),
-                Args {
-                    round,
-                    phase: Some(phase_name(r.d).into()),
-                    closed: Some(r.d & super::probe::ABANDONED == 0),
-                    bidders: Some(r.a),
-                    lanes: Some((r.d >> super::probe::LANES_SHIFT) as u32),
-                    slowest_compute_us: Some(r.b),
-                    awards: Some(r.c as u32),
-                    ..Args::default()
-                },
-            ),
-            Kind::Award => t.push(
-                r,
-                "award",
-                "award",
-                main,
-                Args {
-                    round,
-                    awards: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::Restart => t.push(
-                r,
-                "restart",
-                "restart",
-                (pid, ROUNDS_TID),
-                Args {
-                    restarts: Some(r.a),
-                    ..Args::default()
-                },
-            ),
-            Kind::Stretch => t.push(
-                r,
-                stretch_name(r.c),
-                "stretch",
-                (pid, RUN_TID),
-                Args::default(),
-            ),
-            Kind::Reference => t.push(
-                r,
-                reference_name(r.c, r.d),
-                "reference",
-                (pid, RUN_TID),
-                Args::default(),
-            ),
-            _ => {}
+        let Some((name, cat, tid, args)) = auctioneer_event(r) else {
+            continue;
+        };
+        t.push(r, &name, cat, (pid, tid), args);
+        // A round's broadcast is followed by the wait for its bids, until the round ends.
+        if r.kind == Kind::Broadcast
+            && r.c == sent::ROUND
+            && let Some(&end) = round_end.get(&r.round)
+        {
+            let wait = Record::new(Kind::Broadcast, r.end_ns, end.max(r.end_ns));
+            let at = (pid, AUCTIONEER_TID);
+            t.push(&wait, "waiting for bids", "wait", at, Args::of_round(r));
         }
     }
+}
+
+/// The auctioneer's process and its three tracks, named.
+fn auctioneer_tracks(t: &mut Timeline, pid: u32) {
+    t.metadata("process_name", (pid, 0), Args::named("auctioneer"));
+    let first = Args {
+        sort_index: Some(-1),
+        ..Args::default()
+    };
+    t.metadata("process_sort_index", (pid, 0), first);
+    for (tid, n) in [
+        (AUCTIONEER_TID, "auctioneer"),
+        (ROUNDS_TID, "rounds"),
+        (RUN_TID, "run"),
+    ] {
+        t.metadata("thread_name", (pid, tid), Args::named(n));
+    }
+}
+
+/// An auctioneer record as an event: its name, category, track and arguments (None for
+/// the kinds it does not show).
+fn auctioneer_event(r: &Record) -> Option<(String, &'static str, u32, Args)> {
+    let round = Args::of_round(r);
+    let none = Args::default();
+    Some(match r.kind {
+        Kind::Spawn => ("spawn robot".into(), "startup", RUN_TID, none.robot(r.a)),
+        Kind::Services => ("node and services".into(), "startup", RUN_TID, none),
+        Kind::Registered => (
+            "registered".into(),
+            "startup",
+            AUCTIONEER_TID,
+            none.robot(r.a),
+        ),
+        Kind::Broadcast => {
+            let args = Args {
+                woken: Some(r.a),
+                ..round
+            };
+            let name = format!("broadcast {}", message_name(r.c));
+            (name, "broadcast", AUCTIONEER_TID, args)
+        }
+        Kind::BidReceived => (
+            "bid received".into(),
+            "bid",
+            AUCTIONEER_TID,
+            round.robot(r.a),
+        ),
+        Kind::AckReceived => (
+            "ack received".into(),
+            "ack",
+            AUCTIONEER_TID,
+            round.robot(r.a),
+        ),
+        Kind::Round => {
+            let args = Args {
+                phase: Some(phase_name(r.d).into()),
+                closed: Some(r.d & super::probe::ABANDONED == 0),
+                bidders: Some(r.a),
+                lanes: Some((r.d >> super::probe::LANES_SHIFT) as u32),
+                slowest_compute_us: Some(r.b),
+                awards: Some(r.c as u32),
+                ..round
+            };
+            (format!("round {}", r.round), "round", ROUNDS_TID, args)
+        }
+        Kind::Award => {
+            let args = Args {
+                awards: Some(r.a),
+                ..round
+            };
+            ("award".into(), "award", AUCTIONEER_TID, args)
+        }
+        Kind::Restart => {
+            let args = Args {
+                restarts: Some(r.a),
+                ..none
+            };
+            ("restart".into(), "restart", ROUNDS_TID, args)
+        }
+        Kind::Stretch => (stretch_name(r.c).into(), "stretch", RUN_TID, none),
+        Kind::Reference => (reference_name(r.c, r.d).into(), "reference", RUN_TID, none),
+        _ => return None,
+    })
 }
 
 fn robot_events(
@@ -490,56 +458,8 @@ fn robot_events(
     track: &RobotTrack,
     offset: Option<(i64, u64)>,
 ) {
-    let threads = track.pid == tracks.pid;
-    let at = if threads {
-        (track.pid, ROBOT_THREAD_TID + track.robot)
-    } else {
-        (track.pid, track.pid)
-    };
-    let label = format!("robot {} ({})", track.robot, track.species);
-    let exited = track.records.iter().any(|r| r.kind == Kind::Exit);
-    let correct = !track.same_clock;
-    let meta = Args {
-        name: Some(label.clone()),
-        robot: Some(track.robot),
-        species: Some(track.species.clone()),
-        records: Some(track.records.len() as u64),
-        lost: Some(track.lost),
-        exited: Some(exited),
-        clock: Some(
-            if correct {
-                "another host's: shifted by the estimated offset"
-            } else {
-                "this host's (the estimate is only recorded)"
-            }
-            .into(),
-        ),
-        clock_offset_us: offset.map(|(o, _)| o as f64 / 1000.0),
-        clock_uncertainty_us: offset.map(|(_, u)| u as f64 / 1000.0),
-        ..Args::default()
-    };
-    if threads {
-        t.metadata("thread_name", at, meta);
-    } else {
-        t.metadata("process_name", at, meta);
-        t.metadata(
-            "process_sort_index",
-            at,
-            Args {
-                sort_index: Some(track.robot as i64),
-                ..Args::default()
-            },
-        );
-        t.metadata(
-            "thread_name",
-            at,
-            Args {
-                name: Some(label),
-                ..Args::default()
-            },
-        );
-    }
-    let shift = match (correct, offset) {
+    let at = robot_track(t, tracks, track, offset);
+    let shift = match (!track.same_clock, offset) {
         (true, Some((o, _))) => o,
         _ => 0,
     };
@@ -558,57 +478,101 @@ fn robot_events(
         .collect();
     for r in &track.records {
         let r = &shifted(r, shift);
-        let round = (r.round > 0).then_some(r.round);
-        let args = Args {
-            round,
-            ..Args::default()
+        let Some((name, cat, args)) = robot_event(r) else {
+            continue;
         };
-        match r.kind {
-            Kind::Launched => t.push(r, "launched", "startup", at, args),
-            Kind::Join => t.push(r, "join (node and services)", "startup", at, args),
-            Kind::Drain => t.push(
-                r,
-                "drain",
-                "drain",
-                at,
-                Args {
-                    messages: Some(r.a),
-                    ..args
-                },
-            ),
-            Kind::Decode => t.push(r, "decode and update board", "decode", at, args),
-            Kind::Compute => {
-                t.push(
-                    r,
-                    "compute bid",
-                    "compute",
-                    at,
-                    Args {
-                        compute_us: Some(r.a),
-                        ..args
-                    },
-                );
-                if let (Some(&b), Some(&got)) = (broadcast.get(&r.round), received.get(&r.round)) {
-                    let id = flow_id(r.round, track.robot);
-                    t.flow("s", id, b, main);
-                    t.flow("t", id, r.start_ns, at);
-                    t.flow("f", id, got, main);
-                }
-            }
-            Kind::Send => t.push(r, &format!("send {}", message_name(r.c)), "send", at, args),
-            Kind::Handle => {
-                let what = match r.c {
-                    sent::READY => "handle roster",
-                    sent::ACK => "handle final",
-                    sent::REGISTER => "handle round before the roster",
-                    _ => "handle end",
-                };
-                t.push(r, what, "handle", at, args)
-            }
-            Kind::Exit => t.push(r, "exit", "exit", at, args),
-            _ => {}
+        t.push(r, &name, cat, at, args);
+        // A bid's computation is where its round's flow passes through the robot.
+        if r.kind == Kind::Compute
+            && let (Some(&b), Some(&got)) = (broadcast.get(&r.round), received.get(&r.round))
+        {
+            let id = flow_id(r.round, track.robot);
+            t.flow("s", id, b, main);
+            t.flow("t", id, r.start_ns, at);
+            t.flow("f", id, got, main);
         }
     }
+}
+
+/// The robot's track, named (a thread of the auctioneer's process for robots as threads,
+/// a process of its own otherwise): where its events go.
+fn robot_track(
+    t: &mut Timeline,
+    tracks: &RunTracks,
+    track: &RobotTrack,
+    offset: Option<(i64, u64)>,
+) -> (u32, u32) {
+    let threads = track.pid == tracks.pid;
+    let at = if threads {
+        (track.pid, ROBOT_THREAD_TID + track.robot)
+    } else {
+        (track.pid, track.pid)
+    };
+    let label = format!("robot {} ({})", track.robot, track.species);
+    let clock = if track.same_clock {
+        "this host's (the estimate is only recorded)"
+    } else {
+        "another host's: shifted by the estimated offset"
+    };
+    let meta = Args {
+        species: Some(track.species.clone()),
+        records: Some(track.records.len() as u64),
+        lost: Some(track.lost),
+        exited: Some(track.records.iter().any(|r| r.kind == Kind::Exit)),
+        clock: Some(clock.into()),
+        clock_offset_us: offset.map(|(o, _)| o as f64 / 1000.0),
+        clock_uncertainty_us: offset.map(|(_, u)| u as f64 / 1000.0),
+        ..Args::named(&label).robot(track.robot)
+    };
+    if threads {
+        t.metadata("thread_name", at, meta);
+        return at;
+    }
+    t.metadata("process_name", at, meta);
+    let place = Args {
+        sort_index: Some(track.robot as i64),
+        ..Args::default()
+    };
+    t.metadata("process_sort_index", at, place);
+    t.metadata("thread_name", at, Args::named(&label));
+    at
+}
+
+/// A robot's record as an event: its name, category and arguments (None for the kinds it
+/// does not show).
+fn robot_event(r: &Record) -> Option<(String, &'static str, Args)> {
+    let args = Args::of_round(r);
+    Some(match r.kind {
+        Kind::Launched => ("launched".into(), "startup", args),
+        Kind::Join => ("join (node and services)".into(), "startup", args),
+        Kind::Drain => {
+            let args = Args {
+                messages: Some(r.a),
+                ..args
+            };
+            ("drain".into(), "drain", args)
+        }
+        Kind::Decode => ("decode and update board".into(), "decode", args),
+        Kind::Compute => {
+            let args = Args {
+                compute_us: Some(r.a),
+                ..args
+            };
+            ("compute bid".into(), "compute", args)
+        }
+        Kind::Send => (format!("send {}", message_name(r.c)), "send", args),
+        Kind::Handle => {
+            let what = match r.c {
+                sent::READY => "handle roster",
+                sent::ACK => "handle final",
+                sent::REGISTER => "handle round before the roster",
+                _ => "handle end",
+            };
+            (what.into(), "handle", args)
+        }
+        Kind::Exit => ("exit".into(), "exit", args),
+        _ => return None,
+    })
 }
 
 fn shifted(r: &Record, by: i64) -> Record {
