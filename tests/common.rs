@@ -64,6 +64,17 @@ pub fn example(name: &str) -> PathBuf {
     profile_dir().join("examples").join(name)
 }
 
+/// Runs example `name` with `args`; its stdout, once it has exited 0.
+pub fn run_example(name: &str, args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new(example(name))
+        .args(args)
+        .output()
+        .expect("run the example");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "example {name}: {stderr}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// Runs `rata` with arguments; returns its output.
 pub fn rata(args: &[&str]) -> Output {
     Command::new(bin("rata"))

@@ -653,3 +653,17 @@ fn the_exact_estimate_holds_on_families_it_was_not_calibrated_on() {
         ]
     );
 }
+
+#[test]
+fn the_solve_scenario_example_prints_each_method_against_the_optimum() {
+    let path = rata_tests::repo().join("scenarios/emergency-response.toml");
+    let out = rata_tests::run_example("solve_scenario", &[path.as_os_str()]);
+    let lines = [
+        "emergency-response: 15 robots of 2 species, 2 tasks",
+        "          exact: min success 0.8394 (1.0000 of the optimum's), tasks x species [[6, 1], [0, 8]]",
+        " auction's twin: min success 0.8394 (1.0000 of the optimum's), tasks x species [[6, 1], [0, 8]]",
+        "   risk-neutral: min success 0.7130 (0.8495 of the optimum's), tasks x species [[6, 0], [0, 9]]",
+        "    risk-averse: min success 0.4980 (0.5933 of the optimum's), tasks x species [[5, 1], [0, 7]]",
+    ];
+    assert_eq!(out, lines.join("\n") + "\n");
+}

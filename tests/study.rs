@@ -317,6 +317,7 @@ fn a_small_study_writes_its_rows_summary_and_plots_and_agrees_with_run_and_solve
         );
         assert!(lo <= rate && rate <= hi && hi - lo < 0.2, "{r:?}");
     }
+    read_study_example_agrees(&out, &rows);
     // Run again into the same directory without --resume: refused, nothing touched.
     let before = std::fs::read(out.join("results.csv")).unwrap();
     let o = rata(&[
@@ -329,6 +330,28 @@ fn a_small_study_writes_its_rows_summary_and_plots_and_agrees_with_run_and_solve
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(std::fs::read(out.join("results.csv")).unwrap(), before);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The `read_study` example's lines, per method: its rows, mean min success and rows at 0.99
+/// of the optimum, as this file's own reader counts them from the same CSV.
+fn read_study_example_agrees(out: &Path, rows: &[Vec<String>]) {
+    let printed = rata_tests::run_example("read_study", &[out.as_os_str()]);
+    let mut want = format!("{} rows in {}\n", rows.len(), out.display());
+    for method in ["auction", "exact", "greedy", "random"] {
+        let mine: Vec<_> = rows.iter().filter(|r| r[col("method")] == method).collect();
+        let value = |r: &Vec<String>, c| r[col(c)].parse::<f64>().ok();
+        let sum: f64 = mine.iter().map(|r| value(r, "min_success").unwrap()).sum();
+        let near = mine
+            .iter()
+            .filter(|r| value(r, "ratio_to_optimum").is_some_and(|q| q >= 0.99))
+            .count();
+        want += &format!(
+            "{method:>12}: {} rows, mean min success {:.4}, at 0.99 of the optimum on {near}\n",
+            mine.len(),
+            sum / mine.len() as f64
+        );
+    }
+    assert_eq!(printed, want);
 }
 
 /// Every column but `seconds`, which is measured.

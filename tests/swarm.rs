@@ -1131,16 +1131,8 @@ fn an_auctioneer_hit_by_sigbus_says_so_and_takes_its_runs_files_with_it() {
 
 #[test]
 fn the_library_example_runs_an_auction_in_memory_at_the_optimum() {
-    let out = std::process::Command::new(rata_tests::example("auction_in_memory"))
-        .output()
-        .expect("run the example");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     assert_eq!(
-        String::from_utf8_lossy(&out.stdout),
+        rata_tests::run_example("auction_in_memory", &[]),
         "assignment  [[6,1],[0,8]] (tasks x species)\nmin success 0.8394\n\
          ratio to the exact optimum 1.0000\n"
     );
