@@ -729,3 +729,30 @@ fn a_robot_killed_between_events_is_dropped_at_once() {
     );
     assert_nothing_left(&run);
 }
+
+/// A mission from measured knowledge: each robot starts from its own posterior, and the
+/// start and every repair are scored on those beliefs, each at the optimum of what the
+/// robots believe (repairs of robots of their own beliefs have no certificate: their
+/// restarts run to the kick limit; a warm search alone left events 1 and 2 at 0.95 and
+/// 0.34 of it). The same over iceoryx2 and channels.
+#[test]
+fn a_mission_from_measured_knowledge_repairs_every_event_to_the_optimum_of_the_beliefs() {
+    let file = scenario_path("mission-emergency.toml");
+    let play = |transport: &str, run: &str| {
+        let args = ["mission", file.to_str().unwrap(), "--transport", transport];
+        let measured = ["--knowledge", "measured", "--obs-noise", "0.5"];
+        rata_json(&[&args[..], &measured, &["--run-id", run, "--json"]].concat())
+    };
+    let run = run_id("measured-mission");
+    let processes = play("iceoryx2", &run);
+    let threads = play("channels", &run_id("measured-mission-threads"));
+    assert_eq!(processes["complete"], true);
+    assert_eq!(processes["swarm"]["knowledge"], "measured");
+    assert_eq!(events(&processes), events(&threads));
+    assert_eq!(processes["start"]["reference"]["reached"], "optimum");
+    assert_eq!(processes["start"]["ratio"], 1.0);
+    assert_every_repair_optimal(&processes);
+    let rounds: Vec<u64> = events(&processes).iter().map(|e| e.2).collect();
+    assert_eq!(rounds, vec![15, 17, 13, 18, 17]);
+    assert_nothing_left(&run);
+}

@@ -4,6 +4,7 @@
 use crate::run::{agent_path, run_id, say};
 use crate::{Failure, input, report};
 use rata_core::bidding::Stages;
+use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::mission::report::{MissionReport, Referencing, Row};
 use rata_core::mission::{self, MissionError, Plan};
 use rata_core::swarm::{self, Progress, SwarmConfig, TransportKind};
@@ -48,6 +49,13 @@ pub struct Args {
     /// zenoh: one process per robot over TCP (a build with the zenoh feature)
     #[arg(long, default_value = "iceoryx2")]
     transport: TransportKind,
+    /// prior: robots start believing their species distribution; measured: each starts
+    /// from its posterior after a noisy self-measurement (as `rata run --knowledge measured`)
+    #[arg(long, default_value = "prior")]
+    knowledge: KnowledgeKind,
+    /// Standard deviation of the robots' self-measurement at the start (measured knowledge)
+    #[arg(long, default_value_t = 1.0)]
+    obs_noise: f64,
     /// A robot asked to bid and silent this long is dropped (milliseconds)
     #[arg(long, default_value_t = 1000)]
     bid_timeout: u64,
@@ -111,8 +119,16 @@ fn config(a: &Args, plan: &Plan) -> Result<SwarmConfig, Failure> {
             a.bid_timeout
         )));
     }
+    check_obs_noise(a.obs_noise).map_err(Failure::BadInput)?;
+    let knowledge = match a.knowledge {
+        KnowledgeKind::Prior => Knowledge::Prior,
+        KnowledgeKind::Measured => Knowledge::Measured {
+            obs_noise: a.obs_noise,
+        },
+    };
     let config = SwarmConfig {
         transport: a.transport,
+        knowledge,
         seed: plan.seed,
         bid_timeout: Duration::from_millis(a.bid_timeout),
         agent: agent_path(),

@@ -261,7 +261,15 @@ fn start_row(
     species_of: &[u16],
     refs: &Referencing<'_>,
 ) -> Row {
-    let roster = roster_at(plan, species_of, &plan.scenario);
+    // What the robots believe at the start: their species' priors, or with measured
+    // knowledge each its own posterior.
+    let roster = match first.and_then(|s| s.roster.as_ref()) {
+        Some(r) => {
+            let each = (0..r.num_robots()).map(|i| r.belief(i).clone());
+            Roster::new(&plan.scenario, each.collect())
+        }
+        None => roster_at(plan, species_of, &plan.scenario),
+    };
     let reached = first.map(|s| min_log_of(&roster, &s.slots));
     let mut row = Row {
         index: None,
@@ -292,8 +300,9 @@ fn start_row(
             }
         })
         .collect();
-    let figures = (&out[..], species_of, reached);
-    row.checked = centralized(config, &plan.scenario, figures, refs, true);
+    let (situation, species_of) = super::believed_situation(&plan.scenario, &roster, &out);
+    let figures = (&out[..], &species_of[..], reached);
+    row.checked = centralized(config, &situation, figures, refs, true);
     row
 }
 

@@ -296,6 +296,9 @@ pub struct Auctioneer {
     /// The certificate of the situation being repaired: None until the driver gives it
     /// (`steer_repair`); Some(None) when none comes.
     repair_certificate: Option<Option<Certificate>>,
+    /// The repair's warm search is followed by restarts (an event's, with restarts in the
+    /// stages), not left alone (a robot lost between events).
+    repair_restarts: bool,
     /// Robots a mission reserved to join later (the last ids).
     reserved: usize,
     /// A mission's observations so far (each robot takes each once).
@@ -382,6 +385,7 @@ impl Auctioneer {
             reopen: false,
             repair_stage: None,
             repair_certificate: None,
+            repair_restarts: false,
             repair_from: None,
             repair_warm: None,
             reserved: 0,
@@ -1097,6 +1101,7 @@ impl Auctioneer {
             // it, by its warm search alone (no certificate comes for it).
             State::Holding => {
                 self.repair_certificate = Some(None);
+                self.repair_restarts = false;
                 self.mission_repair(now)
             }
             State::Releasing { waiting, .. } => {

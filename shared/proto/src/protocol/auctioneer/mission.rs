@@ -74,8 +74,9 @@ impl Auctioneer {
     }
 
     /// An event is taken: its repair's certificate is still to come, if repairs are
-    /// steered.
+    /// steered, and restarts follow its warm search if the stages have them.
     fn await_certificate(&mut self) {
+        self.repair_restarts = self.config.stages.restarts;
         self.repair_certificate = if self.steers_repairs() {
             None
         } else {
@@ -124,24 +125,28 @@ impl Auctioneer {
         }
     }
 
-    /// Restarts from the warm search's allocation, steered by `certificate`, unless it
-    /// certifies that allocation already (or there is none): whether they run.
+    /// Restarts from the warm search's allocation, steered by `certificate` where there is
+    /// one (none for robots of their own beliefs: then the budgets and the kick limit stop
+    /// them), unless it certifies that allocation already or the repair is the warm search
+    /// alone: whether they run.
     fn restart_repair(&mut self, now: Instant, certificate: Option<Certificate>) -> bool {
         self.repair_stage = Some(RepairStage::Restarts);
         let roster = self.roster.as_ref().expect("a repair after the start");
         let warm = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
-        let Some(certificate) = certificate.filter(|c| !c.certifies(warm)) else {
+        if !self.repair_restarts || certificate.as_ref().is_some_and(|c| c.certifies(warm)) {
             return false;
-        };
+        }
         // Kicks of the warm search's allocation, the best so far: a repair never starts a
-        // search from scratch, and ends once certified or at the restarts' budget. The
+        // search from scratch, and ends once certified or at the restarts' stops. The
         // allocation it ends with keeps the robots where they can stay (`settle_repair`).
         let (stages, width) = (self.config.stages, self.config.lanes);
         let mut lanes = Lanes::after(roster, self.slots.clone(), stages, width);
-        lanes.steer(&Steering {
-            certificate,
-            one_search: false,
-        });
+        if let Some(certificate) = certificate {
+            lanes.steer(&Steering {
+                certificate,
+                one_search: false,
+            });
+        }
         self.repair_warm = Some(self.slots.clone());
         self.lanes = Some(lanes);
         self.start_round(now);
