@@ -347,18 +347,12 @@ fn shortfall<DB: DrawingBackend>(
         // Up to 30, unlabelled above 1 (nothing misses more): room for the legend.
         .build_cartesian_2d(left..right, (SHORTFALL_FLOOR..30.0).log_scale())
         .map_err(fail)?;
-    let y_format = |y: &f64| match *y {
-        y if y > 1.001 => String::new(),
-        y if y > 0.999 => "1".to_string(),
-        y if y <= SHORTFALL_FLOOR * 1.001 => "≤ 1e-5".to_string(),
-        y => format!("{y:.0e}"),
-    };
     chart
         .configure_mesh()
         .x_desc(x_label)
         .y_desc("1 - ratio to the reference (log)")
         .x_label_formatter(&|x: &f64| format!("{x:.0}"))
-        .y_label_formatter(&y_format)
+        .y_label_formatter(&shortfall_tick)
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .draw()
@@ -386,6 +380,16 @@ fn shortfall<DB: DrawingBackend>(
             .map_err(fail)?;
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+/// A shortfall axis's tick: none above 1 (the legend's room), the floor as "at most".
+fn shortfall_tick(y: &f64) -> String {
+    match *y {
+        y if y > 1.001 => String::new(),
+        y if y > 0.999 => "1".to_string(),
+        y if y <= SHORTFALL_FLOOR * 1.001 => "≤ 1e-5".to_string(),
+        y => format!("{y:.0e}"),
+    }
 }
 
 /// Tick labels of a line chart: whole numbers where every x is one (robot counts), else
