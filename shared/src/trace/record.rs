@@ -86,21 +86,21 @@ impl Kind {
 
 /// Which message a `Broadcast`, `Send` or `Handle` record is of.
 pub mod sent {
-    /// The roster.
+    /// The start: the roster every robot bids from.
     pub const START: u16 = 1;
-    /// A round.
+    /// A round's announcement: its lanes' boards and whom it asks.
     pub const ROUND: u16 = 2;
     /// The final allocation.
     pub const FINAL: u16 = 3;
-    /// The dismissal.
+    /// The dismissal: every acknowledgement is in, robots exit.
     pub const DISMISS: u16 = 4;
-    /// A stop.
+    /// A stop: the run was interrupted or failed, robots exit at once.
     pub const STOP: u16 = 5;
-    /// A registration.
+    /// A robot's registration: its id and belief.
     pub const REGISTER: u16 = 6;
     /// A start confirmation.
     pub const READY: u16 = 7;
-    /// A bid.
+    /// A robot's bids in a round, per lane.
     pub const BID: u16 = 8;
     /// An acknowledgement of the final allocation.
     pub const ACK: u16 = 9;
@@ -141,21 +141,21 @@ pub mod reference {
 /// One record: a span from `start_ns` to `end_ns` (equal for an instant) and what it was.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Record {
-    /// Its kind.
+    /// What happened (its kind says what `a` to `d` hold).
     pub kind: Kind,
     /// Start, CLOCK_MONOTONIC nanoseconds.
     pub start_ns: u64,
-    /// End.
+    /// End, CLOCK_MONOTONIC nanoseconds (the start's, for an instant).
     pub end_ns: u64,
     /// The round it belongs to (0: none).
     pub round: u32,
     /// Kind-specific (see `Kind`).
     pub a: u32,
-    /// Kind-specific.
+    /// Kind-specific, as `a`.
     pub b: u32,
-    /// Kind-specific.
+    /// Kind-specific, as `a` (for a message, which one: `sent`).
     pub c: u16,
-    /// Kind-specific.
+    /// Kind-specific, as `a` (for a round, its phase: `Kind::Round`).
     pub d: u8,
 }
 
@@ -208,9 +208,9 @@ impl Record {
 /// Who a track's records are of, as its file's header says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TrackHeader {
-    /// The robot.
+    /// The robot's id in the run.
     pub robot: u32,
-    /// Its species.
+    /// Its species' index in the scenario.
     pub species: u16,
     /// Its OS process.
     pub pid: u32,
@@ -351,7 +351,7 @@ impl Recorder {
 /// One robot's track as its file holds it.
 #[derive(Debug, Clone)]
 pub struct Track {
-    /// Whose.
+    /// Whose records they are: the robot, its species, its process.
     pub header: TrackHeader,
     /// Its records, in the order made.
     pub records: Vec<Record>,
