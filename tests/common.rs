@@ -13,6 +13,21 @@ pub fn repo() -> PathBuf {
         .to_path_buf()
 }
 
+/// The Rust files under `dir`, recursively, in order.
+pub fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            files.extend(rust_files(&path));
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            files.push(path);
+        }
+    }
+    files.sort();
+    files
+}
+
 pub fn scenario_path(name: &str) -> PathBuf {
     repo().join("scenarios").join(name)
 }

@@ -1,6 +1,6 @@
 //! Every kind of bad input gets its own clear error naming the field and the value.
 
-use rata_core::scenario::{ScenarioError, from_json_str, from_toml_str};
+use rata_solvers::scenario::{ScenarioError, from_json_str, from_toml_str};
 use rata_tests::rata;
 
 const GOOD: &str = r#"

@@ -521,7 +521,7 @@ fn a_joining_robot_that_never_registers_leaves_the_mission_degraded() {
 /// here by trying every allocation.
 #[test]
 fn losing_one_named_robot_repairs_to_the_brute_force_optimum_of_the_robots_left() {
-    use rata_core::success::assignment_log_success;
+    use rata_proto::success::assignment_log_success;
     let dir = temp_dir("mission-lose-one");
     let file = emergency_mission(
         &dir,
@@ -529,13 +529,14 @@ fn losing_one_named_robot_repairs_to_the_brute_force_optimum_of_the_robots_left(
         7,
         "[[event]]\nkind = \"lose\"\nrobots = [3]\n",
     );
-    let mut sc = rata_core::model::emergency_response();
+    let mut sc = rata_proto::model::emergency_response();
     sc.species[0].count -= 1;
     let (a, b) = (sc.species[0].count, sc.species[1].count);
     let mut best = f64::NEG_INFINITY;
     for (a1, b1) in (0..=a).flat_map(|x| (0..=b).map(move |y| (x, y))) {
         for (a2, b2) in (0..=a - a1).flat_map(|x| (0..=b - b1).map(move |y| (x, y))) {
-            let x = rata_core::Assignment::from_rows(&[vec![a1, b1], vec![a2, b2]]).unwrap();
+            let x =
+                rata_proto::model::Assignment::from_rows(&[vec![a1, b1], vec![a2, b2]]).unwrap();
             let task = assignment_log_success(&sc, &x);
             best = best.max(task.iter().copied().fold(f64::INFINITY, f64::min));
         }

@@ -2,12 +2,12 @@
 //! allocations, its emergency-response allocation and Monte Carlo bars, and the exact optimum
 //! at least as good as its risk-adaptive result on every one of its 100 instances.
 
-use rata_core::montecarlo::simulate;
-use rata_core::objective::cmp_leximin;
-use rata_core::scenario::{self, Instance};
-use rata_core::solvers::{self, Method, Options, exact};
-use rata_core::success::assignment_log_success;
-use rata_core::{Assignment, VarianceModel};
+use rata_proto::model::{Assignment, VarianceModel};
+use rata_proto::objective::cmp_leximin;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::montecarlo::simulate;
+use rata_solvers::scenario::{self, Instance};
+use rata_solvers::{self as solvers, Method, Options, exact};
 use rata_tests::scenario_path;
 use std::cmp::Ordering;
 

@@ -1,15 +1,15 @@
 //! The protocol's state machines driven by hand, with time under the test's control: the
 //! sans-IO split makes timeouts, faults and forgeries exact and instant to test.
 
-use rata_core::bidding::{Action, Bid, Phase, Stages};
-use rata_core::coalition::{Belief, Slot};
-use rata_core::lanes::MAX_LANES;
-use rata_core::protocol::messages::{Announcement, Bidders, LaneBoard, Report, Slots};
-use rata_core::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
-use rata_core::protocol::{Auctioneer, AuctioneerConfig, Robot, RobotExit};
-use rata_core::scenario;
-use rata_core::solvers::greedy;
 use rata_core::swarm::{self, SwarmConfig, TransportKind};
+use rata_proto::bidding::{Action, Bid, Phase, Stages};
+use rata_proto::coalition::{Belief, Slot};
+use rata_proto::lanes::MAX_LANES;
+use rata_proto::protocol::messages::{Announcement, Bidders, LaneBoard, Report, Slots};
+use rata_proto::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
+use rata_proto::protocol::{Auctioneer, AuctioneerConfig, Robot, RobotExit};
+use rata_solvers::greedy;
+use rata_solvers::scenario;
 use std::time::{Duration, Instant};
 
 const RUN: u64 = 42;
@@ -42,7 +42,7 @@ impl Swarm {
         Self::of(scenario::emergency_response(), mute, stages)
     }
 
-    fn of(sc: rata_core::Scenario, mute: Vec<u32>, stages: Stages) -> Self {
+    fn of(sc: rata_proto::model::Scenario, mute: Vec<u32>, stages: Stages) -> Self {
         let now = Instant::now();
         let cfg = SwarmConfig {
             transport: TransportKind::Channels,
@@ -231,7 +231,7 @@ fn a_silent_bidder_is_dropped_after_the_bid_timeout_and_the_auction_completes() 
             })
             .collect(),
         greedy::Stages::ALL,
-        &rata_core::solvers::Cancel::never(),
+        &rata_solvers::Cancel::never(),
     )
     .unwrap();
     assert_eq!(central.slots, out.slots);
@@ -315,10 +315,10 @@ fn robots_count_and_ignore_malformed_foreign_and_forged_announcements() {
     // A signed start whose tasks have requirements of different lengths: refused by shape,
     // not a panic.
     let sc = scenario::emergency_response();
-    let roster = rata_core::coalition::Roster::prior(&sc);
+    let roster = rata_proto::coalition::Roster::prior(&sc);
     let json = serde_json::to_string(&roster).unwrap();
     assert!(json.contains("[11.0,0.0]"));
-    let ragged: Result<rata_core::coalition::Roster, _> =
+    let ragged: Result<rata_proto::coalition::Roster, _> =
         serde_json::from_str(&json.replacen("[11.0,0.0]", "[11.0]", 1));
     assert!(ragged.is_err());
     // A round whose slots name a task that does not exist.
@@ -509,11 +509,11 @@ fn bids_outside_their_phase_or_stages_are_invalid() {
     // Groups the board does not have (more robots than the swarm, and none), each claiming
     // the value the arithmetic gives for that many robots: only the check that the group
     // exists refuses them (applied, the award would find no such robots).
-    let roster = rata_core::coalition::Roster::prior(&scenario::emergency_response());
-    let board = rata_core::coalition::Board::compute(&roster, vec![Slot::Out; 15]);
+    let roster = rata_proto::coalition::Roster::prior(&scenario::emergency_response());
+    let board = rata_proto::coalition::Board::compute(&roster, vec![Slot::Out; 15]);
     let join_as = |robot: u32, count| {
         let action = Action::MoveTo(Slot::Task(0));
-        let change = rata_core::bidding::change_of(&roster, &board, robot as usize, action, count);
+        let change = rata_proto::bidding::change_of(&roster, &board, robot as usize, action, count);
         Bid {
             robot,
             action,
@@ -648,7 +648,7 @@ fn a_round_whose_bidders_are_not_robots_of_the_swarm_is_refused() {
     let mut s = Swarm::new(vec![], Stages::ALL);
     let mut r = s.robots.remove(0);
     let sc = scenario::emergency_response();
-    let roster = rata_core::coalition::Roster::prior(&sc);
+    let roster = rata_proto::coalition::Roster::prior(&sc);
     r.handle_bytes(s.now, &announce(&Announcement::Start { roster }));
     while r.poll_transmit().is_some() {}
     let mut slots = vec![Slot::Task(0); 15];
@@ -687,7 +687,7 @@ fn a_round_whose_bidders_are_not_robots_of_the_swarm_is_refused() {
 fn a_resent_start_is_authenticated_not_decoded_nor_answered() {
     let mut s = Swarm::new(vec![], Stages::ALL);
     let mut r = s.robots.remove(0);
-    let roster = rata_core::coalition::Roster::prior(&scenario::emergency_response());
+    let roster = rata_proto::coalition::Roster::prior(&scenario::emergency_response());
     let start = announce(&Announcement::Start { roster });
     let reports = |r: &mut Robot| {
         std::iter::from_fn(|| r.poll_transmit().map(|m| m.message)).collect::<Vec<_>>()
@@ -717,23 +717,18 @@ fn a_resent_start_is_authenticated_not_decoded_nor_answered() {
 
 /// The allocation a local search reaches from `start` (the auction's repair, centrally).
 fn searched_from(
-    out: &rata_core::protocol::Outcome,
+    out: &rata_proto::protocol::Outcome,
     start: Vec<Slot>,
     stages: Stages,
 ) -> Vec<Slot> {
-    greedy::run_rounds(
-        &out.roster,
-        start,
-        stages,
-        &rata_core::solvers::Cancel::never(),
-    )
-    .unwrap()
-    .slots
+    greedy::run_rounds(&out.roster, start, stages, &rata_solvers::Cancel::never())
+        .unwrap()
+        .slots
 }
 
 /// The undisturbed auction's outcome, and the same auction with the first assigned robot
 /// frozen at the final allocation (its acknowledgement never arrives), run until it waits.
-fn frozen_at_the_final() -> (rata_core::protocol::Outcome, Swarm) {
+fn frozen_at_the_final() -> (rata_proto::protocol::Outcome, Swarm) {
     let mut plain = Swarm::new(vec![], Stages::ALL);
     plain.pump();
     let mut s = Swarm::new(vec![], Stages::ALL);
@@ -809,7 +804,7 @@ fn an_unassigned_robot_that_never_confirms_is_dropped_without_a_repair() {
 
 #[test]
 fn repairs_stop_after_three_and_the_last_allocation_counts_only_robots_that_confirmed_it() {
-    use rata_core::protocol::auctioneer::MAX_REPAIRS;
+    use rata_proto::protocol::auctioneer::MAX_REPAIRS;
     for stages in [Stages::ALL, Stages::RESTARTS] {
         let mut s = Swarm::new(vec![], stages);
         s.freeze_at_final = MAX_REPAIRS + 1;
@@ -861,25 +856,10 @@ const NOT_IN_THE_CORE: [&str; 5] = [
     "std::io",
 ];
 
-/// The Rust files under `dir`, recursively.
-fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            files.extend(rust_files(&path));
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            files.push(path);
-        }
-    }
-    files.sort();
-    files
-}
-
 #[test]
 fn the_protocol_core_does_no_io_and_reads_the_clock_once() {
     let src = rata_tests::repo().join("shared/proto/src");
-    let files = rust_files(&src);
+    let files = rata_tests::rust_files(&src);
     assert!(files.len() >= 14, "{files:?}");
     let mut clock_reads = Vec::new();
     for file in &files {

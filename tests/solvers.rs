@@ -2,10 +2,10 @@
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rata_core::objective::cmp_leximin;
-use rata_core::solvers::{self, Method, Options, SolveError, baselines, bound, exact};
-use rata_core::success::assignment_log_success;
-use rata_core::{Assignment, Scenario, Species, Task, VarianceModel};
+use rata_proto::model::{Assignment, Scenario, Species, Task, VarianceModel};
+use rata_proto::objective::cmp_leximin;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::{self as solvers, Method, Options, SolveError, baselines, bound, exact};
 use std::cmp::Ordering;
 
 fn random_scenario(rng: &mut StdRng, model: VarianceModel) -> Scenario {
@@ -108,7 +108,7 @@ fn exact_and_baselines_equal_brute_force() {
                 "{sc:?}"
             );
             // Both exact routes, whichever `exact` picked here.
-            let never = rata_core::solvers::Cancel::never();
+            let never = rata_solvers::Cancel::never();
             for x in [
                 exact::by_dynamic_program(&sc, &never).unwrap(),
                 exact::by_thresholds(&sc, &never).unwrap(),
@@ -123,8 +123,8 @@ fn exact_and_baselines_equal_brute_force() {
                     .iter()
                     .map(|x| baselines::cost(&sc, x, lambda))
                     .fold(f64::INFINITY, f64::min);
-                let x = baselines::risk_averse(&sc, lambda, &rata_core::solvers::Cancel::never())
-                    .unwrap();
+                let x =
+                    baselines::risk_averse(&sc, lambda, &rata_solvers::Cancel::never()).unwrap();
                 x.check(&sc).unwrap();
                 let got = baselines::cost(&sc, &x, lambda);
                 assert!(
@@ -170,7 +170,7 @@ fn medium_scenario(rng: &mut StdRng, model: VarianceModel) -> Scenario {
 #[test]
 fn thresholds_equal_the_dynamic_program_on_medium_instances() {
     let mut rng = StdRng::seed_from_u64(8);
-    let never = rata_core::solvers::Cancel::never();
+    let never = rata_solvers::Cancel::never();
     let (mut cases, mut ties_broken_differently) = (0, 0);
     let (mut within, mut worst) = ([0; 3], 1.0f64);
     for model in [VarianceModel::Independent, VarianceModel::Correlated] {
@@ -257,7 +257,7 @@ fn greedy_and_relaxed_give_valid_assignments_no_better_than_exact() {
 
 #[test]
 fn random_sends_every_robot_and_follows_its_seed() {
-    let sc = rata_core::scenario::emergency_response();
+    let sc = rata_solvers::scenario::emergency_response();
     let a = baselines::random(&sc, 11);
     assert_eq!(a, baselines::random(&sc, 11));
     assert_eq!((a.used(0), a.used(1)), (6, 9));
@@ -267,8 +267,8 @@ fn random_sends_every_robot_and_follows_its_seed() {
 
 #[test]
 fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
-    use rata_core::solvers::cost::Budget;
-    let mut sc = rata_core::scenario::emergency_response();
+    use rata_solvers::cost::Budget;
+    let mut sc = rata_solvers::scenario::emergency_response();
     for s in &mut sc.species {
         s.count = 10_000;
     }
@@ -289,8 +289,12 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
         ..Options::default()
     };
     for method in Method::ALL {
-        let e =
-            solvers::solve(&rata_core::scenario::emergency_response(), method, &tight).unwrap_err();
+        let e = solvers::solve(
+            &rata_solvers::scenario::emergency_response(),
+            method,
+            &tight,
+        )
+        .unwrap_err();
         assert!(
             matches!(e, SolveError::OverBudget { .. }),
             "{method}: {e:?}"
@@ -330,7 +334,7 @@ fn every_solver_refuses_what_its_budget_cannot_pay_for_with_the_estimate() {
 /// better) on the counts docs/design/restarts.md states.
 #[test]
 fn restarts_close_most_of_greedys_gap_on_hard_families() {
-    use rata_core::study::generate::{Family, instance};
+    use rata_solvers::generate::{Family, instance};
     for (family, counts) in [(Family::Desperate, (23, 100)), (Family::Tight, (95, 100))] {
         let (mut one, mut restarts) = (0, 0);
         for i in 0..100 {
@@ -388,7 +392,7 @@ fn certify_at_scale(sc: &Scenario) -> (f64, f64) {
 
 #[test]
 fn the_bound_certifies_swarms_to_a_twentieth_of_a_percent() {
-    use rata_core::study::generate::{Family, instance};
+    use rata_solvers::generate::{Family, instance};
     // Where exact runs (100 robots of 4 species, both models): the optimum, within 0.05%.
     for k in 0..4 {
         let sc = instance(Family::Swarm, 1, k, 100);
@@ -407,7 +411,7 @@ fn the_bound_certifies_swarms_to_a_twentieth_of_a_percent() {
     }
     // Beyond it: the certificate (the bound's allocation over the bound) at 500 robots of 4
     // species and 1002 contested ones, both models.
-    let sc = rata_core::scenario::load(&rata_tests::scenario_path("swarm-500x5x3.toml"))
+    let sc = rata_solvers::scenario::load(&rata_tests::scenario_path("swarm-500x5x3.toml"))
         .unwrap()
         .scenario;
     // 250 robots, instance 0: prices alone certified 0.9954 there (the integrality gap).
@@ -563,7 +567,7 @@ fn the_estimates_hold_against_the_recorded_runs() {
                 exact_estimate(&path, cores)
             } else {
                 // The other methods' estimates depend on neither the kernel nor the cores.
-                let sc = rata_core::scenario::load(&path).unwrap().scenario;
+                let sc = rata_solvers::scenario::load(&path).unwrap().scenario;
                 let c = solvers::cost::estimate(&sc, method.parse().unwrap(), &Options::default());
                 (c.seconds, c.bytes)
             };
@@ -606,7 +610,7 @@ fn the_estimates_hold_against_the_recorded_runs() {
 /// estimate is within 2x of the recorded time and 1.3x of the memory.
 #[test]
 fn the_exact_estimate_holds_on_families_it_was_not_calibrated_on() {
-    use rata_core::study::generate;
+    use rata_solvers::generate;
     let repo = rata_tests::repo();
     let dir = rata_tests::temp_dir("held-out-estimates");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -627,7 +631,7 @@ fn the_exact_estimate_holds_on_families_it_was_not_calibrated_on() {
             let sc = generate::instance(family, seed, index, robots);
             assert_eq!((sc.name.as_str(), sc.num_robots() as u32), (name, robots));
             let path = dir.join(format!("{name}-{robots}.json"));
-            std::fs::write(&path, rata_core::scenario::to_json(&sc).to_string()).unwrap();
+            std::fs::write(&path, rata_solvers::scenario::to_json(&sc).to_string()).unwrap();
             let (seconds, bytes) = exact_estimate(&path, cores);
             let (measured, peak) = (f[4].parse::<f64>().unwrap(), f[6].parse::<f64>().unwrap());
             let time = (measured / seconds).max(seconds / measured);
@@ -666,4 +670,74 @@ fn the_solve_scenario_example_prints_each_method_against_the_optimum() {
         "    risk-averse: min success 0.4980 (0.5933 of the optimum's), tasks x species [[5, 1], [0, 7]]",
     ];
     assert_eq!(out, lines.join("\n") + "\n");
+}
+
+/// The dependencies named in a crate's manifest (`[dependencies]` only).
+fn dependencies(crate_dir: &str) -> Vec<String> {
+    let manifest = rata_tests::repo().join(crate_dir).join("Cargo.toml");
+    let text = std::fs::read_to_string(manifest).unwrap();
+    let deps = text.split("[dependencies]").nth(1).unwrap();
+    let deps = deps.split("\n[").next().unwrap();
+    deps.lines()
+        .filter_map(|l| l.split(['.', ' ', '=']).next())
+        .filter(|name| !name.is_empty() && !name.starts_with('#'))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn the_solvers_depend_on_no_transport_and_no_driver() {
+    let deps = dependencies("shared/solvers");
+    for name in [
+        "rata-core",
+        "iceoryx2",
+        "zenoh",
+        "crossbeam",
+        "libc",
+        "memmap2",
+    ] {
+        assert!(
+            !deps.iter().any(|d| d == name),
+            "rata-solvers depends on {name}"
+        );
+    }
+    assert!(deps.iter().any(|d| d == "rata-proto"), "{deps:?}");
+}
+
+#[test]
+fn the_solvers_start_no_process_and_open_no_socket() {
+    let src = rata_tests::repo().join("shared/solvers/src");
+    let files = rata_tests::rust_files(&src);
+    assert!(files.len() >= 20, "{files:?}");
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for (n, line) in code.lines().enumerate() {
+            let line = line.split("//").next().unwrap();
+            for forbidden in ["std::process", "std::net", "rata_core"] {
+                assert!(
+                    !line.contains(forbidden),
+                    "{}:{}: {forbidden}",
+                    file.display(),
+                    n + 1
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn no_crate_re_exports_another() {
+    for lib in [
+        "shared/proto/src/lib.rs",
+        "shared/solvers/src/lib.rs",
+        "shared/src/lib.rs",
+    ] {
+        let text = std::fs::read_to_string(rata_tests::repo().join(lib)).unwrap();
+        let re_exports: Vec<&str> = text
+            .lines()
+            .filter(|l| l.trim_start().starts_with("pub use rata_"))
+            .collect();
+        assert!(re_exports.is_empty(), "{lib}: {re_exports:?}");
+    }
 }

@@ -1,8 +1,8 @@
 //! `rata generate` and `rata study`, end to end: valid and reproducible families, a small
 //! study's files cross-checked against `rata run` and `rata solve`, and `--resume`.
 
-use rata_core::scenario;
-use rata_core::study::generate::Family;
+use rata_solvers::generate::Family;
+use rata_solvers::scenario;
 use rata_tests::{bin, rata, rata_json};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -265,7 +265,7 @@ fn a_small_study_writes_its_rows_summary_and_plots_and_agrees_with_run_and_solve
             .unwrap();
         std::fs::write(
             &one,
-            rata_core::scenario::to_json(&inst.scenario).to_string(),
+            rata_solvers::scenario::to_json(&inst.scenario).to_string(),
         )
         .unwrap();
         let prior = r[col("knowledge")] == "prior";

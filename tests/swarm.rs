@@ -2,16 +2,16 @@
 //! checked against the centralized solvers, under faults, at scale, and for what it leaves
 //! behind.
 
-use rata_core::bidding::Stages;
-use rata_core::coalition::{Roster, Slot};
-use rata_core::knowledge::Knowledge;
-use rata_core::protocol::messages::Report;
-use rata_core::protocol::wire::{self, Header, PROTOCOL_VERSION, RunSecret};
-use rata_core::scenario;
-use rata_core::solvers::{self, Cancel, Method, Options, greedy};
-use rata_core::study::generate::Family;
 use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
 use rata_core::transport::ipc::ReportInjector;
+use rata_proto::bidding::Stages;
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::knowledge::Knowledge;
+use rata_proto::protocol::messages::Report;
+use rata_proto::protocol::wire::{self, Header, PROTOCOL_VERSION, RunSecret};
+use rata_solvers::generate::Family;
+use rata_solvers::scenario;
+use rata_solvers::{self as solvers, Cancel, Method, Options, greedy};
 use rata_tests::{
     agent_wrapper, assert_nothing_left, bin, files_of, kill, loose_files, rata, rata_json,
     robots_of, run_id, scenario_path, spawn_rata, temp_dir,
@@ -23,7 +23,11 @@ use std::time::{Duration, Instant};
 
 const RUN_LIMIT: Duration = Duration::from_secs(60);
 
-fn channels_config(sc: rata_core::Scenario, knowledge: Knowledge, seed: u64) -> SwarmConfig {
+fn channels_config(
+    sc: rata_proto::model::Scenario,
+    knowledge: Knowledge,
+    seed: u64,
+) -> SwarmConfig {
     SwarmConfig {
         transport: TransportKind::Channels,
         knowledge,
@@ -157,7 +161,7 @@ fn restarts_equal_their_twin_in_one_lane_and_in_eight() {
 #[test]
 fn restarts_steered_by_the_certificate_stop_where_nothing_is_left_to_gain() {
     let swarm200 = scenario::load(&scenario_path("swarm-200x5x3.toml")).unwrap();
-    let contested = rata_core::study::generate::instance(Family::Contested, 7, 0, 102);
+    let contested = rata_solvers::generate::instance(Family::Contested, 7, 0, 102);
     let cases = [
         (scenario::emergency_response(), (19, 0), true),
         (contested, (107, 7), false),
@@ -177,7 +181,7 @@ fn restarts_steered_by_the_certificate_stop_where_nothing_is_left_to_gain() {
         assert_eq!(c.one_search, one_search, "{name}");
         assert!(free.certificate.is_none(), "{name}");
         // Never more than the certified gap below the restarts run to their budget.
-        let gap = rata_core::restarts::CERTIFIED_GAP;
+        let gap = rata_proto::restarts::CERTIFIED_GAP;
         let (got, unsteered) = (steered.min_log_success, free.min_log_success);
         assert!(got >= unsteered - gap, "{name}: {got} against {unsteered}");
         assert!(steered.rounds <= free.rounds, "{name}");
@@ -569,7 +573,7 @@ fn two_swarms_run_at_once_without_interference() {
 
 #[test]
 fn malformed_foreign_and_forged_reports_are_dropped_and_counted() {
-    use rata_core::coalition::Belief;
+    use rata_proto::coalition::Belief;
     let run = run_id("inject");
     let run_number = u64::from_str_radix(&run, 16).unwrap();
     let mut w = spawn_rata(&["run", "--attach", "--run-id", &run, "--json"]);
@@ -736,7 +740,7 @@ fn five_hundred_robots_run_under_a_soft_limit_of_1024_open_files() {
     // The branch proves the threshold 5e-4 above the auction's allocation, and prices then
     // the one CERTIFIED_GAP above it: the ratio is e^-1e-4.
     let ratio = v["ratio_to_bound"].as_f64().unwrap();
-    let tight = (-rata_core::solvers::bound::CERTIFIED_GAP).exp();
+    let tight = (-rata_solvers::bound::CERTIFIED_GAP).exp();
     assert!((ratio - tight).abs() < 1e-12, "{ratio}");
     assert_nothing_left(&run);
 }

@@ -2,9 +2,9 @@
 //! processes, checked for what it must hold (every round, every bid, their order on the
 //! shared clock, every robot), against the run's own numbers, and under a robot's death.
 
-use rata_core::knowledge::Knowledge;
-use rata_core::scenario;
 use rata_core::swarm::{self, SwarmConfig, TransportKind, Verdict};
+use rata_proto::knowledge::Knowledge;
+use rata_solvers::scenario;
 use rata_tests::{bin, rata, rata_json, run_id, scenario_path, success_json, temp_dir};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet, HashMap};

@@ -3,13 +3,13 @@
 //! auction ends, it is told to stop, or its auctioneer is gone.
 
 use clap::Parser;
-use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed, sample_robot};
-use rata_core::protocol::wire::Credentials;
-use rata_core::protocol::{Robot, RobotExit};
 use rata_core::swarm::{MAX_DURATION, TransportKind};
 use rata_core::trace::{Kind, Recorder, RobotTrace, TrackHeader, handover, record};
 use rata_core::transport::{self, RobotEnd, ipc, runtime};
-use rata_core::{Species, VarianceModel};
+use rata_proto::knowledge::{Knowledge, KnowledgeKind, check_obs_noise, robot_seed, sample_robot};
+use rata_proto::model::{Species, VarianceModel};
+use rata_proto::protocol::wire::Credentials;
+use rata_proto::protocol::{Robot, RobotExit};
 use std::io::Read;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -106,7 +106,7 @@ fn validate(a: &Args) -> Result<(u64, Knowledge, Duration), String> {
             a.variance.len()
         ));
     }
-    let bound = rata_core::fixed::MAX_AGGREGATE;
+    let bound = rata_proto::fixed::MAX_AGGREGATE;
     if let Some(v) = a
         .mean
         .iter()
@@ -138,7 +138,7 @@ fn validate(a: &Args) -> Result<(u64, Knowledge, Duration), String> {
     {
         return Err(format!(
             "--join-timeout: must be more than 0 and at most a day (86400 s), got {}",
-            rata_core::scenario::show(a.join_timeout)
+            rata_solvers::scenario::show(a.join_timeout)
         ));
     }
     if a.bid_delay_ms > MAX_DURATION.as_millis() as u64 {

@@ -83,7 +83,7 @@ pub struct SwarmArgs {
     /// Auction stages (see `rata run --help`); default all, one local search, the auction
     /// latency work measures (restarts, `rata run`'s default, runs ten times the rounds)
     #[arg(long, default_value = "all")]
-    stages: rata_core::bidding::Stages,
+    stages: rata_proto::bidding::Stages,
     /// Round trips of the hop measured beside the swarm, for the floor
     #[arg(long, default_value_t = 5000)]
     hop_iterations: u64,

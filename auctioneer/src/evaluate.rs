@@ -1,8 +1,8 @@
 use crate::{Failure, input, report};
-use rata_core::Scenario;
-use rata_core::montecarlo;
 use rata_core::report::EvaluateReport;
-use rata_core::success::assignment_log_success;
+use rata_proto::model::Scenario;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::montecarlo;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -37,13 +37,13 @@ pub fn run(a: Args) -> Result<(), Failure> {
             "--samples: must be at least 1, got 0".into(),
         ));
     }
-    let cost = rata_core::solvers::cost::monte_carlo(&scenario, a.samples);
+    let cost = rata_solvers::cost::monte_carlo(&scenario, a.samples);
     let budget = a.budget.budget()?;
     if !cost.fits(&budget) {
         return Err(Failure::Runtime(format!(
             "monte carlo of {} samples is estimated to take {cost}, beyond the budget of {} (--max-seconds)",
             a.samples,
-            rata_core::solvers::cost::show_seconds(budget.seconds)
+            rata_solvers::cost::show_seconds(budget.seconds)
         )));
     }
     let task_success: Vec<f64> = assignment_log_success(&scenario, &x)

@@ -1,5 +1,5 @@
 use crate::Failure;
-use rata_core::study::generate::{self, DEFAULT_SWARM_ROBOTS, Family};
+use rata_solvers::generate::{self, DEFAULT_SWARM_ROBOTS, Family};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]

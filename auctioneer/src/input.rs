@@ -1,10 +1,10 @@
 //! Reading what the user points at: scenarios and assignments.
 
 use crate::Failure;
-use rata_core::scenario::{self, Instance};
-use rata_core::solvers::cost::Budget;
-use rata_core::solvers::{DEFAULT_LAMBDA, Options};
-use rata_core::{Assignment, Scenario};
+use rata_proto::model::{Assignment, Scenario};
+use rata_solvers::cost::Budget;
+use rata_solvers::scenario::{self, Instance};
+use rata_solvers::{DEFAULT_LAMBDA, Options};
 use std::path::Path;
 
 /// The scenario at `path`, or the built-in emergency-response scenario.
@@ -46,7 +46,7 @@ pub struct SolverArgs {
     pub budget: BudgetArgs,
     /// Seconds the reference an allocation is checked against (the exact optimum, or its
     /// certified bound) may take; 0: no reference
-    #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
+    #[arg(long, default_value_t = rata_solvers::DEFAULT_REFERENCE_SECONDS)]
     pub reference_seconds: f64,
 }
 
@@ -55,7 +55,7 @@ pub fn reference_seconds(v: f64) -> Result<f64, Failure> {
     if !(v.is_finite() && (0.0..=86_400.0).contains(&v)) {
         return Err(Failure::BadInput(format!(
             "--reference-seconds: must be 0 (none) to 86400 (a day), got {}",
-            rata_core::scenario::show(v)
+            rata_solvers::scenario::show(v)
         )));
     }
     Ok(v)
@@ -92,13 +92,13 @@ impl BudgetArgs {
         if !ok(self.max_seconds, 1e9) {
             return Err(Failure::BadInput(format!(
                 "--max-seconds: must be more than 0 and at most 1e9, got {}",
-                rata_core::scenario::show(self.max_seconds)
+                rata_solvers::scenario::show(self.max_seconds)
             )));
         }
         if !ok(self.max_memory_gb, 1e6) {
             return Err(Failure::BadInput(format!(
                 "--max-memory-gb: must be more than 0 and at most 1e6, got {}",
-                rata_core::scenario::show(self.max_memory_gb)
+                rata_solvers::scenario::show(self.max_memory_gb)
             )));
         }
         Ok(Budget {

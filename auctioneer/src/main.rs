@@ -73,8 +73,8 @@ pub enum Failure {
 }
 
 /// A scenario or suite that does not load is the user's input.
-impl From<rata_core::scenario::ScenarioError> for Failure {
-    fn from(e: rata_core::scenario::ScenarioError) -> Self {
+impl From<rata_solvers::scenario::ScenarioError> for Failure {
+    fn from(e: rata_solvers::scenario::ScenarioError) -> Self {
         Failure::BadInput(e.to_string())
     }
 }
@@ -89,8 +89,8 @@ impl From<rata_core::swarm::SwarmError> for Failure {
     }
 }
 
-impl From<rata_core::SolveError> for Failure {
-    fn from(e: rata_core::SolveError) -> Self {
+impl From<rata_solvers::SolveError> for Failure {
+    fn from(e: rata_solvers::SolveError) -> Self {
         Failure::Runtime(e.to_string())
     }
 }

@@ -3,11 +3,11 @@
 
 use crate::run::{agent_path, run_id, say};
 use crate::{Failure, input, report};
-use rata_core::bidding::Stages;
-use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::mission::report::{MissionReport, Referencing, Row};
 use rata_core::mission::{self, MissionError, Plan};
 use rata_core::swarm::{self, Progress, SwarmConfig, TransportKind};
+use rata_proto::bidding::Stages;
+use rata_proto::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -65,7 +65,7 @@ pub struct Args {
     stages: Stages,
     /// Seconds each situation's reference may take (the exact optimum or its certified
     /// bound, the from-scratch twin, the baselines), computed after the mission; 0: none
-    #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
+    #[arg(long, default_value_t = rata_solvers::DEFAULT_REFERENCE_SECONDS)]
     reference_seconds: f64,
     /// Write one CSV row per event (the start included) to FILE
     #[arg(long, value_name = "FILE")]
@@ -164,7 +164,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     if config.reference_seconds > 0.0 && played {
         say(format_args!(
             "rata: mission played; computing each situation's references (at most {} s each, Ctrl-C skips them)",
-            rata_core::scenario::show(config.reference_seconds)
+            rata_solvers::scenario::show(config.reference_seconds)
         ));
     }
     let refs = Referencing {

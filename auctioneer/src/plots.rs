@@ -3,12 +3,13 @@
 
 use crate::Failure;
 use rata_core::bench::swarm::SwarmRow;
-use rata_core::montecarlo;
-use rata_core::scenario::Instance;
-use rata_core::solvers::{self, Method, Options};
 use rata_core::study::Row;
-use rata_core::success::assignment_log_success;
-use rata_core::{Assignment, scenario};
+use rata_proto::model::Assignment;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::montecarlo;
+use rata_solvers::scenario;
+use rata_solvers::scenario::Instance;
+use rata_solvers::{self as solvers, Method, Options};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -482,7 +483,7 @@ pub fn quality_plots(
             keys.push(k);
         }
     }
-    let series = |pick: fn(&rata_core::stats::Summary) -> f64| {
+    let series = |pick: fn(&rata_solvers::stats::Summary) -> f64| {
         keys.iter()
             .map(|(family, stages)| {
                 let name = if stages == "all" {

@@ -2,8 +2,8 @@
 
 use crate::{Failure, output, plots};
 use rata_core::bench::quality::{self, Instance, QualityLine, QualityRow, Setup};
-use rata_core::study::generate::Family;
 use rata_core::swarm::{MAX_ROBOTS, TransportKind};
+use rata_solvers::generate::Family;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
@@ -138,8 +138,8 @@ fn table(lines: &[QualityLine]) -> Vec<Vec<String>> {
         "certificate min",
     ];
     let mut t = vec![head.map(String::from).to_vec()];
-    let f = |s: &Option<rata_core::stats::Summary>,
-             pick: fn(&rata_core::stats::Summary) -> f64,
+    let f = |s: &Option<rata_solvers::stats::Summary>,
+             pick: fn(&rata_solvers::stats::Summary) -> f64,
              d: usize| {
         s.as_ref()
             .map_or("-".into(), |s| format!("{:.*}", d, pick(s)))

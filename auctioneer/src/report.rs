@@ -1,8 +1,8 @@
 //! Human-readable tables of allocations and references.
 
-use rata_core::solvers::bound::Bound;
-use rata_core::solvers::reference::Reference;
-use rata_core::{Assignment, Scenario};
+use rata_proto::model::{Assignment, Scenario};
+use rata_solvers::bound::Bound;
+use rata_solvers::reference::Reference;
 
 pub fn reference_line(r: &Reference, min_log_success: f64) -> String {
     let ratio = r.ratio(min_log_success);

@@ -1,7 +1,7 @@
 use crate::{Failure, input, report};
-use rata_core::bidding::Stages;
-use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use rata_core::swarm::{self, Progress, SwarmConfig, SwarmReport, TransportKind};
+use rata_proto::bidding::Stages;
+use rata_proto::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -67,7 +67,7 @@ pub struct Args {
     #[arg(long, default_value = "restarts")]
     stages: Stages,
     /// Local searches the restarts run at once, each on its own board in every round (1 to 8)
-    #[arg(long, default_value_t = rata_core::lanes::LANES)]
+    #[arg(long, default_value_t = rata_proto::lanes::LANES)]
     lanes: usize,
     /// Restarts unsteered: run them to their budget, without the certificate (a bound on the
     /// optimum, computed beside the start-up) that stops them once the best allocation is
@@ -83,7 +83,7 @@ pub struct Args {
     no_optimum: bool,
     /// Seconds the references may take after the auction (the greedy twin, then the exact
     /// optimum or its certified bound); the report says what they reached; 0: none
-    #[arg(long, default_value_t = rata_core::solvers::DEFAULT_REFERENCE_SECONDS)]
+    #[arg(long, default_value_t = rata_solvers::DEFAULT_REFERENCE_SECONDS)]
     reference_seconds: f64,
     /// Write the run's timeline to FILE: every process's rounds, bids and start-up in the
     /// Chrome trace-event format (open it in ui.perfetto.dev or chrome://tracing; read it
@@ -128,7 +128,7 @@ fn check_durations(a: &Args) -> Result<(), String> {
     if !(a.register_timeout.is_finite() && a.register_timeout > 0.0 && a.register_timeout <= day) {
         return Err(format!(
             "--register-timeout: must be more than 0 and at most a day (86400 s), got {}",
-            rata_core::scenario::show(a.register_timeout)
+            rata_solvers::scenario::show(a.register_timeout)
         ));
     }
     for (flag, ms, zero_ok) in [
@@ -217,7 +217,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
             report::prob(result.min_success),
             result.rounds,
             result.timings.auction_s,
-            rata_core::scenario::show(config.reference_seconds)
+            rata_solvers::scenario::show(config.reference_seconds)
         ));
         let traced = trace.as_mut().map(|t| &mut t.auctioneer);
         result.add_references(&config, &interrupted, traced);
@@ -314,7 +314,7 @@ fn print_auction(config: &SwarmConfig, r: &SwarmReport) {
 fn steering_line(c: &rata_core::swarm::CertificateReport, min_log_success: f64) -> String {
     let bound = report::prob(c.ceiling_min_success);
     let beside = format!("{:.3} s beside the start-up", c.seconds);
-    let gap = rata_core::restarts::CERTIFIED_GAP;
+    let gap = rata_proto::restarts::CERTIFIED_GAP;
     if c.one_search {
         format!(
             "restarts  none: the first search is within {gap:.0e} (ln) of the certified bound {bound} ({beside})"
@@ -375,7 +375,7 @@ fn print_references(config: &SwarmConfig, r: &SwarmReport) {
             ),
             None if config.with_optimum => println!(
                 "optimum      not reached within {} s (--reference-seconds)",
-                rata_core::scenario::show(config.reference_seconds)
+                rata_solvers::scenario::show(config.reference_seconds)
             ),
             None => println!("optimum      not computed (--no-optimum)"),
         },

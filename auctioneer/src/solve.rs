@@ -1,10 +1,11 @@
 use crate::{Failure, input, report};
 use rata_core::report::{Against, EstimateReport, SolutionReport, SolveReport};
-use rata_core::solvers::bound::{self, Bound};
-use rata_core::solvers::reference::{self, Reference};
-use rata_core::solvers::{self, Cancel, Method, Options, SolveError, greedy};
 use rata_core::swarm::ReferenceStatus;
-use rata_core::{Scenario, Solution};
+use rata_proto::model::Scenario;
+use rata_solvers::Solution;
+use rata_solvers::bound::{self, Bound};
+use rata_solvers::reference::{self, Reference};
+use rata_solvers::{self as solvers, Cancel, Method, Options, SolveError, greedy};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -76,7 +77,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     } else if checked {
         println!(
             "optimum     not reached within {} s (--reference-seconds)",
-            rata_core::scenario::show(options.reference_seconds)
+            rata_solvers::scenario::show(options.reference_seconds)
         );
     }
     Ok(())
@@ -84,7 +85,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
 
 /// The method's estimated time and memory, what the budget is checked against.
 fn print_estimate(scenario: &Scenario, method: Method, options: &Options, json: bool) {
-    let c = rata_core::solvers::cost::estimate(scenario, method, options);
+    let c = rata_solvers::cost::estimate(scenario, method, options);
     if json {
         crate::output::print_json(&EstimateReport::new(method.name(), &c));
     } else {

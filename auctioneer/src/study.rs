@@ -2,10 +2,10 @@
 //! methods, into DIR/results.csv, DIR/summary.json and DIR/plots/.
 
 use crate::{Failure, input, output, plots};
-use rata_core::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
-use rata_core::scenario::{self, Instance};
 use rata_core::study::{self, Condition, Plan, Settings, StudyMethod, rows, summary};
 use rata_core::swarm::TransportKind;
+use rata_proto::knowledge::{Knowledge, KnowledgeKind, check_obs_noise};
+use rata_solvers::scenario::{self, Instance};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -47,7 +47,7 @@ pub struct Args {
     /// The auction's stages (see `rata run --help`); greedy is the twin of `all`,
     /// greedy-restarts of `restarts`
     #[arg(long, default_value = "restarts")]
-    pub(crate) stages: rata_core::bidding::Stages,
+    pub(crate) stages: rata_proto::bidding::Stages,
     /// Monte Carlo worlds per allocation for the truth columns
     #[arg(long, default_value_t = 1000)]
     pub(crate) samples: u64,

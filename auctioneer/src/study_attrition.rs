@@ -4,9 +4,9 @@
 
 use crate::study::{Args, jobs, seeds, shard_json};
 use crate::{Failure, output, plots};
-use rata_core::scenario::Instance;
 use rata_core::study::attrition::{self, AttritionRow, AttritionSettings};
 use rata_core::study::{self, rows};
+use rata_solvers::scenario::Instance;
 use serde_json::json;
 use std::path::Path;
 

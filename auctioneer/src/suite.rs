@@ -1,7 +1,7 @@
 use crate::{Failure, input, report};
-use rata_core::scenario::{self, Instance};
-use rata_core::solvers::Method;
 use rata_core::suite::{self, SuiteReport, TIE};
+use rata_solvers::Method;
+use rata_solvers::scenario::{self, Instance};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -102,8 +102,9 @@ fn print_summary(methods: &[Method], r: &SuiteReport) {
         "ms/instance",
     ];
     let mut table = vec![head.map(String::from).to_vec()];
-    let stats =
-        |s: &rata_core::stats::Summary| [s.mean, s.median, s.p5, s.min].map(report::prob).to_vec();
+    let stats = |s: &rata_solvers::stats::Summary| {
+        [s.mean, s.median, s.p5, s.min].map(report::prob).to_vec()
+    };
     for m in methods {
         let s = &r.summary.methods[m.name()];
         let mut row = vec![m.name().to_string()];

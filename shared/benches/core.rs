@@ -3,10 +3,10 @@
 //! suite per method, and one in-process (channels) swarm auction.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use rata_core::normal::log_phi;
-use rata_core::scenario::{self, Instance};
-use rata_core::solvers::{self, Method, Options};
 use rata_core::swarm::{self, SwarmConfig, TransportKind};
+use rata_proto::normal::log_phi;
+use rata_solvers::scenario::{self, Instance};
+use rata_solvers::{self as solvers, Method, Options};
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -56,7 +56,7 @@ fn bench_exact(c: &mut Criterion) {
     g.finish();
 }
 
-fn scenario_file(name: &str) -> rata_core::Scenario {
+fn scenario_file(name: &str) -> rata_proto::model::Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios")
         .join(name);
@@ -134,12 +134,12 @@ fn bench_swarm_channels(c: &mut Criterion) {
 /// decode), and what a robot that is not asked pays (the head alone), against the ~20 us a
 /// wake-up costs.
 fn bench_wire(c: &mut Criterion) {
-    use rata_core::bidding::{Action, Bid, Phase};
-    use rata_core::coalition::Slot;
-    use rata_core::protocol::messages::{
+    use rata_proto::bidding::{Action, Bid, Phase};
+    use rata_proto::coalition::Slot;
+    use rata_proto::protocol::messages::{
         Announcement, AnnouncementHead, Bidders, LaneBoard, Report, Slots,
     };
-    use rata_core::protocol::wire::{self, AUCTIONEER, Header, RunSecret};
+    use rata_proto::protocol::wire::{self, AUCTIONEER, Header, RunSecret};
     let secret = RunSecret::from_bytes([5; 32]);
     let key = secret.announcements();
     let header = |sender| Header {
@@ -153,7 +153,7 @@ fn bench_wire(c: &mut Criterion) {
     let round = Announcement::Round {
         round: 900,
         asked: Bidders::new(&asked, 2000),
-        lanes: (0..rata_core::lanes::LANES as u8)
+        lanes: (0..rata_proto::lanes::LANES as u8)
             .map(|lane| LaneBoard {
                 lane,
                 phase: Phase::Exchange { swaps: true },

@@ -8,7 +8,7 @@ use rata_core::swarm::{self, SwarmConfig, TransportKind};
 use std::sync::atomic::AtomicBool;
 
 fn main() -> Result<(), String> {
-    let scenario = rata_core::scenario::emergency_response();
+    let scenario = rata_solvers::scenario::emergency_response();
     let config = SwarmConfig {
         transport: TransportKind::Channels,
         ..SwarmConfig::new(scenario, 1)

@@ -9,11 +9,11 @@
 //! comma-separated `auction`, `off` or MIN:BIDS:SLICES (default `off,auction`). One CSV row
 //! per run on stdout.
 
-use rata_core::bidding::{Phase, Stages};
-use rata_core::coalition::{Board, Roster, Slot};
-use rata_core::focus::Focus;
-use rata_core::knowledge::Knowledge;
-use rata_core::lanes::{LANES, Lanes};
+use rata_proto::bidding::{Phase, Stages};
+use rata_proto::coalition::{Board, Roster, Slot};
+use rata_proto::focus::Focus;
+use rata_proto::knowledge::Knowledge;
+use rata_proto::lanes::{LANES, Lanes};
 
 fn focus_of(name: &str) -> Focus {
     match name {
@@ -32,7 +32,7 @@ fn focus_of(name: &str) -> Focus {
     }
 }
 
-fn measured_roster(sc: &rata_core::Scenario, seed: u64) -> Roster {
+fn measured_roster(sc: &rata_proto::model::Scenario, seed: u64) -> Roster {
     let knowledge = Knowledge::Measured { obs_noise: 1.0 };
     let robots = rata_core::study::runner::robots(sc, knowledge, seed);
     Roster::new(sc, robots.into_iter().map(|(belief, _)| belief).collect())
@@ -47,7 +47,7 @@ fn main() {
         "scenario,robots,seed,focus,rounds,exchange_rounds,asked,restarts,min_log_success,seconds"
     );
     for path in scenarios.split(',') {
-        let sc = rata_core::scenario::load(std::path::Path::new(path))
+        let sc = rata_solvers::scenario::load(std::path::Path::new(path))
             .expect("a scenario")
             .scenario;
         for seed in 0..seeds {

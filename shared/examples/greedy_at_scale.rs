@@ -8,13 +8,13 @@
 //!        [FAMILIES=swarm,contested] [SIZES=100,250,500,1000,2000] [COUNT=4] [CACHE=/tmp/rata-refs]`
 //! Prints one line per instance, then a summary per family and size.
 
-use rata_core::bidding::Stages;
-use rata_core::coalition::{Roster, Slot};
-use rata_core::solvers::{Cancel, Options, greedy, reference};
-use rata_core::study::generate::{Family, instance};
+use rata_proto::bidding::Stages;
+use rata_proto::coalition::{Roster, Slot};
+use rata_solvers::generate::{Family, instance};
+use rata_solvers::{Cancel, Options, greedy, reference};
 use std::time::Instant;
 
-fn reference_value(cache: &std::path::Path, key: &str, sc: &rata_core::model::Scenario) -> f64 {
+fn reference_value(cache: &std::path::Path, key: &str, sc: &rata_proto::model::Scenario) -> f64 {
     let file = cache.join(format!("{key}.txt"));
     if let Ok(text) = std::fs::read_to_string(&file) {
         return text.trim().parse().expect("a cached reference");
@@ -54,8 +54,8 @@ fn main() {
                     let a = greedy::run_rounds(&roster, start, stages, &Cancel::never()).unwrap();
                     let secs = t.elapsed().as_secs_f64();
                     let x = greedy::to_assignment(&roster, &a.slots);
-                    let v = rata_core::objective::min_log(
-                        &rata_core::success::assignment_log_success(&sc, &x),
+                    let v = rata_proto::objective::min_log(
+                        &rata_proto::success::assignment_log_success(&sc, &x),
                     );
                     let ratio = (v - r).exp().min(1.0);
                     cells.push((a.rounds, a.restarts, secs, ratio));

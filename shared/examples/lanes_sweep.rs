@@ -8,10 +8,10 @@
 //! robot computes per round (means), restarts, ratios (least, and how many reach 0.99),
 //! seconds.
 
-use rata_core::bidding::Stages;
-use rata_core::coalition::{Roster, Slot};
-use rata_core::lanes::{Lanes, delegates};
-use rata_core::study::generate::{Family, instance};
+use rata_proto::bidding::Stages;
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::lanes::{Lanes, delegates};
+use rata_solvers::generate::{Family, instance};
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -86,9 +86,9 @@ fn main() {
                     let sc = instance(fam, 1, k, n);
                     let roster = Roster::prior(&sc);
                     let (slots, r, w, b, s) = run(&roster, width);
-                    let x = rata_core::coalition::to_assignment(&roster, &slots);
-                    let ls = rata_core::success::assignment_log_success(&sc, &x);
-                    let v = rata_core::objective::min_log(&ls);
+                    let x = rata_proto::coalition::to_assignment(&roster, &slots);
+                    let ls = rata_proto::success::assignment_log_success(&sc, &x);
+                    let v = rata_proto::objective::min_log(&ls);
                     let reference = refs[&(family.clone(), n, k)];
                     let ratio = (v - reference).exp().min(1.0);
                     least = least.min(ratio);

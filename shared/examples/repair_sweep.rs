@@ -11,10 +11,10 @@
 //! cargo run --release -p rata-core --example repair_sweep -- scenarios/swarm-1000x5x3.toml 0.1 20
 use rand::SeedableRng;
 use rand::seq::index::sample;
-use rata_core::coalition::{Board, Roster, Slot};
-use rata_core::lanes::{LANES, Lanes};
-use rata_core::objective::min_log;
-use rata_core::solvers::{Cancel, certificate, greedy};
+use rata_proto::coalition::{Board, Roster, Slot};
+use rata_proto::lanes::{LANES, Lanes};
+use rata_proto::objective::min_log;
+use rata_solvers::{Cancel, certificate, greedy};
 
 fn value(roster: &Roster, slots: &[Slot]) -> f64 {
     min_log(&Board::compute(roster, slots.to_vec()).task_log_success)
@@ -36,7 +36,7 @@ fn run(roster: &Roster, lanes: &mut Lanes, mut each: impl FnMut(u32, &[Slot])) -
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let sc = rata_core::scenario::load(std::path::Path::new(&args[0]))
+    let sc = rata_solvers::scenario::load(std::path::Path::new(&args[0]))
         .expect("a scenario")
         .scenario;
     let fraction: f64 = args[1].parse().expect("a fraction");
@@ -83,8 +83,8 @@ fn main() {
         let scratch = greedy::twin(&situation, &roster, out, (stages, LANES), &never);
         let scratch = scratch.unwrap();
         let alloc = c.allocation.as_ref().map_or(f64::NAN, |x| {
-            let x = rata_core::model::Assignment::from_rows(x).unwrap();
-            ratio(min_log(&rata_core::success::assignment_log_success(
+            let x = rata_proto::model::Assignment::from_rows(x).unwrap();
+            ratio(min_log(&rata_proto::success::assignment_log_success(
                 &situation, &x,
             )))
         });

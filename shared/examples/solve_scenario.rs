@@ -4,9 +4,9 @@
 //!
 //! Run: `cargo run --release -p rata-core --example solve_scenario -- scenarios/emergency-response.toml`
 
-use rata_core::objective::min_log;
-use rata_core::solvers::{Cancel, DEFAULT_LAMBDA, baselines, exact, greedy};
-use rata_core::success::assignment_log_success;
+use rata_proto::objective::min_log;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::{Cancel, DEFAULT_LAMBDA, baselines, exact, greedy};
 use std::path::PathBuf;
 
 fn main() -> Result<(), String> {
@@ -14,7 +14,7 @@ fn main() -> Result<(), String> {
         || PathBuf::from("scenarios/emergency-response.toml"),
         PathBuf::from,
     );
-    let scenario = rata_core::scenario::load(&path)
+    let scenario = rata_solvers::scenario::load(&path)
         .map_err(|e| e.to_string())?
         .scenario;
     println!(

@@ -4,13 +4,13 @@
 //!
 //! cargo run --release -p rata-core --example steering_sweep -- scenarios/iros2021-numerical.json
 //! cargo run --release -p rata-core --example steering_sweep -- wide:1000:10
-use rata_core::Scenario;
-use rata_core::coalition::{Roster, Slot};
-use rata_core::lanes::LANES;
-use rata_core::objective::min_log;
-use rata_core::solvers::{Cancel, certificate, greedy};
-use rata_core::study::generate::{Family, instance};
-use rata_core::success::assignment_log_success;
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::lanes::LANES;
+use rata_proto::model::Scenario;
+use rata_proto::objective::min_log;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::generate::{Family, instance};
+use rata_solvers::{Cancel, certificate, greedy};
 
 fn row(sc: &Scenario) {
     let roster = Roster::prior(sc);
@@ -55,7 +55,7 @@ fn main() {
                 }
             }
             _ => {
-                let suite = rata_core::scenario::load_suite(std::path::Path::new(&arg));
+                let suite = rata_solvers::scenario::load_suite(std::path::Path::new(&arg));
                 suite
                     .expect("a suite")
                     .iter()

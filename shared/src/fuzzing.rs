@@ -5,11 +5,11 @@
 //! and meets bincode and the state machines' own checks: a forger's best case). Driven by
 //! `cargo afl` (coverage-guided, `fuzz/`) and by the test suite's seeded mutations.
 
-use crate::protocol::messages::Report;
-use crate::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
-use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
-use crate::scenario::emergency_response;
 use crate::swarm::{self, SwarmConfig, TransportKind};
+use rata_proto::protocol::messages::Report;
+use rata_proto::protocol::wire::{self, AUCTIONEER, Header, PROTOCOL_VERSION, RunSecret};
+use rata_proto::protocol::{Auctioneer, AuctioneerConfig, Robot};
+use rata_solvers::scenario::emergency_response;
 use std::time::{Duration, Instant};
 
 const RUN: u64 = 0xf022;

@@ -1,27 +1,19 @@
 #![warn(missing_docs)]
-//! rata-core: the model, math, solvers, protocol state machines and transports of rata,
-//! risk-adaptive task allocation for robot swarms (after Rudolph, Chernova and Ravichandar,
-//! IROS 2021).
+//! rata-core: the swarm of rata, risk-adaptive task allocation for robot swarms (after
+//! Rudolph, Chernova and Ravichandar, IROS 2021), and the lab around it. The transports
+//! (iceoryx2, channels, zenoh) and the per-user runtime; the swarm driver that spawns,
+//! drives and reaps the robots, and plays missions; the timelines it records; the
+//! studies, benches and suites; the fuzz bodies.
+//!
+//! It drives rata-proto's state machines and checks them with rata-solvers' references;
+//! neither of those depends on it.
 
 pub mod bench;
 pub mod fuzzing;
 pub mod mission;
-pub mod montecarlo;
 pub mod report;
-pub mod scenario;
-pub mod solvers;
-pub mod stats;
 pub mod study;
 pub mod suite;
-
-// The protocol core, under the names the rest of rata has always used.
-pub use rata_proto::{
-    bidding, coalition, fixed, focus, knowledge, lanes, model, normal, objective, protocol,
-    restarts, success,
-};
-
-pub use model::{Assignment, Scenario, Species, Task, VarianceModel};
-pub use solvers::{Method, Options, Solution, SolveError};
 pub mod swarm;
 pub mod trace;
 pub mod transport;

@@ -2,12 +2,12 @@
 //! solution, and the reference it was checked against. The CLI serializes them for `--json`
 //! or prints them as tables; `docs/json.md` lists their fields.
 
-use crate::model::{Assignment, Scenario};
-use crate::montecarlo::MonteCarlo;
-use crate::solvers::Solution;
-use crate::solvers::cost::Cost;
-use crate::solvers::reference::Reference;
 use crate::swarm::{self, BoundReport, Reached, ReferenceStatus};
+use rata_proto::model::{Assignment, Scenario};
+use rata_solvers::Solution;
+use rata_solvers::cost::Cost;
+use rata_solvers::montecarlo::MonteCarlo;
+use rata_solvers::reference::Reference;
 use serde::Serialize;
 
 /// One method's allocation of one scenario and its success.

@@ -2,10 +2,10 @@
 //! results where the suite has them, and summarized.
 
 use crate::report::{Against, BeyondReport, SolutionReport};
-use crate::scenario::{Instance, PaperResults};
-use crate::solvers::{self, Cancel, Method, Options, SolveError, reference};
-use crate::stats::Summary;
 use crate::swarm::Reached;
+use rata_solvers::scenario::{Instance, PaperResults};
+use rata_solvers::stats::Summary;
+use rata_solvers::{self as solvers, Cancel, Method, Options, SolveError, reference};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt;

@@ -18,16 +18,16 @@ pub use report::{
 };
 pub use resources::Usage;
 
-use crate::bidding::Stages;
-use crate::knowledge::{Knowledge, robot_seed, sample_robot};
-use crate::model::{Scenario, VarianceModel};
-use crate::protocol::wire::RunSecret;
-use crate::protocol::{Auctioneer, AuctioneerConfig, Robot};
 use crate::trace::chrome::RobotTrack;
 use crate::trace::record::stretch;
 use crate::trace::{Kind, Recorder, RobotTrace};
 use crate::transport::{self, Link, TransportError, channels, ipc, runtime};
 use children::Children;
+use rata_proto::bidding::Stages;
+use rata_proto::knowledge::{Knowledge, robot_seed, sample_robot};
+use rata_proto::model::{Scenario, VarianceModel};
+use rata_proto::protocol::wire::RunSecret;
+use rata_proto::protocol::{Auctioneer, AuctioneerConfig, Robot};
 use std::io::Write;
 use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
@@ -174,10 +174,10 @@ impl SwarmConfig {
             agent: PathBuf::from("rata-agent"),
             bid_delay: Duration::ZERO,
             stages: Stages::RESTARTS,
-            lanes: crate::lanes::LANES,
+            lanes: rata_proto::lanes::LANES,
             steered: true,
             with_optimum: true,
-            reference_seconds: crate::solvers::DEFAULT_REFERENCE_SECONDS,
+            reference_seconds: rata_solvers::DEFAULT_REFERENCE_SECONDS,
             wait: crate::bench::Wait::Event,
             faults: Vec::new(),
             zenoh: ZenohSettings::default(),
@@ -275,7 +275,7 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
             "species[*].count: at most {MAX_ROBOTS} robots in a swarm, got {n}"
         )));
     }
-    let most = crate::lanes::MAX_LANES;
+    let most = rata_proto::lanes::MAX_LANES;
     if !(1..=most).contains(&config.lanes) {
         return Err(SwarmError::Config(format!(
             "--lanes: expected 1 to {most}, got {}",
@@ -288,7 +288,7 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
                 "--knowledge measured: needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"".into(),
             ));
         }
-        crate::knowledge::check_obs_noise(obs_noise).map_err(SwarmError::Config)?;
+        rata_proto::knowledge::check_obs_noise(obs_noise).map_err(SwarmError::Config)?;
     }
     check_duration("--bid-timeout", config.bid_timeout)?;
     check_duration("--register-timeout", config.register_timeout)?;

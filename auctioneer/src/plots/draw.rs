@@ -176,7 +176,7 @@ fn draw_box<'a, DB: DrawingBackend + 'a>(
     v.sort_by(f64::total_cmp);
     let w = 0.3;
     let [lo, q1, med, q3, hi] =
-        [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| rata_core::stats::quantile(&v, p));
+        [0.0, 0.25, 0.5, 0.75, 1.0].map(|p| rata_solvers::stats::quantile(&v, p));
     chart
         .draw_series([
             Rectangle::new([(x - w, q1), (x + w, q3)], c.mix(fill).filled()),

@@ -2,10 +2,10 @@
 //! once with restarts (and its references: the exact optimum, or the certified bound) and
 //! once as one local search, each set against the same reference.
 
-use crate::bidding::Stages;
-use crate::stats::Summary;
-use crate::study::generate::{self, Family};
 use crate::swarm::{self, SwarmConfig, SwarmReport, TransportKind, Verdict};
+use rata_proto::bidding::Stages;
+use rata_solvers::generate::{self, Family};
+use rata_solvers::stats::Summary;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 
@@ -104,7 +104,7 @@ pub fn run(
         reference: reference.into(),
         reference_min_log_success: value,
         certificate,
-        ratio: crate::solvers::reference::ratio(r.min_log_success, value).unwrap_or(f64::NAN),
+        ratio: rata_solvers::reference::ratio(r.min_log_success, value).unwrap_or(f64::NAN),
     };
     Ok(vec![row(&one), row(&restarts)])
 }

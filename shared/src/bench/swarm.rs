@@ -4,9 +4,9 @@
 
 use super::Wait;
 use super::hop::{Hop, HopTransport};
-use crate::model::Scenario;
-use crate::study::generate::{self, Family};
 use crate::swarm::{self, SwarmConfig, TransportKind, Verdict};
+use rata_proto::model::Scenario;
+use rata_solvers::generate::{self, Family};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
@@ -61,7 +61,7 @@ pub struct SwarmRow {
 /// The scenario of a sweep point.
 pub fn scenario(robots: u32) -> Scenario {
     if robots == 15 {
-        crate::scenario::emergency_response()
+        rata_solvers::scenario::emergency_response()
     } else {
         generate::instance(Family::Swarm, 0, 0, robots)
     }
@@ -76,7 +76,7 @@ pub struct Point {
     /// The wait mode.
     pub wait: Wait,
     /// The auction's stages.
-    pub stages: crate::bidding::Stages,
+    pub stages: rata_proto::bidding::Stages,
     /// The repeat (0-based).
     pub repeat: u32,
 }
@@ -154,7 +154,7 @@ pub fn points(
     transports: &[TransportKind],
     waits: &[Wait],
     repeat: u32,
-    stages: crate::bidding::Stages,
+    stages: rata_proto::bidding::Stages,
 ) -> Vec<Point> {
     let mut points = Vec::new();
     for &n in robots {

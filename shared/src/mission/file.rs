@@ -1,7 +1,7 @@
 //! The mission file: TOML, a scenario, a seed and a list of events.
 
 use super::{MissionError, Plan, invalid, plan_events};
-use crate::model::Scenario;
+use rata_proto::model::Scenario;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -42,13 +42,13 @@ pub(super) struct RawEvent {
 
 /// Reads and plans the mission at `path`; its scenario is found relative to it.
 pub fn load(path: &Path) -> Result<Plan, MissionError> {
-    let text = crate::scenario::read(path).map_err(|e| MissionError::File(e.to_string()))?;
+    let text = rata_solvers::scenario::read(path).map_err(|e| MissionError::File(e.to_string()))?;
     let name = path
         .file_stem()
         .map_or("mission".into(), |s| s.to_string_lossy().into_owned());
     let dir = path.parent().unwrap_or(Path::new("."));
     parse(&text, &path.display().to_string(), &name, &|file| {
-        crate::scenario::load(&dir.join(file)).map(|i| i.scenario)
+        rata_solvers::scenario::load(&dir.join(file)).map(|i| i.scenario)
     })
 }
 
@@ -57,14 +57,14 @@ pub fn parse(
     text: &str,
     origin: &str,
     name: &str,
-    scenario: &dyn Fn(&str) -> Result<Scenario, crate::scenario::ScenarioError>,
+    scenario: &dyn Fn(&str) -> Result<Scenario, rata_solvers::scenario::ScenarioError>,
 ) -> Result<Plan, MissionError> {
     let raw: RawMission = toml::from_str(text).map_err(|e| {
-        let message = crate::scenario::shorten(&e.to_string());
+        let message = rata_solvers::scenario::shorten(&e.to_string());
         MissionError::File(format!("{origin}: {message}"))
     })?;
     let base = match &raw.scenario {
-        None => crate::scenario::emergency_response(),
+        None => rata_solvers::scenario::emergency_response(),
         Some(file) => scenario(file).map_err(MissionError::Scenario)?,
     };
     if raw.events.len() > MAX_EVENTS {

@@ -14,8 +14,8 @@ pub use file::{MAX_EVENTS, load, parse};
 pub use plan::attrition;
 use plan::plan_events;
 
-use crate::coalition::{Roster, Slot};
-use crate::model::{Scenario, Species};
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::model::{Scenario, Species};
 use serde::Serialize;
 use std::fmt;
 
@@ -125,7 +125,7 @@ pub fn believed_situation(
 ) -> (Scenario, Vec<u16>) {
     let n = roster.num_robots();
     let species_of: Vec<u16> = (0..n).map(|i| roster.belief(i).species).collect();
-    let prior = |c: &crate::coalition::Belief| {
+    let prior = |c: &rata_proto::coalition::Belief| {
         let sp = &situation.species[c.species as usize];
         c.mean == sp.mean && c.variance == sp.variance
     };
@@ -207,7 +207,7 @@ pub enum MissionError {
     /// The file could not be read or parsed.
     File(String),
     /// Its scenario is not valid.
-    Scenario(crate::scenario::ScenarioError),
+    Scenario(rata_solvers::scenario::ScenarioError),
     /// A field of the mission holds a value it cannot take.
     Invalid {
         /// The field (`event[2] (lose).count`).

@@ -4,11 +4,11 @@
 
 use super::file::RawEvent;
 use super::{Change, How, MAX_EVENTS, MissionError, Plan, Step, When, invalid};
-use crate::model::{Scenario, Task};
-use crate::scenario::MAX_DIMENSION;
-use crate::scenario::ScenarioError;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rata_proto::model::{Scenario, Task};
+use rata_solvers::scenario::MAX_DIMENSION;
+use rata_solvers::scenario::ScenarioError;
 
 /// The swarm as the events leave it: who is left, and the tasks.
 struct Swarm {
@@ -276,11 +276,11 @@ fn observe(
     rng_seed: u64,
 ) -> Result<(String, Change), MissionError> {
     let noise = e.noise.ok_or_else(|| invalid(field("noise"), "missing"))?;
-    crate::knowledge::check_obs_noise(noise).map_err(|why| {
+    rata_proto::knowledge::check_obs_noise(noise).map_err(|why| {
         let why = why.trim_start_matches("--obs-noise: ").to_string();
         invalid(field("noise"), why)
     })?;
-    if swarm.situation.variance_model != crate::model::VarianceModel::Independent {
+    if swarm.situation.variance_model != rata_proto::model::VarianceModel::Independent {
         return Err(invalid(
             field("kind"),
             "needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"",
@@ -295,7 +295,7 @@ fn observe(
     let label = format!(
         "observe {} robots (noise {})",
         robots.len(),
-        crate::model::show(noise)
+        rata_proto::model::show(noise)
     );
     Ok((label, Change::Observe { robots, noise }))
 }
@@ -412,7 +412,7 @@ fn at_field(field: &str, e: ScenarioError) -> MissionError {
 }
 
 fn number(field: &str, v: f64) -> Result<f64, MissionError> {
-    crate::scenario::check_number(field, v).map_err(|e| at_field(field, e))?;
+    rata_solvers::scenario::check_number(field, v).map_err(|e| at_field(field, e))?;
     Ok(v)
 }
 
@@ -438,7 +438,7 @@ fn require(
     let label = format!(
         "require {} {name} >= {}",
         task.name,
-        crate::scenario::show(value)
+        rata_solvers::scenario::show(value)
     );
     let tasks = swarm.situation.num_tasks();
     Ok((
@@ -464,7 +464,7 @@ fn add_task(
         .iter()
         .map(|t| t.name.clone())
         .collect();
-    crate::scenario::check_name(&field("task"), &name, &mut seen)
+    rata_solvers::scenario::check_name(&field("task"), &name, &mut seen)
         .map_err(|e| at_field(&field("task"), e))?;
     let tasks = swarm.situation.num_tasks();
     if tasks >= MAX_DIMENSION {

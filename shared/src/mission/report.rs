@@ -5,13 +5,13 @@
 //! and risk-averse allocations re-solved centrally.
 
 use super::{Plan, Step};
-use crate::coalition::{Belief, Board, Roster, Slot};
-use crate::model::{Assignment, Scenario};
-use crate::objective::min_log;
-use crate::protocol::auctioneer::Dropped;
-use crate::solvers::{Cancel, Method, Options, greedy, reference};
 use crate::swarm::mission::{Director, Fault, Played, Snapshot};
 use crate::swarm::{Reached, SwarmConfig, SwarmReport, Verdict};
+use rata_proto::coalition::{Belief, Board, Roster, Slot};
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::min_log;
+use rata_proto::protocol::auctioneer::Dropped;
+use rata_solvers::{Cancel, Method, Options, greedy, reference};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -406,7 +406,7 @@ fn centralized(
     let left = || cancel.left().map_or(0.0, |d| d.as_secs_f64());
     let baseline = |method| {
         let seconds = left().max(1e-3);
-        let budget = crate::solvers::cost::Budget {
+        let budget = rata_solvers::cost::Budget {
             seconds,
             ..Default::default()
         };
@@ -414,7 +414,7 @@ fn centralized(
             budget,
             ..Options::default()
         };
-        let solved = crate::solvers::solve_with(situation, method, &options, &cancel);
+        let solved = rata_solvers::solve_with(situation, method, &options, &cancel);
         solved.ok().map(|s| s.min_log_success())
     };
     checked.risk_neutral_min_log_success = baseline(Method::RiskNeutral);

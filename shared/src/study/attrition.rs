@@ -4,12 +4,12 @@
 //! allocation nothing was done to. At each level, the share of tasks the repaired
 //! allocation leaves short in expectation says how desperate the times are.
 
-use crate::bidding::Stages;
 use crate::mission::report::{MissionReport, Referencing, Row};
 use crate::mission::{self, Plan};
-use crate::model::{Assignment, Scenario};
-use crate::scenario::Instance;
 use crate::swarm::{self, SwarmConfig, TransportKind};
+use rata_proto::bidding::Stages;
+use rata_proto::model::{Assignment, Scenario};
+use rata_solvers::scenario::Instance;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 

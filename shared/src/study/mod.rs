@@ -1,18 +1,17 @@
-//! Studies of decentralized against centralized allocation over many instances: random
-//! instance families (`generate`), one cell of instance x seed x condition run by every
+//! Studies of decentralized against centralized allocation over many instances (of the
+//! families `rata_solvers::generate` draws): one cell of instance x seed x condition run by every
 //! method (`runner`), ground truth (`truth`), the rows on disk (`rows`) and their summary
 //! (`summary`). The driver here runs cells in parallel and hands rows back as they come.
 
 pub mod attrition;
-pub mod generate;
 pub mod rows;
 pub mod runner;
 pub mod summary;
 pub mod truth;
 
-use crate::model::VarianceModel;
-use crate::scenario::Instance;
-use crate::solvers::reference::Reference;
+use rata_proto::model::VarianceModel;
+use rata_solvers::reference::Reference;
+use rata_solvers::scenario::Instance;
 pub use runner::{Condition, Row, Settings, StudyMethod};
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

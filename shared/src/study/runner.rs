@@ -3,17 +3,17 @@
 //! certified bound), and against ground truth.
 
 use super::truth::{self, Truth};
-use crate::bidding::Stages;
-use crate::coalition::{Belief, Board, Roster, Slot};
-use crate::knowledge::{Knowledge, robot_seed, sample_robot};
-use crate::lanes;
-use crate::model::{Assignment, Scenario};
-use crate::objective::min_log;
-use crate::scenario::Instance;
-use crate::solvers::reference::{self, Reference};
-use crate::solvers::{self, Cancel, Method, Options, greedy};
-use crate::success::assignment_log_success;
 use crate::swarm::{self, SwarmConfig, TransportKind};
+use rata_proto::bidding::Stages;
+use rata_proto::coalition::{Belief, Board, Roster, Slot};
+use rata_proto::knowledge::{Knowledge, robot_seed, sample_robot};
+use rata_proto::lanes;
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::min_log;
+use rata_proto::success::assignment_log_success;
+use rata_solvers::reference::{self, Reference};
+use rata_solvers::scenario::Instance;
+use rata_solvers::{self as solvers, Cancel, Method, Options, greedy};
 use std::fmt;
 use std::str::FromStr;
 use std::sync::atomic::AtomicBool;

@@ -2,8 +2,8 @@
 //! the ratio to the optimum (or to the bound), ground truth, and cost.
 
 use super::Row;
-use crate::montecarlo::wilson95;
-use crate::stats::Summary;
+use rata_solvers::montecarlo::wilson95;
+use rata_solvers::stats::Summary;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 

@@ -7,13 +7,13 @@
 //!   clamped at 0 as the swarm clamps; under the correlated model one draw per species per
 //!   task (`montecarlo::simulate`). Rates with 95% Wilson intervals.
 
-use crate::coalition::{Belief, Slot};
-use crate::knowledge::robot_seed;
-use crate::model::{Scenario, VarianceModel};
-use crate::montecarlo::{self, MonteCarlo};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
+use rata_proto::coalition::{Belief, Slot};
+use rata_proto::knowledge::robot_seed;
+use rata_proto::model::{Scenario, VarianceModel};
+use rata_solvers::montecarlo::{self, MonteCarlo};
 
 /// How an allocation fares against the robots' true traits.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,11 +4,11 @@
 //! those records once the swarm is dismissed.
 
 use super::{Progress, SwarmConfig, SwarmError, SwarmReport};
-use crate::coalition::{Roster, Slot};
 use crate::mission::{Change, How, Plan, When};
-use crate::model::Scenario;
-use crate::protocol::Auctioneer;
-use crate::restarts::Certificate;
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::model::Scenario;
+use rata_proto::protocol::Auctioneer;
+use rata_proto::restarts::Certificate;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError, channel};
@@ -33,9 +33,9 @@ impl Coming {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let work = move || {
-            let c = crate::solvers::certificate::certificate(
+            let c = rata_solvers::certificate::certificate(
                 &situation,
-                &crate::solvers::Cancel::on(&flag),
+                &rata_solvers::Cancel::on(&flag),
             );
             let _ = send.send(c);
         };
@@ -130,7 +130,7 @@ pub struct Fault {
     /// The swarm once the repair settled; None if it never did.
     pub settled: Option<Snapshot>,
     /// The robots it lost, and why (once settled).
-    pub lost: Vec<crate::protocol::auctioneer::Dropped>,
+    pub lost: Vec<rata_proto::protocol::auctioneer::Dropped>,
 }
 
 /// Plays a plan's events on the auctioneer, one at a time, each once the swarm holds.

@@ -21,7 +21,7 @@ const TASK_MARGIN: u64 = 64;
 pub fn shm_needed(robots: u64) -> u64 {
     let n = robots as usize;
     let groups = n.div_ceil(ipc::ANNOUNCEMENT_GROUP).max(1) as u64;
-    let round = crate::protocol::messages::control_capacity(n) as u64;
+    let round = rata_proto::protocol::messages::control_capacity(n) as u64;
     let rounds = groups * ipc::ANNOUNCEMENT_SAMPLES as u64 * round * 6 / 5;
     43_000 * robots + 560 * robots + rounds
 }

@@ -3,15 +3,15 @@
 
 use super::resources::Usage;
 use super::{SwarmConfig, TransportKind};
-use crate::coalition::{Board, Roster, Slot};
-use crate::model::{Assignment, Scenario};
-use crate::objective::min_log;
-use crate::protocol::Outcome;
-use crate::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
-use crate::restarts::Steering;
-use crate::solvers::bound::Bound;
-use crate::solvers::{self, Cancel, Options, SolveError, greedy, reference};
 use crate::trace::{AuctioneerTrace, Kind, Record, record};
+use rata_proto::coalition::{Board, Roster, Slot};
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::min_log;
+use rata_proto::protocol::Outcome;
+use rata_proto::protocol::auctioneer::{Dropped, Ignored, Rejected, RoundTiming};
+use rata_proto::restarts::Steering;
+use rata_solvers::bound::Bound;
+use rata_solvers::{self as solvers, Cancel, Options, SolveError, greedy, reference};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -136,7 +136,7 @@ impl RoundCost {
         let part = |growth: bool| {
             let some: Vec<RoundTiming> = rounds
                 .iter()
-                .filter(|r| (r.phase == crate::bidding::Phase::Growth) == growth)
+                .filter(|r| (r.phase == rata_proto::bidding::Phase::Growth) == growth)
                 .copied()
                 .collect();
             (!some.is_empty() && some.len() < rounds.len()).then(|| Box::new(Self::flat(&some)))
@@ -489,8 +489,9 @@ impl SwarmReport {
         // The bound's bisection starts from the auction's own allocation (an allocation of
         // the scenario, whatever the robots believed): the certificate is then at least the
         // auction's ratio, and no greedy runs again for a start.
-        let auction = crate::success::assignment_log_success(&config.scenario, &self.assignment);
-        let reached = Some(crate::objective::min_log(&auction));
+        let auction =
+            rata_proto::success::assignment_log_success(&config.scenario, &self.assignment);
+        let reached = Some(rata_proto::objective::min_log(&auction));
         let reference = if options.reference_seconds > 0.0 {
             reference::reference_above(&config.scenario, &options, &cancel, reached)
         } else {

@@ -3,10 +3,10 @@
 //! handed to the auctioneer once every robot has confirmed the start. Bidding waits for
 //! it only if it is not ready by then.
 
-use crate::model::Scenario;
-use crate::protocol::Auctioneer;
-use crate::restarts::Certificate;
-use crate::solvers::{Cancel, certificate};
+use rata_proto::model::Scenario;
+use rata_proto::protocol::Auctioneer;
+use rata_proto::restarts::Certificate;
+use rata_solvers::{Cancel, certificate};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::thread::Scope;

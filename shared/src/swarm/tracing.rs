@@ -4,10 +4,10 @@
 //! the directory is removed. A robot that died leaves what it recorded up to its death.
 
 use super::{SwarmConfig, SwarmError};
-use crate::model::Scenario;
-use crate::protocol::wire::RunSecret;
 use crate::trace::chrome::{self, RobotTrack, RunTracks};
 use crate::trace::{AuctioneerTrace, handover, record};
+use rata_proto::model::Scenario;
+use rata_proto::protocol::wire::RunSecret;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 

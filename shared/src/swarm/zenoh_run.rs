@@ -4,10 +4,10 @@
 //! ended: on another host, there is no process to watch).
 
 use super::{SwarmConfig, SwarmError, Tracker, listening, spawn_and_drive};
-use crate::protocol::Auctioneer;
-use crate::protocol::wire::RunSecret;
 use crate::transport::runtime;
 use crate::transport::zenoh::{AuctioneerLink, Endpoint};
+use rata_proto::protocol::Auctioneer;
+use rata_proto::protocol::wire::RunSecret;
 use std::collections::HashMap;
 use std::sync::Mutex;
 

@@ -3,7 +3,7 @@
 //! robot's key, so only the robot itself can hand over its track, for this run.
 
 use super::record::{Track, track_of};
-use crate::protocol::wire::{self, Header, Key, PROTOCOL_VERSION};
+use rata_proto::protocol::wire::{self, Header, Key, PROTOCOL_VERSION};
 
 /// Body of the frame: the track file's bytes.
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -39,8 +39,8 @@ pub fn open(run: u64, robot: u32, key: &Key, sealed: &[u8]) -> Result<Track, Str
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::wire::RunSecret;
     use crate::trace::record::{Kind, Recorder, TrackHeader};
+    use rata_proto::protocol::wire::RunSecret;
 
     #[test]
     fn only_the_robot_itself_can_hand_over_its_track_for_its_run() {

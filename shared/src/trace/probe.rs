@@ -3,10 +3,10 @@
 //! state machines stay free of clocks and I/O, and a run without a trace pays one branch.
 
 use super::record::{Kind, Record, Recorder, sent, stretch};
-use crate::bidding::Phase;
-use crate::protocol::auctioneer::RoundTiming;
-use crate::protocol::messages::Wake;
-use crate::protocol::{Announcement, Auctioneer, Outcome, Report, Robot, wire};
+use rata_proto::bidding::Phase;
+use rata_proto::protocol::auctioneer::RoundTiming;
+use rata_proto::protocol::messages::Wake;
+use rata_proto::protocol::{Announcement, Auctioneer, Outcome, Report, Robot, wire};
 use std::time::Instant;
 
 /// The auctioneer's records, and what it had done when last looked at.

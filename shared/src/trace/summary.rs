@@ -3,9 +3,9 @@
 //! award), and the run's own latency and round cost, computed again from the timestamps.
 
 use super::chrome::{AUCTIONEER_TID, Event, ROUNDS_TID, TraceFile};
-use crate::bidding::Phase;
-use crate::protocol::auctioneer::RoundTiming;
 use crate::swarm::{Latency, RoundCost};
+use rata_proto::bidding::Phase;
+use rata_proto::protocol::auctioneer::RoundTiming;
 use serde::Serialize;
 use std::collections::HashMap;
 
@@ -219,7 +219,7 @@ fn phase_time(phase: &'static str, spans: &'static str, values_ns: &[i64]) -> Ph
         if us.is_empty() {
             0.0
         } else {
-            crate::stats::quantile(&us, p)
+            rata_solvers::stats::quantile(&us, p)
         }
     };
     PhaseTime {

@@ -5,9 +5,9 @@
 //! costs.
 
 use super::{Link, TransportError};
-use crate::protocol::messages::Wake;
 use crossbeam::channel::{Receiver, Sender, TryRecvError, unbounded};
 use crossbeam::sync::{Parker, Unparker};
+use rata_proto::protocol::messages::Wake;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

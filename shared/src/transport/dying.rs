@@ -5,7 +5,7 @@
 //! Counting messages rather than time makes the moment the same on every run.
 
 use super::{Link, TransportError};
-use crate::protocol::messages::Wake;
+use rata_proto::protocol::messages::Wake;
 use std::time::Duration;
 
 /// A link that fails (or kills its process) after a set number of messages: fault injection.
@@ -166,18 +166,18 @@ impl<'a> Freezing<'a> {
 /// Whether announcement `bytes` is a final allocation (read before authentication: a
 /// test harness).
 fn is_final(bytes: &[u8]) -> bool {
-    use crate::protocol::messages::AnnouncementHead;
-    let head = crate::protocol::wire::peek_body::<AnnouncementHead>(bytes);
+    use rata_proto::protocol::messages::AnnouncementHead;
+    let head = rata_proto::protocol::wire::peek_body::<AnnouncementHead>(bytes);
     matches!(head, Some(AnnouncementHead::Final))
 }
 
 /// Whether announcement `bytes` is robot `robot`'s moment to freeze at `at`, `held` once a
 /// final that holds the swarm has come (and set by one).
 fn is_the_moment(at: FreezeAt, robot: u32, held: &mut bool, bytes: &[u8]) -> bool {
-    use crate::bidding::Phase;
-    use crate::protocol::messages::Announcement;
+    use rata_proto::bidding::Phase;
+    use rata_proto::protocol::messages::Announcement;
     // A robot asked in a lane of the phase (read before authentication: a test harness).
-    match crate::protocol::wire::peek_body::<Announcement>(bytes) {
+    match rata_proto::protocol::wire::peek_body::<Announcement>(bytes) {
         Some(Announcement::Round { lanes, .. }) if at != FreezeAt::Repair => {
             lanes.iter().any(|l| {
                 l.bidders.contains(robot)

@@ -33,7 +33,6 @@
 
 use super::runtime::{self, RunWatch};
 use super::{Link, TransportError};
-use crate::protocol::messages::{Wake, control_capacity, report_capacity, start_capacity};
 use iceoryx2::config::Config;
 use iceoryx2::node::NodeState;
 use iceoryx2::port::LoanError;
@@ -42,6 +41,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use rata_proto::protocol::messages::{Wake, control_capacity, report_capacity, start_capacity};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -708,7 +708,7 @@ fn reports_sender(
     let g = group_of(id);
     let reports = open_byte_service(node, &names.reports(g))?;
     let ready = open_event_service(node, &names.reports_ready)?;
-    let capacity = report_capacity(crate::scenario::MAX_DIMENSION, traits);
+    let capacity = report_capacity(rata_solvers::scenario::MAX_DIMENSION, traits);
     Ok(Sender {
         publishers: vec![publisher(
             &reports,
@@ -847,7 +847,7 @@ impl ReportInjector {
             &node,
             &service_names(run),
             as_robot,
-            crate::scenario::MAX_DIMENSION,
+            rata_solvers::scenario::MAX_DIMENSION,
         )?;
         Ok(ReportInjector {
             sender,

@@ -9,10 +9,10 @@ pub mod runtime;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
 
-use crate::protocol::messages::Wake;
-use crate::protocol::wire::Signed;
-use crate::protocol::{Auctioneer, Robot};
 use crate::trace::{AuctioneerTrace, RobotTrace};
+use rata_proto::protocol::messages::Wake;
+use rata_proto::protocol::wire::Signed;
+use rata_proto::protocol::{Auctioneer, Robot};
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -142,7 +142,7 @@ const AUCTIONEER_POLL: Duration = Duration::from_millis(25);
 const ROBOT_POLL: Duration = Duration::from_millis(2000);
 
 fn robot_poll(id: u32) -> Duration {
-    let spread = crate::knowledge::robot_seed(0x9011, id) % 501; // 0..=500 per mille
+    let spread = rata_proto::knowledge::robot_seed(0x9011, id) % 501; // 0..=500 per mille
     ROBOT_POLL.mul_f64(0.75 + spread as f64 / 1000.0)
 }
 

@@ -17,7 +17,7 @@
 //! the mode and the endpoint are then set from the flags.
 
 use super::{Link, TransportError};
-use crate::protocol::messages::Wake;
+use rata_proto::protocol::messages::Wake;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -317,7 +317,7 @@ impl RobotLink {
                 Ok(s) => break s,
                 Err(e) if Instant::now() >= deadline => return Err(e),
                 Err(_) => {
-                    let ms = 50 + crate::knowledge::robot_seed(0x2e40, robot) % 200;
+                    let ms = 50 + rata_proto::knowledge::robot_seed(0x2e40, robot) % 200;
                     std::thread::sleep(Duration::from_millis(ms));
                 }
             }

@@ -7,9 +7,9 @@
 use super::cost::{self, Cost};
 use super::dp::{self, LeximinCombine};
 use super::{Cancel, SolveError, greedy, threshold};
-use crate::model::{Assignment, Scenario};
-use crate::objective::Leximin;
-use crate::success::{assignment_log_success, task_log_success};
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::Leximin;
+use rata_proto::success::{assignment_log_success, task_log_success};
 
 /// How `solve` reaches the optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,11 +1,11 @@
 //! The paper's own method: the continuous relaxation of the max-min problem, solved by
 //! multi-start SQP (the paper used MATLAB's GlobalSearch), then the paper's rounding.
 
-use crate::model::{Assignment, Scenario, VarianceModel};
-use crate::normal::log_phi;
-use crate::success::assignment_log_success;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rata_proto::model::{Assignment, Scenario, VarianceModel};
+use rata_proto::normal::log_phi;
+use rata_proto::success::assignment_log_success;
 
 /// Keeps the relaxation smooth where a coalition is (nearly) empty.
 const VARIANCE_FLOOR: f64 = 1e-9;

@@ -3,12 +3,12 @@
 
 use super::dp::{self, SumCombine};
 use super::{Cancel, SolveError};
-use crate::model::{Assignment, Scenario};
-use crate::success::{aggregate_matrices, coalition_aggregate};
 use nalgebra::DMatrix;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::success::{aggregate_matrices, coalition_aggregate};
 
 /// Task m's share of ||max(Y* - X mu, 0)||_F^2 (unconstrained traits cost nothing).
 fn shortfall(scenario: &Scenario, m: usize, mean: &[f64]) -> f64 {

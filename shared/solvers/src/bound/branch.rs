@@ -14,8 +14,8 @@ use super::coalitions::Coalitions;
 use super::prices::{self, Mix, Pool, Verdict};
 use super::region::Region;
 use super::{BRANCH_GAP as GAP, InHand, allocate};
-use crate::model::Scenario;
-use crate::solvers::Cancel;
+use crate::Cancel;
+use rata_proto::model::Scenario;
 
 /// Parts of the region priced at most: past it, the branch proves nothing.
 const MAX_PARTS: usize = 1_000;
@@ -130,8 +130,8 @@ mod tests {
 
     #[test]
     fn a_branch_cut_short_resumes_where_it_stopped() {
-        use crate::solvers::{Method, Options, solve};
-        use crate::study::generate::{Family, instance};
+        use crate::generate::{Family, instance};
+        use crate::{Method, Options, solve};
         // 250 robots of 4 species: prices alone leave the integrality gap, the branch
         // splits it into parts.
         let sc = instance(Family::Swarm, 1, 0, 250);

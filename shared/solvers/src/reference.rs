@@ -3,7 +3,7 @@
 
 use super::bound::{self, Bound};
 use super::{Cancel, Method, Options, Solution, SolveError, greedy};
-use crate::model::Scenario;
+use rata_proto::model::Scenario;
 
 /// What an allocation is checked against.
 #[derive(Debug, Clone, PartialEq)]

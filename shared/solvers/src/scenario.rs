@@ -1,8 +1,8 @@
 //! Reading scenarios from TOML or JSON, with errors that name the field and the value.
 
-use crate::fixed::MAX_AGGREGATE;
-use crate::model::{Scenario, Species, Task, VarianceModel};
-use crate::success::variance_weight;
+use rata_proto::fixed::MAX_AGGREGATE;
+use rata_proto::model::{Scenario, Species, Task, VarianceModel};
+use rata_proto::success::variance_weight;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt;
@@ -159,7 +159,7 @@ fn format_of(path: &Path) -> Result<Format, ScenarioError> {
 
 /// Reads a file of at most `MAX_FILE_BYTES` (checked while reading, so a special file or
 /// one that grows cannot make us read more).
-pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
+pub fn read(path: &Path) -> Result<String, ScenarioError> {
     let io = |message: String| ScenarioError::Io {
         path: path.display().to_string(),
         message,
@@ -185,7 +185,7 @@ pub(crate) fn read(path: &Path) -> Result<String, ScenarioError> {
     Ok(text)
 }
 
-pub use crate::model::show;
+pub use rata_proto::model::show;
 
 /// Cuts every line of an error message to `MAX_ERROR_LINE` characters.
 pub fn shorten(message: &str) -> String {
@@ -283,7 +283,7 @@ pub fn to_json(sc: &Scenario) -> serde_json::Value {
         "variance_model": sc.variance_model, "species": species, "tasks": tasks})
 }
 
-pub use crate::model::emergency_response;
+pub use rata_proto::model::emergency_response;
 
 /// Loads a suite: a JSON file `{"instances": [scenario, ...]}` (parsed once, straight into
 /// its instances), or a single scenario file.
@@ -327,7 +327,9 @@ pub fn suite_from_json_str(text: &str, origin: &str) -> Result<Vec<Instance>, Sc
         .collect()
 }
 
-pub(crate) fn check_name(
+/// Checks a name at `field`: not blank, at most `MAX_NAME_LEN` bytes, and not one `seen`
+/// already holds (then added to it). Mission files name tasks by the same rule.
+pub fn check_name(
     field: &str,
     name: &str,
     seen: &mut HashSet<String>,
@@ -382,7 +384,8 @@ fn check_values(field: &str, values: &[f64], expected: usize) -> Result<(), Scen
     Ok(())
 }
 
-pub(crate) fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
+/// Checks a number at `field`: finite and >= 0, as every mean, variance and requirement.
+pub fn check_number(field: &str, v: f64) -> Result<(), ScenarioError> {
     if !(v.is_finite() && v >= 0.0) {
         return Err(invalid(
             field,

@@ -6,9 +6,9 @@
 //! improve on its own, and a trade of whole groups is often none.
 
 use super::Cancel;
-use crate::model::{Assignment, Scenario};
-use crate::objective::cmp_sorted;
-use crate::success::task_log_success;
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::cmp_sorted;
+use rata_proto::success::task_log_success;
 use std::cmp::Ordering;
 
 /// Passes over every move at most (each applies every improving move it meets).
@@ -147,7 +147,7 @@ pub fn polish(scenario: &Scenario, start: &Assignment, cancel: &Cancel) -> Assig
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::success::assignment_log_success;
+    use rata_proto::success::assignment_log_success;
 
     fn leximin(scenario: &Scenario, x: &Assignment) -> Vec<f64> {
         let mut v = assignment_log_success(scenario, x);

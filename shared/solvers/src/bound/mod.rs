@@ -21,9 +21,9 @@ mod region;
 
 use super::polish::polish;
 use super::{Cancel, Solution};
-use crate::model::{Assignment, Scenario};
 use coalitions::Coalitions;
 use prices::{Pool, Verdict};
+use rata_proto::model::{Assignment, Scenario};
 use region::Region;
 
 /// Bisection steps over the threshold.
@@ -238,7 +238,7 @@ fn allocate(scenario: &Scenario, mix: &prices::Mix, cancel: &Cancel) -> Option<S
         // A mix that overfills the counts rounds to allocations that may too.
         .filter(|x| x.check(scenario).is_ok())
         .map(|x| Solution::new(scenario, polish(scenario, &x, cancel)))
-        .max_by(|a, b| crate::objective::cmp_leximin(&a.task_log_success, &b.task_log_success))
+        .max_by(|a, b| rata_proto::objective::cmp_leximin(&a.task_log_success, &b.task_log_success))
 }
 
 /// The mix's mean, rounded down, and rounded to the nearest within each species' count

@@ -1,4 +1,17 @@
-//! Centralized solvers. Each returns an integer assignment X with column sums <= counts.
+#![warn(missing_docs)]
+//! rata-solvers: the problem's math above the protocol core. Scenario files and their
+//! validation, the generated families, the centralized solvers (each returns an integer
+//! assignment X with column sums <= counts), the certified bound and the certificate that
+//! steers the auction's restarts, the estimates the budgets check, and Monte Carlo.
+//!
+//! It depends on rata-proto (the model, coalitions, bids) and on math crates only. It never
+//! spawns a process, opens shared memory or a socket, or knows a transport: the swarm, the
+//! transports and the lab sit above it, in rata-core.
+
+pub mod generate;
+pub mod montecarlo;
+pub mod scenario;
+pub mod stats;
 
 pub mod baselines;
 pub mod bound;
@@ -13,8 +26,8 @@ pub mod reference;
 pub mod relaxed;
 pub mod threshold;
 
-use crate::model::{Assignment, Scenario};
-use crate::success::assignment_log_success;
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::success::assignment_log_success;
 use std::fmt;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -329,7 +342,7 @@ impl Solution {
     }
     /// min_m ln P_m.
     pub fn min_log_success(&self) -> f64 {
-        crate::objective::min_log(&self.task_log_success)
+        rata_proto::objective::min_log(&self.task_log_success)
     }
     /// min_m P_m.
     pub fn min_success(&self) -> f64 {

@@ -4,7 +4,7 @@
 //! value (|ln Phi''| <= 1), 3e-5 at h = 1/128, and costs a lookup instead of an erfc, an
 //! exp and a log.
 
-use crate::normal::log_phi;
+use rata_proto::normal::log_phi;
 use std::sync::OnceLock;
 
 /// The table's range; outside it the exact function (below) or its monotone limit (above).

@@ -10,10 +10,10 @@
 //! uniform weights: entry/capacity quantiles (10/50/90%) 0.060/0.214/0.469 against the
 //! published 0.057/0.207/0.422, column sums 0.339/0.548/0.754 against 0.301/0.559/0.704.
 
-use crate::model::{Scenario, Species, Task, VarianceModel};
 use crate::scenario;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rata_proto::model::{Scenario, Species, Task, VarianceModel};
 use std::fmt;
 use std::str::FromStr;
 
@@ -138,7 +138,7 @@ pub const DEFAULT_SWARM_ROBOTS: u32 = 100;
 /// Instance `index` of the family: a function of (family, seed, index) only, so any
 /// instance can be regenerated alone.
 pub fn instance(family: Family, seed: u64, index: usize, robots: u32) -> Scenario {
-    let mix = crate::knowledge::robot_seed(seed ^ (family as u64) << 56, index as u32);
+    let mix = rata_proto::knowledge::robot_seed(seed ^ (family as u64) << 56, index as u32);
     let mut rng = StdRng::seed_from_u64(mix);
     let model = if index.is_multiple_of(2) {
         VarianceModel::Independent

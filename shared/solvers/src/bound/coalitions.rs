@@ -2,10 +2,10 @@
 //! best-first branch and bound over boxes of robot-count vectors.
 
 use super::log_phi_bounds;
-use crate::model::{Scenario, VarianceModel};
-use crate::normal::log_phi;
-use crate::solvers::Cancel;
-use crate::success::variance_weight;
+use crate::Cancel;
+use rata_proto::model::{Scenario, VarianceModel};
+use rata_proto::normal::log_phi;
+use rata_proto::success::variance_weight;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -40,7 +40,7 @@ impl Coalitions {
             .iter()
             .enumerate()
             .filter_map(|(u, req)| {
-                let of = |f: fn(&crate::model::Species) -> &Vec<f64>| {
+                let of = |f: fn(&rata_proto::model::Species) -> &Vec<f64>| {
                     scenario.species.iter().map(|sp| f(sp)[u]).collect()
                 };
                 req.map(|r| (r, of(|sp| &sp.mean), of(|sp| &sp.variance)))
@@ -689,8 +689,8 @@ impl Ord for Entry {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::success::task_log_success;
     use rand::{RngExt, SeedableRng};
+    use rata_proto::success::task_log_success;
 
     /// Calls `visit` on every point lo <= x <= hi (odometer, the first digit fastest).
     fn every_point(lo: &[u32], hi: &[u32], mut visit: impl FnMut(&[u32])) {
@@ -708,7 +708,7 @@ mod tests {
     /// A task of 2-3 species (up to 6 robots each) and 2 traits, the given model.
     fn small_task(rng: &mut rand::rngs::StdRng, model: VarianceModel) -> Scenario {
         let species = (0..rng.random_range(2..=3))
-            .map(|k| crate::model::Species {
+            .map(|k| rata_proto::model::Species {
                 name: format!("s{k}"),
                 count: rng.random_range(1..=6),
                 mean: (0..2).map(|_| rng.random_range(0.0..3.0)).collect(),
@@ -720,7 +720,7 @@ mod tests {
             traits: vec!["a".into(), "b".into()],
             variance_model: model,
             species,
-            tasks: vec![crate::model::Task {
+            tasks: vec![rata_proto::model::Task {
                 name: "t".into(),
                 requirement: (0..2).map(|_| Some(rng.random_range(0.0..8.0))).collect(),
             }],

@@ -10,9 +10,9 @@
 //! still a bound (a step either proves its threshold or proves nothing).
 
 use super::{Cancel, Work, bound, greedy};
-use crate::coalition::Roster;
-use crate::model::Scenario;
-use crate::restarts::Certificate;
+use rata_proto::coalition::Roster;
+use rata_proto::model::Scenario;
+use rata_proto::restarts::Certificate;
 
 /// Boxes the steering bound may open over all its pricing searches (`Cancel::charge`):
 /// where one search already reaches the optimum the bound certifies it within 30 000

@@ -5,7 +5,7 @@
 
 use super::lattice::Lattice;
 use super::{Cancel, SolveError};
-use crate::model::Assignment;
+use rata_proto::model::Assignment;
 use std::cmp::Ordering;
 
 /// Lattice points at most: choices are stored as u32 indices. (What a solve may cost is
@@ -161,7 +161,7 @@ impl Combine for LeximinCombine {
     }
     #[inline]
     fn cmp(&self, a: &[f64], b: &[f64]) -> Ordering {
-        crate::objective::cmp_sorted(a, b)
+        rata_proto::objective::cmp_sorted(a, b)
     }
     #[inline]
     fn may_beat(&self, f: f64, rest: &[f64], best: &[f64]) -> bool {

@@ -6,7 +6,7 @@
 use super::Method;
 use super::dp;
 use super::lattice::Lattice;
-use crate::model::Scenario;
+use rata_proto::model::Scenario;
 use std::fmt;
 
 /// Estimated seconds and bytes.
@@ -184,7 +184,7 @@ pub fn thresholds_counted(scenario: &Scenario) -> Cost {
         return thresholds_with(scenario, &g, None);
     }
     let start = super::greedy::solve(scenario, super::greedy::Stages::ALL);
-    let values = crate::success::assignment_log_success(scenario, &start);
+    let values = rata_proto::success::assignment_log_success(scenario, &start);
     let floor = values.iter().copied().fold(f64::INFINITY, f64::min);
     let fraction = super::threshold::pair_fraction(scenario, &g, floor);
     thresholds_with(scenario, &g, Some(fraction))
@@ -277,7 +277,8 @@ fn greedy_restarts(scenario: &Scenario) -> Cost {
     let one = greedy(scenario);
     let (m, n) = (scenario.num_tasks() as f64, scenario.num_robots() as f64);
     let budgeted = (380.0 / n).min(1.0);
-    let searches = 1.0 + 0.22 * (2.0 * m + 2.0 * crate::restarts::FAILING_LIMIT as f64) * budgeted;
+    let searches =
+        1.0 + 0.22 * (2.0 * m + 2.0 * rata_proto::restarts::FAILING_LIMIT as f64) * budgeted;
     Cost {
         seconds: one.seconds * searches,
         bytes: one.bytes,
@@ -326,8 +327,8 @@ fn solver(scenario: &Scenario, method: Method, options: &super::Options) -> Cost
 /// model) or per species in a task (correlated).
 pub fn monte_carlo(scenario: &Scenario, samples: u64) -> Cost {
     let draws_per_sample = match scenario.variance_model {
-        crate::model::VarianceModel::Independent => scenario.num_robots() as f64,
-        crate::model::VarianceModel::Correlated => {
+        rata_proto::model::VarianceModel::Independent => scenario.num_robots() as f64,
+        rata_proto::model::VarianceModel::Correlated => {
             (scenario.num_species() * scenario.num_tasks()) as f64
         }
     } * scenario.num_traits() as f64;

@@ -5,13 +5,13 @@
 //! (`lanes::Lanes`), keeping the best.
 
 use super::Cancel;
-use crate::coalition::{Roster, Slot};
-use crate::lanes::{LANES, Lanes};
-use crate::model::{Assignment, Scenario};
-use crate::restarts::Steering;
+use rata_proto::coalition::{Roster, Slot};
+use rata_proto::lanes::{LANES, Lanes};
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::restarts::Steering;
 
-pub use crate::bidding::{Stages, max_rounds};
-pub use crate::coalition::to_assignment;
+pub use rata_proto::bidding::{Stages, max_rounds};
+pub use rata_proto::coalition::to_assignment;
 
 /// The outcome of a robot-level greedy run.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,16 +123,16 @@ pub fn reached(scenario: &Scenario) -> f64 {
 
 /// `reached` with these stages, or minus infinity if `cancel` stops greedy first.
 pub fn reached_within(scenario: &Scenario, stages: Stages, cancel: &super::Cancel) -> f64 {
-    let success = |x: Assignment| crate::success::assignment_log_success(scenario, &x);
+    let success = |x: Assignment| rata_proto::success::assignment_log_success(scenario, &x);
     solve_within(scenario, stages, cancel).map_or(f64::NEG_INFINITY, |x| {
-        crate::objective::min_log(&success(x))
+        rata_proto::objective::min_log(&success(x))
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::study::generate::{Family, instance};
+    use crate::generate::{Family, instance};
 
     /// At swarm scale growth sends groups, and the auction's rounds grow with the log of
     /// the swarm: the `swarm` family's first instance at 100 and at 2000 robots (one robot
@@ -162,7 +162,7 @@ mod tests {
         assert_eq!((one, plain.rounds, steered.rounds), (156, 156, 824));
         let min = |slots: &[Slot]| {
             let x = to_assignment(&roster, slots);
-            crate::objective::min_log(&crate::success::assignment_log_success(&sc, &x))
+            rata_proto::objective::min_log(&rata_proto::success::assignment_log_success(&sc, &x))
         };
         let (got, before) = (min(&steered.slots), min(&plain.slots));
         assert_eq!(

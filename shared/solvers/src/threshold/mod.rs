@@ -22,9 +22,9 @@ pub use minplus::uses_avx512;
 pub use table::Geometry;
 
 use super::{Cancel, SolveError};
-use crate::model::{Assignment, Scenario};
-use crate::objective::{Leximin, cmp_sorted};
 use minplus::min_plus;
+use rata_proto::model::{Assignment, Scenario};
+use rata_proto::objective::{Leximin, cmp_sorted};
 use staircase::{Height, Staircase};
 use std::cmp::Ordering;
 use table::Table;

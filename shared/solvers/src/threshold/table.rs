@@ -4,9 +4,9 @@
 //! plane point. A task's coalitions meeting a threshold are then, per plane point, the
 //! heights from the first that meets it: one scan of a contiguous column.
 
-use crate::fixed::Fixed;
-use crate::model::{Scenario, VarianceModel};
-use crate::success::{trait_log_success, variance_weight};
+use rata_proto::fixed::Fixed;
+use rata_proto::model::{Scenario, VarianceModel};
+use rata_proto::success::{trait_log_success, variance_weight};
 
 /// How the lattice is split and indexed.
 #[derive(Debug, Clone, PartialEq)]

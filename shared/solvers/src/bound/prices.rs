@@ -9,10 +9,10 @@
 
 use super::coalitions::{Coalitions, Priced};
 use super::region::Region;
-use crate::model::Scenario;
-use crate::solvers::Cancel;
-use crate::success::task_log_success;
+use crate::Cancel;
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
+use rata_proto::model::Scenario;
+use rata_proto::success::task_log_success;
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicUsize, Ordering};
 

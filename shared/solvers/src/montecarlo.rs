@@ -3,10 +3,10 @@
 //! species per task, shared by that species' robots there. Draws are clamped at 0 by
 //! default, as in the paper's robot experiment (a robot cannot carry negative water).
 
-use crate::model::{Assignment, Scenario, VarianceModel};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
+use rata_proto::model::{Assignment, Scenario, VarianceModel};
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, Normal};
 
