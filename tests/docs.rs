@@ -1,0 +1,206 @@
+//! The docs' shape, held: the guide's contents list is its headings, its prose comes in
+//! paragraphs a reader can take in, and its sections stay short enough to find things in.
+
+use rata_tests::repo;
+
+/// Most lines a prose paragraph of the guide may have.
+const MAX_PARAGRAPH: usize = 8;
+/// Most lines between two headings of the guide (code blocks and tables included; "about
+/// 60": a long example output may take a few more).
+const MAX_SECTION: usize = 64;
+
+/// What a line of Markdown is, for these checks.
+#[derive(PartialEq)]
+enum Line<'a> {
+    Heading(usize, &'a str),
+    /// Blank, a table row, an image, a list item or its continuation: not prose.
+    Break,
+    Prose,
+}
+
+/// The lines of `text` outside code blocks, each with its number and kind.
+fn lines(text: &str) -> Vec<(usize, Line<'_>)> {
+    let (mut code, mut in_list, mut out) = (false, false, Vec::new());
+    for (i, l) in text.lines().enumerate() {
+        if l.starts_with("```") {
+            code = !code;
+            in_list = false;
+            out.push((i + 1, Line::Break));
+            continue;
+        }
+        if code {
+            continue;
+        }
+        let t = l.trim_start();
+        let item = t.starts_with("- ")
+            || t.starts_with("* ")
+            || t.split_once(". ")
+                .is_some_and(|(n, _)| n.parse::<u32>().is_ok());
+        in_list = item || (in_list && l.starts_with("  "));
+        let kind = if let Some(h) = l.strip_prefix("## ") {
+            Line::Heading(2, h)
+        } else if let Some(h) = l.strip_prefix("### ") {
+            Line::Heading(3, h)
+        } else if t.is_empty() || t.starts_with('|') || t.starts_with("![") || in_list {
+            Line::Break
+        } else {
+            Line::Prose
+        };
+        out.push((i + 1, kind));
+    }
+    out
+}
+
+/// GitHub's anchor for a heading.
+fn anchor(heading: &str) -> String {
+    heading
+        .to_lowercase()
+        .chars()
+        .filter(|c| c.is_alphanumeric() || *c == '-' || *c == ' ' || *c == '_')
+        .map(|c| if c == ' ' { '-' } else { c })
+        .collect()
+}
+
+fn guide() -> String {
+    std::fs::read_to_string(repo().join("docs/guide.md")).expect("docs/guide.md")
+}
+
+#[test]
+fn the_guides_contents_list_every_heading_in_order() {
+    let text = guide();
+    let listed: Vec<String> = text
+        .lines()
+        .skip_while(|l| *l != "Contents:")
+        .take_while(|l| !l.starts_with("## "))
+        .filter_map(|l| l.trim_start().strip_prefix("- ["))
+        .map(|l| l.to_string())
+        .collect();
+    let headings: Vec<String> = lines(&text)
+        .into_iter()
+        .filter_map(|(_, kind)| match kind {
+            Line::Heading(_, h) => Some(format!("{h}](#{})", anchor(h))),
+            _ => None,
+        })
+        .collect();
+    assert!(headings.len() > 20, "the guide has its sections");
+    assert_eq!(listed, headings, "the contents and the headings differ");
+}
+
+#[test]
+fn the_guides_paragraphs_and_sections_are_short() {
+    let text = guide();
+    let lines = lines(&text);
+    let (mut run, mut long) = (0, Vec::new());
+    for (n, kind) in &lines {
+        run = if *kind == Line::Prose { run + 1 } else { 0 };
+        if run == MAX_PARAGRAPH + 1 {
+            long.push(format!(
+                "a paragraph over {MAX_PARAGRAPH} lines at line {n}"
+            ));
+        }
+    }
+    let heads: Vec<usize> = lines
+        .iter()
+        .filter(|(_, k)| matches!(k, Line::Heading(..)))
+        .map(|(n, _)| *n)
+        .chain([text.lines().count() + 1])
+        .collect();
+    for w in heads.windows(2) {
+        if w[1] - w[0] > MAX_SECTION {
+            long.push(format!(
+                "the section at line {} has {} lines",
+                w[0],
+                w[1] - w[0]
+            ));
+        }
+    }
+    assert!(long.is_empty(), "docs/guide.md: {long:#?}");
+}
+
+#[test]
+fn the_checks_see_what_they_should() {
+    let text = "## A `b`: c\n\nOne\ntwo\n\n```\nnot\nprose\n```\n- item\n  more\n| t |\n";
+    let kinds: Vec<bool> = lines(text).iter().map(|(_, k)| *k == Line::Prose).collect();
+    assert_eq!(
+        kinds,
+        [
+            false, false, true, true, false, false, false, false, false, false
+        ]
+    );
+    assert_eq!(anchor("A `b`: c"), "a-b-c");
+    assert_eq!(anchor("Shards: `--shard K/N`"), "shards---shard-kn");
+}
+
+/// The repository paths a document names (`shared/...`, `scripts/...` and the like), each
+/// with its line.
+fn named_paths(text: &str) -> Vec<(usize, String)> {
+    const ROOTS: [&str; 7] = [
+        "shared/",
+        "tests/",
+        "scripts/",
+        "auctioneer/",
+        "agent/",
+        "scenarios/",
+        "fuzz/",
+    ];
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        for root in ROOTS {
+            for (at, _) in line.match_indices(root) {
+                // A path starts the word: not `docs/shared/` or `a/tests/`.
+                let before = line[..at].chars().next_back();
+                if before.is_some_and(|c| c.is_alphanumeric() || c == '/' || c == '.') {
+                    continue;
+                }
+                let path: String = line[at..]
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || "_./-".contains(*c))
+                    .collect();
+                let path = path.trim_end_matches(['.', '/']).to_string();
+                // Placeholders (`swarm-Nx5x3.toml`, `<n>`) and globs are not paths.
+                let exact = !line[at + path.len()..].starts_with(['<', '*', '{']);
+                if exact && path.len() > root.len() {
+                    out.push((n + 1, path));
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn every_path_the_docs_name_exists() {
+    let repo = repo();
+    let mut docs = vec![
+        repo.join("README.md"),
+        repo.join("shared/examples/README.md"),
+    ];
+    for dir in ["docs", "docs/design"] {
+        let mut md: Vec<_> = std::fs::read_dir(repo.join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "md"))
+            .collect();
+        md.sort();
+        docs.extend(md);
+    }
+    let mut missing = Vec::new();
+    for doc in &docs {
+        let text = std::fs::read_to_string(doc).unwrap();
+        for (n, path) in named_paths(&text) {
+            if !repo.join(&path).exists() {
+                let doc = doc.strip_prefix(&repo).unwrap().display();
+                missing.push(format!("{doc}:{n}: {path}"));
+            }
+        }
+    }
+    assert!(missing.is_empty(), "named but not there: {missing:#?}");
+}
+
+#[test]
+fn the_path_scan_sees_what_it_should() {
+    let text =
+        "see `shared/src/lib.rs`, scripts/soak.py. and docs/shared/x\nscenarios/swarm-<n>x5x3.toml";
+    let paths: Vec<String> = named_paths(text).into_iter().map(|(_, p)| p).collect();
+    assert_eq!(paths, ["shared/src/lib.rs", "scripts/soak.py"]);
+}
