@@ -204,3 +204,94 @@ fn the_path_scan_sees_what_it_should() {
     let paths: Vec<String> = named_paths(text).into_iter().map(|(_, p)| p).collect();
     assert_eq!(paths, ["shared/src/lib.rs", "scripts/soak.py"]);
 }
+
+/// A design note's text with its lines joined and runs of spaces made one, so a phrase
+/// is found wherever the note wraps it.
+fn note(name: &str) -> String {
+    let text = std::fs::read_to_string(repo().join("docs/design").join(name)).unwrap();
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// 250000 as the notes write it: "250 000".
+fn spaced(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
+#[test]
+fn the_constants_the_design_notes_quote_are_the_codes() {
+    use rata_core::transport::ipc::{ANNOUNCEMENT_GROUP, ANNOUNCEMENT_SAMPLES, REPORT_GROUP};
+    use rata_proto::lanes::MAX_LANES;
+    use rata_proto::restarts::{
+        FAILING_LIMIT, OPEN_GAP, OPEN_WORK_BUDGET, REPAIR_FAILING_LIMIT, REPAIR_PATIENCE,
+        ROBOT_ROUNDS, ROUND_BUDGET, WORK_BUDGET,
+    };
+    use rata_solvers::{bound::BRANCH_GAP, certificate::BOXES};
+    let rounds = format!("max({ROUND_BUDGET}, {ROBOT_ROUNDS:e} / robots)");
+    let quotes: Vec<(&str, String)> = vec![
+        (
+            "restarts.md",
+            format!("{} boxes (`certificate::BOXES`)", spaced(BOXES)),
+        ),
+        (
+            "restarts.md",
+            format!("more than {OPEN_GAP:e} below it (`OPEN_GAP`)"),
+        ),
+        (
+            "restarts.md",
+            format!("{}x (`OPEN_WORK_BUDGET`)", OPEN_WORK_BUDGET / WORK_BUDGET),
+        ),
+        (
+            "restarts.md",
+            format!("After {FAILING_LIMIT} kicks per lane without a gain"),
+        ),
+        ("restarts.md", rounds.clone()),
+        ("lanes.md", format!("Up to {MAX_LANES} local searches")),
+        ("lanes.md", rounds.clone()),
+        ("auction.md", rounds),
+        (
+            "missions.md",
+            format!(
+                "{REPAIR_PATIENCE} rounds after the last gain where the best is within {OPEN_GAP:e} of the ceiling (`REPAIR_PATIENCE`)"
+            ),
+        ),
+        (
+            "missions.md",
+            format!(
+                "after {REPAIR_FAILING_LIMIT} kicks per lane in a row without a gain (`REPAIR_FAILING_LIMIT`)"
+            ),
+        ),
+        ("references.md", format!("+ {BRANCH_GAP:e} (`BRANCH_GAP`")),
+        (
+            "swarm.md",
+            format!(
+                "per group of {ANNOUNCEMENT_GROUP} robots, each publisher preallocating {ANNOUNCEMENT_SAMPLES} samples"
+            ),
+        ),
+        (
+            "swarm.md",
+            format!("reports come in per group of {REPORT_GROUP}"),
+        ),
+    ];
+    let wrong: Vec<String> = quotes
+        .iter()
+        .filter(|(name, phrase)| !note(name).contains(phrase.as_str()))
+        .map(|(name, phrase)| format!("{name}: {phrase:?}"))
+        .collect();
+    assert!(wrong.is_empty(), "the notes do not say: {wrong:#?}");
+}
+
+#[test]
+fn spaced_numbers_read_as_the_notes_write_them() {
+    assert_eq!(spaced(250_000), "250 000");
+    assert_eq!(spaced(1_000_000), "1 000 000");
+    assert_eq!(spaced(700), "700");
+    assert_eq!(format!("{:e}", 7e5), "7e5");
+}
