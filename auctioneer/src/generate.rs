@@ -13,7 +13,8 @@ pub struct Args {
     count: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Robots per instance (swarm, contested, wide, generalist and uneven families only)
+    /// Robots per instance, 4 to 10000 (swarm, contested, wide, generalist and uneven families
+    /// only; a live swarm takes at most 2000)
     #[arg(long)]
     robots: Option<u32>,
     /// Write the suite here (written whole, then renamed into place); default stdout
@@ -23,6 +24,10 @@ pub struct Args {
 
 /// The most instances one suite may hold (what `rata suite` and `rata study` accept).
 const MAX_COUNT: usize = 100_000;
+/// The most robots an instance may have: what a species may count, so every family's split
+/// fits. A live swarm takes at most `swarm::MAX_ROBOTS` of them; the centralized methods
+/// (`rata solve`, `suite`) take them all.
+const MAX_ROBOTS: u32 = rata_solvers::scenario::MAX_COUNT;
 
 pub fn run(a: Args) -> Result<(), Failure> {
     if a.count == 0 || a.count > MAX_COUNT {
@@ -32,10 +37,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
         )));
     }
     let robots = match (a.family.takes_robots(), a.robots) {
-        (true, Some(n)) if !(4..=rata_core::swarm::MAX_ROBOTS).contains(&n) => {
+        (true, Some(n)) if !(4..=MAX_ROBOTS).contains(&n) => {
             return Err(Failure::BadInput(format!(
-                "--robots: must be 4 to {}, got {n}",
-                rata_core::swarm::MAX_ROBOTS
+                "--robots: must be 4 to {MAX_ROBOTS}, got {n}"
             )));
         }
         (true, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),

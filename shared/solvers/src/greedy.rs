@@ -159,7 +159,7 @@ mod tests {
         let steered = twin(&sc, &roster, start.clone(), lanes, &never).unwrap();
         let plain = run_in_lanes(&roster, start, Stages::RESTARTS, LANES, None, &never).unwrap();
         let one = solve_roster(&roster, Stages::ALL).rounds;
-        assert_eq!((one, plain.rounds, steered.rounds), (156, 156, 824));
+        assert_eq!((one, plain.rounds, steered.rounds), (156, 156, 685));
         let min = |slots: &[Slot]| {
             let x = to_assignment(&roster, slots);
             rata_proto::objective::min_log(&rata_proto::success::assignment_log_success(&sc, &x))
@@ -167,7 +167,7 @@ mod tests {
         let (got, before) = (min(&steered.slots), min(&plain.slots));
         assert_eq!(
             (format!("{got:.6}"), format!("{before:.6}")),
-            ("-3.706253".into(), "-3.884827".into())
+            ("-3.675704".into(), "-3.884827".into())
         );
     }
 }

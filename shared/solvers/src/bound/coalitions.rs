@@ -86,21 +86,9 @@ impl Coalitions {
     /// largest spread when it falls short (ln Phi rises with z). Like `log_success`, it may
     /// stop early with any value below `floor`.
     pub fn upper(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
-        if self.model == VarianceModel::Independent {
-            return self.upper_independent(lo, hi, floor, z_floor);
-        }
         let mut total = 0.0;
-        for (req, mean, var) in &self.traits {
-            let (mut m, mut var_lo, mut var_hi) = (0.0, 0.0, 0.0);
-            for s in 0..mean.len() {
-                m += mean[s] * f64::from(if mean[s] > 0.0 { hi[s] } else { lo[s] });
-                var_lo += var[s] * weight(self.model, lo[s]);
-                var_hi += var[s] * weight(self.model, hi[s]);
-            }
-            // Rounding slack: the exact sums (`fixed`) may differ from these in the last bits.
-            m += 1e-12 * (1.0 + m.abs());
-            let v = if m >= *req { var_lo } else { var_hi };
-            total += trait_bound(m, v, *req, z_floor, log_phi_bounds::above);
+        for i in 0..self.traits.len() {
+            total += self.trait_upper(i, (lo, hi), z_floor);
             if total < floor {
                 return total;
             }
@@ -108,26 +96,54 @@ impl Coalitions {
         total
     }
 
-    /// `upper` where the variance is linear in the counts: each trait's largest z over the
-    /// box's real points (`z_max`), where the corners' bound pairs the largest mean with the
-    /// smallest spread of different points. Wide boxes at swarm scale are what the pricing
-    /// searches open; this bound discards them where the corners' could not.
-    fn upper_independent(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
+    /// `upper`, with each required trait's own term in `terms` (their sum is returned; past
+    /// the first that puts it below `floor`, the terms are left unset).
+    fn uppers(
+        &self,
+        (lo, hi): (&[u32], &[u32]),
+        floor: f64,
+        z_floor: f64,
+        terms: &mut [f64],
+    ) -> f64 {
         let mut total = 0.0;
-        for ((req, mean, var), order) in self.traits.iter().zip(&self.by_ratio) {
-            let z = z_max(mean, var, *req, order, (lo, hi));
-            // Rounding slack: the sums here and the exact ones may differ in the last bits.
-            let z = z + 1e-9 * (1.0 + z.abs());
-            total += if z < z_floor {
-                f64::NEG_INFINITY
-            } else {
-                log_phi_bounds::above(z)
-            };
+        for (i, term) in terms.iter_mut().enumerate() {
+            *term = self.trait_upper(i, (lo, hi), z_floor);
+            total += *term;
             if total < floor {
                 return total;
             }
         }
         total
+    }
+
+    /// An upper bound on required trait `i`'s term ln Phi(z) over the box (-inf if z is
+    /// under `z_floor` throughout). Where the variance is linear in the counts, from the
+    /// trait's largest z over the box's real points (`z_max`), where the corners' bound
+    /// would pair the largest mean with the smallest spread of different points: wide boxes
+    /// at swarm scale are what the pricing searches open, and this bound discards them where
+    /// the corners' could not.
+    fn trait_upper(&self, i: usize, (lo, hi): (&[u32], &[u32]), z_floor: f64) -> f64 {
+        let (req, mean, var) = &self.traits[i];
+        if self.model == VarianceModel::Independent {
+            let z = z_max(mean, var, *req, &self.by_ratio[i], (lo, hi));
+            // Rounding slack: the sums here and the exact ones may differ in the last bits.
+            let z = z + 1e-9 * (1.0 + z.abs());
+            return if z < z_floor {
+                f64::NEG_INFINITY
+            } else {
+                log_phi_bounds::above(z)
+            };
+        }
+        let (mut m, mut var_lo, mut var_hi) = (0.0, 0.0, 0.0);
+        for s in 0..mean.len() {
+            m += mean[s] * f64::from(if mean[s] > 0.0 { hi[s] } else { lo[s] });
+            var_lo += var[s] * weight(self.model, lo[s]);
+            var_hi += var[s] * weight(self.model, hi[s]);
+        }
+        // Rounding slack: the exact sums (`fixed`) may differ from these in the last bits.
+        m += 1e-12 * (1.0 + m.abs());
+        let v = if m >= *req { var_lo } else { var_hi };
+        trait_bound(m, v, *req, z_floor, log_phi_bounds::above)
     }
 
     /// The cheapest coalition in the box `within` with ln P_m >= t at prices `w`, to within
@@ -165,10 +181,14 @@ impl Coalitions {
         let near = PRICING_SLACK * cost(w, counts);
         let reaches = |x: &[u32]| self.log_success(x, t, z_floor) >= t;
         let mut open = Open::new(counts.len());
-        let mut needs = Needs::new(w, z_floor);
+        let mut needs = Needs::new(w, floor, z_floor);
+        let mut terms = vec![0.0; self.traits.len()];
         let mut node = Node::new(within.0.to_vec(), within.1.to_vec(), w);
-        node.bound = needs.cost(self, &node);
-        if node.bound == f64::INFINITY || self.upper(&node.lo, &node.hi, floor, z_floor) < floor {
+        if self.uppers((&node.lo, &node.hi), floor, z_floor, &mut terms) < floor {
+            return None;
+        }
+        node.bound = needs.cost(self, &node, &terms);
+        if node.bound == f64::INFINITY {
             return None;
         }
         open.push(&node);
@@ -209,10 +229,11 @@ impl Coalitions {
             for half in [Half::Low, Half::High] {
                 node.split_into(w, half, &mut child);
                 child.clip(w, bar(&best));
-                child.bound = needs.cost(self, &child);
-                if child.bound < bar(&best)
-                    && self.upper(&child.lo, &child.hi, floor, z_floor) >= floor
-                {
+                if self.uppers((&child.lo, &child.hi), floor, z_floor, &mut terms) < floor {
+                    continue;
+                }
+                child.bound = needs.cost(self, &child, &terms);
+                if child.bound < bar(&best) {
                     open.push(&child);
                 }
             }
@@ -281,9 +302,11 @@ fn z_max(a: &[f64], b: &[f64], r: f64, order: &[usize], (lo, hi): (&[u32], &[u32
     best
 }
 
-/// What every coalition reaching t needs, trait by trait: ln Phi(z) >= t alone (every
-/// trait's term is at most 0), so z >= z_floor, so a mean of at least
-/// r + z_floor sqrt(variance). Over a box that is at least the need at the corner whose
+/// What every coalition reaching t needs, trait by trait: its term ln Phi(z) >= t less what
+/// the other traits' terms can give at most over the box (each at most 0), so z >= that
+/// term's floor (`z_floor` at the least), so a mean of at least r + z sqrt(variance). Where
+/// a task asks for several traits each alone must do better than t: at swarm scale the
+/// boxes near the cheapest coalition are discarded by this, not split down to a robot. Over a box that is at least the need at the corner whose
 /// variance makes it least, and sqrt(V) is bounded by planes in the counts, which make the
 /// need linear, a'.x >= d: under the independent model (V linear) by the chord of sqrt
 /// (z_floor >= 0) or its tangent at the high corner (below 0); under the correlated model
@@ -293,7 +316,11 @@ fn z_max(a: &[f64], b: &[f64], r: f64, order: &[usize], (lo, hi): (&[u32], &[u32
 /// bound on a box's cost far tighter than its low corner's wherever the corner is far from
 /// the requirement, as most boxes of a wide search are.
 struct Needs {
+    /// ln P below which a coalition does not reach t, and the z where ln Phi is that.
+    floor: f64,
     z_floor: f64,
+    /// The z where ln Phi is floor (1 - k / FLOOR_STEPS), made as they are asked for.
+    z_steps: [f64; FLOOR_STEPS],
     w: Vec<f64>,
     /// Scratch: a trait's effective means a', and the species by price per a'.
     effective: Vec<f64>,
@@ -301,24 +328,44 @@ struct Needs {
 }
 
 impl Needs {
-    fn new(w: &[f64], z_floor: f64) -> Self {
+    fn new(w: &[f64], floor: f64, z_floor: f64) -> Self {
         Needs {
+            floor,
             z_floor,
+            z_steps: [f64::NAN; FLOOR_STEPS],
             w: w.to_vec(),
             effective: vec![0.0; w.len()],
             order: Vec::with_capacity(w.len()),
         }
     }
 
+    /// The least z a trait's term can have where that term must be at least `term`
+    /// (floor <= term <= 0): the z of the step at or below it, so never above the true one.
+    fn z_at(&mut self, term: f64) -> f64 {
+        let share = 1.0 - term / self.floor;
+        // The cast rounds the share down, saturates, and takes NaN and below 0 to 0.
+        let k = ((share * FLOOR_STEPS as f64) as usize).min(FLOOR_STEPS - 1);
+        if k == 0 {
+            return self.z_floor;
+        }
+        if self.z_steps[k].is_nan() {
+            let at = self.floor * (1.0 - k as f64 / FLOOR_STEPS as f64);
+            self.z_steps[k] = z_where(at).max(self.z_floor);
+        }
+        self.z_steps[k]
+    }
+
     /// A lower bound on w.x over the box's real points that meet every trait's need (at
-    /// least the low corner's cost); +inf where no point does.
-    fn cost(&mut self, c: &Coalitions, node: &Node) -> f64 {
+    /// least the low corner's cost); +inf where no point does. `terms`: each required
+    /// trait's upper term over the box (`Coalitions::uppers`).
+    fn cost(&mut self, c: &Coalitions, node: &Node, terms: &[f64]) -> f64 {
         let mut bound = node.cost;
-        let z = self.z_floor;
-        if !z.is_finite() {
+        if !self.z_floor.is_finite() {
             return bound;
         }
-        for (req, mean, var) in &c.traits {
+        let all: f64 = terms.iter().sum();
+        for (i, (req, mean, var)) in c.traits.iter().enumerate() {
+            let z = self.z_at(self.floor - (all - terms[i]));
             let spread = |at: &[u32]| -> f64 {
                 var.iter()
                     .zip(at)
@@ -409,6 +456,9 @@ impl Needs {
     }
 }
 
+/// Steps between a search's floor and 0 at which a trait's own floor is set (`Needs`).
+const FLOOR_STEPS: usize = 64;
+
 /// One trait's term in ln P by `bound` (above or below ln Phi), -inf if z is under
 /// `z_floor`.
 #[inline]
@@ -433,11 +483,16 @@ fn z_where(floor: f64) -> f64 {
     if floor >= 0.0 {
         return f64::INFINITY;
     }
+    // Far below 0 (a swarm short by hundreds of standard deviations: ln P near -1000) the
+    // bracket widens: a floor of -inf there would leave every box its low corner's cost.
     let (mut lo, mut hi) = (-40.0, 40.0);
-    if log_phi(lo) >= floor {
-        return f64::NEG_INFINITY;
+    while log_phi(lo) >= floor {
+        if lo < -1e12 {
+            return f64::NEG_INFINITY;
+        }
+        (lo, hi) = (2.0 * lo, lo);
     }
-    for _ in 0..100 {
+    for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if log_phi(mid) >= floor {
             hi = mid;
@@ -759,9 +814,17 @@ mod tests {
                 .map(|(&l, &h)| rng.random_range(l..=h))
                 .collect();
             let t = task_log_success(&sc, 0, &probe) - rng.random_range(-0.5..0.5);
-            let mut needs = Needs::new(&w, z_where(t - 1e-9 * (1.0 + t.abs())));
+            let floor = t - 1e-9 * (1.0 + t.abs());
+            let mut needs = Needs::new(&w, floor, z_where(floor));
             let node = Node::new(lo.clone(), hi.clone(), &w);
-            let bound = needs.cost(&c, &node);
+            let mut terms = vec![0.0; c.traits.len()];
+            c.uppers(
+                (&node.lo, &node.hi),
+                f64::NEG_INFINITY,
+                z_where(floor),
+                &mut terms,
+            );
+            let bound = needs.cost(&c, &node, &terms);
             // The cheapest coalition of the box reaching t, point by point.
             let mut cheapest = f64::INFINITY;
             every_point(&lo, &hi, |x| {
@@ -776,7 +839,7 @@ mod tests {
             raised += usize::from(bound > node.cost * (1.0 + 1e-9) + 1e-12);
         }
         // How many of the boxes the needs priced above their low corner (seed 9).
-        assert_eq!(raised, 1059);
+        assert_eq!(raised, 1202);
     }
 
     #[test]
