@@ -126,7 +126,7 @@ fn validate(a: &Args) -> Result<(u64, Knowledge, Duration), String> {
                     a.variance_model
                 ));
             }
-            check_obs_noise(a.obs_noise)?;
+            check_obs_noise(a.obs_noise).map_err(|why| format!("--obs-noise: {why}"))?;
             Knowledge::Measured {
                 obs_noise: a.obs_noise,
             }

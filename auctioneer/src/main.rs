@@ -83,7 +83,7 @@ impl From<rata_solvers::scenario::ScenarioError> for Failure {
 impl From<rata_core::swarm::SwarmError> for Failure {
     fn from(e: rata_core::swarm::SwarmError) -> Self {
         match e {
-            rata_core::swarm::SwarmError::Config(m) => Failure::BadInput(m),
+            e @ rata_core::swarm::SwarmError::Config { .. } => Failure::BadInput(e.to_string()),
             e => Failure::Runtime(e.to_string()),
         }
     }

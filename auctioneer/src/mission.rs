@@ -119,7 +119,7 @@ fn config(a: &Args, plan: &Plan) -> Result<SwarmConfig, Failure> {
             a.bid_timeout
         )));
     }
-    check_obs_noise(a.obs_noise).map_err(Failure::BadInput)?;
+    check_obs_noise(a.obs_noise).map_err(|why| Failure::BadInput(format!("--obs-noise: {why}")))?;
     let knowledge = match a.knowledge {
         KnowledgeKind::Prior => Knowledge::Prior,
         KnowledgeKind::Measured => Knowledge::Measured {

@@ -148,7 +148,7 @@ fn check_durations(a: &Args) -> Result<(), String> {
 fn config(a: &Args) -> Result<SwarmConfig, Failure> {
     let bad = |m: String| Failure::BadInput(m);
     let scenario = input::scenario(a.scenario.as_deref())?;
-    check_obs_noise(a.obs_noise).map_err(bad)?;
+    check_obs_noise(a.obs_noise).map_err(|why| bad(format!("--obs-noise: {why}")))?;
     let knowledge = match a.knowledge {
         KnowledgeKind::Prior => Knowledge::Prior,
         KnowledgeKind::Measured => Knowledge::Measured {

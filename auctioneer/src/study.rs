@@ -82,7 +82,8 @@ fn conditions(a: &Args) -> Result<Vec<Condition>, Failure> {
             }),
             KnowledgeKind::Measured => {
                 for &obs_noise in &a.obs_noise {
-                    check_obs_noise(obs_noise).map_err(Failure::BadInput)?;
+                    check_obs_noise(obs_noise)
+                        .map_err(|why| Failure::BadInput(format!("--obs-noise: {why}")))?;
                     out.push(Condition {
                         knowledge: Knowledge::Measured { obs_noise },
                     });

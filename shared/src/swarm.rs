@@ -186,15 +186,54 @@ impl SwarmConfig {
     }
 }
 
-/// Why a swarm run failed: its configuration, or something while it ran.
+/// Why a swarm run failed: its configuration, the machine, or something while it ran.
 #[derive(Debug, thiserror::Error)]
 pub enum SwarmError {
-    /// The configuration cannot run (named field, exit status 2).
-    #[error("{0}")]
-    Config(String),
-    /// Something failed while running.
-    #[error("{0}")]
-    Run(String),
+    /// The configuration cannot run: the flag or field, and what is wrong with its value
+    /// (exit status 2).
+    #[error("{field}: {why}")]
+    Config {
+        /// The flag or field (`--lanes`, `species[*].count`).
+        field: String,
+        /// What is wrong, with the value given.
+        why: String,
+    },
+    /// The machine lacks what the swarm needs (checked before any robot starts).
+    #[error("{robots} robots over {transport}: {shortfall}")]
+    Refused {
+        /// Robots asked for.
+        robots: u64,
+        /// The transport's name.
+        transport: &'static str,
+        /// What is short.
+        shortfall: preflight::Shortfall,
+    },
+    /// A robot process could not be started.
+    #[error("spawn {}: {source}", agent.display())]
+    Spawn {
+        /// The robot executable.
+        agent: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The run's trace could not be merged or written.
+    #[error("--trace {}: {why}", file.display())]
+    Trace {
+        /// The trace file.
+        file: PathBuf,
+        /// What failed.
+        why: String,
+    },
+    /// The address to listen on could not be had.
+    #[error("--listen {locator}: {source}")]
+    Listen {
+        /// The locator asked for.
+        locator: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
     /// The transport failed (its error, and iceoryx2's or zenoh's beneath it, as sources).
     #[error(transparent)]
     Transport(#[from] TransportError),
@@ -236,12 +275,21 @@ pub fn species_of(scenario: &Scenario) -> Vec<u16> {
         .collect()
 }
 
+impl SwarmError {
+    /// A configuration error at `field`.
+    pub fn config(field: &str, why: impl Into<String>) -> Self {
+        SwarmError::Config {
+            field: field.into(),
+            why: why.into(),
+        }
+    }
+}
+
 /// Checks a duration flag: positive and at most a day.
 pub fn check_duration(flag: &str, d: Duration) -> Result<(), SwarmError> {
     if d.is_zero() || d > MAX_DURATION {
-        return Err(SwarmError::Config(format!(
-            "{flag}: must be more than 0 and at most a day, got {d:?}"
-        )));
+        let why = format!("must be more than 0 and at most a day, got {d:?}");
+        return Err(SwarmError::config(flag, why));
     }
     Ok(())
 }
@@ -255,9 +303,10 @@ fn check_locator(flag: &str, locator: &str) -> Result<(), SwarmError> {
     if ok {
         Ok(())
     } else {
-        Err(SwarmError::Config(format!(
-            "{flag}: expected tcp/HOST:PORT, got {locator:?}"
-        )))
+        Err(SwarmError::config(
+            flag,
+            format!("expected tcp/HOST:PORT, got {locator:?}"),
+        ))
     }
 }
 
@@ -266,41 +315,40 @@ fn check_locator(flag: &str, locator: &str) -> Result<(), SwarmError> {
 pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
     let n = config.scenario.num_robots();
     if n == 0 {
-        return Err(SwarmError::Config(
-            "species[*].count: the swarm has no robots".into(),
+        return Err(SwarmError::config(
+            "species[*].count",
+            "the swarm has no robots",
         ));
     }
     if n > MAX_ROBOTS {
-        return Err(SwarmError::Config(format!(
-            "species[*].count: at most {MAX_ROBOTS} robots in a swarm, got {n}"
-        )));
+        let why = format!("at most {MAX_ROBOTS} robots in a swarm, got {n}");
+        return Err(SwarmError::config("species[*].count", why));
     }
     let most = rata_proto::lanes::MAX_LANES;
     if !(1..=most).contains(&config.lanes) {
-        return Err(SwarmError::Config(format!(
-            "--lanes: expected 1 to {most}, got {}",
-            config.lanes
-        )));
+        let why = format!("expected 1 to {most}, got {}", config.lanes);
+        return Err(SwarmError::config("--lanes", why));
     }
     if let Knowledge::Measured { obs_noise } = config.knowledge {
         if config.scenario.variance_model == VarianceModel::Correlated {
-            return Err(SwarmError::Config(
-                "--knowledge measured: needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"".into(),
+            return Err(SwarmError::config(
+                "--knowledge measured",
+                "needs variance_model = \"independent\" (robots of a correlated species share one draw), got \"correlated\"",
             ));
         }
-        rata_proto::knowledge::check_obs_noise(obs_noise).map_err(SwarmError::Config)?;
+        rata_proto::knowledge::check_obs_noise(obs_noise)
+            .map_err(|why| SwarmError::config("--obs-noise", why))?;
     }
     check_duration("--bid-timeout", config.bid_timeout)?;
     check_duration("--register-timeout", config.register_timeout)?;
     if config.bid_delay > MAX_DURATION {
-        return Err(SwarmError::Config(format!(
-            "--bid-delay-ms: at most a day, got {:?}",
-            config.bid_delay
-        )));
+        let why = format!("at most a day, got {:?}", config.bid_delay);
+        return Err(SwarmError::config("--bid-delay-ms", why));
     }
     if config.attach && config.transport == TransportKind::Channels {
-        return Err(SwarmError::Config(
-            "--attach: robots started by hand need --transport iceoryx2 or zenoh".into(),
+        return Err(SwarmError::config(
+            "--attach",
+            "robots started by hand need --transport iceoryx2 or zenoh",
         ));
     }
     if config.transport == TransportKind::Zenoh {
@@ -309,10 +357,11 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
             check_locator("--connect", c)?;
         }
         if config.attach && config.zenoh.connect.is_none() && config.zenoh.listen.ends_with(":0") {
-            return Err(SwarmError::Config(format!(
-                "--listen: robots started by hand must know the port: give one (--listen tcp/ADDR:PORT), got {:?}",
+            let why = format!(
+                "robots started by hand must know the port: give one (--listen tcp/ADDR:PORT), got {:?}",
                 config.zenoh.listen
-            )));
+            );
+            return Err(SwarmError::config("--listen", why));
         }
     }
     Ok(())
@@ -513,8 +562,9 @@ fn drive_and_report(
         TransportKind::Zenoh => zenoh_run::run,
         #[cfg(not(feature = "zenoh"))]
         TransportKind::Zenoh => {
-            return Err(SwarmError::Config(
-                "--transport zenoh: this build has no zenoh transport".into(),
+            return Err(SwarmError::config(
+                "--transport zenoh",
+                "this build has no zenoh transport",
             ));
         }
     };
@@ -567,7 +617,10 @@ pub fn write_trace(
     trace: Option<tracing::RunTrace>,
 ) -> Result<(), SwarmError> {
     if let Some(t) = trace {
-        let bytes = t.finish(config).map_err(SwarmError::Run)?;
+        let bytes = t.finish(config).map_err(|why| SwarmError::Trace {
+            file: config.trace.clone().unwrap_or_default(),
+            why,
+        })?;
         report.trace = Some(report::TraceWritten {
             file: config.trace.clone().unwrap_or_default(),
             bytes,
@@ -651,7 +704,7 @@ fn run_processes(
     drop(unsticker);
     drop(hosted);
     drop(lock);
-    failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+    failure.map_or(Ok(()), Err)
 }
 
 /// The run is listening: with `attach`, each robot's key file is written (into the run's
@@ -691,7 +744,7 @@ fn spawn_and_drive(
     is_interrupted: &dyn Fn() -> bool,
     link: &mut dyn transport::Link,
     lost: &mut dyn FnMut() -> Vec<u32>,
-) -> Option<String> {
+) -> Option<SwarmError> {
     let mut children = Children::new();
     let mut failure = None;
     let mut trace = tracker.trace.take();
@@ -711,11 +764,14 @@ fn spawn_and_drive(
             }
             match spawned {
                 Ok(child) => children.push(id as u32, child),
-                Err(e) => {
-                    let message = format!("spawn {}: {e}", config.agent.display());
+                Err(source) => {
+                    let e = SwarmError::Spawn {
+                        agent: config.agent.clone(),
+                        source,
+                    };
                     // Stop the robots already up; reaping and cleanup follow below.
-                    auctioneer.stop(Instant::now(), &message);
-                    failure = Some(message);
+                    auctioneer.stop(Instant::now(), &e.to_string());
+                    failure = Some(e);
                     break;
                 }
             }
@@ -757,10 +813,10 @@ fn spawn_and_drive(
         trace.as_mut().map(|t| &mut t.auctioneer),
     );
     let traced = trace.as_mut().map(|t| &mut t.auctioneer);
-    if let Err(e) = &driven {
+    if let Err(e) = driven {
         auctioneer.stop(Instant::now(), &format!("transport failure: {e}"));
         let _ = transport::flush_traced(auctioneer, link, traced);
-        failure.get_or_insert(e.to_string());
+        failure.get_or_insert(e.into());
     }
     children.reap(REAP_GRACE);
     // Answers that came after the end (late duplicates of acknowledgements) are counted

@@ -65,7 +65,7 @@ pub const MAX_OBS_NOISE: f64 = 1e6;
 pub fn check_obs_noise(obs_noise: f64) -> Result<(), String> {
     if !(obs_noise.is_finite() && obs_noise > 0.0 && obs_noise <= MAX_OBS_NOISE) {
         return Err(format!(
-            "--obs-noise: must be finite, > 0 and at most {MAX_OBS_NOISE:e}, got {}",
+            "must be finite, > 0 and at most {MAX_OBS_NOISE:e}, got {}",
             crate::model::show(obs_noise)
         ));
     }

@@ -276,10 +276,7 @@ fn observe(
     rng_seed: u64,
 ) -> Result<(String, Change), MissionError> {
     let noise = e.noise.ok_or_else(|| invalid(field("noise"), "missing"))?;
-    rata_proto::knowledge::check_obs_noise(noise).map_err(|why| {
-        let why = why.trim_start_matches("--obs-noise: ").to_string();
-        invalid(field("noise"), why)
-    })?;
+    rata_proto::knowledge::check_obs_noise(noise).map_err(|why| invalid(field("noise"), why))?;
     if swarm.situation.variance_model != rata_proto::model::VarianceModel::Independent {
         return Err(invalid(
             field("kind"),

@@ -43,31 +43,59 @@ fn mb(bytes: u64) -> String {
     format!("{:.0} MB", bytes as f64 / 1e6)
 }
 
+/// What the machine lacks for a swarm.
+#[derive(Debug, thiserror::Error)]
+pub enum Shortfall {
+    /// Too little free /dev/shm.
+    #[error("needs about {} of /dev/shm, {} free (free some, or mount it larger)", mb(*needed), mb(*free))]
+    SharedMemory {
+        /// Bytes the run reserves.
+        needed: u64,
+        /// Bytes free.
+        free: u64,
+    },
+    /// Too few open files allowed.
+    #[error(transparent)]
+    OpenFiles(#[from] runtime::OpenFileLimit),
+    /// Too few processes and threads left.
+    #[error("needs about {needed} more processes and threads, {free} left under {limit}")]
+    Tasks {
+        /// Tasks the swarm starts.
+        needed: u64,
+        /// Tasks this user may still start.
+        free: u64,
+        /// The limit that binds.
+        limit: String,
+    },
+}
+
 /// Checks shared memory, processes and open files for `robots` robot processes.
 pub fn check(config: &SwarmConfig, robots: u64) -> Result<(), SwarmError> {
-    let over = config.transport.name();
-    let refuse = |what: String| SwarmError::Run(format!("{robots} robots over {over}: {what}"));
+    let refuse = |shortfall: Shortfall| SwarmError::Refused {
+        robots,
+        transport: config.transport.name(),
+        shortfall,
+    };
     if config.transport == TransportKind::Iceoryx2 {
         let needed = shm_needed(robots);
         if let Some(free) = shm_free()
             && (free as f64) < needed as f64 * SHM_MARGIN
         {
-            return Err(refuse(format!(
-                "needs about {} of /dev/shm, {} free (free some, or mount it larger)",
-                mb(needed),
-                mb(free)
-            )));
+            return Err(refuse(Shortfall::SharedMemory { needed, free }));
         }
-        runtime::raise_open_files(ipc::files_needed(robots)).map_err(refuse)?;
+        runtime::raise_open_files(ipc::files_needed(robots))
+            .map_err(|e| refuse(Shortfall::OpenFiles(e)))?;
     }
     if !config.attach
         && let Some((free, limit)) = tasks_free()
     {
         let needed = robots * TASKS_PER_ROBOT + TASK_MARGIN;
         if free < needed {
-            return Err(refuse(format!(
-                "needs about {needed} more processes and threads, {free} left under {limit}"
-            )));
+            return Err(refuse(Shortfall::Tasks {
+                needed,
+                free,
+                limit,
+            }));
         }
     }
     Ok(())

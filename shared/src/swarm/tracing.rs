@@ -47,18 +47,12 @@ impl RunTrace {
         let (Some(out), Some(dir)) = (&config.trace, robot_trace_dir(config)) else {
             return Ok(None);
         };
+        let field = format!("--trace {}", out.display());
         let refuse = |e: std::io::Error| {
-            SwarmError::Config(format!(
-                "--trace {}: {e} (making {})",
-                out.display(),
-                dir.display()
-            ))
+            SwarmError::config(&field, format!("{e} (making {})", dir.display()))
         };
         if out.is_dir() {
-            return Err(SwarmError::Config(format!(
-                "--trace {}: is a directory; give a file",
-                out.display()
-            )));
+            return Err(SwarmError::config(&field, "is a directory; give a file"));
         }
         {
             use std::os::unix::fs::DirBuilderExt;

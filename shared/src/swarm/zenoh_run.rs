@@ -11,6 +11,13 @@ use rata_proto::protocol::wire::RunSecret;
 use std::collections::HashMap;
 use std::sync::Mutex;
 
+fn listen(locator: &str, source: std::io::Error) -> SwarmError {
+    SwarmError::Listen {
+        locator: locator.to_string(),
+        source,
+    }
+}
+
 /// `tcp/HOST:0` becomes `tcp/HOST:PORT` with a port free now (robots must be told one).
 fn resolve_port(locator: &str) -> Result<String, SwarmError> {
     let Some((host, "0")) = locator
@@ -20,11 +27,11 @@ fn resolve_port(locator: &str) -> Result<String, SwarmError> {
         return Ok(locator.to_string());
     };
     let bare = host.trim_start_matches('[').trim_end_matches(']');
-    let listener = std::net::TcpListener::bind((bare, 0))
-        .map_err(|e| SwarmError::Run(format!("--listen {locator}: {e}")))?;
+    let listener =
+        std::net::TcpListener::bind((bare, 0)).map_err(|source| listen(locator, source))?;
     let port = listener
         .local_addr()
-        .map_err(|e| SwarmError::Run(format!("--listen {locator}: {e}")))?
+        .map_err(|source| listen(locator, source))?
         .port();
     Ok(format!("tcp/{host}:{port}"))
 }
@@ -95,5 +102,5 @@ pub(super) fn run(
     }
     drop(link);
     drop(lock);
-    failure.map_or(Ok(()), |f| Err(SwarmError::Run(f)))
+    failure.map_or(Ok(()), Err)
 }

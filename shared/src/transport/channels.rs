@@ -183,7 +183,7 @@ impl Link for RobotLink {
         // The auctioneer keeps a sender of its own inbox: this fails only once it is gone.
         self.to_auctioneer
             .send(buf)
-            .map_err(|_| TransportError::Failed("the auctioneer is gone".into()))
+            .map_err(|_| TransportError::PeerGone)
     }
 
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {

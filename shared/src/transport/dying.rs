@@ -31,7 +31,7 @@ impl<'a> Dying<'a> {
         if self.kill_process {
             kill_self();
         }
-        TransportError::Failed("killed (fault injection)".into())
+        TransportError::Injected
     }
 }
 

@@ -755,9 +755,7 @@ fn reserve_segments(run: u64) -> Result<(), TransportError> {
         // SAFETY: posix_fallocate on an open descriptor of ours.
         let rc = unsafe { libc::posix_fallocate(file.as_raw_fd(), 0, len) };
         if rc == libc::ENOSPC {
-            return Err(TransportError::Failed(
-                "/dev/shm is full: no room for the run's shared-memory segments".into(),
-            ));
+            return Err(TransportError::SharedMemoryFull);
         }
     }
     Ok(())

@@ -52,10 +52,30 @@ pub enum TransportError {
     /// The per-user directory or the run's lock could not be had.
     #[error(transparent)]
     Runtime(#[from] runtime::RuntimeError),
-    /// The link failed for a reason of its own (the peer is gone, a fault was injected,
-    /// the runtime directory is unsafe).
-    #[error("{0}")]
-    Failed(String),
+    /// The other side's end of the link is gone (a channel robot whose auctioneer left).
+    #[error("the auctioneer is gone")]
+    PeerGone,
+    /// A fault injected by a test killed the link.
+    #[error("killed (fault injection)")]
+    Injected,
+    /// /dev/shm has no room for the run's shared-memory segments.
+    #[error("/dev/shm is full: no room for the run's shared-memory segments")]
+    SharedMemoryFull,
+    /// The transport asked for is not in this build.
+    #[error("this build has no {0} transport")]
+    NotBuilt(&'static str),
+    /// No auctioneer answered at the address given within the time given.
+    #[error("{transport}: no auctioneer of run {run:016x} at {at} within {seconds:.1} s")]
+    NoAuctioneer {
+        /// The transport.
+        transport: &'static str,
+        /// The run.
+        run: u64,
+        /// Where it was looked for.
+        at: String,
+        /// How long.
+        seconds: f64,
+    },
 }
 
 /// One side's connection: the auctioneer's broadcast and inbox, or a robot's.
@@ -114,9 +134,7 @@ pub fn zenoh_robot(
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (run, robot, locator, config_file, timeout);
-        Err(TransportError::Failed(
-            "this build has no zenoh transport".into(),
-        ))
+        Err(TransportError::NotBuilt("zenoh"))
     }
 }
 

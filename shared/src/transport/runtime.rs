@@ -321,7 +321,7 @@ pub fn has_lock(run: u64) -> bool {
 /// a swarm holds is an estimate: running out of descriptors mid-run fails silently inside
 /// iceoryx2, as robots that are never woken), and checks it holds at least `needed`; says
 /// how many it has, or why that is too few.
-pub fn raise_open_files(needed: u64) -> Result<u64, String> {
+pub fn raise_open_files(needed: u64) -> Result<u64, OpenFileLimit> {
     let mut limit = libc::rlimit {
         rlim_cur: 0,
         rlim_max: 0,
@@ -329,7 +329,7 @@ pub fn raise_open_files(needed: u64) -> Result<u64, String> {
     // SAFETY: getrlimit/setrlimit with a valid rlimit struct.
     unsafe {
         if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) != 0 {
-            return Err("cannot read the open-file limit".into());
+            return Err(OpenFileLimit::Unreadable);
         }
         // An unlimited hard limit can't be the soft one (the kernel caps it at nr_open).
         let target = match limit.rlim_max {
@@ -347,13 +347,30 @@ pub fn raise_open_files(needed: u64) -> Result<u64, String> {
         }
     }
     if limit.rlim_cur < needed {
-        return Err(format!(
-            "needs about {needed} open files, and the hard limit is {} (raise it: ulimit -Hn, \
-             or /etc/security/limits.conf)",
-            limit.rlim_max
-        ));
+        return Err(OpenFileLimit::TooLow {
+            needed,
+            hard: limit.rlim_max,
+        });
     }
     Ok(limit.rlim_cur)
+}
+
+/// Why the open-file limit cannot hold a swarm.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenFileLimit {
+    /// getrlimit failed.
+    #[error("cannot read the open-file limit")]
+    Unreadable,
+    /// The hard limit is below what the swarm holds.
+    #[error(
+        "needs about {needed} open files, and the hard limit is {hard} (raise it: ulimit -Hn, or /etc/security/limits.conf)"
+    )]
+    TooLow {
+        /// Descriptors the swarm holds (estimated).
+        needed: u64,
+        /// The hard limit.
+        hard: u64,
+    },
 }
 
 /// Makes every descriptor of this process above stderr close on exec, so a process it

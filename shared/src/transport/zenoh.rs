@@ -343,11 +343,12 @@ impl RobotLink {
                 Some(s) if s.kind() == SampleKind::Put => break,
                 Some(_) => continue,
                 None => {
-                    return Err(TransportError::Failed(format!(
-                        "zenoh: no auctioneer of run {run:016x} at {} within {:.1} s",
-                        endpoint.locator,
-                        timeout.as_secs_f64()
-                    )));
+                    return Err(TransportError::NoAuctioneer {
+                        transport: "zenoh",
+                        run,
+                        at: endpoint.locator.clone(),
+                        seconds: timeout.as_secs_f64(),
+                    });
                 }
             }
         }
