@@ -8,7 +8,6 @@ use rata_solvers::stats::Summary;
 use rata_solvers::{self as solvers, Cancel, Method, Options, SolveError, reference};
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::fmt;
 use std::time::Instant;
 
 /// Two min successes closer than this count as a tie (the paper's figures come from mvncdf).
@@ -112,7 +111,8 @@ pub struct SuiteReport {
 }
 
 /// A method that failed on an instance.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{instance}: {method}: {source}")]
 pub struct SuiteError {
     /// The instance's scenario name.
     pub instance: String,
@@ -120,18 +120,6 @@ pub struct SuiteError {
     pub method: Method,
     /// Why.
     pub source: SolveError,
-}
-
-impl fmt::Display for SuiteError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}: {}", self.instance, self.method, self.source)
-    }
-}
-
-impl std::error::Error for SuiteError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        Some(&self.source)
-    }
 }
 
 /// Solves every instance by every method (`started` is told each instance's index and name

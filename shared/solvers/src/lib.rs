@@ -255,9 +255,14 @@ impl Default for Options {
 }
 
 /// Why a method gave no allocation.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
     /// Estimated beyond the budget: refused before it started.
+    #[error(
+        "{method} is estimated to take {cost}, beyond the budget of {} and {} (--max-seconds, --max-memory-gb)",
+        cost::show_seconds(budget.seconds),
+        cost::show_bytes(budget.bytes)
+    )]
     OverBudget {
         /// The method refused.
         method: Method,
@@ -267,19 +272,25 @@ pub enum SolveError {
         budget: cost::Budget,
     },
     /// More robot-count vectors than the dynamic program can index.
+    #[error(
+        "instance too large for the exact dynamic program: {states:.3e} robot-count vectors (prod of count+1 over species), at most 2^32"
+    )]
     TooLarge {
         /// The vectors it would need.
         states: f64,
     },
     /// Stopped from outside before it finished.
+    #[error("cancelled")]
     Cancelled,
     /// Its time budget ran out before it had an answer.
+    #[error("not reached within {seconds} s (--reference-seconds)")]
     OutOfTime {
         /// The budget that ran out.
         seconds: f64,
     },
     /// Estimated within `--max-seconds`, it ran to that budget without an answer and was
     /// stopped there: the budget is a deadline, not only a check of the estimate.
+    #[error("{method} not reached: stopped at its budget of {} (--max-seconds)", cost::show_seconds(*seconds))]
     PastDeadline {
         /// The method stopped.
         method: Method,
@@ -287,40 +298,6 @@ pub enum SolveError {
         seconds: f64,
     },
 }
-
-impl fmt::Display for SolveError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SolveError::OverBudget {
-                method,
-                cost,
-                budget,
-            } => write!(
-                f,
-                "{method} is estimated to take {cost}, beyond the budget of {} and {} \
-                 (--max-seconds, --max-memory-gb)",
-                cost::show_seconds(budget.seconds),
-                cost::show_bytes(budget.bytes)
-            ),
-            SolveError::TooLarge { states } => write!(
-                f,
-                "instance too large for the exact dynamic program: {states:.3e} robot-count \
-                 vectors (prod of count+1 over species), at most 2^32"
-            ),
-            SolveError::Cancelled => write!(f, "cancelled"),
-            SolveError::OutOfTime { seconds } => {
-                write!(f, "not reached within {seconds} s (--reference-seconds)")
-            }
-            SolveError::PastDeadline { method, seconds } => write!(
-                f,
-                "{method} not reached: stopped at its budget of {} (--max-seconds)",
-                cost::show_seconds(*seconds)
-            ),
-        }
-    }
-}
-
-impl std::error::Error for SolveError {}
 
 /// An allocation and its success per task.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,6 @@ use rata_proto::model::{Scenario, Species, Task, VarianceModel};
 use rata_proto::success::variance_weight;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
-use std::fmt;
 use std::io::Read;
 use std::path::Path;
 
@@ -21,9 +20,10 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 const MAX_ERROR_LINE: usize = 160;
 
 /// Why a scenario or suite could not be loaded; its message names the file or field.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
+    #[error("{path}: {message}")]
     Io {
         /// The file.
         path: String,
@@ -31,6 +31,7 @@ pub enum ScenarioError {
         message: String,
     },
     /// The file is not valid TOML/JSON or not of the schema's shape (message has line and column).
+    #[error("{path}: {message}")]
     Parse {
         /// The file.
         path: String,
@@ -38,6 +39,7 @@ pub enum ScenarioError {
         message: String,
     },
     /// A field holds a value the model cannot take.
+    #[error("{field}: {message}")]
     Invalid {
         /// The field's path (`species[1].variance[0]`).
         field: String,
@@ -45,18 +47,6 @@ pub enum ScenarioError {
         message: String,
     },
 }
-
-impl fmt::Display for ScenarioError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ScenarioError::Io { path, message } => write!(f, "{path}: {message}"),
-            ScenarioError::Parse { path, message } => write!(f, "{path}: {message}"),
-            ScenarioError::Invalid { field, message } => write!(f, "{field}: {message}"),
-        }
-    }
-}
-
-impl std::error::Error for ScenarioError {}
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {

@@ -42,7 +42,7 @@ pub(super) struct RawEvent {
 
 /// Reads and plans the mission at `path`; its scenario is found relative to it.
 pub fn load(path: &Path) -> Result<Plan, MissionError> {
-    let text = rata_solvers::scenario::read(path).map_err(|e| MissionError::File(e.to_string()))?;
+    let text = rata_solvers::scenario::read(path).map_err(MissionError::Read)?;
     let name = path
         .file_stem()
         .map_or("mission".into(), |s| s.to_string_lossy().into_owned());
@@ -61,7 +61,10 @@ pub fn parse(
 ) -> Result<Plan, MissionError> {
     let raw: RawMission = toml::from_str(text).map_err(|e| {
         let message = rata_solvers::scenario::shorten(&e.to_string());
-        MissionError::File(format!("{origin}: {message}"))
+        MissionError::Parse {
+            path: origin.to_string(),
+            message,
+        }
     })?;
     let base = match &raw.scenario {
         None => rata_solvers::scenario::emergency_response(),

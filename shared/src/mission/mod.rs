@@ -17,7 +17,6 @@ use plan::plan_events;
 use rata_proto::coalition::{Roster, Slot};
 use rata_proto::model::{Scenario, Species};
 use serde::Serialize;
-use std::fmt;
 
 /// When an event happens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -202,13 +201,24 @@ impl Plan {
 }
 
 /// Why a mission cannot be played: its file, its scenario, or an event's field.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MissionError {
-    /// The file could not be read or parsed.
-    File(String),
+    /// The file could not be read.
+    #[error(transparent)]
+    Read(rata_solvers::scenario::ScenarioError),
+    /// The file is not TOML of the mission's shape.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message, with line and column.
+        message: String,
+    },
     /// Its scenario is not valid.
-    Scenario(rata_solvers::scenario::ScenarioError),
+    #[error("scenario: {0}")]
+    Scenario(#[source] rata_solvers::scenario::ScenarioError),
     /// A field of the mission holds a value it cannot take.
+    #[error("{field}: {message}")]
     Invalid {
         /// The field (`event[2] (lose).count`).
         field: String,
@@ -216,18 +226,6 @@ pub enum MissionError {
         message: String,
     },
 }
-
-impl fmt::Display for MissionError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MissionError::File(m) => write!(f, "{m}"),
-            MissionError::Scenario(e) => write!(f, "scenario: {e}"),
-            MissionError::Invalid { field, message } => write!(f, "{field}: {message}"),
-        }
-    }
-}
-
-impl std::error::Error for MissionError {}
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> MissionError {
     MissionError::Invalid {
