@@ -116,9 +116,9 @@ pub struct SuiteReport {
 pub struct SuiteError {
     /// The instance's scenario name.
     pub instance: String,
-    /// The method.
+    /// The method that failed.
     pub method: Method,
-    /// Why.
+    /// Why it gave no allocation.
     pub source: SolveError,
 }
 

@@ -7,17 +7,17 @@ use serde::Serialize;
 /// Percentiles of a round trip, in microseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Rtt {
-    /// Median.
+    /// The median (microseconds).
     pub p50: f64,
-    /// 90th percentile.
+    /// The 90th percentile (microseconds).
     pub p90: f64,
-    /// 99th percentile.
+    /// The 99th percentile (microseconds).
     pub p99: f64,
-    /// 99.9th percentile.
+    /// The 99.9th percentile (microseconds).
     pub p999: f64,
-    /// Slowest.
+    /// The slowest sample (microseconds).
     pub max: f64,
-    /// Mean.
+    /// The mean over every sample (microseconds).
     pub mean: f64,
 }
 

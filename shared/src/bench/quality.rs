@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 pub struct QualityRow {
     /// The instance's family.
     pub family: String,
-    /// Its robots.
+    /// Robots in the instance (the sweep's size).
     pub robots: u32,
     /// Its index in the family.
     pub instance: usize,
@@ -22,7 +22,7 @@ pub struct QualityRow {
     pub model: String,
     /// `all` (one local search) or `restarts`.
     pub stages: String,
-    /// Bidding rounds.
+    /// Bidding rounds the auction ran, restarts' included.
     pub rounds: u32,
     /// Local searches after the first.
     pub restarts: u32,
@@ -46,9 +46,9 @@ pub struct QualityRow {
 
 /// What one sweep point is.
 pub struct Instance {
-    /// The family.
+    /// The family the instance is drawn from.
     pub family: Family,
-    /// Robots.
+    /// Robots in the instance.
     pub robots: u32,
     /// The instance's index in the family.
     pub index: usize,
@@ -137,25 +137,25 @@ pub fn csv(rows: &[QualityRow]) -> Result<Vec<u8>, String> {
 /// One line of the table: a family, a size and the auction's stages, over its instances.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct QualityLine {
-    /// The family.
+    /// The family's name.
     pub family: String,
-    /// Robots.
+    /// Robots per instance at this line's size.
     pub robots: u32,
     /// `all` or `restarts`.
     pub stages: String,
-    /// Instances run.
+    /// Instances whose auction ran to its end.
     pub instances: usize,
     /// Instances at 0.99 of the reference or better.
     pub at_099: usize,
     /// Ratios to the reference.
     pub ratio: Option<Summary>,
-    /// Rounds.
+    /// Bidding rounds per auction, over the instances.
     pub rounds: Option<Summary>,
     /// The most rounds of any instance.
     pub rounds_max: u32,
-    /// Messages.
+    /// Messages per auction (sent and received by the auctioneer), over the instances.
     pub messages: Option<Summary>,
-    /// Auction seconds.
+    /// Seconds from the first broadcast to the final allocation, over the instances.
     pub auction_s: Option<Summary>,
     /// The references' certificates (1 where the optimum was reached).
     pub certificate: Option<Summary>,

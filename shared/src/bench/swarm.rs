@@ -14,9 +14,9 @@ use std::sync::atomic::AtomicBool;
 /// One auction of a sweep, as results.csv has it (docs/json.md lists each field).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SwarmRow {
-    /// Robots.
+    /// Robots in the run (15: the default swarm).
     pub robots: u32,
-    /// The transport.
+    /// The transport the run spoke over.
     pub transport: String,
     /// The wait mode.
     pub wait: String,
@@ -26,7 +26,7 @@ pub struct SwarmRow {
     pub startup_s: f64,
     /// First broadcast to the final allocation.
     pub auction_s: f64,
-    /// Bidding rounds.
+    /// Bidding rounds the auction ran.
     pub rounds: u32,
     /// Bidders per round.
     pub mean_bidders: f64,
@@ -69,9 +69,9 @@ pub fn scenario(robots: u32) -> Scenario {
 
 /// One auction of the sweep.
 pub struct Point {
-    /// Robots.
+    /// Robots in the run (15: the default swarm).
     pub robots: u32,
-    /// The transport.
+    /// The transport the run speaks over.
     pub transport: TransportKind,
     /// The wait mode.
     pub wait: Wait,

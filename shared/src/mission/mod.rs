@@ -44,21 +44,21 @@ pub enum How {
 pub enum Change {
     /// These robots (ascending ids) go.
     Lose {
-        /// The robots.
+        /// The robots lost, by id.
         robots: Vec<u32>,
-        /// How.
+        /// Killed (SIGKILL of the process) or leaving (asked, with a goodbye).
         how: How,
     },
     /// These robots (ascending ids, past every robot before them) join: new processes
     /// that register into the running swarm.
     Join {
-        /// The robots.
+        /// The new robots' ids, reserved from the start.
         robots: Vec<u32>,
     },
     /// These robots (ascending ids) measure their own traits once more, with noise of
     /// standard deviation `noise`, and update their beliefs; the roster follows.
     Observe {
-        /// The robots.
+        /// The robots that measure themselves, by id.
         robots: Vec<u32>,
         /// The measurement noise's standard deviation.
         noise: f64,
@@ -160,9 +160,9 @@ pub struct Step {
     pub kind: &'static str,
     /// What it does, in words.
     pub label: String,
-    /// When.
+    /// When it is due: ms after the first allocation, or once the last repair settled.
     pub when: When,
-    /// What changes.
+    /// What it does to the swarm, resolved to robot ids and tasks.
     pub change: Change,
     /// The situation after it: the scenario's species with the robots left, and the
     /// tasks as they are then.

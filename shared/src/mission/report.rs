@@ -21,9 +21,9 @@ use std::time::{Duration, Instant};
 pub struct MissionReport {
     /// The mission's name.
     pub mission: String,
-    /// Its scenario's.
+    /// The name of the scenario the mission plays on.
     pub scenario: String,
-    /// The transport.
+    /// The transport the robots spoke over.
     pub transport: String,
     /// The seed of the robots' traits and of the events' choices.
     pub seed: u64,
@@ -62,9 +62,9 @@ pub struct Row {
     pub applied_ms: f64,
     /// How long it waited past its time for a repair to settle (ms).
     pub waited_ms: f64,
-    /// Robots left.
+    /// Robots in the swarm once the event and its repair are done.
     pub robots: usize,
-    /// Tasks.
+    /// Tasks the situation has after the event.
     pub tasks: usize,
     /// The repair (for the start: the first allocation), if it settled.
     pub repair: Option<Repair>,
@@ -122,7 +122,7 @@ pub struct RowReference {
 pub struct FromScratch {
     /// ln of its min success.
     pub min_log_success: f64,
-    /// Its rounds.
+    /// Bidding rounds the repair ran.
     pub rounds: u32,
     /// The fewest robots it must move from the damaged allocation (robots of a species
     /// are interchangeable, so this is its best case); null at the start.

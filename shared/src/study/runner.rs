@@ -82,15 +82,15 @@ impl Condition {
 pub struct Row {
     /// The instance's name.
     pub instance: String,
-    /// Its family.
+    /// The family the instance was drawn from (or `paper`).
     pub family: String,
-    /// The seed.
+    /// The seed of the robots' true traits and measurements, and of random.
     pub seed: u64,
     /// `prior` or `measured`.
     pub knowledge: String,
     /// The measurement noise (0 under prior knowledge).
     pub obs_noise: f64,
-    /// The method.
+    /// The method that made the allocation (`auction`, `exact`, ...).
     pub method: String,
     /// min_m P_m under the robots' beliefs.
     pub min_success: f64,
@@ -106,7 +106,7 @@ pub struct Row {
     pub truth_all_rate: f64,
     /// Its 95% Wilson interval, low end.
     pub truth_all_ci_lo: f64,
-    /// High end.
+    /// The high end of that 95% interval.
     pub truth_all_ci_hi: f64,
     /// 1 if the robots' own sampled true traits met every task.
     pub realized_all_met: u8,

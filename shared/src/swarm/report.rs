@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 /// One robot in the report.
 #[derive(Debug, Clone, Serialize)]
 pub struct RobotLine {
-    /// Its id.
+    /// The robot's id in the run (0 to robots - 1).
     pub id: u32,
     /// Its species' name.
     pub species: String,
@@ -32,7 +32,7 @@ pub struct RobotLine {
 pub struct Reference {
     /// `exact` or `greedy`.
     pub method: String,
-    /// Its allocation.
+    /// Its robots of each species at each task (tasks x species).
     pub assignment: Assignment,
     /// Its min success.
     pub min_success: f64,
@@ -59,7 +59,7 @@ pub struct BoundReport {
     pub min_success: f64,
     /// The same, as ln P.
     pub min_log_success: f64,
-    /// `species prices`.
+    /// How the bound was computed: `species prices` (Lagrangian prices on the counts).
     pub method: String,
     /// Min success of the best allocation the bound was computed beside (the one checked,
     /// greedy's, or one built from the bound's own coalitions): the optimum lies between it
@@ -107,7 +107,7 @@ pub struct Timings {
 /// auctioneer's own work).
 #[derive(Debug, Clone, Serialize)]
 pub struct RoundCost {
-    /// Rounds measured.
+    /// Rounds these figures are over (those with a bidder and a close).
     pub rounds: u64,
     /// Bidders per round.
     pub mean_bidders: f64,
@@ -118,7 +118,7 @@ pub struct RoundCost {
     /// Round durations' median and 99th percentile (a few slow rounds, a robot's first
     /// bid or a descheduled process, weigh on the mean).
     pub p50_us: u64,
-    /// See `p50_us`.
+    /// The 99th percentile of the round durations (microseconds).
     pub p99_us: u64,
     /// The slowest bidder's computation, per round (microseconds).
     pub bid_compute_us: f64,
@@ -126,7 +126,7 @@ pub struct RoundCost {
     pub communication_us: f64,
     /// The same, for the growth rounds and the exchange rounds apart (null if none).
     pub growth: Option<Box<RoundCost>>,
-    /// See `growth`.
+    /// The same for the exchange rounds (moves and swaps) alone.
     pub exchange: Option<Box<RoundCost>>,
 }
 
@@ -181,13 +181,13 @@ impl RoundCost {
 /// Percentiles of a latency (microseconds).
 #[derive(Debug, Clone, Serialize)]
 pub struct Latency {
-    /// Median.
+    /// The median latency (microseconds).
     pub p50: u64,
-    /// 99th percentile.
+    /// The 99th-percentile latency (microseconds).
     pub p99: u64,
-    /// Largest.
+    /// The largest latency measured (microseconds).
     pub max: u64,
-    /// Samples.
+    /// How many latencies the percentiles are over.
     pub samples: u64,
 }
 
@@ -256,7 +256,7 @@ impl Verdict {
 pub struct SwarmReport {
     /// The scenario's name.
     pub scenario: String,
-    /// The transport.
+    /// The transport the robots spoke over: `iceoryx2`, `channels` or `zenoh`.
     pub transport: String,
     /// `prior` or `measured`.
     pub knowledge: String,
@@ -272,7 +272,7 @@ pub struct SwarmReport {
     pub robots: Vec<RobotLine>,
     /// P_m per task, under the robots' beliefs.
     pub task_success: Vec<f64>,
-    /// min_m P_m.
+    /// The allocation's min over tasks of P_m: what the auction maximizes.
     pub min_success: f64,
     /// min_m ln P_m.
     pub min_log_success: f64,
@@ -296,7 +296,7 @@ pub struct SwarmReport {
     pub stages: String,
     /// Lanes its restarts ran in (`--lanes`; 1 without restarts).
     pub lanes: usize,
-    /// Bidding rounds.
+    /// Bidding rounds the auction ran, restarts' included (the final and repairs not).
     pub rounds: u32,
     /// Local searches after the first that ran (`--stages restarts`).
     pub restarts: u32,
@@ -340,7 +340,7 @@ type Basis = (Roster, Vec<Slot>, Option<Steering>);
 pub struct CertificateReport {
     /// The certified upper bound on the optimum's min success it steered by.
     pub ceiling_min_success: f64,
-    /// Its ln.
+    /// The same ceiling as ln P (finite where the success underflows).
     pub ceiling_min_log_success: f64,
     /// The min success of the auction's first search, as its twin ran it centrally.
     pub first_search_min_success: f64,
@@ -353,9 +353,9 @@ pub struct CertificateReport {
 /// The trace file a run wrote.
 #[derive(Debug, Clone, Serialize)]
 pub struct TraceWritten {
-    /// Where.
+    /// The file `--trace` named.
     pub file: std::path::PathBuf,
-    /// Its size.
+    /// Its size in bytes, as written.
     pub bytes: u64,
 }
 
@@ -569,7 +569,7 @@ impl Reached {
 pub struct ReferenceStatus {
     /// Optimum, bound, or neither.
     pub reached: Reached,
-    /// `--reference-seconds`.
+    /// The time the references were given (`--reference-seconds`).
     pub budget_s: f64,
     /// What the references took.
     pub seconds: f64,

@@ -124,13 +124,13 @@ pub struct TraceFile {
 /// One robot's records and who it is.
 #[derive(Debug, Clone)]
 pub struct RobotTrack {
-    /// The robot.
+    /// The robot's id in the run.
     pub robot: u32,
     /// Its species' name.
     pub species: String,
     /// Its OS process (the auctioneer's for a robot thread).
     pub pid: u32,
-    /// Its records.
+    /// Its records, in the order made.
     pub records: Vec<Record>,
     /// Records that did not fit its buffer.
     pub lost: u64,
@@ -147,9 +147,9 @@ pub struct RunTracks {
     pub run: u64,
     /// The auctioneer's OS process.
     pub pid: u32,
-    /// Its records.
+    /// The auctioneer's records, in the order made.
     pub auctioneer: Vec<Record>,
-    /// The robots'.
+    /// Every robot's track, by id.
     pub robots: Vec<RobotTrack>,
 }
 

@@ -12,21 +12,21 @@ use std::collections::HashMap;
 /// One phase's durations over every bid (or round) it was measured in, in microseconds.
 #[derive(Debug, Clone, Serialize)]
 pub struct PhaseTime {
-    /// The phase.
+    /// The phase's name (`broadcast`, `wake-up`, `compute`, ...).
     pub phase: &'static str,
     /// What it spans.
     pub spans: &'static str,
-    /// Measurements.
+    /// How many bids (or rounds) it was measured over.
     pub samples: usize,
-    /// Mean.
+    /// The mean duration (microseconds).
     pub mean_us: f64,
-    /// Median.
+    /// The median duration (microseconds).
     pub p50_us: f64,
-    /// 90th percentile.
+    /// The 90th-percentile duration (microseconds).
     pub p90_us: f64,
-    /// 99th percentile.
+    /// The 99th-percentile duration (microseconds).
     pub p99_us: f64,
-    /// Largest.
+    /// The longest duration measured (microseconds).
     pub max_us: f64,
 }
 
@@ -35,9 +35,9 @@ pub struct PhaseTime {
 pub struct TraceSummary {
     /// Robot tracks with records.
     pub robots: usize,
-    /// Rounds broadcast.
+    /// Rounds the auctioneer broadcast, by its track.
     pub rounds: usize,
-    /// Bids received.
+    /// Bids the auctioneer received, by its track.
     pub bids: usize,
     /// Each bid's latency from its round's decision to its receipt, as `rata run` reports it.
     pub latency_us: Latency,

@@ -71,13 +71,13 @@ impl SpanKind {
 /// One span (or instant: start = end) on a row, in microseconds from the window's start.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Span {
-    /// Its row.
+    /// The row it is drawn on: 0 the auctioneer, then robots.
     pub row: usize,
-    /// Start.
+    /// Its start, microseconds from the window's.
     pub start_us: f64,
-    /// End.
+    /// Its end, microseconds from the window's start.
     pub end_us: f64,
-    /// Kind.
+    /// What it is, which sets its colour.
     pub kind: SpanKind,
 }
 

@@ -171,11 +171,11 @@ fn group_of(id: u32) -> usize {
 /// The message sizes of a run: robots, tasks and traits.
 #[derive(Debug, Clone, Copy)]
 pub struct Dimensions {
-    /// Robots.
+    /// Robots the run has (lost and joining ones included).
     pub robots: usize,
-    /// Tasks.
+    /// The most tasks the run ever has (a mission's events may add some).
     pub tasks: usize,
-    /// Traits.
+    /// Traits of the scenario.
     pub traits: usize,
 }
 
@@ -1132,7 +1132,7 @@ pub struct Cleaned {
     pub runs: usize,
     /// Dead nodes (killed robots or auctioneers) whose resources iceoryx2 released.
     pub dead_nodes: usize,
-    /// Files removed.
+    /// Files of dead runs removed.
     pub files: usize,
 }
 

@@ -67,13 +67,13 @@ pub enum TransportError {
     /// No auctioneer answered at the address given within the time given.
     #[error("{transport}: no auctioneer of run {run:016x} at {at} within {seconds:.1} s")]
     NoAuctioneer {
-        /// The transport.
+        /// The transport that looked (`zenoh`).
         transport: &'static str,
-        /// The run.
+        /// The run whose auctioneer was looked for.
         run: u64,
         /// Where it was looked for.
         at: String,
-        /// How long.
+        /// How long it was waited for, in seconds.
         seconds: f64,
     },
 }

@@ -190,7 +190,7 @@ pub enum Announcement {
     Final {
         /// The round the allocation is final in.
         round: u32,
-        /// The allocation.
+        /// Every robot's slot in the final allocation: a task, out, or gone.
         slots: Slots,
         /// A mission goes on after it: stay until dismissed (without, a robot leaves on
         /// its own once `robot::DISMISS_GRACE` has passed).
@@ -200,7 +200,7 @@ pub enum Announcement {
     Dismiss,
     /// Exit now (the run was interrupted or failed).
     Stop {
-        /// Why.
+        /// Why the run stopped, for the robot's log (Ctrl-C, a failure).
         reason: String,
     },
     /// A mission's situation changed (its tasks or requirements, or who is in the swarm):
@@ -240,7 +240,7 @@ impl Announcement {
 /// variant's index, then its fields in order): the same variants in the same order.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub enum AnnouncementHead {
-    /// The start.
+    /// The start: the roster (its body is not decoded here).
     Start,
     /// A round, up to its lanes.
     Round {
@@ -251,24 +251,24 @@ pub enum AnnouncementHead {
     },
     /// The final allocation.
     Final,
-    /// The dismissal.
+    /// The dismissal: every acknowledgement is in.
     Dismiss,
-    /// A stop.
+    /// A stop: the run was interrupted or failed.
     Stop,
     /// A revised roster.
     Revise,
-    /// Robots leaving.
+    /// Robots named to leave the mission.
     Leave,
-    /// Robots observing.
+    /// Robots named to measure themselves again.
     Observe,
 }
 
 /// Whom a transport wakes for a message (every robot may receive every message).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Wake {
-    /// Every robot.
+    /// Every robot of the run (the start, the final, a stop).
     All,
-    /// These robots.
+    /// Only the robots a round asks, by id (the others see it when they next look).
     Only(Vec<u32>),
 }
 
