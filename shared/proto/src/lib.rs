@@ -2,9 +2,11 @@
 //! rata-proto: the protocol core of rata, quinn-proto style. The model (species, traits,
 //! tasks, assignments), exact trait sums and log Phi, coalitions and their boards, bids and
 //! the award rule, restarts, the wire format and the auctioneer's and robot's state
-//! machines. No I/O and no clock of its own: bytes and time come in, bytes go out. Its
-//! drivers (iceoryx2, channels, zenoh) and everything centralized live in `rata-core`,
-//! which re-exports these modules under the same names.
+//! machines. No I/O and no clock of its own: bytes and time come in, bytes go out.
+//!
+//! It depends on serialization and math crates only, never on a transport or a driver: the
+//! centralized solvers live in `rata-solvers`, the drivers (iceoryx2, channels, zenoh) and
+//! the swarm in `rata-core`, and both name this crate in their imports.
 
 pub mod bidding;
 pub mod coalition;
