@@ -76,7 +76,22 @@ pub fn example(name: &str) -> PathBuf {
         &["-p", "rata-core", "--example", name],
         &format!("example {name}"),
     );
-    profile_dir().join("examples").join(name)
+    let path = profile_dir().join("examples").join(name);
+    executable(&path);
+    path
+}
+
+/// Makes sure `path` can be run by its owner: once, in a full run of the suite after a
+/// rebuild, an example came out of its build at mode 0600 and cargo counted it fresh (the
+/// cause was not found; every later run built it 0755).
+fn executable(path: &Path) {
+    use std::os::unix::fs::PermissionsExt;
+    if let Ok(meta) = std::fs::metadata(path)
+        && meta.permissions().mode() & 0o100 == 0
+    {
+        let mode = meta.permissions().mode() | 0o700;
+        let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode));
+    }
 }
 
 /// Runs example `name` with `args`; its stdout, once it has exited 0.

@@ -311,12 +311,12 @@ fn lines<DB: DrawingBackend>(
             // From below the decade under the smallest size, so that its tick shows.
             .build_cartesian_2d((xmin * 0.6..xmax * 1.25).log_scale(), bottom..top)
             .map_err(fail)?;
-        draw_lines(chart, x_label, y_label, series, share)
+        draw_lines(chart, (x_label, y_label), series, share, true)
     } else {
         let chart = builder
             .build_cartesian_2d(0f64..xmax * 1.05, bottom..top)
             .map_err(fail)?;
-        draw_lines(chart, x_label, y_label, series, share)
+        draw_lines(chart, (x_label, y_label), series, share, false)
     }
 }
 
@@ -331,13 +331,7 @@ fn shortfall<DB: DrawingBackend>(
     x_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
 ) -> Result<(), String> {
-    let xs = || series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
-    let xmax = xs().fold(0.0f64, f64::max).max(1e-3);
-    let xmin = xs().fold(xmax, f64::min);
-    let (left, right) = (
-        xmin - 0.1 * (xmax - xmin),
-        xmax + 0.05 * (xmax - xmin).max(1.0),
-    );
+    let (left, right) = x_span(series);
     let miss = |r: f64| (1.0 - r).clamp(SHORTFALL_FLOOR, 1.0);
     let mut chart = ChartBuilder::on(root)
         .caption(title, (FONT, 26))
@@ -362,7 +356,12 @@ fn shortfall<DB: DrawingBackend>(
         .draw_series(target)
         .map_err(fail)?
         .label("0.99 of the reference")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK));
+        .legend(|(x, y)| {
+            // Dashed in the legend too: two strokes.
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (9, 0)], BLACK)
+                + PathElement::new(vec![(15, 0), (24, 0)], BLACK)
+        });
     // Each line narrower than the one before, so that lines on top of each other (one
     // search already at the optimum: its restarts change nothing) both show.
     let n = series.len() as u32;
@@ -379,7 +378,33 @@ fn shortfall<DB: DrawingBackend>(
             .draw_series(pts.iter().map(|&p| dot(p)))
             .map_err(fail)?;
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight)
+    legend(&mut chart, shortfall_legend_corner(series))
+}
+
+/// A linear x axis's ends around every series' points, with a margin each side.
+fn x_span(series: &[(String, Vec<(f64, f64)>)]) -> (f64, f64) {
+    let xs = || series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let xmax = xs().fold(0.0f64, f64::max).max(1e-3);
+    let xmin = xs().fold(xmax, f64::min);
+    (
+        xmin - 0.1 * (xmax - xmin),
+        xmax + 0.05 * (xmax - xmin).max(1.0),
+    )
+}
+
+/// Where a shortfall chart's legend goes: lines that all miss by 1e-3 or more leave the
+/// bottom of the axis free; others may sit on its floor, and the room above 1 is the
+/// legend's.
+fn shortfall_legend_corner(series: &[(String, Vec<(f64, f64)>)]) -> SeriesLabelPosition {
+    let high = series.iter().all(|(_, p)| {
+        p.iter()
+            .all(|&(_, r)| (1.0 - r).clamp(SHORTFALL_FLOOR, 1.0) >= 1e-3)
+    });
+    if high {
+        SeriesLabelPosition::LowerRight
+    } else {
+        SeriesLabelPosition::UpperRight
+    }
 }
 
 /// A shortfall axis's tick: none above 1 (the legend's room), the floor as "at most".
@@ -399,13 +424,19 @@ fn shortfall_tick(y: &f64) -> String {
 fn tick_formats(
     series: &[(String, Vec<(f64, f64)>)],
     y_range: std::ops::Range<f64>,
-    share: bool,
+    (share, log_x): (bool, bool),
 ) -> (impl Fn(&f64) -> String, impl Fn(&f64) -> String) {
     let whole = series
         .iter()
         .all(|(_, p)| p.iter().all(|q| q.0.fract() == 0.0));
+    // On a log axis every 1, 2, ..., 9 of a decade is a tick: 900 and 1000 would overlap,
+    // so only 1, 2 and 5 of each decade are labelled.
+    let unlabelled = move |x: f64| {
+        let lead = x / 10f64.powf(x.log10().floor());
+        log_x && x > 0.0 && ![1.0, 2.0, 5.0].iter().any(|d| (lead - d).abs() < 1e-6)
+    };
     let x_format = move |x: &f64| {
-        if whole && x.fract().abs() > 1e-9 {
+        if unlabelled(*x) || (whole && x.fract().abs() > 1e-9) {
             // Only whole ticks are labelled (an axis of events 0 to 5 would say 0, 0, 1...).
             String::new()
         } else if whole {
@@ -433,16 +464,16 @@ fn tick_formats(
 /// The mesh, the lines and the legend of `lines`, on either x axis.
 fn draw_lines<'a, DB, X>(
     mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
-    x_label: &str,
-    y_label: &str,
+    (x_label, y_label): (&str, &str),
     series: &[(String, Vec<(f64, f64)>)],
     share: bool,
+    log_x: bool,
 ) -> Result<(), String>
 where
     DB: DrawingBackend + 'a,
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
-    let (x_format, y_format) = tick_formats(series, chart.y_range(), share);
+    let (x_format, y_format) = tick_formats(series, chart.y_range(), (share, log_x));
     chart
         .configure_mesh()
         .x_desc(x_label)
