@@ -28,6 +28,19 @@ pub fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     files
 }
 
+/// The dependencies named in a crate's manifest (`[dependencies]` only).
+pub fn dependencies(crate_dir: &str) -> Vec<String> {
+    let manifest = repo().join(crate_dir).join("Cargo.toml");
+    let text = std::fs::read_to_string(manifest).unwrap();
+    let deps = text.split("[dependencies]").nth(1).unwrap();
+    let deps = deps.split("\n[").next().unwrap();
+    deps.lines()
+        .filter_map(|l| l.split(['.', ' ', '=']).next())
+        .filter(|name| !name.is_empty() && !name.starts_with('#'))
+        .map(str::to_string)
+        .collect()
+}
+
 pub fn scenario_path(name: &str) -> PathBuf {
     repo().join("scenarios").join(name)
 }

@@ -12,7 +12,7 @@ const MAX_SECTION: usize = 64;
 /// What a line of Markdown is, for these checks.
 #[derive(PartialEq)]
 enum Line<'a> {
-    Heading(usize, &'a str),
+    Heading(&'a str),
     /// Blank, a table row, an image, a list item or its continuation: not prose.
     Break,
     Prose,
@@ -37,10 +37,9 @@ fn lines(text: &str) -> Vec<(usize, Line<'_>)> {
             || t.split_once(". ")
                 .is_some_and(|(n, _)| n.parse::<u32>().is_ok());
         in_list = item || (in_list && l.starts_with("  "));
-        let kind = if let Some(h) = l.strip_prefix("## ") {
-            Line::Heading(2, h)
-        } else if let Some(h) = l.strip_prefix("### ") {
-            Line::Heading(3, h)
+        let heading = l.strip_prefix("## ").or_else(|| l.strip_prefix("### "));
+        let kind = if let Some(h) = heading {
+            Line::Heading(h)
         } else if t.is_empty() || t.starts_with('|') || t.starts_with("![") || in_list {
             Line::Break
         } else {
@@ -78,7 +77,7 @@ fn the_guides_contents_list_every_heading_in_order() {
     let headings: Vec<String> = lines(&text)
         .into_iter()
         .filter_map(|(_, kind)| match kind {
-            Line::Heading(_, h) => Some(format!("{h}](#{})", anchor(h))),
+            Line::Heading(h) => Some(format!("{h}](#{})", anchor(h))),
             _ => None,
         })
         .collect();
@@ -157,7 +156,7 @@ fn named_paths(text: &str) -> Vec<(usize, String)> {
                     .take_while(|c| c.is_alphanumeric() || "_./-".contains(*c))
                     .collect();
                 let path = path.trim_end_matches(['.', '/']).to_string();
-                // Placeholders (`swarm-Nx5x3.toml`, `<n>`) and globs are not paths.
+                // Placeholders (`swarm-<N>x5x3.toml`) and globs are not paths.
                 let exact = !line[at + path.len()..].starts_with(['<', '*', '{']);
                 if exact && path.len() > root.len() {
                     out.push((n + 1, path));
@@ -280,9 +279,14 @@ fn the_constants_the_design_notes_quote_are_the_codes() {
             format!("reports come in per group of {REPORT_GROUP}"),
         ),
     ];
+    // Each note read once, whatever it is asked for.
+    let mut notes = std::collections::HashMap::new();
     let wrong: Vec<String> = quotes
         .iter()
-        .filter(|(name, phrase)| !note(name).contains(phrase.as_str()))
+        .filter(|(name, phrase)| {
+            let text = notes.entry(*name).or_insert_with(|| note(name));
+            !text.contains(phrase.as_str())
+        })
         .map(|(name, phrase)| format!("{name}: {phrase:?}"))
         .collect();
     assert!(wrong.is_empty(), "the notes do not say: {wrong:#?}");

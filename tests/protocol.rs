@@ -887,20 +887,20 @@ fn the_protocol_core_does_no_io_and_reads_the_clock_once() {
 
 #[test]
 fn the_protocol_core_depends_on_no_transport_and_no_driver() {
-    let manifest =
-        std::fs::read_to_string(rata_tests::repo().join("shared/proto/Cargo.toml")).unwrap();
-    let deps = manifest
-        .split("[dependencies]")
-        .nth(1)
-        .unwrap()
-        .split("\n[")
-        .next()
-        .unwrap();
-    for name in ["rata-core", "iceoryx2", "zenoh", "crossbeam", "libc"] {
+    let deps = rata_tests::dependencies("shared/proto");
+    for name in [
+        "rata-core",
+        "rata-solvers",
+        "iceoryx2",
+        "zenoh",
+        "crossbeam",
+        "libc",
+    ] {
         assert!(
-            !deps.lines().any(|l| l.trim_start().starts_with(name)),
+            !deps.iter().any(|d| d.starts_with(name)),
             "rata-proto depends on {name}"
         );
     }
-    assert!(deps.contains("bincode") && deps.contains("serde"), "{deps}");
+    let has = |name: &str| deps.iter().any(|d| d == name);
+    assert!(has("bincode") && has("serde"), "{deps:?}");
 }

@@ -672,22 +672,9 @@ fn the_solve_scenario_example_prints_each_method_against_the_optimum() {
     assert_eq!(out, lines.join("\n") + "\n");
 }
 
-/// The dependencies named in a crate's manifest (`[dependencies]` only).
-fn dependencies(crate_dir: &str) -> Vec<String> {
-    let manifest = rata_tests::repo().join(crate_dir).join("Cargo.toml");
-    let text = std::fs::read_to_string(manifest).unwrap();
-    let deps = text.split("[dependencies]").nth(1).unwrap();
-    let deps = deps.split("\n[").next().unwrap();
-    deps.lines()
-        .filter_map(|l| l.split(['.', ' ', '=']).next())
-        .filter(|name| !name.is_empty() && !name.starts_with('#'))
-        .map(str::to_string)
-        .collect()
-}
-
 #[test]
 fn the_solvers_depend_on_no_transport_and_no_driver() {
-    let deps = dependencies("shared/solvers");
+    let deps = rata_tests::dependencies("shared/solvers");
     for name in [
         "rata-core",
         "iceoryx2",
@@ -697,7 +684,7 @@ fn the_solvers_depend_on_no_transport_and_no_driver() {
         "memmap2",
     ] {
         assert!(
-            !deps.iter().any(|d| d == name),
+            !deps.iter().any(|d| d.starts_with(name)),
             "rata-solvers depends on {name}"
         );
     }

@@ -27,7 +27,7 @@ const MAX_COUNT: usize = 100_000;
 /// The most robots an instance may have: what a species may count, so every family's split
 /// fits. A live swarm takes at most `swarm::MAX_ROBOTS` of them; the centralized methods
 /// (`rata solve`, `suite`) take them all.
-const MAX_ROBOTS: u32 = rata_solvers::scenario::MAX_COUNT;
+const MAX_GENERATED_ROBOTS: u32 = rata_solvers::scenario::MAX_COUNT;
 
 pub fn run(a: Args) -> Result<(), Failure> {
     if a.count == 0 || a.count > MAX_COUNT {
@@ -37,9 +37,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
         )));
     }
     let robots = match (a.family.takes_robots(), a.robots) {
-        (true, Some(n)) if !(4..=MAX_ROBOTS).contains(&n) => {
+        (true, Some(n)) if !(4..=MAX_GENERATED_ROBOTS).contains(&n) => {
             return Err(Failure::BadInput(format!(
-                "--robots: must be 4 to {MAX_ROBOTS}, got {n}"
+                "--robots: must be 4 to {MAX_GENERATED_ROBOTS}, got {n}"
             )));
         }
         (true, n) => n.unwrap_or(DEFAULT_SWARM_ROBOTS),

@@ -445,10 +445,19 @@ impl Restarts {
 
     /// `OPEN_WORK_BUDGET` while a certificate is wide open, `WORK_BUDGET` otherwise.
     fn work_budget(&self) -> u64 {
-        let best = self.best_min().unwrap_or(f64::NEG_INFINITY);
-        match self.ceiling {
-            Some(ceiling) if best < ceiling - OPEN_GAP => OPEN_WORK_BUDGET,
-            _ => WORK_BUDGET,
+        if self.ceiling.is_some() && !self.near_ceiling() {
+            OPEN_WORK_BUDGET
+        } else {
+            WORK_BUDGET
+        }
+    }
+
+    /// The best allocation is within `OPEN_GAP` of the certificate's ceiling: what is left
+    /// is mostly the bound's slack.
+    fn near_ceiling(&self) -> bool {
+        match (self.ceiling, self.best_min()) {
+            (Some(ceiling), Some(best)) => best >= ceiling - OPEN_GAP,
+            _ => false,
         }
     }
 
@@ -462,11 +471,8 @@ impl Restarts {
     /// The budget is spent, or the best allocation certified: searches other than the
     /// first end, and none start.
     pub fn spent(&self) -> bool {
-        let tight = match (self.ceiling, self.best_min()) {
-            (Some(ceiling), Some(best)) => best >= ceiling - OPEN_GAP,
-            _ => false,
-        };
-        let patience = self.repair && tight && self.rounds >= self.improved_at + REPAIR_PATIENCE;
+        let patience =
+            self.repair && self.near_ceiling() && self.rounds >= self.improved_at + REPAIR_PATIENCE;
         self.work >= self.work_budget()
             || self.rounds >= self.round_budget
             || self.certified()

@@ -22,7 +22,9 @@ pub enum Kind {
     /// A bid accepted (instant; `round`, `a`: the robot).
     BidReceived = 5,
     /// A round from its decision to its close (`round`, `a`: bidders, `b`: the slowest
-    /// bid computation in us, `c`: awards, `d`: phase; `d` + 8 if abandoned, not closed).
+    /// bid computation in us, `c`: awards, `d`: its phase in the low three bits,
+    /// `probe::ABANDONED` if abandoned, not closed, and its busy lanes from
+    /// `probe::LANES_SHIFT` up).
     Round = 6,
     /// The handling of the bid that closed a round: awards applied, the next round
     /// decided (`round`, `a`: awards).
@@ -155,7 +157,7 @@ pub struct Record {
     pub b: u32,
     /// Kind-specific, as `a` (for a message, which one: `sent`).
     pub c: u16,
-    /// Kind-specific, as `a` (for a round, its phase: `Kind::Round`).
+    /// Kind-specific, as `a` (for a round, its phase, flag and lanes: `Kind::Round`).
     pub d: u8,
 }
 
