@@ -86,14 +86,8 @@ impl Coalitions {
     /// largest spread when it falls short (ln Phi rises with z). Like `log_success`, it may
     /// stop early with any value below `floor`.
     pub fn upper(&self, lo: &[u32], hi: &[u32], floor: f64, z_floor: f64) -> f64 {
-        let mut total = 0.0;
-        for i in 0..self.traits.len() {
-            total += self.trait_upper(i, (lo, hi), z_floor);
-            if total < floor {
-                return total;
-            }
-        }
-        total
+        let mut terms = vec![0.0; self.traits.len()];
+        self.uppers((lo, hi), floor, z_floor, &mut terms)
     }
 
     /// `upper`, with each required trait's own term in `terms` (their sum is returned; past
@@ -306,10 +300,12 @@ fn z_max(a: &[f64], b: &[f64], r: f64, order: &[usize], (lo, hi): (&[u32], &[u32
 /// the other traits' terms can give at most over the box (each at most 0), so z >= that
 /// term's floor (`z_floor` at the least), so a mean of at least r + z sqrt(variance). Where
 /// a task asks for several traits each alone must do better than t: at swarm scale the
-/// boxes near the cheapest coalition are discarded by this, not split down to a robot. Over a box that is at least the need at the corner whose
-/// variance makes it least, and sqrt(V) is bounded by planes in the counts, which make the
-/// need linear, a'.x >= d: under the independent model (V linear) by the chord of sqrt
-/// (z_floor >= 0) or its tangent at the high corner (below 0); under the correlated model
+/// boxes near the cheapest coalition are discarded by this, not split down to a robot.
+///
+/// Over a box that is at least the need at the corner whose variance makes it least, and
+/// sqrt(V) is bounded by planes in the counts, which make the need linear, a'.x >= d: under
+/// the independent model (V linear) by the chord of sqrt (z >= 0) or its tangent at the
+/// high corner (below 0); under the correlated model
 /// (sqrt(V) a norm of the counts) by its tangent plane through the box's centre, or by the
 /// low corner's plus sqrt(variance) a robot. Meeting each need from a box's low corner costs
 /// at least what a fractional knapsack pays, the cheapest need per price first: a lower
@@ -888,5 +884,26 @@ mod tests {
                 assert_eq!(bound, largest, "case {case}");
             }
         }
+    }
+
+    #[test]
+    fn the_floors_z_is_found_however_far_below_zero_the_floor_is() {
+        // Down to ln P -804 the bracket [-40, 40] holds it; below, it once gave -inf, and
+        // with it no box priced above its low corner (swarms short by hundreds of sds).
+        for floor in [-0.5, -30.0, -804.0, -1000.0, -1125.0, -1e5] {
+            let z = z_where(floor);
+            assert!(z.is_finite(), "floor {floor}: {z}");
+            assert!(
+                log_phi(z) < floor,
+                "floor {floor}: ln Phi({z}) = {}",
+                log_phi(z)
+            );
+            let above = z + 1e-6 * (1.0 + z.abs());
+            assert!(
+                log_phi(above) >= floor,
+                "floor {floor}: {z} is not the edge"
+            );
+        }
+        assert_eq!(z_where(0.0), f64::INFINITY);
     }
 }
