@@ -323,6 +323,11 @@ fn lines<DB: DrawingBackend>(
 /// The least shortfall a log axis shows: ratios closer to 1 sit on it.
 const SHORTFALL_FLOOR: f64 = 1e-5;
 
+/// What a ratio misses of its reference, as the shortfall axis draws it.
+fn miss(ratio: f64) -> f64 {
+    (1.0 - ratio).clamp(SHORTFALL_FLOOR, 1.0)
+}
+
 /// Ratios to a reference as 1 - ratio on a log axis from `SHORTFALL_FLOOR` to 1, a line per
 /// series, with the 0.99 line (a shortfall of 0.01) dashed.
 fn shortfall<DB: DrawingBackend>(
@@ -332,7 +337,6 @@ fn shortfall<DB: DrawingBackend>(
     series: &[(String, Vec<(f64, f64)>)],
 ) -> Result<(), String> {
     let (left, right) = x_span(series);
-    let miss = |r: f64| (1.0 - r).clamp(SHORTFALL_FLOOR, 1.0);
     let mut chart = ChartBuilder::on(root)
         .caption(title, (FONT, 26))
         .margin(20)
@@ -396,10 +400,9 @@ fn x_span(series: &[(String, Vec<(f64, f64)>)]) -> (f64, f64) {
 /// bottom of the axis free; others may sit on its floor, and the room above 1 is the
 /// legend's.
 fn shortfall_legend_corner(series: &[(String, Vec<(f64, f64)>)]) -> SeriesLabelPosition {
-    let high = series.iter().all(|(_, p)| {
-        p.iter()
-            .all(|&(_, r)| (1.0 - r).clamp(SHORTFALL_FLOOR, 1.0) >= 1e-3)
-    });
+    let high = series
+        .iter()
+        .all(|(_, p)| p.iter().all(|&(_, r)| miss(r) >= 1e-3));
     if high {
         SeriesLabelPosition::LowerRight
     } else {
@@ -632,4 +635,43 @@ fn stacked<DB: DrawingBackend>(
         values.iter().enumerate().for_each(|(i, v)| base[i] += v);
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(points: &[(f64, f64)]) -> Vec<(String, Vec<(f64, f64)>)> {
+        vec![("a".into(), points.to_vec())]
+    }
+
+    #[test]
+    fn a_log_axis_of_robots_labels_1_2_and_5_of_each_decade() {
+        let s = series(&[(100.0, 1.0), (2000.0, 2.0)]);
+        let (x, _) = tick_formats(&s, 0.0..3.0, (false, true));
+        let labels: Vec<String> = [100.0, 200.0, 300.0, 500.0, 900.0, 1000.0, 2000.0]
+            .iter()
+            .map(&x)
+            .collect();
+        assert_eq!(labels, ["100", "200", "", "500", "", "1000", "2000"]);
+        // A linear axis keeps every tick.
+        let (x, _) = tick_formats(&s, 0.0..3.0, (false, false));
+        assert_eq!(x(&900.0), "900");
+    }
+
+    #[test]
+    fn a_shortfall_legend_goes_where_the_lines_are_not() {
+        let high = series(&[(500.0, 0.5), (1000.0, 0.998)]);
+        let low = series(&[(500.0, 0.5), (1000.0, 0.99999)]);
+        assert!(matches!(
+            shortfall_legend_corner(&high),
+            SeriesLabelPosition::LowerRight
+        ));
+        assert!(matches!(
+            shortfall_legend_corner(&low),
+            SeriesLabelPosition::UpperRight
+        ));
+        assert_eq!(miss(1.0), SHORTFALL_FLOOR);
+        assert_eq!(miss(-3.0), 1.0);
+    }
 }
