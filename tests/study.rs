@@ -176,6 +176,20 @@ fn every_family_is_valid_reproducible_and_of_its_shape() {
     ));
     let o = rata(&["generate", "--family", "big", "--count", "3"]);
     assert_eq!(o.status.code(), Some(2));
+    // Centrally solved scenarios may be larger than a live swarm: up to a species' most.
+    let o = rata(&[
+        "generate", "--family", "swarm", "--count", "1", "--robots", "10001",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--robots: must be 4 to 10000, got 10001"));
+    let o = rata(&[
+        "generate", "--family", "swarm", "--count", "1", "--robots", "10000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let suite =
+        rata_solvers::scenario::suite_from_json_str(&String::from_utf8_lossy(&o.stdout), "stdout")
+            .unwrap();
+    assert_eq!(suite[0].scenario.num_robots(), 10000);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
