@@ -257,6 +257,9 @@ struct Sender {
     event: Option<EventId>,
     /// The auctioneer's robots per announcement group (None for a robot).
     group: Option<usize>,
+    /// The first robot served (a host's gateway serves a range of the run's ids): the
+    /// publishers and notifiers start at its group and at it.
+    first: u32,
 }
 
 /// A receiving side: subscribers (the reports of each group, or the announcements) and the
@@ -268,6 +271,8 @@ struct Receiver {
     by_group: bool,
     /// Subscribers named by a wake-up not yet drained.
     dirty: Vec<bool>,
+    /// The reports group of the first subscriber (a gateway serves a range of groups).
+    first_group: usize,
     any_dirty: bool,
     /// Busy-poll the subscribers this long before sleeping on the listener (`--wait spin`).
     spin: Option<Duration>,
@@ -290,6 +295,7 @@ impl Receiver {
             listener,
             by_group,
             dirty: vec![true; n],
+            first_group: 0,
             any_dirty: true,
             spin: None,
             spin_after_send: false,
@@ -300,7 +306,8 @@ impl Receiver {
     /// A wake-up with event `id`: the reports group it names, or (a robot's: its wake
     /// events carry no group) every subscriber.
     fn mark(&mut self, id: EventId, by_group: bool) {
-        match self.dirty.get_mut(id.as_value()) {
+        let g = id.as_value().checked_sub(self.first_group);
+        match g.and_then(|g| self.dirty.get_mut(g)) {
             Some(d) if by_group => *d = true,
             _ => self.dirty.iter_mut().for_each(|d| *d = true),
         }
@@ -316,13 +323,14 @@ impl Sender {
             return vec![0];
         };
         let groups = self.publishers.len() - 1;
+        let first_group = self.first as usize / size;
         match (bulk, wake) {
             (true, _) => vec![groups],
             (false, Wake::All) => (0..groups).collect(),
             (false, Wake::Only(ids)) => {
                 let mut g: Vec<usize> = ids
                     .iter()
-                    .map(|&i| i as usize / size)
+                    .filter_map(|&i| (i as usize / size).checked_sub(first_group))
                     .filter(|&g| g < groups)
                     .collect();
                 g.dedup();
@@ -369,7 +377,8 @@ impl Sender {
             Wake::All => self.notifiers.iter().try_for_each(notify)?,
             Wake::Only(ids) => ids
                 .iter()
-                .filter_map(|&i| self.notifiers.get(i as usize))
+                .filter_map(|&i| i.checked_sub(self.first))
+                .filter_map(|i| self.notifiers.get(i as usize))
                 .try_for_each(notify)?,
         }
         Ok(reached)
@@ -581,14 +590,30 @@ pub type RobotLink = Endpoint;
 impl Endpoint {
     /// Creates the run's services (they must not exist yet) for a run of these dimensions.
     pub fn create(run: u64, dims: Dimensions) -> Result<Self, TransportError> {
+        Self::create_for(run, dims, 0..dims.robots as u32)
+    }
+
+    /// Creates the services of robots `served` of a run of these dimensions (a host's
+    /// gateway serves its host's robots; messages are still sized for the whole run).
+    pub fn create_for(
+        run: u64,
+        dims: Dimensions,
+        served: std::ops::Range<u32>,
+    ) -> Result<Self, TransportError> {
         let node = node(run, "auctioneer", true)?;
         let names = service_names(run);
         let robots = dims.robots;
-        let n = robots + SPARE_PORTS;
+        let n = served.len() + SPARE_PORTS;
+        let (a, b) = (served.start as usize, served.end as usize);
+        let first_report = a / REPORT_GROUP;
         let groups = report_groups(robots);
+        let report_range = first_report..b.div_ceil(REPORT_GROUP).clamp(first_report + 1, groups);
         // One auctioneer speaks to each group of robots, and each group to the auctioneer.
         let per = ANNOUNCEMENT_GROUP + SPARE_PORTS;
-        let mut publishers = (0..robots.div_ceil(ANNOUNCEMENT_GROUP).max(1))
+        let last = b
+            .div_ceil(ANNOUNCEMENT_GROUP)
+            .max(a / ANNOUNCEMENT_GROUP + 1);
+        let mut publishers = (a / ANNOUNCEMENT_GROUP..last)
             .map(|g| {
                 let service =
                     byte_service(&node, &names.announcements(g), 1, per, ANNOUNCEMENT_BUFFER)?;
@@ -607,7 +632,7 @@ impl Endpoint {
             ROSTER_SAMPLES,
             "roster publisher",
         )?);
-        let reports: Vec<ByteService> = (0..groups)
+        let reports: Vec<ByteService> = (report_range.clone())
             .map(|g| {
                 byte_service(
                     &node,
@@ -630,7 +655,8 @@ impl Endpoint {
         let broadcast = Sender {
             publishers,
             group: Some(ANNOUNCEMENT_GROUP),
-            notifiers: (0..robots as u32)
+            first: served.start,
+            notifiers: (served.clone())
                 .map(|id| {
                     let wake = event_service(&node, &names.wake(id), 2, 2, 4)?;
                     wake.notifier_builder()
@@ -653,9 +679,11 @@ impl Endpoint {
             .create()
             .map_err(fail("reports listener"))?;
         reserve_segments(run)?;
+        let mut inbox = Receiver::new(subscribers, listener, true);
+        inbox.first_group = report_range.start;
         Ok(Endpoint {
             out: broadcast,
-            inbox: Receiver::new(subscribers, listener, true),
+            inbox,
             watch: None,
             _node: node,
         })
@@ -717,6 +745,7 @@ fn reports_sender(
             "reports publisher",
         )?],
         group: None,
+        first: 0,
         notifiers: vec![
             ready
                 .notifier_builder()
@@ -725,6 +754,36 @@ fn reports_sender(
         ],
         event: Some(EventId::new(g)),
     })
+}
+
+/// Wakes the run's reports listener from another thread of the listening process (a
+/// gateway's thread that receives the auctioneer's messages from the network): a node and a
+/// notifier of its own, since iceoryx2's ports stay on the thread that made them.
+pub struct Waker {
+    notifier: Notifier<Ipc>,
+    event: EventId,
+    _node: Node<Ipc>,
+}
+
+impl Waker {
+    /// A waker of run `run`'s reports listener, naming the reports group of robot `robot`.
+    pub fn open(run: u64, robot: u32) -> Result<Self, TransportError> {
+        let node = node(run, "waker", false)?;
+        let ready = open_event_service(&node, &service_names(run).reports_ready)?;
+        let notifier = (ready.notifier_builder().create()).map_err(fail("waker notifier"))?;
+        Ok(Waker {
+            notifier,
+            event: EventId::new(group_of(robot)),
+            _node: node,
+        })
+    }
+
+    /// Wakes the listener.
+    pub fn wake(&self) -> Result<(), TransportError> {
+        (self.notifier.notify_with_custom_event_id(self.event))
+            .map(|_| ())
+            .map_err(fail("notify"))
+    }
 }
 
 /// Backs every segment of `run` that exists now with real pages of /dev/shm (the auctioneer
