@@ -337,6 +337,10 @@ const RESEND: Duration = Duration::from_secs(1);
 /// acknowledging is no computation, and robots that confirmed a final allocation leave on
 /// their own after `robot::DISMISS_GRACE`, which a repair must come well within.
 const ACK_PATIENCE: Duration = Duration::from_secs(2);
+/// The acknowledgements' patience per robot of the swarm, where that is longer (10,000
+/// robots over 5 hosts on 2 cores were not all scheduled within 1 s of the final
+/// allocation: 4000 were dropped; at 3 s all confirmed).
+const ACK_PER_ROBOT: Duration = Duration::from_micros(300);
 /// Repairs of a final allocation that lost assigned robots before they all confirmed it;
 /// past these, the robots that did not confirm the last one are left out of it.
 pub const MAX_REPAIRS: u32 = 3;
@@ -894,8 +898,11 @@ impl Auctioneer {
         }
     }
 
+    /// How long the robots get to acknowledge: no computation, but every robot is woken
+    /// at once, and thousands of them take a while to be scheduled on a few cores.
     fn ack_timeout(&self) -> Duration {
-        self.config.bid_timeout.min(ACK_PATIENCE)
+        let waking = ACK_PER_ROBOT * self.num_robots() as u32;
+        self.config.bid_timeout.min(ACK_PATIENCE).max(waking)
     }
 
     /// Drops a robot that has not confirmed the final allocation out now: it leaves the

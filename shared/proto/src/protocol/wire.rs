@@ -94,7 +94,12 @@ impl RunSecret {
 
     /// Robot `id`'s own key, which signs its reports.
     pub fn robot(&self, id: u32) -> Key {
-        let mut context = b"rata robot ".to_vec();
+        self.derive(b"rata robot ", id)
+    }
+
+    /// The key of the party `id` of kind `context` (a robot, a host's gateway).
+    pub fn derive(&self, context: &[u8], id: u32) -> Key {
+        let mut context = context.to_vec();
         context.extend_from_slice(&id.to_le_bytes());
         Key(blake3::keyed_hash(&self.0.0, &context).into())
     }
