@@ -420,7 +420,7 @@ fn every_stated_limit_is_enforced() {
     assert_eq!(out.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&out.stderr)
-            .contains("species[*].count: at most 2000 robots in a swarm, got 2001")
+            .contains("species[*].count: at most 2000 robots in a swarm on one host, got 2001")
     );
     // Files over 16 MiB are refused before they are read (a sparse file: nothing to read).
     let big = dir.join("huge.toml");

@@ -1181,8 +1181,10 @@ fn the_json_of_rata_run_is_what_docs_json_md_says() {
         assert!(listed, "{p} is in the output but not in docs/json.md");
     }
     // The other way: every documented field is in some report (the verdict's objects come
-    // only from stopped and degraded runs, tested with their exit statuses).
-    for d in documented.iter().filter(|d| !d.starts_with("verdict.")) {
+    // only from stopped and degraded runs, tested with their exit statuses; `hosts`' only
+    // from runs over hosts, checked in tests/hosts.rs).
+    let elsewhere = |d: &str| d.starts_with("verdict.") || d.starts_with("hosts.");
+    for d in documented.iter().filter(|d| !elsewhere(d)) {
         let found = seen
             .iter()
             .any(|p| p == d || normal(p) == *d || p.starts_with(&format!("{d}.")));

@@ -4,6 +4,7 @@ mod bench;
 mod console;
 mod evaluate;
 mod generate;
+mod host;
 mod input;
 mod mission;
 mod output;
@@ -42,6 +43,9 @@ enum Command {
     Suite(suite::Args),
     /// Run a swarm: one process per robot, an auction over iceoryx2 shared memory
     Run(run::Args),
+    /// A host's gateway in a run spread over hosts (`rata run --transport zenoh --hosts K`):
+    /// serves the host's robots over iceoryx2, speaks zenoh to the auctioneer
+    Host(host::Args),
     /// Run a swarm through a mission: robots lost, leaving, joining or observing themselves,
     /// requirements and tasks changed, each event repaired live and checked against the new
     /// optimum
@@ -112,6 +116,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Run(a) => run::run(a),
+        Command::Host(a) => host::run(a),
         Command::Mission(a) => mission::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Bench { command } => bench::run(command),

@@ -54,6 +54,14 @@ pub struct Args {
     /// Wait for robots started by hand (prints their commands and key files) instead of spawning them
     #[arg(long)]
     attach: bool,
+    /// Zenoh: spread the robots over K hosts, in blocks of ids, each served by its gateway
+    /// (`rata host --plan FILE`, started there); up to 10000 robots, 2000 per host
+    #[arg(long, value_name = "K")]
+    hosts: Option<u32>,
+    /// With --hosts: the private directory each host's plan (its robots and keys) is
+    /// written to, for its gateway (default: the run's private directory)
+    #[arg(long, value_name = "DIR", requires = "hosts")]
+    host_plans: Option<PathBuf>,
     /// The run's id in hex (names its shared-memory services); default: random
     #[arg(long)]
     run_id: Option<String>,
@@ -180,16 +188,28 @@ fn config(a: &Args) -> Result<SwarmConfig, Failure> {
             config_file: a.zenoh_config.clone(),
             robot_config_file: a.robot_zenoh_config.clone(),
         },
+        hosts: a.hosts.map(|count| swarm::HostsSettings {
+            count,
+            plans: a.host_plans.clone(),
+        }),
         ..SwarmConfig::new(scenario, run)
     };
     swarm::check(&config)?;
     Ok(config)
 }
 
-pub fn run(a: Args) -> Result<(), Failure> {
-    let config = config(&a)?;
-    let interrupted = crate::console::interrupted_flag()?;
-    let mut progress = |p: Progress| match p {
+/// What a user is told as the run goes: where to start robots or gateways by hand, and
+/// when the auction starts.
+fn say_progress(config: &SwarmConfig, p: Progress) {
+    match p {
+        Progress::Listening { run, key_files } if config.hosts.is_some() => {
+            say(format_args!(
+                "rata: run {run:016x} is listening; start a gateway on each host:"
+            ));
+            for plan in key_files {
+                say(format_args!("  rata host --plan {}", plan.display()));
+            }
+        }
         Progress::Listening { run, key_files } if config.attach => {
             say(format_args!(
                 "rata: run {run:016x} is listening; start its robots:"
@@ -204,7 +224,13 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
         Progress::AuctionStarted => say(format_args!("rata: auction started")),
         _ => {}
-    };
+    }
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let config = config(&a)?;
+    let interrupted = crate::console::interrupted_flag()?;
+    let mut progress = |p: Progress| say_progress(&config, p);
     // The auction alone first: its outcome is shown before the references start.
     let (mut result, mut trace) = swarm::run_auction(&config, &interrupted, &mut progress)?;
     let compare = config.with_optimum && result.verdict == swarm::Verdict::Complete;

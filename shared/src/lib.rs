@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod fuzzing;
+pub mod gateway;
 pub mod mission;
 pub mod report;
 pub mod study;

@@ -2,19 +2,21 @@
 //! the auctioneer driven here, every child reaped, shared memory cleaned up, and the
 //! outcome set beside the centralized references.
 
-mod children;
+pub(crate) mod children;
+#[cfg(feature = "zenoh")]
+mod hosts_run;
 pub mod mission;
 pub mod preflight;
 mod report;
-mod resources;
+pub(crate) mod resources;
 mod steering;
 pub mod tracing;
 #[cfg(feature = "zenoh")]
 mod zenoh_run;
 
 pub use report::{
-    BoundReport, CertificateReport, GroundTruth, Latency, Reached, Reference, ReferenceStatus,
-    RobotLine, RoundCost, SwarmReport, Timings, TraceWritten, Verdict,
+    BoundReport, CertificateReport, GroundTruth, HostLost, HostsReport, Latency, Reached,
+    Reference, ReferenceStatus, RobotLine, RoundCost, SwarmReport, Timings, TraceWritten, Verdict,
 };
 pub use resources::Usage;
 
@@ -129,7 +131,21 @@ pub struct SwarmConfig {
     pub zenoh: ZenohSettings,
     /// Write the run's timeline here (`--trace`): a Chrome trace-event file.
     pub trace: Option<PathBuf>,
+    /// Spread the robots over hosts, a gateway on each (`--hosts`; zenoh between hosts).
+    pub hosts: Option<HostsSettings>,
 }
+
+/// `--hosts K` and `--host-plans DIR`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HostsSettings {
+    /// Hosts the robots are spread over, in contiguous blocks of ids.
+    pub count: u32,
+    /// Where each host's plan is written (default: the run's private directory).
+    pub plans: Option<PathBuf>,
+}
+
+/// Robots a swarm spread over hosts may have.
+pub const MAX_HOSTED_ROBOTS: u32 = 10_000;
 
 /// `--listen`, `--connect`, `--zenoh-config`, `--robot-zenoh-config`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -182,6 +198,7 @@ impl SwarmConfig {
             faults: Vec::new(),
             zenoh: ZenohSettings::default(),
             trace: None,
+            hosts: None,
         }
     }
 }
@@ -320,9 +337,13 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
             "the swarm has no robots",
         ));
     }
-    if n > MAX_ROBOTS {
-        let why = format!("at most {MAX_ROBOTS} robots in a swarm, got {n}");
-        return Err(SwarmError::config("species[*].count", why));
+    match &config.hosts {
+        None if n > MAX_ROBOTS => {
+            let why = format!("at most {MAX_ROBOTS} robots in a swarm on one host, got {n}");
+            return Err(SwarmError::config("species[*].count", why));
+        }
+        None => {}
+        Some(h) => check_hosts(config, h, n)?,
     }
     let most = rata_proto::lanes::MAX_LANES;
     if !(1..=most).contains(&config.lanes) {
@@ -363,6 +384,37 @@ pub fn check(config: &SwarmConfig) -> Result<(), SwarmError> {
             );
             return Err(SwarmError::config("--listen", why));
         }
+    }
+    Ok(())
+}
+
+fn check_hosts(config: &SwarmConfig, hosts: &HostsSettings, n: u32) -> Result<(), SwarmError> {
+    let most = rata_proto::protocol::hosts::MAX_HOSTS;
+    if !(1..=most).contains(&hosts.count) {
+        let why = format!("expected 1 to {most}, got {}", hosts.count);
+        return Err(SwarmError::config("--hosts", why));
+    }
+    if config.transport != TransportKind::Zenoh {
+        let why = format!(
+            "hosts speak zenoh to the auctioneer: needs --transport zenoh, got {}",
+            config.transport.name()
+        );
+        return Err(SwarmError::config("--hosts", why));
+    }
+    let per_host = n.div_ceil(hosts.count);
+    if n > MAX_HOSTED_ROBOTS || per_host > MAX_ROBOTS {
+        let why = format!(
+            "at most {MAX_HOSTED_ROBOTS} robots over hosts and {MAX_ROBOTS} on each, got {n} on {} ({per_host} on the fullest)",
+            hosts.count
+        );
+        return Err(SwarmError::config("species[*].count", why));
+    }
+    if n < hosts.count {
+        let why = format!(
+            "every host needs a robot: {n} robots on {} hosts",
+            hosts.count
+        );
+        return Err(SwarmError::config("--hosts", why));
     }
     Ok(())
 }
@@ -533,6 +585,7 @@ fn run_directed(
             trace,
             steering,
             director,
+            hosts: None,
         };
         drive_and_report(
             config,
@@ -558,6 +611,8 @@ fn drive_and_report(
     let drive: Driver = match config.transport {
         TransportKind::Iceoryx2 => run_processes,
         TransportKind::Channels => run_threads,
+        #[cfg(feature = "zenoh")]
+        TransportKind::Zenoh if config.hosts.is_some() => hosts_run::run,
         #[cfg(feature = "zenoh")]
         TransportKind::Zenoh => zenoh_run::run,
         #[cfg(not(feature = "zenoh"))]
@@ -607,6 +662,7 @@ fn drive_and_report(
     if let (Some(c), Some(s)) = (&mut report.certificate, certificate_s) {
         c.seconds = s;
     }
+    report.hosts = tracker.hosts.take();
     Ok((report, trace))
 }
 
@@ -743,7 +799,7 @@ fn spawn_and_drive(
     tracker: &mut Tracker<'_>,
     is_interrupted: &dyn Fn() -> bool,
     link: &mut dyn transport::Link,
-    lost: &mut dyn FnMut() -> Vec<u32>,
+    lost: &mut dyn FnMut() -> Vec<(u32, String)>,
 ) -> Option<SwarmError> {
     let mut children = Children::new();
     let mut failure = None;
@@ -788,8 +844,8 @@ fn spawn_and_drive(
         is_interrupted,
         &mut |a| {
             tracker.update(a);
-            for id in lost() {
-                a.robot_lost(Instant::now(), id, "robot's session ended");
+            for (id, why) in lost() {
+                a.robot_lost(Instant::now(), id, &why);
             }
             // A robot process that exited before the end is lost: no need to wait for its bid
             // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
@@ -1001,6 +1057,8 @@ struct Tracker<'a> {
     steering: Option<steering::Steering<'a>>,
     /// A mission's director, playing its events.
     director: Option<&'a mut mission::Director>,
+    /// What crossed between the hosts, in a run over hosts.
+    hosts: Option<HostsReport>,
 }
 
 impl Tracker<'_> {

@@ -17,7 +17,7 @@ use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
 
 /// The robots' processes; killed and reaped on drop whatever happens.
-pub(super) struct Children {
+pub(crate) struct Children {
     running: Vec<Option<Child>>,
     /// Robot id by process id.
     ids: std::collections::HashMap<u32, usize>,
@@ -26,7 +26,7 @@ pub(super) struct Children {
 }
 
 impl Children {
-    pub(super) fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Children {
             running: Vec::new(),
             ids: std::collections::HashMap::new(),
@@ -35,12 +35,12 @@ impl Children {
     }
 
     /// The process group the next robot joins (0: a new one, for the first).
-    pub(super) fn group(&self) -> i32 {
+    pub(crate) fn group(&self) -> i32 {
         self.group.map_or(0, |g| g as i32)
     }
 
     /// Adds robot `id`'s process.
-    pub(super) fn push(&mut self, id: u32, child: Child) {
+    pub(crate) fn push(&mut self, id: u32, child: Child) {
         self.group.get_or_insert(child.id());
         self.ids.insert(child.id(), id as usize);
         let id = id as usize;
@@ -51,20 +51,20 @@ impl Children {
     }
 
     /// The process ids, in robot order.
-    pub(super) fn pids(&self) -> Vec<u32> {
+    pub(crate) fn pids(&self) -> Vec<u32> {
         self.running.iter().flatten().map(Child::id).collect()
     }
 
     /// Kills robot `id`'s process (SIGKILL), if it still runs; its exit is noticed by
     /// `exited` like any other.
-    pub(super) fn kill(&mut self, id: u32) {
+    pub(crate) fn kill(&mut self, id: u32) {
         if let Some(Some(child)) = self.running.get_mut(id as usize) {
             let _ = child.kill();
         }
     }
 
     /// Robots whose process has exited since the last call, with how it ended.
-    pub(super) fn exited(&mut self) -> Vec<(u32, ExitStatus)> {
+    pub(crate) fn exited(&mut self) -> Vec<(u32, ExitStatus)> {
         use std::os::unix::process::ExitStatusExt;
         let Some(group) = self.group else {
             return Vec::new();
@@ -87,7 +87,7 @@ impl Children {
 
     /// Waits up to `grace` for every child, then kills the rest; returns how many were
     /// killed. Only this swarm's own children are signalled, each unreaped until then.
-    pub(super) fn reap(&mut self, grace: Duration) -> usize {
+    pub(crate) fn reap(&mut self, grace: Duration) -> usize {
         let deadline = Instant::now() + grace;
         let mut killed = 0;
         for child in self.running.iter_mut().flatten() {

@@ -19,11 +19,16 @@ const TASK_MARGIN: u64 = 64;
 /// segments reserved up front, restarts in 8 lanes: 26.5 MB at 500 robots, 61.8 at 1000,
 /// 159.7-162.9 at 2000 (this gives 26.7, 62.6, 161.9).
 pub fn shm_needed(robots: u64) -> u64 {
-    let n = robots as usize;
-    let groups = n.div_ceil(ipc::ANNOUNCEMENT_GROUP).max(1) as u64;
-    let round = rata_proto::protocol::messages::control_capacity(n) as u64;
+    shm_needed_here(robots, robots)
+}
+
+/// Bytes of /dev/shm a host serving `here` robots of a run of `robots` uses (its services
+/// are its robots', its messages sized for the whole run).
+fn shm_needed_here(here: u64, robots: u64) -> u64 {
+    let groups = (here as usize).div_ceil(ipc::ANNOUNCEMENT_GROUP).max(1) as u64;
+    let round = rata_proto::protocol::messages::control_capacity(robots as usize) as u64;
     let rounds = groups * ipc::ANNOUNCEMENT_SAMPLES as u64 * round * 6 / 5;
-    43_000 * robots + 560 * robots + rounds
+    43_000 * here + 560 * here + rounds
 }
 
 /// Free /dev/shm a run asks for beyond its estimate: the estimate is the measured peak,
@@ -77,25 +82,40 @@ pub fn check(config: &SwarmConfig, robots: u64) -> Result<(), SwarmError> {
         shortfall,
     };
     if config.transport == TransportKind::Iceoryx2 {
-        let needed = shm_needed(robots);
-        if let Some(free) = shm_free()
-            && (free as f64) < needed as f64 * SHM_MARGIN
-        {
-            return Err(refuse(Shortfall::SharedMemory { needed, free }));
-        }
-        runtime::raise_open_files(ipc::files_needed(robots))
-            .map_err(|e| refuse(Shortfall::OpenFiles(e)))?;
+        check_services(robots, shm_needed(robots)).map_err(refuse)?;
     }
-    if !config.attach
-        && let Some((free, limit)) = tasks_free()
+    if !config.attach {
+        check_tasks(robots).map_err(refuse)?;
+    }
+    Ok(())
+}
+
+/// Whether this host can serve `here` robots of a run of `robots` over iceoryx2 (a host's
+/// gateway, before it spawns them): its /dev/shm, open files and processes.
+pub fn check_host(here: u64, robots: u64) -> Result<(), Shortfall> {
+    check_services(here, shm_needed_here(here, robots))?;
+    check_tasks(here)
+}
+
+fn check_services(robots: u64, needed: u64) -> Result<(), Shortfall> {
+    if let Some(free) = shm_free()
+        && (free as f64) < needed as f64 * SHM_MARGIN
     {
+        return Err(Shortfall::SharedMemory { needed, free });
+    }
+    runtime::raise_open_files(ipc::files_needed(robots))?;
+    Ok(())
+}
+
+fn check_tasks(robots: u64) -> Result<(), Shortfall> {
+    if let Some((free, limit)) = tasks_free() {
         let needed = robots * TASKS_PER_ROBOT + TASK_MARGIN;
         if free < needed {
-            return Err(refuse(Shortfall::Tasks {
+            return Err(Shortfall::Tasks {
                 needed,
                 free,
                 limit,
-            }));
+            });
         }
     }
     Ok(())

@@ -325,6 +325,8 @@ pub struct SwarmReport {
     pub usage: Usage,
     /// The timeline written (`--trace`; null without).
     pub trace: Option<TraceWritten>,
+    /// What crossed between the auctioneer and the hosts (`--hosts`; null on one host).
+    pub hosts: Option<HostsReport>,
     /// The robots' roster and slots, for the references, and the certificate the twin
     /// steers by.
     #[serde(skip)]
@@ -334,6 +336,39 @@ pub struct SwarmReport {
 /// What the references of a run are computed from: the roster, the final slots, and how
 /// the certificate steered the auction (its twin is steered alike).
 type Basis = (Roster, Vec<Slot>, Option<Steering>);
+
+/// What crossed the network in a run over hosts: the auctioneer's messages to the hosts'
+/// gateways and theirs back (zenoh payloads; TCP and zenoh framing not counted).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HostsReport {
+    /// Hosts the robots were spread over.
+    pub hosts: u32,
+    /// Messages the auctioneer sent to the hosts.
+    pub messages_out: u64,
+    /// Their bytes.
+    pub bytes_out: u64,
+    /// Messages the hosts sent the auctioneer.
+    pub messages_in: u64,
+    /// Their bytes.
+    pub bytes_in: u64,
+    /// Frames in a gateway's name that failed its host's key: dropped, counted here.
+    pub forged_frames: u64,
+    /// Hosts lost (their gateway's session ended: killed, or its link cut) or refused
+    /// (their preflight failed), in order; their robots were dropped.
+    pub lost: Vec<HostLost>,
+    /// Each host's memory, as its gateway measured it when the final allocation came
+    /// (null: it sent nothing).
+    pub usage: Vec<Option<rata_proto::protocol::hosts::HostUsage>>,
+}
+
+/// A host the run lost.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct HostLost {
+    /// The host, counted from 0.
+    pub host: u32,
+    /// What happened to it.
+    pub reason: String,
+}
 
 /// The certificate that steered an auction's restarts (`restarts::Certificate`).
 #[derive(Debug, Clone, Serialize)]
@@ -450,6 +485,7 @@ impl SwarmReport {
             round_cost: RoundCost::of(&outcome.round_timings),
             usage,
             trace: None,
+            hosts: None,
             basis: Some(Box::new((
                 roster.clone(),
                 outcome.slots.clone(),

@@ -26,7 +26,8 @@ pub struct Usage {
     pub robot_peak_rss_mb: f64,
 }
 
-fn shm_used() -> Option<u64> {
+/// Bytes of /dev/shm in use.
+pub(crate) fn shm_used() -> Option<u64> {
     let path = c"/dev/shm";
     // SAFETY: statvfs fills the struct we hand it.
     unsafe {

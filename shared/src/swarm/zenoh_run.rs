@@ -19,7 +19,7 @@ fn listen(locator: &str, source: std::io::Error) -> SwarmError {
 }
 
 /// `tcp/HOST:0` becomes `tcp/HOST:PORT` with a port free now (robots must be told one).
-fn resolve_port(locator: &str) -> Result<String, SwarmError> {
+pub(super) fn resolve_port(locator: &str) -> Result<String, SwarmError> {
     let Some((host, "0")) = locator
         .strip_prefix("tcp/")
         .and_then(|a| a.rsplit_once(':'))
@@ -93,7 +93,12 @@ pub(super) fn run(
         tracker,
         is_interrupted,
         &mut link,
-        &mut || std::mem::take(&mut *lost.lock().expect("not poisoned")),
+        &mut || {
+            let ids = std::mem::take(&mut *lost.lock().expect("not poisoned"));
+            ids.into_iter()
+                .map(|id| (id, "robot's session ended".into()))
+                .collect()
+        },
     );
     if let Some(t) = &mut tracker.trace {
         let acknowledged = auctioneer.outcome().true_traits;

@@ -3,6 +3,8 @@
 
 pub mod channels;
 pub mod dying;
+#[cfg(feature = "zenoh")]
+pub mod hosts;
 pub mod ipc;
 pub mod last_words;
 pub mod runtime;

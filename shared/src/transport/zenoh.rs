@@ -39,25 +39,29 @@ pub struct Endpoint {
 }
 
 /// Samples a subscriber may hold before zenoh's receive thread waits for us.
-const QUEUE: usize = 1 << 16;
+pub(crate) const QUEUE: usize = 1 << 16;
 /// How soon a link that stopped answering is declared dead (zenoh's lease; a closed
 /// connection, as after a SIGKILL, is noticed at once). 1 s dropped 38 live robots of 1000
 /// on two cores, whose keep-alives were late behind the others' work.
-const LEASE_MS: u64 = 4000;
+pub(crate) const LEASE_MS: u64 = 4000;
 
 /// A zenoh error, kept as the source of a transport error saying what failed.
-fn err(what: &str, e: impl Into<super::BoxError>) -> TransportError {
+pub(crate) fn err(what: &str, e: impl Into<super::BoxError>) -> TransportError {
     TransportError::Zenoh {
         what: what.into(),
         source: e.into(),
     }
 }
 
-fn key(run: u64, rest: &str) -> String {
+pub(crate) fn key(run: u64, rest: &str) -> String {
     format!("rata/{run:016x}/{rest}")
 }
 
-fn config(endpoint: &Endpoint, mode: &str, listen: bool) -> Result<Config, TransportError> {
+pub(crate) fn config(
+    endpoint: &Endpoint,
+    mode: &str,
+    listen: bool,
+) -> Result<Config, TransportError> {
     let mut c = match &endpoint.config_file {
         Some(path) => Config::from_file(path)
             .map_err(|e| err(&format!("--zenoh-config {}", path.display()), e))?,
@@ -89,14 +93,14 @@ fn config(endpoint: &Endpoint, mode: &str, listen: bool) -> Result<Config, Trans
     Ok(c)
 }
 
-fn open(c: Config, endpoint: &Endpoint) -> Result<Session, TransportError> {
+pub(crate) fn open(c: Config, endpoint: &Endpoint) -> Result<Session, TransportError> {
     zenoh::open(c)
         .wait()
         .map_err(|e| err(&format!("open a session at {}", endpoint.locator), e))
 }
 
 /// The payload of a sample as bytes.
-fn bytes(sample: &Sample) -> Vec<u8> {
+pub(crate) fn bytes(sample: &Sample) -> Vec<u8> {
     sample.payload().to_bytes().into_owned()
 }
 
@@ -150,7 +154,10 @@ fn publish(
     publisher.put(buf).wait().map_err(|e| err("publish", e))
 }
 
-fn declare_publisher(session: &Session, key: String) -> Result<Publisher<'static>, TransportError> {
+pub(crate) fn declare_publisher(
+    session: &Session,
+    key: String,
+) -> Result<Publisher<'static>, TransportError> {
     session
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block)
@@ -159,7 +166,7 @@ fn declare_publisher(session: &Session, key: String) -> Result<Publisher<'static
         .map_err(|e| err("declare a publisher", e))
 }
 
-fn declare_subscriber(
+pub(crate) fn declare_subscriber(
     session: &Session,
     key: String,
 ) -> Result<Subscriber<FifoChannelHandler<Sample>>, TransportError> {

@@ -1,0 +1,327 @@
+//! The gateway's loop: announcements from the auctioneer to the host's robots, their
+//! reports back in one message per round, their deaths told, and everything reaped.
+
+use super::plan::HostPlan;
+use super::{GatewayEnd, GatewayError};
+use crate::swarm::children::Children;
+use crate::swarm::preflight;
+use crate::transport::hosts::HostUplink;
+use crate::transport::zenoh::Endpoint as ZenohEndpoint;
+use crate::transport::{Link, TransportError, ipc, runtime};
+use rata_proto::protocol::hosts::{self, HostReport, HostUsage, Routed};
+use rata_proto::protocol::messages::AnnouncementHead;
+use rata_proto::protocol::wire;
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Longest the gateway holds a round's reports for robots of its host still computing.
+pub const HOLD: Duration = Duration::from_millis(50);
+/// Longest the gateway sleeps: it is woken by its robots and by the network alike, so
+/// this only paces its checks of its children and of the auctioneer's life.
+const POLL: Duration = Duration::from_millis(100);
+/// How long the auctioneer is looked for at the start.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long the end waits for the host's memory to be measured.
+const MEASURE_PATIENCE: Duration = Duration::from_secs(5);
+/// How long a refused gateway stays for its refusal to reach the auctioneer.
+const REFUSAL_LINGER: Duration = Duration::from_millis(500);
+/// How long the robots get to exit after the end before they are killed.
+const REAP_GRACE: Duration = Duration::from_secs(3);
+
+/// What the gateway relays, and the round it is holding reports for.
+struct Relay {
+    run: u64,
+    host: u32,
+    key: wire::Key,
+    served: std::ops::Range<u32>,
+    held: Vec<Vec<u8>>,
+    held_since: Option<Instant>,
+    /// Robots of this host asked in the round, not yet answered.
+    pending: BTreeSet<u32>,
+    ended: Option<GatewayEnd>,
+    /// The final allocation came: measure the host's memory (once).
+    measure: bool,
+    measured: bool,
+    usage: Option<crossbeam::channel::Receiver<HostUsage>>,
+}
+
+impl Relay {
+    /// An announcement from the auctioneer, onto the host's services.
+    fn down(&mut self, link: &mut ipc::Endpoint, bytes: &[u8]) -> Result<(), TransportError> {
+        let Some(routed) = Routed::from_bytes(bytes) else {
+            return Ok(()); // Malformed: nothing a robot could use.
+        };
+        match wire::peek_body::<AnnouncementHead>(routed.frame) {
+            Some(AnnouncementHead::Round { asked, .. }) => {
+                let here = asked.ids().into_iter().filter(|i| self.served.contains(i));
+                self.pending = here.collect();
+            }
+            Some(AnnouncementHead::Final) => self.measure = !self.measured,
+            Some(AnnouncementHead::Dismiss) => self.ended = Some(GatewayEnd::Dismissed),
+            Some(AnnouncementHead::Stop) => {
+                self.ended = Some(GatewayEnd::Stopped("the auctioneer stopped the run".into()))
+            }
+            _ => {}
+        }
+        let frame = routed.frame;
+        link.send(
+            frame.len(),
+            &mut |b| b.copy_from_slice(frame),
+            &routed.wake,
+            routed.bulk,
+        )
+    }
+
+    /// A robot's frame, held for the next message up.
+    fn up(&mut self, frame: &[u8]) {
+        if let Ok(h) = wire::peek(frame) {
+            self.pending.remove(&h.sender);
+        }
+        self.held.push(frame.to_vec());
+        self.held_since.get_or_insert_with(Instant::now);
+    }
+
+    /// Robots of the host that died: told at once.
+    fn lost(&mut self, robots: Vec<u32>, reason: String) {
+        robots.iter().for_each(|r| {
+            self.pending.remove(r);
+        });
+        let report = HostReport::Lost { robots, reason };
+        self.held
+            .push(hosts::sign(&report, self.run, self.host, &self.key));
+        self.held_since.get_or_insert_with(Instant::now);
+    }
+
+    /// The host's memory, measured on a thread of its own once the final allocation is out
+    /// (every robot still up; reading 2000 robots' memory maps takes a while, and the
+    /// acknowledgements must not wait for it).
+    fn measure(&mut self, children: &Children) {
+        use crate::swarm::resources::shm_used;
+        self.measure = false;
+        self.measured = true;
+        let pids = children.pids();
+        let (tx, rx) = crossbeam::channel::bounded(1);
+        std::thread::spawn(move || {
+            let _ = tx.send(HostUsage {
+                robots: pids.len() as u32,
+                gateway_pss_kb: pss_kb("self"),
+                robots_pss_kb: pids.iter().map(|p| pss_kb(&p.to_string())).sum(),
+                shm_kb: shm_used().unwrap_or(0) / 1024,
+            });
+        });
+        self.usage = Some(rx);
+    }
+
+    /// At the end: the measurement, if one is under way, is waited for (a while).
+    fn await_measurement(&mut self) {
+        if let Some(rx) = self.usage.take()
+            && let Ok(usage) = rx.recv_timeout(MEASURE_PATIENCE)
+        {
+            self.hold_usage(usage);
+        }
+    }
+
+    fn hold_usage(&mut self, usage: HostUsage) {
+        let report = HostReport::Usage(usage);
+        self.held
+            .push(hosts::sign(&report, self.run, self.host, &self.key));
+        self.held_since.get_or_insert_with(Instant::now);
+    }
+
+    /// The measurement, once it is done: held for the next message up.
+    fn measured(&mut self) {
+        let Some(usage) = self.usage.as_ref().and_then(|rx| rx.try_recv().ok()) else {
+            return;
+        };
+        self.usage = None;
+        self.hold_usage(usage);
+    }
+
+    /// Sends what is held once the round's robots here have all answered, or it waited long.
+    fn flush(&mut self, uplink: &mut HostUplink, now: Instant) -> Result<(), TransportError> {
+        let Some(since) = self.held_since else {
+            return Ok(());
+        };
+        if self.pending.is_empty() || now.saturating_duration_since(since) >= HOLD {
+            uplink.send(&std::mem::take(&mut self.held))?;
+            self.held_since = None;
+        }
+        Ok(())
+    }
+}
+
+/// Serves the host `plan` names until its run ends (or `interrupted`); robots are spawned
+/// from `agent`.
+pub(super) fn serve(
+    plan: &HostPlan,
+    agent: &Path,
+    interrupted: &AtomicBool,
+) -> Result<GatewayEnd, GatewayError> {
+    let run = (plan.run_id()).ok_or_else(|| GatewayError::Plan("run".into()))?;
+    let key = plan
+        .key()
+        .ok_or_else(|| GatewayError::Plan("host_key".into()))?;
+    let endpoint = ZenohEndpoint {
+        locator: plan.connect.clone(),
+        config_file: plan.zenoh_config.clone(),
+    };
+    let mut uplink = HostUplink::connect(run, plan.host, &endpoint, CONNECT_TIMEOUT)?;
+    let here = plan.robots_here.len() as u64;
+    if let Err(short) = preflight::check_host(here, plan.robots as u64) {
+        let why = format!("{here} robots over iceoryx2: {short}");
+        let refused = HostReport::Refused { why: why.clone() };
+        uplink.send(&[hosts::sign(&refused, run, plan.host, &key)])?;
+        // The session closes with the gateway: give the refusal time to leave first.
+        std::thread::sleep(REFUSAL_LINGER);
+        return Err(GatewayError::Refused(why));
+    }
+    ipc::cleanup_stale();
+    let lock = runtime::RunLock::acquire(run)?;
+    let hosted = ipc::host_run(run);
+    let dims = ipc::Dimensions {
+        robots: plan.robots,
+        tasks: plan.tasks,
+        traits: plan.traits,
+    };
+    let made = ipc::Endpoint::create_for(run, dims, plan.served());
+    let mut link = match made {
+        Ok(link) => link,
+        Err(e) => {
+            ipc::remove_run_files_when_alone(run, Duration::ZERO);
+            return Err(e.into());
+        }
+    };
+    let served_end = relay_all(plan, agent, interrupted, (run, key), &mut link, &mut uplink);
+    drop(uplink);
+    drop(link);
+    ipc::remove_run_files_when_alone(run, Duration::ZERO);
+    drop(hosted);
+    drop(lock);
+    served_end
+}
+
+fn relay_all(
+    plan: &HostPlan,
+    agent: &Path,
+    interrupted: &AtomicBool,
+    (run, key): (u64, wire::Key),
+    link: &mut ipc::Endpoint,
+    uplink: &mut HostUplink,
+) -> Result<GatewayEnd, GatewayError> {
+    uplink.start_receiving(run, plan.served().start)?;
+    let mut children = Children::new();
+    for r in &plan.robots_here {
+        let spawned = spawn(plan, r, agent, children.group());
+        let child = spawned.map_err(|source| GatewayError::Spawn {
+            agent: agent.to_path_buf(),
+            source,
+        })?;
+        children.push(r.id, child);
+    }
+    let mut relay = Relay {
+        run,
+        host: plan.host,
+        key,
+        served: plan.served(),
+        held: Vec::new(),
+        held_since: None,
+        pending: BTreeSet::new(),
+        ended: None,
+        measure: false,
+        measured: false,
+        usage: None,
+    };
+    let end = relay_until_end(&mut relay, uplink, link, &mut children, interrupted);
+    if !matches!(end, Ok(GatewayEnd::Dismissed)) {
+        relay.served.clone().for_each(|id| children.kill(id));
+    }
+    children.reap(REAP_GRACE);
+    end
+}
+
+fn relay_until_end(
+    relay: &mut Relay,
+    uplink: &mut HostUplink,
+    link: &mut ipc::Endpoint,
+    children: &mut Children,
+    interrupted: &AtomicBool,
+) -> Result<GatewayEnd, GatewayError> {
+    let mut alive = relay.served.len();
+    let mut next_life_check = Instant::now();
+    loop {
+        while let Some(bytes) = uplink.try_recv()? {
+            relay.down(link, &bytes)?;
+        }
+        link.drain(&mut |frame| relay.up(frame))?;
+        let died: Vec<_> = children.exited();
+        alive -= died.len();
+        let failed: Vec<_> = died.into_iter().filter(|(_, s)| !s.success()).collect();
+        if let Some((_, status)) = failed.first() {
+            let reason = runtime::exit_reason(*status);
+            relay.lost(failed.iter().map(|(id, _)| *id).collect(), reason);
+        }
+        if relay.measure {
+            relay.measure(children);
+        }
+        relay.measured();
+        let now = Instant::now();
+        relay.flush(uplink, now)?;
+        if relay.ended.is_some() && alive == 0 {
+            relay.await_measurement();
+            relay.held_since = relay.held_since.map(|_| now - HOLD);
+            relay.flush(uplink, now)?;
+            return Ok(relay.ended.take().expect("ended"));
+        }
+        if interrupted.load(Ordering::Relaxed) {
+            return Ok(GatewayEnd::Stopped("interrupted".into()));
+        }
+        if now >= next_life_check {
+            next_life_check = now + Duration::from_millis(200);
+            if !uplink.auctioneer_alive() {
+                // Dismissed already, its robots on their way out: they are reaped below.
+                return Ok(relay
+                    .ended
+                    .take()
+                    .unwrap_or(GatewayEnd::Stopped("the auctioneer is gone".into())));
+            }
+        }
+        link.wait(POLL)?;
+    }
+}
+
+/// Spawns one robot of the host over iceoryx2, its keys on its standard input.
+fn spawn(
+    plan: &HostPlan,
+    r: &super::plan::PlannedRobot,
+    agent: &Path,
+    group: i32,
+) -> std::io::Result<std::process::Child> {
+    runtime::cloexec_above_stderr()?;
+    let mut child = Command::new(agent)
+        .args(&r.args)
+        .arg("--exit-with-parent")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .process_group(group)
+        .spawn()?;
+    let keys = plan.credentials(r).expect("checked when read").to_text();
+    let _ = child
+        .stdin
+        .take()
+        .expect("piped")
+        .write_all(keys.as_bytes());
+    Ok(child)
+}
+
+/// A process's proportional set size in kB (`/proc/PID/smaps_rollup`; 0 if gone).
+fn pss_kb(pid: &str) -> u64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).unwrap_or_default();
+    let line = text.lines().find(|l| l.starts_with("Pss:"));
+    let kb = line.and_then(|l| l.split_whitespace().nth(1)?.parse().ok());
+    kb.unwrap_or(0)
+}
