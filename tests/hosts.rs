@@ -93,6 +93,7 @@ fn over_three_hosts_the_allocation_equals_one_hosts_robot_by_robot() {
     assert_eq!(h["lost"], json!([]));
     for host in h["usage"].as_array().unwrap() {
         assert_eq!(host["robots"], 16, "{host}");
+        assert_eq!(host["sampled"], 16, "{host}");
         assert!(host["robots_pss_kb"].as_u64().unwrap() > 0, "{host}");
     }
     // Its fields are docs/json.md's, and docs/json.md's are in it (a lost host's in the

@@ -175,6 +175,78 @@ pub fn plan_path(dir: &Path, run: u64, h: u32) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    fn plan() -> HostPlan {
+        let key = "ab".repeat(32);
+        HostPlan {
+            run: "00000000000000ff".into(),
+            host: 1,
+            hosts: 2,
+            robots: 10,
+            tasks: 2,
+            traits: 3,
+            connect: "tcp/127.0.0.1:7447".into(),
+            zenoh_config: None,
+            host_key: key.clone(),
+            announcements: key.clone(),
+            robots_here: (5..10)
+                .map(|id| PlannedRobot {
+                    id,
+                    args: vec!["--robot".into(), id.to_string()],
+                    key: key.clone(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn a_plan_reads_back_as_written_for_its_user_only_and_a_bad_one_names_its_field() {
+        let dir = std::env::temp_dir().join(format!("rata-plan-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = plan_path(&dir, 0xff, 1);
+        plan().write(&path).unwrap();
+        assert_eq!(HostPlan::read(&path).unwrap(), plan());
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        assert_eq!(plan().served(), 5..10);
+        let field = |p: HostPlan| {
+            p.write(&path).unwrap();
+            match HostPlan::read(&path) {
+                Err(PlanError::Invalid { field, .. }) => field,
+                other => panic!("{other:?}"),
+            }
+        };
+        assert_eq!(field(HostPlan { host: 2, ..plan() }), "host");
+        assert_eq!(
+            field(HostPlan {
+                run: "xyz".into(),
+                ..plan()
+            }),
+            "run"
+        );
+        assert_eq!(
+            field(HostPlan {
+                host_key: "00".into(),
+                ..plan()
+            }),
+            "host_key"
+        );
+        let mut gap = plan();
+        gap.robots_here[2].id = 9;
+        assert_eq!(field(gap), "robots_here");
+        assert_eq!(
+            field(HostPlan {
+                robots: 9,
+                ..plan()
+            }),
+            "robots_here"
+        );
+        let mut bad_key = plan();
+        bad_key.robots_here[0].key = "no".into();
+        assert_eq!(field(bad_key), "robots_here[*].key");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn blocks_cover_the_swarm_once_in_order() {

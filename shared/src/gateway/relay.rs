@@ -8,6 +8,7 @@ use crate::swarm::preflight;
 use crate::transport::hosts::HostUplink;
 use crate::transport::zenoh::Endpoint as ZenohEndpoint;
 use crate::transport::{Link, TransportError, ipc, runtime};
+use rata_proto::protocol::boards::{Boards, RoundDelta, announcement_frame};
 use rata_proto::protocol::hosts::{self, HostReport, HostUsage, Routed};
 use rata_proto::protocol::messages::AnnouncementHead;
 use rata_proto::protocol::wire;
@@ -26,6 +27,8 @@ pub const HOLD: Duration = Duration::from_millis(50);
 const POLL: Duration = Duration::from_millis(100);
 /// How long the auctioneer is looked for at the start.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
+/// Robots whose memory a host measures (evenly spaced by id), for the mean per robot.
+const PSS_SAMPLE: usize = 100;
 /// How long the end waits for the host's memory to be measured.
 const MEASURE_PATIENCE: Duration = Duration::from_secs(5);
 /// How long a refused gateway stays for its refusal to reach the auctioneer.
@@ -38,6 +41,10 @@ struct Relay {
     run: u64,
     host: u32,
     key: wire::Key,
+    /// Checks the auctioneer's frames, and signs the rounds rebuilt from deltas.
+    announcements: wire::Key,
+    /// The boards last received, per lane.
+    boards: Boards,
     served: std::ops::Range<u32>,
     held: Vec<Vec<u8>>,
     held_since: Option<Instant>,
@@ -56,19 +63,34 @@ impl Relay {
         let Some(routed) = Routed::from_bytes(bytes) else {
             return Ok(()); // Malformed: nothing a robot could use.
         };
-        match wire::peek_body::<AnnouncementHead>(routed.frame) {
+        let rebuilt;
+        let frame = if routed.delta {
+            // A round's boards as deltas: checked, then rebuilt as the auctioneer framed it.
+            let delta = wire::open::<RoundDelta>(routed.frame, &self.announcements);
+            let Some(round) = delta.ok().and_then(|d| self.boards.apply(&d)) else {
+                return Ok(()); // Forged or out of step: the robots' timeouts tell.
+            };
+            rebuilt = announcement_frame(&round, self.run, &self.announcements);
+            &rebuilt[..]
+        } else {
+            routed.frame
+        };
+        match wire::peek_body::<AnnouncementHead>(frame) {
             Some(AnnouncementHead::Round { asked, .. }) => {
                 let here = asked.ids().into_iter().filter(|i| self.served.contains(i));
                 self.pending = here.collect();
             }
             Some(AnnouncementHead::Final) => self.measure = !self.measured,
-            Some(AnnouncementHead::Dismiss) => self.ended = Some(GatewayEnd::Dismissed),
+            Some(AnnouncementHead::Dismiss) => {
+                // The robots leave once dismissed: their memory is read first.
+                self.await_measurement();
+                self.ended = Some(GatewayEnd::Dismissed)
+            }
             Some(AnnouncementHead::Stop) => {
                 self.ended = Some(GatewayEnd::Stopped("the auctioneer stopped the run".into()))
             }
             _ => {}
         }
-        let frame = routed.frame;
         link.send(
             frame.len(),
             &mut |b| b.copy_from_slice(frame),
@@ -98,8 +120,9 @@ impl Relay {
     }
 
     /// The host's memory, measured on a thread of its own once the final allocation is out
-    /// (every robot still up; reading 2000 robots' memory maps takes a while, and the
-    /// acknowledgements must not wait for it).
+    /// (every robot still up), the robots' from a sample of `PSS_SAMPLE` of them: reading
+    /// 2000 robots' memory maps took 4.9 s beside 10,000 robots acknowledging, and the
+    /// acknowledgements must not wait for it.
     fn measure(&mut self, children: &Children) {
         use crate::swarm::resources::shm_used;
         self.measure = false;
@@ -107,10 +130,18 @@ impl Relay {
         let pids = children.pids();
         let (tx, rx) = crossbeam::channel::bounded(1);
         std::thread::spawn(move || {
+            let every = pids.len().div_ceil(PSS_SAMPLE).max(1);
+            // A robot that left meanwhile (dismissed) is not counted.
+            let sample: Vec<u64> = (pids.iter().step_by(every))
+                .map(|p| pss_kb(&p.to_string()))
+                .filter(|&kb| kb > 0)
+                .collect();
+            let mean = sample.iter().sum::<u64>() / (sample.len() as u64).max(1);
             let _ = tx.send(HostUsage {
                 robots: pids.len() as u32,
+                sampled: sample.len() as u32,
                 gateway_pss_kb: pss_kb("self"),
-                robots_pss_kb: pids.iter().map(|p| pss_kb(&p.to_string())).sum(),
+                robots_pss_kb: mean * pids.len() as u64,
                 shm_kb: shm_used().unwrap_or(0) / 1024,
             });
         });
@@ -223,10 +254,13 @@ fn relay_all(
         })?;
         children.push(r.id, child);
     }
+    let announcements = wire::Key::from_hex(&plan.announcements).expect("checked when read");
     let mut relay = Relay {
         run,
         host: plan.host,
         key,
+        announcements,
+        boards: Boards::default(),
         served: plan.served(),
         held: Vec::new(),
         held_since: None,

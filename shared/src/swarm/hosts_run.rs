@@ -15,6 +15,8 @@ use rata_proto::protocol::hosts::host_key;
 use rata_proto::protocol::wire::RunSecret;
 use std::path::PathBuf;
 
+/// How long the last of the gateways' messages may trail their leaving.
+const LAST_WORDS: std::time::Duration = std::time::Duration::from_millis(200);
 /// How long the gateways get, after the end, to see their robots out and leave.
 const GATEWAY_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 
@@ -109,7 +111,8 @@ pub(super) fn run(
         .map(|h| plan::block(species.len(), count, h))
         .collect();
     let keys = (0..count).map(|h| host_key(secret, h)).collect();
-    let mut link = HostsLink::listen(config.run, &endpoint, blocks, keys)?;
+    let announcements = secret.announcements();
+    let mut link = HostsLink::listen(config.run, &endpoint, (blocks, keys), announcements)?;
     let lost = link.lost_robots();
     let plans = write_plans(&config, species, secret, &connect)?;
     (tracker.progress)(super::Progress::Listening {
@@ -129,16 +132,26 @@ pub(super) fn run(
         &mut || std::mem::take(&mut *lost.lock().expect("not poisoned")),
     );
     link.wait_for_gateways(GATEWAY_GRACE);
-    // What the gateways said as they left (their usage) is read; the rest counts as late.
-    let _ = crate::transport::Link::drain(&mut link, &mut |bytes| {
-        auctioneer.handle_bytes(std::time::Instant::now(), bytes)
-    });
+    // What the gateways said as they left (their usage) is read, also what comes just
+    // after their tokens went (another path); the rest counts as late.
+    let quiet_until = |link: &mut HostsLink, a: &mut Auctioneer| {
+        let mut heard = false;
+        let _ = crate::transport::Link::wait(link, LAST_WORDS);
+        let _ = crate::transport::Link::drain(link, &mut |bytes| {
+            heard = true;
+            a.handle_bytes(std::time::Instant::now(), bytes)
+        });
+        heard
+    };
+    while quiet_until(&mut link, auctioneer) {}
     let [
         messages_out,
         bytes_out,
         messages_in,
         bytes_in,
         forged_frames,
+        rounds_out,
+        bids_in,
     ] = link.crossed().totals();
     // A gateway leaves once its robots confirmed and were dismissed: not a loss.
     let acked = auctioneer.outcome().true_traits;
@@ -154,6 +167,8 @@ pub(super) fn run(
         bytes_out,
         messages_in,
         bytes_in,
+        rounds_out_bytes: rounds_out,
+        bids_in_bytes: bids_in,
         forged_frames,
         lost,
         usage: link.usage(),

@@ -351,6 +351,10 @@ pub struct HostsReport {
     pub messages_in: u64,
     /// Their bytes.
     pub bytes_in: u64,
+    /// Of `bytes_out`, the rounds' announcements (the auction's cost per round).
+    pub rounds_out_bytes: u64,
+    /// Of `bytes_in`, the bids' frames.
+    pub bids_in_bytes: u64,
     /// Frames in a gateway's name that failed its host's key: dropped, counted here.
     pub forged_frames: u64,
     /// Hosts lost (their gateway's session ended: killed, or its link cut) or refused

@@ -15,8 +15,9 @@
 
 use super::zenoh::{self as z, Endpoint};
 use super::{Link, TransportError};
+use rata_proto::protocol::boards::Boards;
 use rata_proto::protocol::hosts::{self, HostReport, HostUsage, Routed};
-use rata_proto::protocol::messages::Wake;
+use rata_proto::protocol::messages::{Announcement, AnnouncementHead, ReportHead, Wake};
 use rata_proto::protocol::wire::{self, Key};
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -42,6 +43,10 @@ pub struct Crossed {
     pub bytes_in: AtomicU64,
     /// Frames in a gateway's name that failed its host's key (dropped).
     pub forged: AtomicU64,
+    /// Payload bytes of the rounds' announcements (all hosts).
+    pub rounds_out_bytes: AtomicU64,
+    /// Bytes of the bids' frames come from the hosts (with their lengths).
+    pub bids_in_bytes: AtomicU64,
 }
 
 impl Crossed {
@@ -50,14 +55,17 @@ impl Crossed {
         bytes.fetch_add(len as u64, Ordering::Relaxed);
     }
 
-    /// (messages out, bytes out, messages in, bytes in, forged frames).
-    pub fn totals(&self) -> [u64; 5] {
+    /// (messages out, bytes out, messages in, bytes in, forged frames, rounds' bytes out,
+    /// bids' bytes in).
+    pub fn totals(&self) -> [u64; 7] {
         [
             &self.messages_out,
             &self.bytes_out,
             &self.messages_in,
             &self.bytes_in,
             &self.forged,
+            &self.rounds_out_bytes,
+            &self.bids_in_bytes,
         ]
         .map(|a| a.load(Ordering::Relaxed))
     }
@@ -76,6 +84,10 @@ fn host_in(s: &Sample, prefix: &str, suffix: &str, hosts: usize) -> Option<u32> 
 /// The auctioneer's side: a router, one publisher per host.
 pub struct HostsLink {
     run: u64,
+    /// Signs the rounds' deltas (see `boards`).
+    announcements: Key,
+    /// Per host, the boards it was last sent.
+    boards: Vec<Boards>,
     to_host: Vec<Publisher<'static>>,
     blocks: Vec<Range<u32>>,
     keys: Vec<Key>,
@@ -96,12 +108,13 @@ pub struct HostsLink {
 
 impl HostsLink {
     /// The auctioneer's side of run `run`, whose host `h` serves robots `blocks[h]` and
-    /// signs with `keys[h]`: a router listening at `endpoint`.
+    /// signs with `keys[h]`: a router listening at `endpoint`. `announcements` signs the
+    /// rounds' deltas.
     pub fn listen(
         run: u64,
         endpoint: &Endpoint,
-        blocks: Vec<Range<u32>>,
-        keys: Vec<Key>,
+        (blocks, keys): (Vec<Range<u32>>, Vec<Key>),
+        announcements: Key,
     ) -> Result<Self, TransportError> {
         let session = z::open(z::config(endpoint, "router", true)?, endpoint)?;
         let hosts_count = blocks.len();
@@ -143,6 +156,8 @@ impl HostsLink {
             .map_err(|e| z::err("declare the auctioneer's liveliness token", e))?;
         Ok(HostsLink {
             run,
+            announcements,
+            boards: vec![Boards::default(); hosts_count],
             to_host,
             blocks,
             keys,
@@ -200,6 +215,14 @@ impl HostsLink {
         }
     }
 
+    fn header(&self) -> wire::Header {
+        wire::Header {
+            version: wire::PROTOCOL_VERSION,
+            run: self.run,
+            sender: wire::AUCTIONEER,
+        }
+    }
+
     fn put(&self, h: usize, bytes: Vec<u8>) -> Result<(), TransportError> {
         Crossed::count(
             &self.crossed.messages_out,
@@ -223,6 +246,10 @@ impl HostsLink {
         for frame in frames {
             let sender = wire::header_for(frame, self.run).map(|head| head.sender);
             let Some(from) = sender.ok().and_then(hosts::host_of_sender) else {
+                if wire::peek_body::<ReportHead>(frame) == Some(ReportHead::Bid) {
+                    let len = frame.len() as u64 + 4;
+                    self.crossed.bids_in_bytes.fetch_add(len, Ordering::Relaxed);
+                }
                 on_message(frame); // A robot's frame: the auctioneer checks it.
                 continue;
             };
@@ -266,6 +293,10 @@ impl Link for HostsLink {
     ) -> Result<(), TransportError> {
         let mut frame = vec![0u8; len];
         write(&mut frame);
+        let round = match wire::peek_body::<AnnouncementHead>(&frame) {
+            Some(AnnouncementHead::Round { .. }) => wire::peek_body::<Announcement>(&frame),
+            _ => None,
+        };
         for h in 0..self.blocks.len() {
             let wake = match wake {
                 Wake::All => Wake::All,
@@ -279,8 +310,36 @@ impl Link for HostsLink {
                     Wake::Only(here)
                 }
             };
-            let frame = &frame;
-            self.put(h, Routed { wake, bulk, frame }.to_bytes())?;
+            let routed = match &round {
+                Some(Announcement::Round {
+                    round,
+                    asked,
+                    lanes,
+                }) => {
+                    let delta = self.boards[h].delta(*round, asked, lanes);
+                    let signed = wire::encode(&delta, self.header(), &self.announcements);
+                    let routed = Routed {
+                        wake,
+                        bulk,
+                        delta: true,
+                        frame: &signed,
+                    }
+                    .to_bytes();
+                    let len = routed.len() as u64;
+                    self.crossed
+                        .rounds_out_bytes
+                        .fetch_add(len, Ordering::Relaxed);
+                    routed
+                }
+                _ => Routed {
+                    wake,
+                    bulk,
+                    delta: false,
+                    frame: &frame,
+                }
+                .to_bytes(),
+            };
+            self.put(h, routed)?;
         }
         Ok(())
     }

@@ -54,9 +54,11 @@ pub enum HostReport {
 pub struct HostUsage {
     /// Robot processes running on the host.
     pub robots: u32,
+    /// Of them, those measured (evenly spaced by id, still running when read).
+    pub sampled: u32,
     /// The gateway's proportional set size (kB).
     pub gateway_pss_kb: u64,
-    /// The robots' proportional set sizes, summed (kB).
+    /// The robots' proportional set sizes: the sample's mean times `robots` (kB).
     pub robots_pss_kb: u64,
     /// The host's /dev/shm in use (kB).
     pub shm_kb: u64,
@@ -104,12 +106,15 @@ pub struct Routed<'a> {
     pub wake: Wake,
     /// Whether it is a roster.
     pub bulk: bool,
+    /// Whether the frame is a round with its boards as deltas (`boards::RoundDelta`), for
+    /// the gateway to rebuild.
+    pub delta: bool,
     /// The auctioneer's signed frame.
     pub frame: &'a [u8],
 }
 
 impl Routed<'_> {
-    /// As one message: a flags byte (1: bulk, 2: some robots only), the robots (a count,
+    /// As one message: a flags byte (1: bulk, 2: some robots only, 4: a delta), the robots (a count,
     /// then ids, 4 bytes each, little-endian) if some only, and the frame.
     pub fn to_bytes(&self) -> Vec<u8> {
         let ids: &[u32] = match &self.wake {
@@ -118,7 +123,7 @@ impl Routed<'_> {
         };
         let only = matches!(self.wake, Wake::Only(_));
         let mut out = Vec::with_capacity(1 + 4 + 4 * ids.len() + self.frame.len());
-        out.push(u8::from(self.bulk) | (u8::from(only) << 1));
+        out.push(u8::from(self.bulk) | (u8::from(only) << 1) | (u8::from(self.delta) << 2));
         if only {
             out.extend_from_slice(&(ids.len() as u32).to_le_bytes());
             ids.iter()
@@ -131,7 +136,7 @@ impl Routed<'_> {
     /// The message `to_bytes` made, or None where it is malformed.
     pub fn from_bytes(bytes: &[u8]) -> Option<Routed<'_>> {
         let (&flags, rest) = bytes.split_first()?;
-        if flags > 3 {
+        if flags > 7 {
             return None;
         }
         let (wake, frame) = if flags & 2 != 0 {
@@ -147,6 +152,7 @@ impl Routed<'_> {
         Some(Routed {
             wake,
             bulk: flags & 1 != 0,
+            delta: flags & 4 != 0,
             frame,
         })
     }
@@ -178,13 +184,14 @@ mod tests {
             let routed = Routed {
                 wake,
                 bulk,
+                delta: !bulk,
                 frame: &frame,
             };
             let bytes = routed.to_bytes();
             assert_eq!(Routed::from_bytes(&bytes), Some(routed.clone()));
         }
         assert_eq!(Routed::from_bytes(&[2, 9, 0, 0, 0, 1]), None);
-        assert_eq!(Routed::from_bytes(&[4]), None);
+        assert_eq!(Routed::from_bytes(&[8]), None);
         assert_eq!(Routed::from_bytes(&[]), None);
     }
 

@@ -263,6 +263,22 @@ pub enum AnnouncementHead {
     Observe,
 }
 
+/// The kind of a report, decodable from its leading bytes: the same variants in the same
+/// order as `Report`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub enum ReportHead {
+    /// A registration.
+    Register,
+    /// Ready to bid.
+    Ready,
+    /// Bids.
+    Bid,
+    /// An acknowledgement.
+    Ack,
+    /// A goodbye.
+    Goodbye,
+}
+
 /// Whom a transport wakes for a message (every robot may receive every message).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Wake {
@@ -493,6 +509,13 @@ mod tests {
                 asked: Bidders::new(&[1, 4, 5], 10),
             })
         );
+        let bid = Report::Bid {
+            round: 3,
+            lanes: vec![vec![]],
+            compute_us: 9,
+        };
+        let bid = wire::encode(&bid, header, &secret.robot(0));
+        assert_eq!(wire::peek_body::<ReportHead>(&bid), Some(ReportHead::Bid));
         let stop = wire::encode(
             &Announcement::Stop { reason: "x".into() },
             header,

@@ -2,6 +2,7 @@
 //! state machines. Transports move bytes; these decide what the bytes mean.
 
 pub mod auctioneer;
+pub mod boards;
 pub mod hosts;
 pub mod messages;
 pub mod robot;
