@@ -19,6 +19,9 @@ pub enum Command {
     Swarm(SwarmArgs),
     /// The auction against the optimum (or its certified bound) per family and swarm size
     Quality(crate::quality::QualityArgs),
+    /// The swarm over emulated hosts (root, zenoh build): start-up, memory, /dev/shm, the
+    /// auction and the bytes crossing hosts per round, against robots
+    Hosts(crate::bench_hosts::HostsArgs),
     /// The far side of `bench hop` (started by it)
     #[command(hide = true)]
     HopPeer(PeerArgs),
@@ -107,6 +110,7 @@ pub fn run(c: Command) -> Result<(), Failure> {
         Command::Hop(a) => hop_command(a),
         Command::Swarm(a) => swarm_command(a),
         Command::Quality(a) => crate::quality::run(a),
+        Command::Hosts(a) => crate::bench_hosts::run(a),
         Command::HopPeer(a) => {
             // SAFETY: prctl with PR_SET_PDEATHSIG only sets this process's death signal.
             unsafe {

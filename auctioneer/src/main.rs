@@ -1,6 +1,7 @@
 //! `rata`: risk-adaptive task allocation for robot swarms. A thin driver over rata-core.
 
 mod bench;
+mod bench_hosts;
 mod console;
 mod evaluate;
 mod generate;

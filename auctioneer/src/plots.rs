@@ -210,6 +210,64 @@ pub fn bench_plots(dir: &Path, rows: &[SwarmRow]) -> Result<(), Failure> {
     write_all(dir, &figures).map(|_| ())
 }
 
+/// `rata bench hosts`' plots against robots, both axes log: start-up beside its floor, the
+/// auction beside one host's, bytes per round, and memory per robot and gateway.
+pub fn hosts_plots(dir: &Path, rows: &[crate::bench_hosts::HostsRow]) -> Result<(), Failure> {
+    let line = |name: &str, f: &dyn Fn(&crate::bench_hosts::HostsRow) -> f64| {
+        let pts = rows.iter().map(|r| (r.robots as f64, f(r))).collect();
+        (name.to_string(), pts)
+    };
+    let robots = rows.first().map_or(0, |r| r.one_host_robots);
+    let one_host = format!("one host, {robots} robots (iceoryx2)");
+    let figure = |name: &str, title: &str, y_label: &str, series| Figure::LogLines {
+        name: name.into(),
+        title: title.into(),
+        x_label: "robots (5 hosts)".into(),
+        y_label: y_label.into(),
+        series,
+    };
+    let figures = vec![
+        figure(
+            "startup",
+            "Start-up over hosts, and spawning as many bare processes",
+            "seconds",
+            vec![
+                line("start-up (every robot registered)", &|r| r.startup_s),
+                line("spawn and reap bare processes", &|r| r.spawn_floor_s),
+            ],
+        ),
+        figure(
+            "auction",
+            "The auction over hosts, and one host's over iceoryx2",
+            "seconds",
+            vec![
+                line("auction over hosts", &|r| r.auction_s),
+                line(&one_host, &|r| r.one_host_auction_s),
+            ],
+        ),
+        figure(
+            "bytes-per-round",
+            "Bytes crossing hosts per round",
+            "bytes",
+            vec![
+                line("the round, to the hosts", &|r| r.round_bytes_out),
+                line("the bids, from the hosts", &|r| r.round_bytes_in),
+            ],
+        ),
+        figure(
+            "memory",
+            "Memory: PSS per robot and per gateway, /dev/shm per host",
+            "kB",
+            vec![
+                line("PSS per robot", &|r| r.robot_pss_kb),
+                line("PSS per gateway", &|r| r.gateway_pss_kb),
+                line("/dev/shm per host", &|r| r.shm_mb_per_host * 1024.0),
+            ],
+        ),
+    ];
+    write_all(dir, &figures).map(|_| ())
+}
+
 /// The mean round split into bid computation and communication, a bar per robot count,
 /// transport and wait mode.
 fn round_split(rows: &[SwarmRow]) -> Figure {
@@ -269,6 +327,14 @@ pub enum Figure {
         series: Vec<(String, Vec<f64>)>,
     },
     Lines {
+        name: String,
+        title: String,
+        x_label: String,
+        y_label: String,
+        series: Vec<(String, Vec<(f64, f64)>)>,
+    },
+    /// Lines on log axes both ways (sizes and costs over decades).
+    LogLines {
         name: String,
         title: String,
         x_label: String,

@@ -218,7 +218,7 @@ fn say_progress(config: &SwarmConfig, p: Progress) {
                 let key = key_files[id].display().to_string();
                 say(format_args!(
                     "  rata-agent {}",
-                    swarm::agent_args(&config, id as u32, s, &key, false).join(" ")
+                    swarm::agent_args(config, id as u32, s, &key, false).join(" ")
                 ));
             }
         }

@@ -32,6 +32,7 @@ pub fn figure(dir: &Path, f: &Figure) -> Result<(), String> {
         Figure::Boxes { name, .. }
         | Figure::Cdf { name, .. }
         | Figure::Lines { name, .. }
+        | Figure::LogLines { name, .. }
         | Figure::Shortfall { name, .. }
         | Figure::Stacked { name, .. }
         | Figure::Bars { name, .. } => name,
@@ -79,6 +80,13 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
             series,
             ..
         } => lines(&root, title, x_label, y_label, series)?,
+        Figure::LogLines {
+            title,
+            x_label,
+            y_label,
+            series,
+            ..
+        } => log_lines(&root, title, x_label, y_label, series)?,
         Figure::Shortfall {
             title,
             x_label,
@@ -320,6 +328,44 @@ fn lines<DB: DrawingBackend>(
     }
 }
 
+/// Lines on log axes both ways, each from below its least value's decade (y linear where
+/// every value is within a decade).
+fn log_lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    let points = || series.iter().flat_map(|(_, p)| p.iter().copied());
+    let range = |f: fn((f64, f64)) -> f64| {
+        let v = || points().map(f).filter(|v| *v > 0.0);
+        (
+            v().fold(f64::INFINITY, f64::min),
+            v().fold(0.0f64, f64::max),
+        )
+    };
+    let ((x0, x1), (y0, y1)) = (range(|p| p.0), range(|p| p.1));
+    let mut builder = ChartBuilder::on(root);
+    builder
+        .caption(title, (FONT, 26))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(90);
+    let x = (x0 * 0.6..x1 * 1.25).log_scale();
+    // Values within a decade read better on a linear axis from 0 (a log one labels only
+    // its decades).
+    if y1 / y0 < 10.0 {
+        let chart = builder
+            .build_cartesian_2d(x, 0.0..y1 * 1.15)
+            .map_err(fail)?;
+        return draw_lines(chart, (x_label, y_label), series, false, true);
+    }
+    let y = (y0 * 0.5..y1 * 2.0).log_scale();
+    let chart = builder.build_cartesian_2d(x, y).map_err(fail)?;
+    draw_lines(chart, (x_label, y_label), series, false, true)
+}
+
 /// The least shortfall a log axis shows: ratios closer to 1 sit on it.
 const SHORTFALL_FLOOR: f64 = 1e-5;
 
@@ -465,8 +511,8 @@ fn tick_formats(
 }
 
 /// The mesh, the lines and the legend of `lines`, on either x axis.
-fn draw_lines<'a, DB, X>(
-    mut chart: ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+fn draw_lines<'a, DB, X, Y>(
+    mut chart: ChartContext<'a, DB, Cartesian2d<X, Y>>,
     (x_label, y_label): (&str, &str),
     series: &[(String, Vec<(f64, f64)>)],
     share: bool,
@@ -475,6 +521,7 @@ fn draw_lines<'a, DB, X>(
 where
     DB: DrawingBackend + 'a,
     X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
 {
     let (x_format, y_format) = tick_formats(series, chart.y_range(), (share, log_x));
     chart
