@@ -407,37 +407,10 @@ impl HostUplink {
         timeout: Duration,
     ) -> Result<Self, TransportError> {
         let deadline = Instant::now() + timeout;
-        let session = loop {
-            match z::open(z::config(endpoint, "client", false)?, endpoint) {
-                Ok(s) => break s,
-                Err(e) if Instant::now() >= deadline => return Err(e),
-                Err(_) => std::thread::sleep(Duration::from_millis(100)),
-            }
-        };
+        let session = z::open_client(endpoint, deadline, Duration::from_millis(100))?;
         let announcements = z::declare_subscriber(&session, z::key(run, &format!("hosts/{h}/to")))?;
         let reports = z::declare_publisher(&session, z::key(run, &format!("hosts/{h}/reports")))?;
-        let auctioneer = session
-            .liveliness()
-            .declare_subscriber(z::key(run, "alive/auctioneer"))
-            .history(true)
-            .with(zenoh::handlers::FifoChannel::new(16))
-            .wait()
-            .map_err(|e| z::err("declare the auctioneer's liveliness subscriber", e))?;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match (auctioneer.recv_timeout(left)).map_err(|e| z::err("receive", e))? {
-                Some(s) if s.kind() == SampleKind::Put => break,
-                Some(_) => continue,
-                None => {
-                    return Err(TransportError::NoAuctioneer {
-                        transport: "zenoh",
-                        run,
-                        at: endpoint.locator.clone(),
-                        seconds: timeout.as_secs_f64(),
-                    });
-                }
-            }
-        }
+        let auctioneer = z::await_auctioneer(&session, run, endpoint, (deadline, timeout))?;
         let alive = session
             .liveliness()
             .declare_token(z::key(run, &format!("alive/host/{h}")))

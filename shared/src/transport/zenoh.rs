@@ -177,6 +177,53 @@ pub(crate) fn declare_subscriber(
         .map_err(|e| err("declare a subscriber", e))
 }
 
+/// A client's session at `endpoint`, tried again every `pause` until `deadline`.
+pub(crate) fn open_client(
+    endpoint: &Endpoint,
+    deadline: Instant,
+    pause: Duration,
+) -> Result<Session, TransportError> {
+    loop {
+        match open(config(endpoint, "client", false)?, endpoint) {
+            Ok(s) => return Ok(s),
+            Err(e) if Instant::now() >= deadline => return Err(e),
+            Err(_) => std::thread::sleep(pause),
+        }
+    }
+}
+
+/// Watches run `run`'s auctioneer's liveliness, once it is seen alive (before `deadline`,
+/// `timeout` after the start): the subscriber that will tell when it goes.
+pub(crate) fn await_auctioneer(
+    session: &Session,
+    run: u64,
+    endpoint: &Endpoint,
+    (deadline, timeout): (Instant, Duration),
+) -> Result<Subscriber<FifoChannelHandler<Sample>>, TransportError> {
+    let auctioneer = session
+        .liveliness()
+        .declare_subscriber(key(run, "alive/auctioneer"))
+        .history(true)
+        .with(FifoChannel::new(16))
+        .wait()
+        .map_err(|e| err("declare the auctioneer's liveliness subscriber", e))?;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match (auctioneer.recv_timeout(left)).map_err(|e| err("receive", e))? {
+            Some(s) if s.kind() == SampleKind::Put => return Ok(auctioneer),
+            Some(_) => continue,
+            None => {
+                return Err(TransportError::NoAuctioneer {
+                    transport: "zenoh",
+                    run,
+                    at: endpoint.locator.clone(),
+                    seconds: timeout.as_secs_f64(),
+                });
+            }
+        }
+    }
+}
+
 /// The auctioneer's side: a router on its endpoint.
 pub struct AuctioneerLink {
     run: u64,
@@ -319,46 +366,15 @@ impl RobotLink {
         let deadline = Instant::now() + timeout;
         // A thousand robots connecting at once overrun the router's accept queue (at 1000
         // robots one in nine was refused): try again, spread by id, until the timeout.
-        let session = loop {
-            match open(config(endpoint, "client", false)?, endpoint) {
-                Ok(s) => break s,
-                Err(e) if Instant::now() >= deadline => return Err(e),
-                Err(_) => {
-                    let ms = 50 + rata_proto::knowledge::robot_seed(0x2e40, robot) % 200;
-                    std::thread::sleep(Duration::from_millis(ms));
-                }
-            }
-        };
+        let pause =
+            Duration::from_millis(50 + rata_proto::knowledge::robot_seed(0x2e40, robot) % 200);
+        let session = open_client(endpoint, deadline, pause)?;
         let announcements = Inbox {
             subscriber: declare_subscriber(&session, key(run, &format!("to/{robot}")))?,
             held: VecDeque::new(),
         };
         let reports = declare_publisher(&session, key(run, &format!("reports/{robot}")))?;
-        let auctioneer = session
-            .liveliness()
-            .declare_subscriber(key(run, "alive/auctioneer"))
-            .history(true)
-            .with(FifoChannel::new(16))
-            .wait()
-            .map_err(|e| err("declare the auctioneer's liveliness subscriber", e))?;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match auctioneer
-                .recv_timeout(left)
-                .map_err(|e| err("receive", e))?
-            {
-                Some(s) if s.kind() == SampleKind::Put => break,
-                Some(_) => continue,
-                None => {
-                    return Err(TransportError::NoAuctioneer {
-                        transport: "zenoh",
-                        run,
-                        at: endpoint.locator.clone(),
-                        seconds: timeout.as_secs_f64(),
-                    });
-                }
-            }
-        }
+        let auctioneer = await_auctioneer(&session, run, endpoint, (deadline, timeout))?;
         let alive = session
             .liveliness()
             .declare_token(key(run, &format!("alive/robot/{robot}")))
