@@ -52,7 +52,7 @@ pub struct HostsRow {
     pub round_bytes_in: f64,
     pub robot_pss_kb: f64,
     pub gateway_pss_kb: f64,
-    pub auctioneer_rss_mb: f64,
+    pub auctioneer_pss_mb: f64,
     pub shm_mb_per_host: f64,
 }
 
@@ -150,14 +150,14 @@ fn row(robots: u32, v: &Value, spawn_floor_s: f64, one_host: (u32, f64)) -> Host
         round_bytes_in: per_round(&h["bids_in_bytes"]),
         robot_pss_kb: mean_of(&usage, "robots_pss_kb", true),
         gateway_pss_kb: mean_of(&usage, "gateway_pss_kb", false),
-        auctioneer_rss_mb: num(&v["usage"]["auctioneer_peak_rss_mb"]),
+        auctioneer_pss_mb: num(&h["auctioneer_pss_kb"]) / 1024.0,
         shm_mb_per_host: mean_of(&usage, "shm_kb", false) / 1024.0,
     }
 }
 
 fn csv(rows: &[HostsRow]) -> String {
     let mut out = String::from(
-        "robots,verdict,dropped,startup_s,spawn_floor_s,startup_over_floor,auction_s,one_host_auction_s,auction_over_one_host,rounds,round_bytes_out,round_bytes_in,robot_pss_kb,gateway_pss_kb,auctioneer_rss_mb,shm_mb_per_host\n",
+        "robots,verdict,dropped,startup_s,spawn_floor_s,startup_over_floor,auction_s,one_host_auction_s,auction_over_one_host,rounds,round_bytes_out,round_bytes_in,robot_pss_kb,gateway_pss_kb,auctioneer_pss_mb,shm_mb_per_host\n",
     );
     for r in rows {
         out += &format!(
@@ -176,7 +176,7 @@ fn csv(rows: &[HostsRow]) -> String {
             r.round_bytes_in,
             r.robot_pss_kb,
             r.gateway_pss_kb,
-            r.auctioneer_rss_mb,
+            r.auctioneer_pss_mb,
             r.shm_mb_per_host
         );
     }

@@ -256,11 +256,12 @@ pub fn hosts_plots(dir: &Path, rows: &[crate::bench_hosts::HostsRow]) -> Result<
         ),
         figure(
             "memory",
-            "Memory: PSS per robot and per gateway, /dev/shm per host",
+            "Memory: PSS per robot, per gateway and of the auctioneer; /dev/shm per host",
             "kB",
             vec![
                 line("PSS per robot", &|r| r.robot_pss_kb),
                 line("PSS per gateway", &|r| r.gateway_pss_kb),
+                line("PSS of the auctioneer", &|r| r.auctioneer_pss_mb * 1024.0),
                 line("/dev/shm per host", &|r| r.shm_mb_per_host * 1024.0),
             ],
         ),

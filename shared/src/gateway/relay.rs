@@ -124,7 +124,7 @@ impl Relay {
     /// 2000 robots' memory maps took 4.9 s beside 10,000 robots acknowledging, and the
     /// acknowledgements must not wait for it.
     fn measure(&mut self, children: &Children) {
-        use crate::swarm::resources::shm_used;
+        use crate::swarm::resources::{pss_kb, shm_used};
         self.measure = false;
         self.measured = true;
         let pids = children.pids();
@@ -350,12 +350,4 @@ fn spawn(
         .expect("piped")
         .write_all(keys.as_bytes());
     Ok(child)
-}
-
-/// A process's proportional set size in kB (`/proc/PID/smaps_rollup`; 0 if gone).
-fn pss_kb(pid: &str) -> u64 {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).unwrap_or_default();
-    let line = text.lines().find(|l| l.starts_with("Pss:"));
-    let kb = line.and_then(|l| l.split_whitespace().nth(1)?.parse().ok());
-    kb.unwrap_or(0)
 }

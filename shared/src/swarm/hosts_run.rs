@@ -171,6 +171,7 @@ pub(super) fn run(
         bids_in_bytes: bids_in,
         forged_frames,
         lost,
+        auctioneer_pss_kb: super::resources::pss_kb("self"),
         usage: link.usage(),
     });
     drop(link);

@@ -360,6 +360,8 @@ pub struct HostsReport {
     /// Hosts lost (their gateway's session ended: killed, or its link cut) or refused
     /// (their preflight failed), in order; their robots were dropped.
     pub lost: Vec<HostLost>,
+    /// The auctioneer's proportional set size at the end (kB).
+    pub auctioneer_pss_kb: u64,
     /// Each host's memory, as its gateway measured it when the final allocation came
     /// (null: it sent nothing).
     pub usage: Vec<Option<rata_proto::protocol::hosts::HostUsage>>,

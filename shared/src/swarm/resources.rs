@@ -37,6 +37,15 @@ pub(crate) fn shm_used() -> Option<u64> {
     }
 }
 
+#[cfg(feature = "zenoh")]
+/// A process's proportional set size in kB (`/proc/PID/smaps_rollup`; 0 if gone).
+pub(crate) fn pss_kb(pid: &str) -> u64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")).unwrap_or_default();
+    let line = text.lines().find(|l| l.starts_with("Pss:"));
+    let kb = line.and_then(|l| l.split_whitespace().nth(1)?.parse().ok());
+    kb.unwrap_or(0)
+}
+
 struct Rusage {
     cpu_s: f64,
     maxrss_mb: f64,
