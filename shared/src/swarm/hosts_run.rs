@@ -90,6 +90,34 @@ fn write_plans(
     Ok(files)
 }
 
+/// What crossed between the hosts, which of them were lost, and what each used.
+fn report(link: &HostsLink, auctioneer: &Auctioneer, robots: usize, count: u32) -> HostsReport {
+    let t = link.crossed().totals();
+    // A gateway leaves once its robots confirmed and were dismissed: not a loss.
+    let acked = auctioneer.outcome().true_traits;
+    let finished = |h: u32| plan::block(robots, count, h).all(|id| acked[id as usize].is_some());
+    let lost = (link.host_events().into_iter())
+        .filter(|e| e.refused || !finished(e.host))
+        .map(|e| HostLost {
+            host: e.host,
+            reason: e.reason,
+        })
+        .collect();
+    HostsReport {
+        hosts: count,
+        messages_out: t.messages_out,
+        bytes_out: t.bytes_out,
+        messages_in: t.messages_in,
+        bytes_in: t.bytes_in,
+        rounds_out_bytes: t.rounds_out_bytes,
+        bids_in_bytes: t.bids_in_bytes,
+        forged_frames: t.forged,
+        lost,
+        auctioneer_pss_kb: super::resources::pss_kb("self"),
+        usage: link.usage(),
+    }
+}
+
 pub(super) fn run(
     config: &SwarmConfig,
     species: &[u16],
@@ -131,49 +159,12 @@ pub(super) fn run(
         &mut link,
         &mut || std::mem::take(&mut *lost.lock().expect("not poisoned")),
     );
-    link.wait_for_gateways(GATEWAY_GRACE);
-    // What the gateways said as they left (their usage) is read, also what comes just
-    // after their tokens went (another path); the rest counts as late.
-    let quiet_until = |link: &mut HostsLink, a: &mut Auctioneer| {
-        let mut heard = false;
-        let _ = crate::transport::Link::wait(link, LAST_WORDS);
-        let _ = crate::transport::Link::drain(link, &mut |bytes| {
-            heard = true;
-            a.handle_bytes(std::time::Instant::now(), bytes)
-        });
-        heard
-    };
-    while quiet_until(&mut link, auctioneer) {}
-    let [
-        messages_out,
-        bytes_out,
-        messages_in,
-        bytes_in,
-        forged_frames,
-        rounds_out,
-        bids_in,
-    ] = link.crossed().totals();
-    // A gateway leaves once its robots confirmed and were dismissed: not a loss.
-    let acked = auctioneer.outcome().true_traits;
-    let finished =
-        |h: u32| plan::block(species.len(), count, h).all(|id| acked[id as usize].is_some());
-    let lost = (link.host_events().into_iter())
-        .filter(|(host, reason)| reason.starts_with("refused") || !finished(*host))
-        .map(|(host, reason)| HostLost { host, reason })
-        .collect();
-    tracker.hosts = Some(HostsReport {
-        hosts: count,
-        messages_out,
-        bytes_out,
-        messages_in,
-        bytes_in,
-        rounds_out_bytes: rounds_out,
-        bids_in_bytes: bids_in,
-        forged_frames,
-        lost,
-        auctioneer_pss_kb: super::resources::pss_kb("self"),
-        usage: link.usage(),
+    // What the gateways say as they leave (their usage) is read; the rest counts as late.
+    let now = std::time::Instant::now;
+    let _ = link.wait_for_gateways((GATEWAY_GRACE, LAST_WORDS), &mut |bytes| {
+        auctioneer.handle_bytes(now(), bytes)
     });
+    tracker.hosts = Some(report(&link, auctioneer, species.len(), count));
     drop(link);
     drop(plans);
     drop(lock);

@@ -19,7 +19,6 @@ use rata_proto::protocol::boards::Boards;
 use rata_proto::protocol::hosts::{self, HostReport, HostUsage, Routed};
 use rata_proto::protocol::messages::{Announcement, AnnouncementHead, ReportHead, Wake};
 use rata_proto::protocol::wire::{self, Key};
-use std::collections::VecDeque;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -55,24 +54,79 @@ impl Crossed {
         bytes.fetch_add(len as u64, Ordering::Relaxed);
     }
 
-    /// (messages out, bytes out, messages in, bytes in, forged frames, rounds' bytes out,
-    /// bids' bytes in).
-    pub fn totals(&self) -> [u64; 7] {
-        [
-            &self.messages_out,
-            &self.bytes_out,
-            &self.messages_in,
-            &self.bytes_in,
-            &self.forged,
-            &self.rounds_out_bytes,
-            &self.bids_in_bytes,
-        ]
-        .map(|a| a.load(Ordering::Relaxed))
+    /// The counts so far.
+    pub fn totals(&self) -> Totals {
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        Totals {
+            messages_out: get(&self.messages_out),
+            bytes_out: get(&self.bytes_out),
+            messages_in: get(&self.messages_in),
+            bytes_in: get(&self.bytes_in),
+            forged: get(&self.forged),
+            rounds_out_bytes: get(&self.rounds_out_bytes),
+            bids_in_bytes: get(&self.bids_in_bytes),
+        }
     }
+}
+
+/// `Crossed`'s counts at one moment (the same fields, read).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Totals {
+    /// Messages the auctioneer sent to hosts.
+    pub messages_out: u64,
+    /// Their payload bytes.
+    pub bytes_out: u64,
+    /// Messages hosts sent to the auctioneer.
+    pub messages_in: u64,
+    /// Their payload bytes.
+    pub bytes_in: u64,
+    /// Frames in a gateway's name that failed its host's key.
+    pub forged: u64,
+    /// Payload bytes of the rounds' announcements.
+    pub rounds_out_bytes: u64,
+    /// Bytes of the bids' frames.
+    pub bids_in_bytes: u64,
 }
 
 /// A robot the auctioneer is to drop, and why.
 pub type LostRobot = (u32, String);
+
+/// A host the run lost: its gateway's session ended, or it refused its robots.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HostEvent {
+    /// The host.
+    pub host: u32,
+    /// Its preflight failed (rather than its session ending).
+    pub refused: bool,
+    /// What happened, for the report.
+    pub reason: String,
+}
+
+/// Where robots to drop and lost hosts are written, from the liveliness callback and from
+/// the hosts' own reports alike.
+#[derive(Clone)]
+struct Losses {
+    blocks: Vec<Range<u32>>,
+    robots: Arc<Mutex<Vec<LostRobot>>>,
+    hosts: Arc<Mutex<Vec<HostEvent>>>,
+}
+
+impl Losses {
+    /// Robots of host `h` (those of its block among `ids`) are gone, `why`.
+    fn robots(&self, h: u32, ids: impl IntoIterator<Item = u32>, why: &str) {
+        let block = &self.blocks[h as usize];
+        let mine = ids.into_iter().filter(|id| block.contains(id));
+        let mut l = self.robots.lock().expect("not poisoned");
+        l.extend(mine.map(|id| (id, why.to_string())));
+    }
+
+    /// Host `h` is gone, and with it its robots.
+    fn host(&self, event: HostEvent, why: &str) {
+        let h = event.host;
+        self.hosts.lock().expect("not poisoned").push(event);
+        self.robots(h, self.blocks[h as usize].clone(), why);
+    }
+}
 
 /// The host's number in a key `rata/<run>/<middle><h><suffix>`.
 fn host_in(s: &Sample, prefix: &str, suffix: &str, hosts: usize) -> Option<u32> {
@@ -89,17 +143,14 @@ pub struct HostsLink {
     /// Per host, the boards it was last sent.
     boards: Vec<Boards>,
     to_host: Vec<Publisher<'static>>,
-    blocks: Vec<Range<u32>>,
     keys: Vec<Key>,
-    reports: Subscriber<FifoChannelHandler<Sample>>,
-    held: VecDeque<Sample>,
-    lost: Arc<Mutex<Vec<LostRobot>>>,
+    reports: z::Inbox,
+    /// Robots to drop and hosts lost or refused, in the order it happened.
+    losses: Losses,
     /// Hosts whose gateway is up.
     up: Arc<Mutex<std::collections::BTreeSet<u32>>>,
     /// What each host's gateway measured.
     usage: Mutex<Vec<Option<HostUsage>>>,
-    /// Hosts lost or refused, and why, in the order it happened.
-    host_events: Arc<Mutex<Vec<(u32, String)>>>,
     crossed: Arc<Crossed>,
     _alive: LivelinessToken,
     _hosts: Subscriber<()>,
@@ -122,27 +173,32 @@ impl HostsLink {
             .map(|h| z::declare_publisher(&session, z::key(run, &format!("hosts/{h}/to"))))
             .collect::<Result<_, _>>()?;
         let reports = z::declare_subscriber(&session, z::key(run, "hosts/*/reports"))?;
-        let lost = Arc::new(Mutex::new(Vec::new()));
-        let (sink, prefix, ranges) = (lost.clone(), z::key(run, "alive/host/"), blocks.clone());
+        let losses = Losses {
+            blocks,
+            robots: Arc::new(Mutex::new(Vec::new())),
+            hosts: Arc::new(Mutex::new(Vec::new())),
+        };
+        let (sink, prefix) = (losses.clone(), z::key(run, "alive/host/"));
         let up = Arc::new(Mutex::new(std::collections::BTreeSet::new()));
         let up_sink = up.clone();
-        let host_events = Arc::new(Mutex::new(Vec::new()));
-        let events_sink = host_events.clone();
         let hosts_sub = session
             .liveliness()
             .declare_subscriber(z::key(run, "alive/host/*"))
             .callback(move |s: Sample| {
-                let Some(h) = host_in(&s, &prefix, "", ranges.len()) else {
+                let Some(h) = host_in(&s, &prefix, "", sink.blocks.len()) else {
                     return;
                 };
                 let mut up = up_sink.lock().expect("not poisoned");
                 if s.kind() == SampleKind::Delete {
                     up.remove(&h);
-                    let mut events = events_sink.lock().expect("not poisoned");
-                    events.push((h, "its gateway's session ended".to_string()));
-                    let why = format!("host {h} lost (its gateway's session ended)");
-                    let mut l = sink.lock().expect("not poisoned");
-                    l.extend(ranges[h as usize].clone().map(|id| (id, why.clone())));
+                    let reason = "its gateway's session ended".to_string();
+                    let why = format!("host {h} lost ({reason})");
+                    let event = HostEvent {
+                        host: h,
+                        refused: false,
+                        reason,
+                    };
+                    sink.host(event, &why);
                 } else {
                     up.insert(h);
                 }
@@ -159,14 +215,11 @@ impl HostsLink {
             announcements,
             boards: vec![Boards::default(); hosts_count],
             to_host,
-            blocks,
             keys,
-            reports,
-            held: VecDeque::new(),
-            lost,
+            reports: z::Inbox::new(reports),
+            losses,
             up,
             usage: Mutex::new(vec![None; hosts_count]),
-            host_events,
             crossed: Arc::new(Crossed::default()),
             _alive: alive,
             _hosts: hosts_sub,
@@ -176,13 +229,13 @@ impl HostsLink {
 
     /// Robots to drop (their host or their process gone), taken by the driver.
     pub fn lost_robots(&self) -> Arc<Mutex<Vec<LostRobot>>> {
-        self.lost.clone()
+        self.losses.robots.clone()
     }
 
-    /// Hosts lost (their gateway's session ended) or refused (their preflight failed), and
-    /// why, in order. A refused host's gateway then leaves: its loss follows its refusal.
-    pub fn host_events(&self) -> Vec<(u32, String)> {
-        self.host_events.lock().expect("not poisoned").clone()
+    /// Hosts lost (their gateway's session ended) or refused (their preflight failed), in
+    /// order. A refused host's gateway then leaves: its loss follows its refusal.
+    pub fn host_events(&self) -> Vec<HostEvent> {
+        self.losses.hosts.lock().expect("not poisoned").clone()
     }
 
     /// What each host's gateway measured (None: nothing came from it).
@@ -196,22 +249,28 @@ impl HostsLink {
     }
 
     /// Waits up to `grace` for every gateway to leave (they go once their robots have):
-    /// the run's last messages reach them before the auctioneer's session closes. The
-    /// hosts still up after it.
-    pub fn wait_for_gateways(&self, grace: Duration) -> Vec<u32> {
+    /// the run's last messages reach them before the auctioneer's session closes. Then
+    /// hands over what they said as they left (their usage), also what trails their
+    /// tokens' going by another path, until `quiet` passes with nothing.
+    pub fn wait_for_gateways(
+        &mut self,
+        (grace, quiet): (Duration, Duration),
+        on_message: &mut dyn FnMut(&[u8]),
+    ) -> Result<(), TransportError> {
         let deadline = Instant::now() + grace;
-        loop {
-            let up: Vec<u32> = self
-                .up
-                .lock()
-                .expect("not poisoned")
-                .iter()
-                .copied()
-                .collect();
-            if up.is_empty() || Instant::now() >= deadline {
-                return up;
-            }
+        while !self.up.lock().expect("not poisoned").is_empty() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(10));
+        }
+        loop {
+            self.reports.wait(quiet)?;
+            let mut heard = false;
+            self.drain(&mut |bytes| {
+                heard = true;
+                on_message(bytes)
+            })?;
+            if !heard {
+                return Ok(());
+            }
         }
     }
 
@@ -237,8 +296,7 @@ impl HostsLink {
 
     /// One host's message: its robots' frames to the auctioneer, the gateway's own reports
     /// acted on here. A message that does not unpack goes on whole, to be counted
-    /// malformed; a gateway's frame that fails its host's key goes on too, to be counted
-    /// as rejected.
+    /// malformed; a gateway's frame that fails its host's key is dropped and counted.
     fn route(&self, h: u32, bytes: &[u8], on_message: &mut dyn FnMut(&[u8])) {
         let Some(frames) = hosts::unpack(bytes) else {
             return on_message(bytes);
@@ -261,18 +319,18 @@ impl HostsLink {
             }
             match report {
                 Some(HostReport::Lost { robots, reason }) => {
-                    let block = &self.blocks[h as usize];
-                    let why = format!("host {h}: {reason}");
-                    let mine = robots.into_iter().filter(|id| block.contains(id));
-                    let mut l = self.lost.lock().expect("not poisoned");
-                    l.extend(mine.map(|id| (id, why.clone())));
+                    self.losses
+                        .robots(h, robots, &format!("host {h}: {reason}"))
                 }
                 Some(HostReport::Refused { why }) => {
-                    let mut events = self.host_events.lock().expect("not poisoned");
-                    events.push((h, format!("refused: {why}")));
-                    let why = format!("host {h} refused: {why}");
-                    let mut l = self.lost.lock().expect("not poisoned");
-                    l.extend(self.blocks[h as usize].clone().map(|id| (id, why.clone())));
+                    let reason = format!("refused: {why}");
+                    let why = format!("host {h} {reason}");
+                    let event = HostEvent {
+                        host: h,
+                        refused: true,
+                        reason,
+                    };
+                    self.losses.host(event, &why);
                 }
                 Some(HostReport::Usage(u)) => {
                     self.usage.lock().expect("not poisoned")[h as usize] = Some(u);
@@ -297,12 +355,13 @@ impl Link for HostsLink {
             Some(AnnouncementHead::Round { .. }) => wire::peek_body::<Announcement>(&frame),
             _ => None,
         };
-        for h in 0..self.blocks.len() {
+        for h in 0..self.to_host.len() {
             let wake = match wake {
                 Wake::All => Wake::All,
                 Wake::Only(ids) => {
+                    let block = &self.losses.blocks[h];
                     let here: Vec<u32> = (ids.iter().copied())
-                        .filter(|id| self.blocks[h].contains(id))
+                        .filter(|id| block.contains(id))
                         .collect();
                     if here.is_empty() {
                         continue;
@@ -310,35 +369,31 @@ impl Link for HostsLink {
                     Wake::Only(here)
                 }
             };
-            let routed = match &round {
+            // A round crosses as its boards' deltas from what this host was last sent.
+            let signed = match &round {
                 Some(Announcement::Round {
                     round,
                     asked,
                     lanes,
                 }) => {
                     let delta = self.boards[h].delta(*round, asked, lanes);
-                    let signed = wire::encode(&delta, self.header(), &self.announcements);
-                    let routed = Routed {
-                        wake,
-                        bulk,
-                        delta: true,
-                        frame: &signed,
-                    }
-                    .to_bytes();
-                    let len = routed.len() as u64;
-                    self.crossed
-                        .rounds_out_bytes
-                        .fetch_add(len, Ordering::Relaxed);
-                    routed
+                    Some(wire::encode(&delta, self.header(), &self.announcements))
                 }
-                _ => Routed {
-                    wake,
-                    bulk,
-                    delta: false,
-                    frame: &frame,
-                }
-                .to_bytes(),
+                _ => None,
             };
+            let delta = signed.is_some();
+            let frame = signed.as_deref().unwrap_or(&frame);
+            let routed = Routed {
+                wake,
+                bulk,
+                delta,
+                frame,
+            }
+            .to_bytes();
+            if delta {
+                let len = routed.len() as u64;
+                (self.crossed.rounds_out_bytes).fetch_add(len, Ordering::Relaxed);
+            }
             self.put(h, routed)?;
         }
         Ok(())
@@ -346,15 +401,8 @@ impl Link for HostsLink {
 
     fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
         let prefix = z::key(self.run, "hosts/");
-        let hosts = self.blocks.len();
-        loop {
-            let sample = match self.held.pop_front() {
-                Some(s) => s,
-                None => match self.reports.try_recv().map_err(|e| z::err("receive", e))? {
-                    Some(s) => s,
-                    None => return Ok(()),
-                },
-            };
+        let hosts = self.to_host.len();
+        while let Some(sample) = self.reports.next()? {
             let bytes = z::bytes(&sample);
             Crossed::count(
                 &self.crossed.messages_in,
@@ -366,17 +414,11 @@ impl Link for HostsLink {
                 None => on_message(&bytes),
             }
         }
+        Ok(())
     }
 
     fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
-        if !self.held.is_empty() || timeout.is_zero() {
-            return Ok(());
-        }
-        let got = self.reports.recv_timeout(timeout);
-        if let Some(s) = got.map_err(|e| z::err("receive", e))? {
-            self.held.push_back(s);
-        }
-        Ok(())
+        self.reports.wait(timeout)
     }
 }
 

@@ -39,11 +39,11 @@ pub struct Endpoint {
 }
 
 /// Samples a subscriber may hold before zenoh's receive thread waits for us.
-pub(crate) const QUEUE: usize = 1 << 16;
+const QUEUE: usize = 1 << 16;
 /// How soon a link that stopped answering is declared dead (zenoh's lease; a closed
 /// connection, as after a SIGKILL, is noticed at once). 1 s dropped 38 live robots of 1000
 /// on two cores, whose keep-alives were late behind the others' work.
-pub(crate) const LEASE_MS: u64 = 4000;
+const LEASE_MS: u64 = 4000;
 
 /// A zenoh error, kept as the source of a transport error saying what failed.
 pub(crate) fn err(what: &str, e: impl Into<super::BoxError>) -> TransportError {
@@ -104,34 +104,43 @@ pub(crate) fn bytes(sample: &Sample) -> Vec<u8> {
     sample.payload().to_bytes().into_owned()
 }
 
-/// Messages held between `wait` (which receives one to learn that something came) and
+/// Samples held between `wait` (which receives one to learn that something came) and
 /// the next `drain`.
-struct Inbox {
+pub(crate) struct Inbox {
     subscriber: Subscriber<FifoChannelHandler<Sample>>,
-    held: VecDeque<Vec<u8>>,
+    held: VecDeque<Sample>,
 }
 
 impl Inbox {
-    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
-        while let Some(m) = self.held.pop_front() {
-            on_message(&m);
+    pub(crate) fn new(subscriber: Subscriber<FifoChannelHandler<Sample>>) -> Self {
+        Inbox {
+            subscriber,
+            held: VecDeque::new(),
         }
-        while let Some(s) = self.subscriber.try_recv().map_err(|e| err("receive", e))? {
+    }
+
+    /// The next sample come, the held one first, without blocking.
+    pub(crate) fn next(&mut self) -> Result<Option<Sample>, TransportError> {
+        match self.held.pop_front() {
+            Some(s) => Ok(Some(s)),
+            None => self.subscriber.try_recv().map_err(|e| err("receive", e)),
+        }
+    }
+
+    fn drain(&mut self, on_message: &mut dyn FnMut(&[u8])) -> Result<(), TransportError> {
+        while let Some(s) = self.next()? {
             on_message(&bytes(&s));
         }
         Ok(())
     }
 
-    fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
+    pub(crate) fn wait(&mut self, timeout: Duration) -> Result<(), TransportError> {
         if !self.held.is_empty() || timeout.is_zero() {
             return Ok(());
         }
-        if let Some(s) = self
-            .subscriber
-            .recv_timeout(timeout)
-            .map_err(|e| err("receive", e))?
-        {
-            self.held.push_back(bytes(&s));
+        let got = self.subscriber.recv_timeout(timeout);
+        if let Some(s) = got.map_err(|e| err("receive", e))? {
+            self.held.push_back(s);
         }
         Ok(())
     }
@@ -247,10 +256,7 @@ impl AuctioneerLink {
     pub fn listen(run: u64, robots: usize, endpoint: &Endpoint) -> Result<Self, TransportError> {
         let session = open(config(endpoint, "router", true)?, endpoint)?;
         let to_all = declare_publisher(&session, key(run, "to/*"))?;
-        let reports = Inbox {
-            subscriber: declare_subscriber(&session, key(run, "reports/*"))?,
-            held: VecDeque::new(),
-        };
+        let reports = Inbox::new(declare_subscriber(&session, key(run, "reports/*"))?);
         let lost = Arc::new(Mutex::new(Vec::new()));
         let sink = lost.clone();
         let prefix = key(run, "alive/robot/");
@@ -369,10 +375,8 @@ impl RobotLink {
         let pause =
             Duration::from_millis(50 + rata_proto::knowledge::robot_seed(0x2e40, robot) % 200);
         let session = open_client(endpoint, deadline, pause)?;
-        let announcements = Inbox {
-            subscriber: declare_subscriber(&session, key(run, &format!("to/{robot}")))?,
-            held: VecDeque::new(),
-        };
+        let to_me = key(run, &format!("to/{robot}"));
+        let announcements = Inbox::new(declare_subscriber(&session, to_me)?);
         let reports = declare_publisher(&session, key(run, &format!("reports/{robot}")))?;
         let auctioneer = await_auctioneer(&session, run, endpoint, (deadline, timeout))?;
         let alive = session
