@@ -30,10 +30,8 @@ use rata_proto::knowledge::{Knowledge, robot_seed, sample_robot};
 use rata_proto::model::{Scenario, VarianceModel};
 use rata_proto::protocol::wire::RunSecret;
 use rata_proto::protocol::{Auctioneer, AuctioneerConfig, Robot};
-use std::io::Write;
-use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -883,14 +881,7 @@ fn spawn_and_drive(
     failure
 }
 
-/// Spawns robot `id`: into the swarm's process group `group` (0: a new one; see
-/// `children`), none of our descriptors (iceoryx2 opens
-/// them without close-on-exec), and its keys through a pipe on its standard input.
-///
-/// Our descriptors are marked close-on-exec here, in this process, rather than in the child
-/// between fork and exec: a `pre_exec` hook would make the standard library fork, copying
-/// the page tables of every segment mapped so far (spawning grew quadratic), where without
-/// one it uses posix_spawn.
+/// Spawns robot `id` into the swarm's process group `group` (see `children::spawn`).
 fn spawn_robot(
     config: &SwarmConfig,
     id: u32,
@@ -898,18 +889,9 @@ fn spawn_robot(
     secret: &RunSecret,
     group: i32,
 ) -> std::io::Result<Child> {
-    runtime::cloexec_above_stderr()?;
-    let mut child = Command::new(&config.agent)
-        .args(agent_args(config, id, species, "-", true))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .process_group(group)
-        .spawn()?;
-    let mut stdin = child.stdin.take().expect("piped stdin");
-    // A robot that died already cannot take its keys (a broken pipe): its exit is noticed
-    // like any other.
-    let _ = stdin.write_all(secret.credentials(id).to_text().as_bytes());
-    Ok(child)
+    let args = agent_args(config, id, species, "-", true);
+    let keys = secret.credentials(id).to_text();
+    children::spawn(&config.agent, &args, &keys, group)
 }
 
 /// Robots as threads over channels.

@@ -3,7 +3,7 @@
 
 use super::plan::HostPlan;
 use super::{GatewayEnd, GatewayError};
-use crate::swarm::children::Children;
+use crate::swarm::children::{self, Children};
 use crate::swarm::preflight;
 use crate::transport::hosts::HostUplink;
 use crate::transport::zenoh::Endpoint as ZenohEndpoint;
@@ -13,10 +13,7 @@ use rata_proto::protocol::hosts::{self, HostReport, HostUsage, Routed};
 use rata_proto::protocol::messages::AnnouncementHead;
 use rata_proto::protocol::wire;
 use std::collections::BTreeSet;
-use std::io::Write;
-use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -25,6 +22,8 @@ pub const HOLD: Duration = Duration::from_millis(50);
 /// Longest the gateway sleeps: it is woken by its robots and by the network alike, so
 /// this only paces its checks of its children and of the auctioneer's life.
 const POLL: Duration = Duration::from_millis(100);
+/// How often the gateway looks whether the auctioneer is still there.
+const LIFE_CHECK: Duration = Duration::from_millis(200);
 /// How long the auctioneer is looked for at the start.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
 /// Robots whose memory a host measures (evenly spaced by id), for the mean per robot.
@@ -51,10 +50,20 @@ struct Relay {
     /// Robots of this host asked in the round, not yet answered.
     pending: BTreeSet<u32>,
     ended: Option<GatewayEnd>,
-    /// The final allocation came: measure the host's memory (once).
-    measure: bool,
-    measured: bool,
-    usage: Option<crossbeam::channel::Receiver<HostUsage>>,
+    /// The host's memory, measured once the final allocation came.
+    measuring: Measuring,
+}
+
+/// Where the host's measurement of its memory is.
+enum Measuring {
+    /// The final allocation has not come.
+    NotYet,
+    /// It came: measure now.
+    Due,
+    /// On its thread.
+    Running(crossbeam::channel::Receiver<HostUsage>),
+    /// Sent, or given up.
+    Done,
 }
 
 impl Relay {
@@ -80,10 +89,12 @@ impl Relay {
                 let here = asked.ids().into_iter().filter(|i| self.served.contains(i));
                 self.pending = here.collect();
             }
-            Some(AnnouncementHead::Final) => self.measure = !self.measured,
+            Some(AnnouncementHead::Final) if matches!(self.measuring, Measuring::NotYet) => {
+                self.measuring = Measuring::Due
+            }
             Some(AnnouncementHead::Dismiss) => {
                 // The robots leave once dismissed: their memory is read first.
-                self.await_measurement();
+                self.measured(MEASURE_PATIENCE);
                 self.ended = Some(GatewayEnd::Dismissed)
             }
             Some(AnnouncementHead::Stop) => {
@@ -125,8 +136,6 @@ impl Relay {
     /// acknowledgements must not wait for it.
     fn measure(&mut self, children: &Children) {
         use crate::swarm::resources::{pss_kb, shm_used};
-        self.measure = false;
-        self.measured = true;
         let pids = children.pids();
         let (tx, rx) = crossbeam::channel::bounded(1);
         std::thread::spawn(move || {
@@ -145,40 +154,34 @@ impl Relay {
                 shm_kb: shm_used().unwrap_or(0) / 1024,
             });
         });
-        self.usage = Some(rx);
+        self.measuring = Measuring::Running(rx);
     }
 
-    /// At the end: the measurement, if one is under way, is waited for (a while).
-    fn await_measurement(&mut self) {
-        if let Some(rx) = self.usage.take()
-            && let Ok(usage) = rx.recv_timeout(MEASURE_PATIENCE)
-        {
-            self.hold_usage(usage);
-        }
-    }
-
-    fn hold_usage(&mut self, usage: HostUsage) {
+    /// The measurement, held for the next message up once it is done: waited for up to
+    /// `patience` (zero: only if it is done already).
+    fn measured(&mut self, patience: Duration) {
+        let Measuring::Running(rx) = &self.measuring else {
+            return;
+        };
+        let usage = match rx.recv_timeout(patience) {
+            Ok(usage) => usage,
+            Err(crossbeam::channel::RecvTimeoutError::Timeout) if patience.is_zero() => return,
+            Err(_) => return self.measuring = Measuring::Done,
+        };
+        self.measuring = Measuring::Done;
         let report = HostReport::Usage(usage);
         self.held
             .push(hosts::sign(&report, self.run, self.host, &self.key));
         self.held_since.get_or_insert_with(Instant::now);
     }
 
-    /// The measurement, once it is done: held for the next message up.
-    fn measured(&mut self) {
-        let Some(usage) = self.usage.as_ref().and_then(|rx| rx.try_recv().ok()) else {
-            return;
-        };
-        self.usage = None;
-        self.hold_usage(usage);
-    }
-
-    /// Sends what is held once the round's robots here have all answered, or it waited long.
-    fn flush(&mut self, uplink: &mut HostUplink, now: Instant) -> Result<(), TransportError> {
+    /// Sends what is held once the round's robots here have all answered, or it waited
+    /// long, or `now_anyway`.
+    fn flush(&mut self, uplink: &mut HostUplink, now_anyway: bool) -> Result<(), TransportError> {
         let Some(since) = self.held_since else {
             return Ok(());
         };
-        if self.pending.is_empty() || now.saturating_duration_since(since) >= HOLD {
+        if now_anyway || self.pending.is_empty() || since.elapsed() >= HOLD {
             uplink.send(&std::mem::take(&mut self.held))?;
             self.held_since = None;
         }
@@ -247,7 +250,10 @@ fn relay_all(
     uplink.start_receiving(run, plan.served().start)?;
     let mut children = Children::new();
     for r in &plan.robots_here {
-        let spawned = spawn(plan, r, agent, children.group());
+        let mut args = r.args.clone();
+        args.push("--exit-with-parent".into());
+        let keys = plan.credentials(r).expect("checked when read").to_text();
+        let spawned = children::spawn(agent, &args, &keys, children.group());
         let child = spawned.map_err(|source| GatewayError::Spawn {
             agent: agent.to_path_buf(),
             source,
@@ -266,9 +272,7 @@ fn relay_all(
         held_since: None,
         pending: BTreeSet::new(),
         ended: None,
-        measure: false,
-        measured: false,
-        usage: None,
+        measuring: Measuring::NotYet,
     };
     let end = relay_until_end(&mut relay, uplink, link, &mut children, interrupted);
     if !matches!(end, Ok(GatewayEnd::Dismissed)) {
@@ -299,23 +303,22 @@ fn relay_until_end(
             let reason = runtime::exit_reason(*status);
             relay.lost(failed.iter().map(|(id, _)| *id).collect(), reason);
         }
-        if relay.measure {
+        if matches!(relay.measuring, Measuring::Due) {
             relay.measure(children);
         }
-        relay.measured();
-        let now = Instant::now();
-        relay.flush(uplink, now)?;
+        relay.measured(Duration::ZERO);
+        relay.flush(uplink, false)?;
         if relay.ended.is_some() && alive == 0 {
-            relay.await_measurement();
-            relay.held_since = relay.held_since.map(|_| now - HOLD);
-            relay.flush(uplink, now)?;
+            relay.measured(MEASURE_PATIENCE);
+            relay.flush(uplink, true)?;
             return Ok(relay.ended.take().expect("ended"));
         }
         if interrupted.load(Ordering::Relaxed) {
             return Ok(GatewayEnd::Stopped("interrupted".into()));
         }
+        let now = Instant::now();
         if now >= next_life_check {
-            next_life_check = now + Duration::from_millis(200);
+            next_life_check = now + LIFE_CHECK;
             if !uplink.auctioneer_alive() {
                 // Dismissed already, its robots on their way out: they are reaped below.
                 return Ok(relay
@@ -326,28 +329,4 @@ fn relay_until_end(
         }
         link.wait(POLL)?;
     }
-}
-
-/// Spawns one robot of the host over iceoryx2, its keys on its standard input.
-fn spawn(
-    plan: &HostPlan,
-    r: &super::plan::PlannedRobot,
-    agent: &Path,
-    group: i32,
-) -> std::io::Result<std::process::Child> {
-    runtime::cloexec_above_stderr()?;
-    let mut child = Command::new(agent)
-        .args(&r.args)
-        .arg("--exit-with-parent")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .process_group(group)
-        .spawn()?;
-    let keys = plan.credentials(r).expect("checked when read").to_text();
-    let _ = child
-        .stdin
-        .take()
-        .expect("piped")
-        .write_all(keys.as_bytes());
-    Ok(child)
 }

@@ -13,8 +13,39 @@
 //! reaped while robots are being spawned, so every robot can join it even if the first
 //! one has already exited.
 
-use std::process::{Child, ExitStatus};
+use std::io::Write;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+
+/// Spawns `agent` with `args` into process group `group` (0: a new one), with none of our
+/// descriptors (iceoryx2 opens them without close-on-exec), and `keys` through a pipe on
+/// its standard input (never in its arguments).
+///
+/// Our descriptors are marked close-on-exec here, in this process, rather than in the child
+/// between fork and exec: a `pre_exec` hook would make the standard library fork, copying
+/// the page tables of every segment mapped so far (spawning grew quadratic), where without
+/// one it uses posix_spawn.
+pub(crate) fn spawn(
+    agent: &Path,
+    args: &[String],
+    keys: &str,
+    group: i32,
+) -> std::io::Result<Child> {
+    crate::transport::runtime::cloexec_above_stderr()?;
+    let mut child = Command::new(agent)
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .process_group(group)
+        .spawn()?;
+    let mut stdin = child.stdin.take().expect("piped stdin");
+    // A robot that died already cannot take its keys (a broken pipe): its exit is noticed
+    // like any other.
+    let _ = stdin.write_all(keys.as_bytes());
+    Ok(child)
+}
 
 /// The robots' processes; killed and reaped on drop whatever happens.
 pub(crate) struct Children {
