@@ -198,13 +198,14 @@ pub fn run(a: HostsArgs) -> Result<(), Failure> {
     let mut rows = Vec::new();
     for &n in &a.robots {
         eprintln!("rata bench hosts: {n} robots over {} hosts", a.hosts);
-        let (floor, _) = spawn::floors(&crate::run::agent_path(), n)
+        let floor = spawn::floor(std::path::Path::new(spawn::BARE), &[], n)
             .map_err(|e| Failure::Runtime(format!("spawn floor: {e}")))?;
         let v = over_hosts(&a, n)?;
         rows.push(row(n, &v, floor, (a.one_host, one_host_auction_s)));
     }
-    output::write_atomically(&a.out.join("results.csv"), csv(&rows).as_bytes())?;
+    let table = csv(&rows);
+    output::write_atomically(&a.out.join("results.csv"), table.as_bytes())?;
     plots::hosts_plots(&a.out.join("plots"), &rows)?;
-    print!("{}", csv(&rows));
+    print!("{table}");
     Ok(())
 }
