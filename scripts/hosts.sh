@@ -7,11 +7,13 @@
 # stdout; exits with rata's status (1 too if a gateway failed where the run did not).
 #
 #   scripts/hosts.sh [--hosts K] [--shm SIZE] [--delay MS] [--kill-gateway H@MS]
-#                    [--cut-host H@MS] [--small-shm H] [--forge-host H] [--stats FILE]
+#                    [--stop-gateway H@MS+MS] [--cut-host H@MS] [--small-shm H]
+#                    [--forge-host H] [--stats FILE]
 #                    [--logs DIR] [-- EXTRA RATA RUN FLAGS]
 #
 # --kill-gateway H@MS SIGKILLs host H's gateway MS ms after the gateways start, and
-# --cut-host H@MS sets its link down then (faults). --delay adds tc netem on every host's
+# --cut-host H@MS sets its link down then (faults); --stop-gateway H@MS+HOLD freezes it
+# (SIGSTOP) then and thaws it (SIGCONT) HOLD ms later, or once the run has ended. --delay adds tc netem on every host's
 # link, where the kernel has it. --stats FILE writes, every second of the run, the
 # auctioneer's PSS and per host the gateway's and its robots' PSS and /dev/shm in use (TSV);
 # --logs DIR keeps each gateway's standard error there. Faults of a host H (counted from 0,
@@ -24,13 +26,14 @@
 # plans' directory) is removed on exit, also on failure or Ctrl-C.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-hosts=3 shm=512m delay="" kill_gw="" cut="" stats="" logs="" small="" forge="" extra=()
+hosts=3 shm=512m delay="" kill_gw="" stop_gw="" cut="" stats="" logs="" small="" forge="" extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --hosts) hosts="$2"; shift 2;;
     --shm) shm="$2"; shift 2;;
     --delay) delay="$2"; shift 2;;
     --kill-gateway) kill_gw="$2"; shift 2;;
+    --stop-gateway) stop_gw="$2"; shift 2;;
     --cut-host) cut="$2"; shift 2;;
     --stats) stats="$2"; shift 2;;
     --logs) logs="$2"; shift 2;;
@@ -110,9 +113,18 @@ fault() { # H@MS, then what to do to host H
   "$2" "$h"
 }
 kill_gateway() { pkill -9 -f -- "--plan $work/[^ ]*-host-$1.json" || true; }
+stop_gateway() { pkill -STOP -f -- "--plan $work/[^ ]*-host-$1.json" || true; }
+thaw_gateway() { pkill -CONT -f -- "--plan $work/[^ ]*-host-$1.json" || true; }
 cut_host() { ip -n "${tag}h$(( $1 + 1 ))" link set "${tag}v$(( $1 + 1 ))" down; }
 [ -z "$kill_gw" ] || { fault "$kill_gw" kill_gateway & pids+=($!); }
 [ -z "$cut" ] || { fault "$cut" cut_host & pids+=($!); }
+if [ -n "$stop_gw" ]; then
+  ( fault "${stop_gw%+*}" stop_gateway
+    sleep "$(awk "BEGIN { print ${stop_gw#*+} / 1000 }")"
+    thaw_gateway "${stop_gw%@*}" ) &
+  thaw=$!
+  pids+=("$thaw")
+fi
 sample() { # the label, then per host: the gateway's PSS, its robots', /dev/shm used (kB)
   for g in "${!gateways[@]}"; do
     local gw; gw="$(pgrep -f -- "--plan $work/[^ ]*-host-$g.json" | head -1)" || continue
@@ -138,13 +150,15 @@ fi
 set +e
 wait "$auctioneer"
 status=$?
+# A frozen gateway is thawed once the run is over, if its hold has not run out.
+[ -z "$stop_gw" ] || { kill "$thaw" 2>/dev/null; thaw_gateway "${stop_gw%@*}"; }
 worst=0
 for g in "${!gateways[@]}"; do
   wait "${gateways[$g]}"
   s=$?
   [ "$s" = 0 ] || echo "hosts: gateway $g exited $s: $(tail -1 "$work/gateway-$g.err")" >&2
   # The host a fault was made on fails as it should; any other failing fails the run.
-  [ "$s" = 0 ] || [ "$g" = "${kill_gw%@*}" ] || [ "$g" = "${cut%@*}" ] || [ "$g" = "$small" ] || worst=1
+  [ "$s" = 0 ] || [ "$g" = "${kill_gw%@*}" ] || [ "$g" = "${cut%@*}" ] || [ "$g" = "${stop_gw%@*}" ] || [ "$g" = "$small" ] || worst=1
 done
 set -e
 [ -z "$logs" ] || { mkdir -p "$logs"; cp "$work"/gateway-*.err "$logs"/; }

@@ -170,6 +170,37 @@ fn a_cut_link_drops_its_hosts_robots_and_the_run_names_the_host() {
 
 #[test]
 #[ignore = "needs root: network and mount namespaces"]
+fn a_gateway_frozen_past_its_lease_is_lost_and_one_thawed_in_time_is_not() {
+    let _one = HOSTS.lock().unwrap_or_else(|e| e.into_inner());
+    // Frozen (SIGSTOP) for longer than zenoh's 4 s lease: the host is lost, its robots
+    // dropped; thawed after the run, its gateway finds the auctioneer gone and leaves.
+    let flags = ["--stages", "all", "--bid-delay-ms", "30"];
+    let out = over_hosts(3, &["--stop-gateway", "1@1200+8000"], &flags);
+    let v = success_json(&out, "hosts.sh --stop-gateway 1@1200+8000");
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["hosts"]["lost"][0]["host"], 1);
+    hosts_robots(&v, 1);
+    assert_nothing_left();
+    // Frozen for 2 s: the robots asked meanwhile miss their bids, and the rest of the host
+    // confirms; its gateway leaves when dismissed, which is no loss.
+    let out = over_hosts(3, &["--stop-gateway", "1@1200+2000"], &flags);
+    let v = success_json(&out, "hosts.sh --stop-gateway 1@1200+2000");
+    assert_eq!(v["verdict"], "complete");
+    assert_eq!(v["hosts"]["lost"], json!([]));
+    let dropped = v["dropped"].as_array().unwrap();
+    assert!(!dropped.is_empty(), "nobody was asked while frozen");
+    for d in dropped {
+        let (id, why) = (d["robot"].as_u64().unwrap(), d["reason"].as_str().unwrap());
+        assert!(
+            (16..32).contains(&id) && why.starts_with("no bid within"),
+            "{d}"
+        );
+    }
+    assert_nothing_left();
+}
+
+#[test]
+#[ignore = "needs root: network and mount namespaces"]
 fn a_host_short_of_shared_memory_is_refused_with_its_numbers() {
     let _one = HOSTS.lock().unwrap_or_else(|e| e.into_inner());
     let out = over_hosts(3, &["--small-shm", "2"], &[]);

@@ -23,6 +23,7 @@ pub use resources::Usage;
 use crate::trace::chrome::RobotTrack;
 use crate::trace::record::stretch;
 use crate::trace::{Kind, Recorder, RobotTrace};
+use crate::transport::premises::Premises;
 use crate::transport::{self, Link, TransportError, channels, ipc, runtime};
 use children::Children;
 use rata_proto::bidding::Stages;
@@ -704,15 +705,8 @@ fn run_processes(
     is_interrupted: &dyn Fn() -> bool,
 ) -> Result<(), SwarmError> {
     preflight::check(config, species.len() as u64)?;
-    // Whatever dead runs left behind must not get in the way (or stay forever). Live runs,
-    // this one's included (its lock comes first), are never touched.
-    ipc::cleanup_stale();
-    let lock = runtime::RunLock::acquire(config.run)?;
-    let hosted = ipc::host_run(config.run);
-    // iceoryx2 can hang on a segment a robot killed mid-creation left half-made: while the
-    // auctioneer does not step, such segments are removed (see `ipc::Unsticker`).
-    let unsticker = ipc::Unsticker::start(config.run);
-    tracker.heartbeat = Some(unsticker.heartbeat());
+    let premises = Premises::take(config.run)?;
+    tracker.heartbeat = Some(premises.heartbeat());
     let tasks = config.scenario.num_tasks();
     let dims = ipc::Dimensions {
         robots: species.len(),
@@ -724,16 +718,10 @@ fn run_processes(
     if let Some(t) = &mut tracker.trace {
         t.auctioneer.span_since(Kind::Services, 0, making, 0);
     }
-    let mut link = match made {
-        Ok(link) => link,
-        Err(e) => {
-            // Nothing of a run that could not start stays behind.
-            ipc::remove_run_files_when_alone(config.run, Duration::ZERO);
-            return Err(e.into());
-        }
-    };
+    // Nothing of a run that could not start stays behind (the premises see to it).
+    let mut link = made?;
     link.set_spin(auctioneer_spin(config));
-    listening(config, species.len(), secret, &lock, tracker)?;
+    listening(config, species.len(), secret, premises.lock(), tracker)?;
     let failure = spawn_and_drive(
         config,
         species,
@@ -745,19 +733,12 @@ fn run_processes(
         &mut Vec::new,
     );
     drop(link);
-    // Robots started by hand leave when dismissed; what a straggler keeps is removed by the
-    // next run's cleanup.
-    ipc::remove_run_files_when_alone(
-        config.run,
-        if config.attach {
-            REAP_GRACE
-        } else {
-            Duration::ZERO
-        },
-    );
-    drop(unsticker);
-    drop(hosted);
-    drop(lock);
+    // Robots started by hand leave when dismissed.
+    premises.release(if config.attach {
+        REAP_GRACE
+    } else {
+        Duration::ZERO
+    });
     failure.map_or(Ok(()), Err)
 }
 

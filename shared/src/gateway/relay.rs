@@ -6,6 +6,8 @@ use super::{GatewayEnd, GatewayError};
 use crate::swarm::children::{self, Children};
 use crate::swarm::preflight;
 use crate::transport::hosts::HostUplink;
+use crate::transport::ipc::Heartbeat;
+use crate::transport::premises::Premises;
 use crate::transport::zenoh::Endpoint as ZenohEndpoint;
 use crate::transport::{Link, TransportError, ipc, runtime};
 use rata_proto::protocol::boards::{Boards, RoundDelta, announcement_frame};
@@ -214,35 +216,32 @@ pub(super) fn serve(
         std::thread::sleep(REFUSAL_LINGER);
         return Err(GatewayError::Refused(why));
     }
-    ipc::cleanup_stale();
-    let lock = runtime::RunLock::acquire(run)?;
-    let hosted = ipc::host_run(run);
+    let premises = Premises::take(run)?;
     let dims = ipc::Dimensions {
         robots: plan.robots,
         tasks: plan.tasks,
         traits: plan.traits,
     };
-    let made = ipc::Endpoint::create_for(run, dims, plan.served());
-    let mut link = match made {
-        Ok(link) => link,
-        Err(e) => {
-            ipc::remove_run_files_when_alone(run, Duration::ZERO);
-            return Err(e.into());
-        }
-    };
-    let served_end = relay_all(plan, agent, interrupted, (run, key), &mut link, &mut uplink);
+    let mut link = ipc::Endpoint::create_for(run, dims, plan.served())?;
+    let beat = premises.heartbeat();
+    let served_end = relay_all(
+        plan,
+        agent,
+        (interrupted, &beat),
+        (run, key),
+        &mut link,
+        &mut uplink,
+    );
     drop(uplink);
     drop(link);
-    ipc::remove_run_files_when_alone(run, Duration::ZERO);
-    drop(hosted);
-    drop(lock);
+    drop(premises);
     served_end
 }
 
 fn relay_all(
     plan: &HostPlan,
     agent: &Path,
-    interrupted: &AtomicBool,
+    (interrupted, beat): (&AtomicBool, &Heartbeat),
     (run, key): (u64, wire::Key),
     link: &mut ipc::Endpoint,
     uplink: &mut HostUplink,
@@ -250,6 +249,7 @@ fn relay_all(
     uplink.start_receiving(run, plan.served().start)?;
     let mut children = Children::new();
     for r in &plan.robots_here {
+        beat.beat();
         let mut args = r.args.clone();
         args.push("--exit-with-parent".into());
         let keys = plan.credentials(r).expect("checked when read").to_text();
@@ -274,7 +274,12 @@ fn relay_all(
         ended: None,
         measuring: Measuring::NotYet,
     };
-    let end = relay_until_end(&mut relay, uplink, link, &mut children, interrupted);
+    let end = relay_until_end(
+        &mut relay,
+        (uplink, link),
+        &mut children,
+        (interrupted, beat),
+    );
     if !matches!(end, Ok(GatewayEnd::Dismissed)) {
         relay.served.clone().for_each(|id| children.kill(id));
     }
@@ -284,14 +289,14 @@ fn relay_all(
 
 fn relay_until_end(
     relay: &mut Relay,
-    uplink: &mut HostUplink,
-    link: &mut ipc::Endpoint,
+    (uplink, link): (&mut HostUplink, &mut ipc::Endpoint),
     children: &mut Children,
-    interrupted: &AtomicBool,
+    (interrupted, beat): (&AtomicBool, &Heartbeat),
 ) -> Result<GatewayEnd, GatewayError> {
     let mut alive = relay.served.len();
     let mut next_life_check = Instant::now();
     loop {
+        beat.beat();
         while let Some(bytes) = uplink.try_recv()? {
             relay.down(link, &bytes)?;
         }

@@ -91,13 +91,9 @@ fn write_plans(
 }
 
 /// What crossed between the hosts, which of them were lost, and what each used.
-fn report(link: &HostsLink, auctioneer: &Auctioneer, robots: usize, count: u32) -> HostsReport {
+fn report(link: &HostsLink, count: u32) -> HostsReport {
     let t = link.crossed().totals();
-    // A gateway leaves once its robots confirmed and were dismissed: not a loss.
-    let acked = auctioneer.outcome().true_traits;
-    let finished = |h: u32| plan::block(robots, count, h).all(|id| acked[id as usize].is_some());
     let lost = (link.host_events().into_iter())
-        .filter(|e| e.refused || !finished(e.host))
         .map(|e| HostLost {
             host: e.host,
             reason: e.reason,
@@ -164,7 +160,7 @@ pub(super) fn run(
     let _ = link.wait_for_gateways((GATEWAY_GRACE, LAST_WORDS), &mut |bytes| {
         auctioneer.handle_bytes(now(), bytes)
     });
-    tracker.hosts = Some(report(&link, auctioneer, species.len(), count));
+    tracker.hosts = Some(report(&link, count));
     drop(link);
     drop(plans);
     drop(lock);

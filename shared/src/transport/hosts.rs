@@ -149,6 +149,8 @@ pub struct HostsLink {
     losses: Losses,
     /// Hosts whose gateway is up.
     up: Arc<Mutex<std::collections::BTreeSet<u32>>>,
+    /// The run's end (dismissal or stop) was sent: a gateway that leaves now is not lost.
+    ended: Arc<std::sync::atomic::AtomicBool>,
     /// What each host's gateway measured.
     usage: Mutex<Vec<Option<HostUsage>>>,
     crossed: Arc<Crossed>,
@@ -181,6 +183,8 @@ impl HostsLink {
         let (sink, prefix) = (losses.clone(), z::key(run, "alive/host/"));
         let up = Arc::new(Mutex::new(std::collections::BTreeSet::new()));
         let up_sink = up.clone();
+        let ended = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let ended_seen = ended.clone();
         let hosts_sub = session
             .liveliness()
             .declare_subscriber(z::key(run, "alive/host/*"))
@@ -191,6 +195,9 @@ impl HostsLink {
                 let mut up = up_sink.lock().expect("not poisoned");
                 if s.kind() == SampleKind::Delete {
                     up.remove(&h);
+                    if ended_seen.load(Ordering::Relaxed) {
+                        return; // It left as told.
+                    }
                     let reason = "its gateway's session ended".to_string();
                     let why = format!("host {h} lost ({reason})");
                     let event = HostEvent {
@@ -219,6 +226,7 @@ impl HostsLink {
             reports: z::Inbox::new(reports),
             losses,
             up,
+            ended,
             usage: Mutex::new(vec![None; hosts_count]),
             crossed: Arc::new(Crossed::default()),
             _alive: alive,
@@ -353,6 +361,10 @@ impl Link for HostsLink {
         write(&mut frame);
         let round = match wire::peek_body::<AnnouncementHead>(&frame) {
             Some(AnnouncementHead::Round { .. }) => wire::peek_body::<Announcement>(&frame),
+            Some(AnnouncementHead::Dismiss | AnnouncementHead::Stop) => {
+                self.ended.store(true, Ordering::Relaxed);
+                None
+            }
             _ => None,
         };
         for h in 0..self.to_host.len() {

@@ -7,6 +7,7 @@ pub mod dying;
 pub mod hosts;
 pub mod ipc;
 pub mod last_words;
+pub mod premises;
 pub mod runtime;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
