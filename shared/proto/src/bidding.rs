@@ -6,9 +6,10 @@
 //! action improves the allocation, and by how much against another action, is decided by
 //! the one or two tasks it touches: that is what keeps every step here cheap.
 
-use crate::coalition::{Board, Roster, Slot, SwapBounds, group_members, representatives};
+use crate::coalition::{Board, Roster, Slot, SwapBounds, Tangents, group_members, representatives};
 use crate::objective::{cmp_sorted, rank};
 use serde::{Deserialize, Serialize};
+use std::cell::OnceCell;
 use std::cmp::Ordering;
 
 /// The auction's phases.
@@ -265,27 +266,60 @@ pub fn change_of(
     action: Action,
     count: u32,
 ) -> Change {
+    change_above(roster, board, (robot, action, count), false)
+}
+
+/// `change_of`, exact where the change improves the board; a task's sum is cut short
+/// (`Roster::value_with_groups_above`) once below the lower of the touched tasks' values
+/// now, since no change that leaves a task below that improves the board. For a search
+/// that drops whatever does not improve: it decides as with `change_of`, and what it keeps
+/// is bit for bit `change_of`'s.
+fn change_if_improving(
+    roster: &Roster,
+    board: &Board,
+    robot: usize,
+    action: Action,
+    count: u32,
+) -> Change {
+    change_above(roster, board, (robot, action, count), true)
+}
+
+fn change_above(
+    roster: &Roster,
+    board: &Board,
+    (robot, action, count): (usize, Action, u32),
+    cut_short: bool,
+) -> Change {
     let here = board.slots[robot];
     let (partner, there) = match action {
         Action::MoveTo(to) => (None, to),
         Action::SwapWith(j) => (Some((j as usize, count)), board.slots[j as usize]),
     };
+    let now = |slot: Slot| slot.task().map(|m| rank(board.task_log_success[m]));
+    let floor = match (cut_short, now(here), now(there)) {
+        (false, ..) => f64::NEG_INFINITY,
+        (true, Some(a), Some(b)) => a.min(b),
+        (true, a, b) => a.or(b).unwrap_or(f64::NEG_INFINITY),
+    };
     let me = (robot, count);
     let eval = |slot: Slot, out: Option<(usize, u32)>, into: Option<(usize, u32)>| {
         slot.task().map(|m| {
-            (
-                m,
-                roster.value_with_groups(m, &board.coalitions[m], out, into),
-            )
+            let c = &board.coalitions[m];
+            (m, roster.value_with_groups_above(m, c, (out, into), floor))
         })
     };
     // Leaving `here` (the partner's group coming in), and arriving `there` (the partner's
     // group leaving it).
+    let left = eval(here, Some(me), partner);
+    if left.is_some_and(|(_, v)| v < floor) {
+        // It cannot improve whatever `there` becomes: not valued, and marked so.
+        let unvalued = there.task().map(|m| (m, f64::NEG_INFINITY));
+        return Change {
+            tasks: [left, unvalued],
+        };
+    }
     Change {
-        tasks: [
-            eval(here, Some(me), partner),
-            eval(there, partner, Some(me)),
-        ],
+        tasks: [left, eval(there, partner, Some(me))],
     }
 }
 
@@ -311,7 +345,17 @@ pub fn best_bid(
     phase: Phase,
     partners: &[u32],
 ) -> Option<Bid> {
-    best_bids(roster, board, me, phase, Partners::all(partners), 1).pop()
+    let tangents = OnceCell::new();
+    best_bids(
+        roster,
+        board,
+        me,
+        phase,
+        Partners::all(partners),
+        1,
+        &tangents,
+    )
+    .pop()
 }
 
 /// Whom a bidder searches swaps with: the board's representatives (`all`, ascending), and
@@ -356,7 +400,8 @@ impl<'a> Partners<'a> {
 /// so the bid is deterministic. Swaps are tried with `partners` (ascending): one per (slot,
 /// belief), the lowest id, as `representatives` gives them (interchangeable partners give
 /// equal values), each pair once (`Partners`). Single swaps are bounded first (tangents: a
-/// square root per trait); group swaps, which only classes of several robots have, are
+/// square root per trait; `tangents` holds the board's, made on first use and shared by
+/// the bidders on one board); group swaps, which only classes of several robots have, are
 /// evaluated exactly.
 pub fn best_bids(
     roster: &Roster,
@@ -365,6 +410,7 @@ pub fn best_bids(
     phase: Phase,
     partners: Partners,
     k: usize,
+    tangents: &OnceCell<Tangents>,
 ) -> Vec<Bid> {
     let here = board.slots[me];
     if here == Slot::Gone || k == 0 {
@@ -404,7 +450,8 @@ pub fn best_bids(
         }
     }
     if swaps {
-        let bounds = SwapBounds::new(roster, board, me);
+        let tangents = tangents.get_or_init(|| roster.tangents(board));
+        let bounds = SwapBounds::new(roster, board, tangents, me);
         let mut scratch = Vec::with_capacity(board.task_log_success.len());
         for j in partners.of(me) {
             let (j, there) = (j as usize, board.slots[j as usize]);
@@ -416,7 +463,7 @@ pub fn best_bids(
                 SingleSwap::CannotImprove => continue,
                 SingleSwap::BelowBar => None,
                 SingleSwap::Open => {
-                    let change = change_of(roster, board, me, action, 1);
+                    let change = change_if_improving(roster, board, me, action, 1);
                     match best.consider(board, action, 1, change) {
                         Some(value) => Some(value),
                         None => continue,
@@ -530,7 +577,7 @@ fn consider_groups(
     mut previous: Option<Vec<f64>>,
 ) {
     for count in group_counts(most).skip(1) {
-        let change = change_of(roster, board, me, action, count);
+        let change = change_if_improving(roster, board, me, action, count);
         if !change.improves(board) {
             return;
         }

@@ -472,6 +472,20 @@ impl Roster {
         out: Option<(usize, u32)>,
         into: Option<(usize, u32)>,
     ) -> f64 {
+        self.value_with_groups_above(m, c, (out, into), f64::NEG_INFINITY)
+    }
+
+    /// Same, but once the sum falls below `floor` it stops there and returns what it has:
+    /// a value below `floor` and at least the exact one (every trait's ln Phi is at most 0,
+    /// so the partial sums only fall). A search that rejects any value below `floor`
+    /// decides the same as with the exact value, and what it keeps was summed whole.
+    pub fn value_with_groups_above(
+        &self,
+        m: usize,
+        c: &Coalition,
+        (out, into): (Option<Group>, Option<Group>),
+        floor: f64,
+    ) -> f64 {
         let out_species = out.map(|(i, _)| self.species(i) as usize);
         let mut total = 0.0;
         for (u, req) in self.requirement[m].iter().enumerate() {
@@ -490,7 +504,7 @@ impl Roster {
                 var += self.group_variance_step(j, n, k, u);
             }
             total += trait_log_success(mean.to_f64(), var.to_f64(), req);
-            if total == f64::NEG_INFINITY {
+            if total == f64::NEG_INFINITY || total < floor {
                 break;
             }
         }
@@ -657,21 +671,25 @@ impl SwapSide {
 pub struct SwapBounds<'a> {
     roster: &'a Roster,
     board: &'a Board,
-    tangents: Tangents,
+    tangents: &'a Tangents,
     me: usize,
     here: Option<SwapSide>,
     there: Vec<Option<SwapSide>>,
+    /// The bounds of me's task so far, by the partner's class (NaN: not yet): a partner
+    /// there stands for its class, whatever its own task, so partners of one class on
+    /// different tasks share it.
+    here_by_class: Vec<std::cell::Cell<f64>>,
 }
 
 impl<'a> SwapBounds<'a> {
-    /// The bounds robot `me` uses to prune its swaps on `board`.
-    pub fn new(roster: &'a Roster, board: &'a Board, me: usize) -> Self {
-        let tangents = roster.tangents(board);
+    /// The bounds robot `me` uses to prune its swaps on `board`, whose tangents are
+    /// `tangents` (`Roster::tangents`: the same for every bidder on the board).
+    pub fn new(roster: &'a Roster, board: &'a Board, tangents: &'a Tangents, me: usize) -> Self {
         let here = board.slots[me]
             .task()
-            .and_then(|m| roster.swap_side(&tangents, m, me, true));
+            .and_then(|m| roster.swap_side(tangents, m, me, true));
         let there = (0..roster.num_tasks())
-            .map(|m| roster.swap_side(&tangents, m, me, false))
+            .map(|m| roster.swap_side(tangents, m, me, false))
             .collect();
         SwapBounds {
             roster,
@@ -680,12 +698,17 @@ impl<'a> SwapBounds<'a> {
             me,
             here,
             there,
+            here_by_class: vec![std::cell::Cell::new(f64::NAN); roster.classes.len()],
         }
     }
 
     /// A bound of me's task with me out and `j` in.
     pub fn here(&self, m: usize, j: usize) -> f64 {
-        self.side(self.here.as_ref(), m, self.me, j)
+        let known = &self.here_by_class[self.roster.class_of[j] as usize];
+        if known.get().is_nan() {
+            known.set(self.side(self.here.as_ref(), m, self.me, j));
+        }
+        known.get()
     }
 
     /// A bound of `j`'s task `m` with `j` out and me in.
@@ -698,7 +721,7 @@ impl<'a> SwapBounds<'a> {
         side.and_then(|s| s.bound(self.roster.flat_belief(partner)))
             .unwrap_or_else(|| {
                 self.roster.value_bound_with(
-                    &self.tangents,
+                    self.tangents,
                     m,
                     &self.board.coalitions[m],
                     Some(out),
@@ -741,6 +764,9 @@ impl Roster {
         Some(SwapSide { sign, traits })
     }
 }
+
+/// `(robot, k)`: k robots of that robot's class, leaving or joining a coalition together.
+pub type Group = (usize, u32);
 
 /// A task's coalition as sums: per trait the exact mean and variance aggregates (the
 /// variance under the roster's model), and robots per species.

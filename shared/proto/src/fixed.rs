@@ -39,7 +39,7 @@ impl Fixed {
     /// The sum as the nearest f64 (one rounding, of the exact sum).
     #[inline]
     pub fn to_f64(self) -> f64 {
-        self.0 as f64 * (1.0 / SCALE)
+        nearest_f64(self.0) * (1.0 / SCALE)
     }
 
     /// `n` times this value, exactly.
@@ -84,9 +84,49 @@ pub fn fixed_all(values: &[f64]) -> Vec<Fixed> {
     values.iter().map(|&v| Fixed::from_f64(v)).collect()
 }
 
+/// `x as f64` (the nearest, ties to even), without the runtime's i128 conversion, which
+/// took 3.5% of a 64-trait search: the top 63 bits of |x| with a sticky bit for the rest
+/// round exactly as x does (the rounding point is 10 bits above the sticky one), and the
+/// power-of-two scaling back is exact.
+#[inline]
+fn nearest_f64(x: i128) -> f64 {
+    if let Ok(small) = i64::try_from(x) {
+        return small as f64;
+    }
+    let n = x.unsigned_abs();
+    let shift = 65 - n.leading_zeros(); // n >> shift has 63 bits
+    let sticky = u64::from(n & ((1u128 << shift) - 1) != 0);
+    let top = ((n >> shift) as u64 | sticky) as i64 as f64;
+    let v = top * f64::from_bits(((1023 + shift) as u64) << 52);
+    if x < 0 { -v } else { v }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_conversion_is_the_runtimes_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(128);
+        let mut edges = vec![0, 1, -1, i128::MAX, i128::MIN, i128::MIN + 1];
+        for b in 52..127 {
+            for d in [-1i128, 0, 1] {
+                // Around powers of two, and halfway cases between f64 neighbours.
+                edges.push((1i128 << b) + d);
+                edges.push(-((1i128 << b) + d));
+                edges.push((1i128 << b) + (1i128 << (b - 53)) + d);
+                edges.push((3i128 << (b - 1)) + (1i128 << (b - 53)) + d);
+            }
+        }
+        let random = (0..200_000).map(|_| {
+            let bits = rng.random_range(0..128);
+            rng.random::<i128>() >> bits
+        });
+        for x in edges.into_iter().chain(random) {
+            assert_eq!(nearest_f64(x).to_bits(), (x as f64).to_bits(), "{x}");
+        }
+    }
 
     #[test]
     fn sums_are_exact_and_order_free() {

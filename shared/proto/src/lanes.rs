@@ -422,8 +422,10 @@ pub fn lane_bids(
         all: &all,
         not_asked: &not_asked,
     };
+    // Every bidder's swap bounds start from the board's tangents: worked out once.
+    let tangents = std::cell::OnceCell::new();
     leads
-        .flat_map(|i| best_bids(roster, board, i as usize, phase, partners, k))
+        .flat_map(|i| best_bids(roster, board, i as usize, phase, partners, k, &tangents))
         .collect()
 }
 
