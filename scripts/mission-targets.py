@@ -21,6 +21,7 @@ Usage: scripts/mission-targets.py [--parts kill10,join100,long2000,kill1] [--see
 """
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -53,6 +54,14 @@ def leftovers(run):
     return len(procs.stdout.split()), len(files)
 
 
+def held_ratio(h, r):
+    """The held allocation's min success over the reference's."""
+    ln, ref = h.get("min_log_success"), r["reference_ln"]
+    if ln is None or ref is None:
+        return "-"
+    return f"{math.exp(ln - ref):.4f}"
+
+
 def kill10(rata, seeds, out):
     sc = str(REPO / "scenarios/swarm-1000x5x3.toml")
     rows = []
@@ -69,23 +78,35 @@ def kill10(rata, seeds, out):
             "repair_s": e["repair"]["seconds"], "repair_msgs": e["repair"]["messages"],
             "moved": e["repair"]["moved"], "ratio": e["ratio"],
             "rounds": e["repair"]["rounds"], "scratch_rounds": e["from_scratch"]["rounds"],
+            "held": e["repair"]["held"],
+            "reference_ln": (e["reference"] or {}).get("min_log_success"),
             "reached": (e["reference"] or {}).get("reached"),
         }))
     print("## 10% of swarm-1000x5x3 killed at once\n")
-    print("| seed | first auction s | repair s | time ratio | first msgs | repair msgs | msgs ratio | repair rounds | from-scratch rounds | moved | ratio to reference |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| seed | first auction s | held s | held time ratio | held msgs ratio | held rounds | held moved | held to reference | repair s | time ratio | first msgs | repair msgs | msgs ratio | repair rounds | from-scratch rounds | moved | ratio to reference |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     ok = [r for _, r in rows if r]
     for seed, r in rows:
         if r is None:
             print(f"| {seed} | failed | | | | | | | | | |")
             continue
         ratio = "-" if r["ratio"] is None else f"{r['ratio']:.4f} ({r['reached']})"
-        print(f"| {seed} | {r['first_s']:.3f} | {r['repair_s']:.3f} | "
+        h = r["held"] or {"seconds": r["repair_s"], "messages": r["repair_msgs"],
+                          "rounds": r["rounds"], "moved": r["moved"]}
+        print(f"| {seed} | {r['first_s']:.3f} | {h['seconds']:.3f} | "
+              f"{h['seconds'] / r['first_s']:.3f} | {h['messages'] / r['first_msgs']:.3f} | "
+              f"{h['rounds']} | {h['moved']} | {held_ratio(h, r)} | {r['repair_s']:.3f} | "
               f"{r['repair_s'] / r['first_s']:.3f} | {r['first_msgs']} | {r['repair_msgs']} | "
               f"{r['repair_msgs'] / r['first_msgs']:.3f} | {r['rounds']} | {r['scratch_rounds']} | "
               f"{r['moved']} | {ratio} |")
     if ok:
         ratios = [r["ratio"] for r in ok if r["ratio"] is not None]
+        held = [r["held"] for r in ok if r["held"]]
+        if held:
+            print(f"\nHeld (every robot confirmed the warm allocation): time ratio at most "
+                  f"{max(h['seconds'] / r['first_s'] for r, h in zip(ok, held)):.3f}, "
+                  f"messages ratio at most "
+                  f"{max(h['messages'] / r['first_msgs'] for r, h in zip(ok, held)):.3f}.")
         print(f"\n{len(ok)} of {seeds} missions played; time ratio at most "
               f"{max(r['repair_s'] / r['first_s'] for r in ok):.3f}, messages ratio at most "
               f"{max(r['repair_msgs'] / r['first_msgs'] for r in ok):.3f}; min success at "

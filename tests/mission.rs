@@ -261,6 +261,57 @@ fn attrition_loses_its_fraction_in_waves_and_each_repair_is_checked() {
     }
 }
 
+/// A steered repair: every robot confirms the warm search's allocation first, and the swarm
+/// holds it while the situation's certificate decides; restarts follow only where it says
+/// they gain, and every robot confirms again. The same on processes as on threads.
+#[test]
+fn a_steered_repair_holds_its_warm_allocation_until_the_certificate_decides() {
+    let sc = scenario_path("swarm-100x5x3.toml");
+    let played = |transport: &str| {
+        let v = rata_json(&[
+            "mission",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--attrition",
+            "0.3",
+            "--waves",
+            "3",
+            "--transport",
+            transport,
+            "--reference-seconds",
+            "0",
+            "--json",
+        ]);
+        assert_eq!(v["complete"], true, "{transport}");
+        let rows = v["events"].as_array().unwrap().iter().map(|e| {
+            let (r, h) = (&e["repair"], &e["repair"]["held"]);
+            assert!(h["seconds"].as_f64() <= r["seconds"].as_f64(), "{e}");
+            let count = |x: &Value, k: &str| x[k].as_u64().unwrap();
+            let ln = format!("{:.6}", e["min_log_success"].as_f64().unwrap());
+            (
+                count(h, "rounds"),
+                count(r, "rounds"),
+                count(h, "moved"),
+                count(r, "moved"),
+                ln,
+            )
+        });
+        rows.collect::<Vec<_>>()
+    };
+    let row = |held, rounds, held_moved, moved, ln: &str| {
+        (held, rounds, held_moved, moved, ln.to_string())
+    };
+    // Certified as held after the first two waves; after the third, restarts raise the
+    // min success, and 1 robot more moves.
+    let expected = vec![
+        row(6, 6, 10, 10, "-1.761744"),
+        row(5, 5, 7, 7, "-4.406735"),
+        row(6, 40, 11, 12, "-9.517610"),
+    ];
+    assert_eq!(played("channels"), expected);
+    assert_eq!(played("iceoryx2"), expected);
+}
+
 /// `rata mission --json` has exactly the fields docs/json.md lists (the run's own report
 /// under `swarm` is `rata run --json`'s, checked there).
 #[test]

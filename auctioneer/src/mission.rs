@@ -312,12 +312,13 @@ fn cells(row: &Row) -> Vec<String> {
 /// One CSV row per event, the start first (`index` empty).
 pub fn csv(r: &MissionReport) -> String {
     let mut out = String::from(
-        "index,kind,label,at_ms,applied_ms,waited_ms,robots,tasks,repair_s,rounds,messages,moved,damaged_min_log_success,min_log_success,reference,reference_min_log_success,ratio,scratch_min_log_success,scratch_rounds,scratch_moved,risk_neutral_min_log_success,risk_averse_min_log_success\n",
+        "index,kind,label,at_ms,applied_ms,waited_ms,robots,tasks,repair_s,rounds,messages,moved,held_s,held_rounds,held_messages,held_moved,damaged_min_log_success,min_log_success,reference,reference_min_log_success,ratio,scratch_min_log_success,scratch_rounds,scratch_moved,risk_neutral_min_log_success,risk_averse_min_log_success\n",
     );
     let opt = |v: Option<String>| v.unwrap_or_default();
     let num = |v: Option<f64>| opt(v.map(|x| x.to_string()));
     for row in std::iter::once(&r.start).chain(&r.events) {
         let repair = row.repair.as_ref();
+        let held = repair.and_then(|x| x.held.as_ref());
         let scratch = row.checked.from_scratch.as_ref();
         let reference = row.checked.reference.as_ref();
         let fields = [
@@ -333,6 +334,10 @@ pub fn csv(r: &MissionReport) -> String {
             opt(repair.map(|x| x.rounds.to_string())),
             opt(repair.map(|x| x.messages.to_string())),
             opt(repair.map(|x| x.moved.to_string())),
+            num(held.map(|h| h.seconds)),
+            opt(held.map(|h| h.rounds.to_string())),
+            opt(held.map(|h| h.messages.to_string())),
+            opt(held.map(|h| h.moved.to_string())),
             num(row.damaged_min_log_success),
             num(row.min_log_success),
             opt(reference.map(|x| format!("{:?}", x.reached).to_lowercase())),

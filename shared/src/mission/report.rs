@@ -104,6 +104,24 @@ pub struct Repair {
     pub messages: u64,
     /// Robots whose slot (task, or none) changed.
     pub moved: usize,
+    /// The allocation every robot confirmed first, the warm search's, held while the
+    /// certificate decided whether restarts follow (null: the repair was not steered).
+    pub held: Option<Held>,
+}
+
+/// A steered repair's first allocation, every robot having confirmed it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Held {
+    /// From the event to every robot's confirmation of it (s).
+    pub seconds: f64,
+    /// Rounds to it, its final included.
+    pub rounds: u32,
+    /// Messages sent and received to it.
+    pub messages: u64,
+    /// Robots whose slot it changed.
+    pub moved: usize,
+    /// Its ln min success (None: minus infinity).
+    pub min_log_success: Option<f64>,
 }
 
 /// The reference of a situation.
@@ -219,6 +237,7 @@ fn fault_row(plan: &Plan, f: &Fault, t0: Option<Instant>, species_of: &[u16]) ->
             rounds: s.rounds - b.rounds,
             messages: (s.messages.0 + s.messages.1) - (b.messages.0 + b.messages.1),
             moved: changed.filter(|(x, y)| **y != Slot::Gone && x != y).count(),
+            held: None,
         }
     });
     let roster = after.and_then(|s| s.roster.as_ref()).map(|r| {
@@ -285,6 +304,7 @@ fn start_row(
             rounds: s.rounds,
             messages: s.messages.0 + s.messages.1,
             moved: 0,
+            held: None,
         }),
         damaged_min_log_success: None,
         min_log_success: reached,
@@ -345,11 +365,19 @@ fn event_row(
         changed.filter(|(a, b)| **a != Slot::Gone && a != b).count()
     };
     let b = &played.before;
+    let held = played.held.as_ref().map(|h| Held {
+        seconds: h.at.saturating_duration_since(b.at).as_secs_f64(),
+        rounds: h.rounds - b.rounds,
+        messages: (h.messages.0 + h.messages.1) - (b.messages.0 + b.messages.1),
+        moved: moved(h),
+        min_log_success: Some(min_log_of(&roster, &h.slots)),
+    });
     let repair = after.map(|s| Repair {
         seconds: s.at.saturating_duration_since(b.at).as_secs_f64(),
         rounds: s.rounds - b.rounds,
         messages: (s.messages.0 + s.messages.1) - (b.messages.0 + b.messages.1),
         moved: moved(s),
+        held,
     });
     let reached = after.map(|s| min_log_of(&roster, &s.slots));
     let mut row = Row {

@@ -11,20 +11,20 @@ use rata_proto::protocol::Auctioneer;
 use rata_proto::restarts::Certificate;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError, channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-/// How long one step of the driver waits for a certificate its repair waits for.
+/// How long one step of the driver waits for the certificate the held swarm waits for.
 const CERTIFICATE_POLL: std::time::Duration = std::time::Duration::from_millis(25);
 
 /// The certificate of an event's situation, computed on a thread of its own beside the
 /// repair's warm search.
 struct Coming {
-    receiver: Receiver<Option<Certificate>>,
+    /// The certificate, and the seconds it took.
+    receiver: Receiver<(Option<Certificate>, f64)>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
-    started: Instant,
 }
 
 impl Coming {
@@ -33,11 +33,18 @@ impl Coming {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let work = move || {
+            // The repair's rounds, on the same cores, come first: the certificate (and the
+            // helpers it starts, which inherit this) takes the time they leave.
+            // SAFETY: setpriority on this thread's own id has no memory effects.
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, 19);
+            }
+            let started = Instant::now();
             let c = rata_solvers::certificate::certificate(
                 &situation,
                 &rata_solvers::Cancel::on(&flag),
             );
-            let _ = send.send(c);
+            let _ = send.send((c, started.elapsed().as_secs_f64()));
         };
         let thread = std::thread::Builder::new()
             .name("repair certificate".into())
@@ -47,7 +54,6 @@ impl Coming {
             receiver,
             stop,
             thread: Some(thread),
-            started: Instant::now(),
         }
     }
 }
@@ -109,6 +115,9 @@ pub struct Played {
     pub due: Instant,
     /// The swarm just before it was applied.
     pub before: Snapshot,
+    /// The swarm once every robot confirmed the repair's warm allocation, while the
+    /// certificate had still to say whether restarts follow (None: not steered, or never).
+    pub held: Option<Snapshot>,
     /// The swarm once its repair settled (every robot confirmed it); None if it never did.
     pub settled: Option<Snapshot>,
     /// Seconds the situation's certificate took, beside the repair (None: not steered, or
@@ -212,6 +221,11 @@ impl Director {
             let slots = a.slots().to_vec();
             self.coming = Some(certify(a, &situation, &slots));
         }
+        if a.awaits_repair_certificate()
+            && let Some(p) = self.played.last_mut()
+        {
+            p.held.get_or_insert_with(|| Snapshot::of(a, now));
+        }
         self.hand_over(a, now);
         if !a.settled() {
             self.notice_fault(now);
@@ -289,6 +303,7 @@ impl Director {
             step: self.next,
             due,
             before,
+            held: None,
             settled: None,
             certificate_s: None,
         });
@@ -319,30 +334,27 @@ impl Director {
         });
     }
 
-    /// The certificate, once it is in.
+    /// The certificate, once the swarm holds the repair's warm allocation: only then is it
+    /// looked at, so what it decides never depends on when it came.
     fn hand_over(&mut self, a: &mut Auctioneer, now: Instant) {
-        let Some(c) = &self.coming else {
+        if !a.awaits_repair_certificate() {
+            if a.settled() {
+                self.coming = None; // Its swarm is no more (a fault repaired it).
+            }
             return;
+        }
+        let Some(c) = &self.coming else {
+            return a.steer_repair(now, None); // None is coming.
         };
-        // While the repair waits for it, nothing else is coming: wait on it here (a
-        // step at a time, so Ctrl-C is still seen) rather than on the transport.
-        let received = if a.awaits_repair_certificate() {
-            c.receiver
-                .recv_timeout(CERTIFICATE_POLL)
-                .map_err(|e| match e {
-                    RecvTimeoutError::Timeout => TryRecvError::Empty,
-                    RecvTimeoutError::Disconnected => TryRecvError::Disconnected,
-                })
-        } else {
-            c.receiver.try_recv()
-        };
-        let certificate = match received {
-            Ok(certificate) => certificate,
-            Err(TryRecvError::Empty) => return,
-            Err(TryRecvError::Disconnected) => None,
+        // The swarm holds and nothing else is coming: wait on it here (a step at a time,
+        // so Ctrl-C is still seen) rather than on the transport.
+        let (certificate, seconds) = match c.receiver.recv_timeout(CERTIFICATE_POLL) {
+            Ok(received) => received,
+            Err(RecvTimeoutError::Timeout) => return,
+            Err(RecvTimeoutError::Disconnected) => (None, 0.0),
         };
         if let Some(p) = self.played.last_mut() {
-            p.certificate_s = Some(c.started.elapsed().as_secs_f64());
+            p.certificate_s = Some(seconds);
         }
         self.coming = None;
         a.steer_repair(now, certificate);

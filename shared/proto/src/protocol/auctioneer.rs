@@ -256,9 +256,6 @@ enum State {
         joined: Vec<u32>,
         deadline: Instant,
     },
-    /// A repair's warm search is over: waiting for the new situation's certificate, which
-    /// says whether restarts can gain (`steer_repair`).
-    RepairSteering,
     Done,
 }
 
@@ -289,7 +286,8 @@ pub struct Auctioneer {
     /// The final allocation out now lost an assigned robot: repair once all have answered.
     final_lost_member: bool,
     /// The next round goes to every robot: robots that confirmed a final allocation learn
-    /// it is being repaired (they skip the round unread unless asked in it).
+    /// it is being repaired (they skip the round unread unless asked in it), and do not
+    /// leave at their dismissal grace. Not in a mission, where they hold without one.
     reopen: bool,
     /// A mission repair's stage: its warm search, or the restarts after it.
     repair_stage: Option<mission::RepairStage>,
@@ -299,6 +297,11 @@ pub struct Auctioneer {
     /// The repair's warm search is followed by restarts (an event's, with restarts in the
     /// stages), not left alone (a robot lost between events).
     repair_restarts: bool,
+    /// The swarm holds a repair's warm allocation, and the situation's certificate is still
+    /// to say whether restarts from it can gain (`steer_repair`).
+    certificate_due: bool,
+    /// Restarts run from an allocation the swarm held (see `settle_repair`).
+    improving_held: bool,
     /// Robots a mission reserved to join later (the last ids).
     reserved: usize,
     /// A mission's observations so far (each robot takes each once).
@@ -390,6 +393,8 @@ impl Auctioneer {
             repair_stage: None,
             repair_certificate: None,
             repair_restarts: false,
+            certificate_due: false,
+            improving_held: false,
             repair_from: None,
             repair_warm: None,
             reserved: 0,
@@ -498,7 +503,7 @@ impl Auctioneer {
                 resend_at,
                 ..
             } => Some((*deadline).min(*resend_at)),
-            State::Steering | State::Holding | State::RepairSteering | State::Done => None,
+            State::Steering | State::Holding | State::Done => None,
         }
     }
 
@@ -1107,6 +1112,8 @@ impl Auctioneer {
             // A mission's robot lost between events: the allocation is repaired without
             // it, by its warm search alone (no certificate comes for it).
             State::Holding => {
+                // The certificate due (if one was) is of a swarm that is no more.
+                self.certificate_due = false;
                 self.repair_certificate = Some(None);
                 self.repair_restarts = false;
                 self.mission_repair(now)
@@ -1117,11 +1124,7 @@ impl Auctioneer {
                     self.mission_repair(now);
                 }
             }
-            State::Steering
-            | State::RepairSteering
-            | State::Admitting { .. }
-            | State::Finishing { .. }
-            | State::Done => {}
+            State::Steering | State::Admitting { .. } | State::Finishing { .. } | State::Done => {}
         }
     }
 

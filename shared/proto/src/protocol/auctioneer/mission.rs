@@ -22,8 +22,15 @@ pub(super) enum RepairStage {
 
 impl Auctioneer {
     /// Every robot has confirmed the allocation out now, and the mission waits for its next
-    /// event (only with `AuctioneerConfig::mission`).
+    /// event (only with `AuctioneerConfig::mission`): nothing of the last repair is left,
+    /// not even its certificate's word.
     pub fn settled(&self) -> bool {
+        self.holding() && !self.certificate_due
+    }
+
+    /// Every robot has confirmed the allocation out now (a repair's warm one, perhaps, with
+    /// its certificate still due).
+    pub fn holding(&self) -> bool {
         matches!(self.state, State::Holding)
     }
 
@@ -58,19 +65,34 @@ impl Auctioneer {
         self.config.steered && self.config.stages.restarts
     }
 
-    /// A repair's warm search is over, and its restarts wait for the certificate.
+    /// The swarm holds a repair's warm allocation, and waits for the situation's
+    /// certificate to say whether restarts follow.
     pub fn awaits_repair_certificate(&self) -> bool {
-        matches!(self.state, State::RepairSteering)
+        self.holding() && self.certificate_due
     }
 
     /// The certificate of the situation the last event made (None: none could be had),
-    /// given once per event, whenever it is ready: the repair's warm search never waits for
-    /// it, and the restarts after it only when the search ends first.
+    /// given once the swarm holds the repair's warm allocation (`awaits_repair_certificate`):
+    /// the repair never waits for it before every robot has confirmed that allocation.
+    /// Where it certifies it, or none came, the repair is over; otherwise restarts run
+    /// from it, and every robot confirms their allocation in turn.
     pub fn steer_repair(&mut self, now: Instant, certificate: Option<Certificate>) {
-        self.repair_certificate = Some(certificate.clone());
-        if matches!(self.state, State::RepairSteering) && !self.restart_repair(now, certificate) {
-            self.finish(now);
+        if !self.awaits_repair_certificate() {
+            return;
         }
+        self.certificate_due = false;
+        self.repair_certificate = Some(certificate.clone());
+        if !self.restarts_can_gain(certificate.as_ref()) {
+            return;
+        }
+        // Restarts from the allocation the robots hold: every robot hears of them (they
+        // confirm again at the end), and moves as little as it can from where it is.
+        self.repairs = 0;
+        self.final_lost_member = false;
+        self.acks.iter_mut().for_each(|a| *a = None);
+        self.repair_from = Some(self.slots.clone());
+        self.improving_held = true;
+        self.restart_repair(now, certificate);
     }
 
     /// An event is taken: its repair's certificate is still to come, if repairs are
@@ -91,9 +113,8 @@ impl Auctioneer {
             return;
         };
         if let Some(warm) = self.repair_warm.take() {
-            let value = |slots: &[Slot]| {
-                Leximin::new(&Board::compute(roster, slots.to_vec()).task_log_success)
-            };
+            let value_of = |slots: &[Slot]| Board::compute(roster, slots.to_vec()).task_log_success;
+            let value = |slots: &[Slot]| Leximin::new(&value_of(slots));
             // Robots dropped since the warm search ended are gone in both.
             let gone = |s: &Slot, now: &Slot| if *now == Slot::Gone { Slot::Gone } else { *s };
             let warm: Vec<Slot> = warm
@@ -101,7 +122,14 @@ impl Auctioneer {
                 .zip(&self.slots)
                 .map(|(s, n)| gone(s, n))
                 .collect();
-            if value(&warm) > value(&self.slots) {
+            // Restarts after the swarm held an allocation cost every robot that moves a
+            // second trip: they replace it only where they raise the min success.
+            let keep = if std::mem::take(&mut self.improving_held) {
+                min_log(&value_of(&warm)) >= min_log(&value_of(&self.slots))
+            } else {
+                value(&warm) > value(&self.slots)
+            };
+            if keep {
                 self.slots = warm;
             }
         }
@@ -111,18 +139,20 @@ impl Auctioneer {
     }
 
     /// A search has ended with `slots`: true if it was a repair's warm search and the
-    /// repair goes on (restarts, or a wait for the certificate that decides).
+    /// repair goes on at once (unsteered restarts). A steered repair's warm allocation is
+    /// confirmed first; its certificate then decides (`steer_repair`).
     pub(super) fn after_warm_search(&mut self, now: Instant) -> bool {
         if self.repair_stage != Some(RepairStage::Warm) {
             return false;
         }
-        match self.repair_certificate.clone() {
-            None => {
-                self.state = State::RepairSteering;
-                true
-            }
-            Some(c) => self.restart_repair(now, c),
+        if self.steers_repairs() && self.repair_restarts {
+            // The robots confirm the warm allocation first, and the swarm holds it while
+            // the certificate decides; it comes when it comes, so only then is looked at.
+            self.certificate_due = true;
+            return false;
         }
+        let unsteered = self.repair_certificate.clone().flatten();
+        self.restart_repair(now, unsteered)
     }
 
     /// Restarts from the warm search's allocation, steered by `certificate` where there is
@@ -131,11 +161,10 @@ impl Auctioneer {
     /// alone: whether they run.
     fn restart_repair(&mut self, now: Instant, certificate: Option<Certificate>) -> bool {
         self.repair_stage = Some(RepairStage::Restarts);
-        let roster = self.roster.as_ref().expect("a repair after the start");
-        let warm = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
-        if !self.repair_restarts || certificate.as_ref().is_some_and(|c| c.certifies(warm)) {
+        if !self.restarts_can_gain(certificate.as_ref()) {
             return false;
         }
+        let roster = self.roster.as_ref().expect("a repair after the start");
         // Kicks of the warm search's allocation, the best so far: a repair never starts a
         // search from scratch, and ends once certified or at the restarts' stops. The
         // allocation it ends with keeps the robots where they can stay (`settle_repair`).
@@ -151,6 +180,14 @@ impl Auctioneer {
         self.lanes = Some(lanes);
         self.start_round(now);
         true
+    }
+
+    /// Whether restarts from the allocation as it stands may gain: the repair has them,
+    /// and `certificate` (if any) does not certify the allocation already.
+    fn restarts_can_gain(&self, certificate: Option<&Certificate>) -> bool {
+        let roster = self.roster.as_ref().expect("a repair after the start");
+        let now = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
+        self.repair_restarts && !certificate.is_some_and(|c| c.certifies(now))
     }
 
     /// Robots known gone (killed: their processes will never answer), all at once: they
@@ -407,7 +444,6 @@ impl Auctioneer {
         self.repairs = 0;
         self.final_lost_member = false;
         self.acks.iter_mut().for_each(|a| *a = None);
-        self.reopen = true;
         self.repair_stage = Some(RepairStage::Warm);
         self.repair_from = Some(self.slots.clone());
         let roster = self.roster.as_ref().expect("a repair after the start");
