@@ -827,7 +827,7 @@ fn spawn_and_drive(
                 a.robot_lost(Instant::now(), id, &why);
             }
             // A robot process that exited before the end is lost: no need to wait for its bid
-            // timeout. (One waitpid on the swarm's process group per step: see `children`.) A
+            // timeout. (A waitpid on the swarm's process group at most every 5 ms: see `children`.) A
             // clean exit follows an acknowledgement that may still be in flight. Before the
             // director looks, so that it sees the repair a death starts in the same step.
             for (id, status) in children.exited().into_iter().filter(|(_, s)| !s.success()) {

@@ -5,9 +5,11 @@
 //! swarm then never sees, and whose pid it may later signal after the kernel reused it.
 //! Each swarm's robots share a process group of their own (the first robot's; not the
 //! terminal's, so Ctrl-C reaches only the auctioneer, which stops them in order), and a
-//! check is `waitpid(-group, WNOHANG)` until it has nothing: one system call per exit,
-//! whatever the swarm's size, and no descriptor per robot (a pidfd each would take 2000
-//! more at the 2000-robot cap, past this machine's hard limit of 20000).
+//! check is `waitpid(-group, WNOHANG)` until it has nothing, and no descriptor per robot (a
+//! pidfd each would take 2000 more at the 2000-robot cap, past this machine's hard limit of
+//! 20000). The kernel looks at every child for each such call (28.7 us at 2000 children,
+//! 2.4 us at 100, measured here), so a check comes at most every `CHECK_EVERY`: drivers
+//! that check at every step would pay it several times a round.
 //!
 //! The group lives as long as any of its processes, zombies included, and nothing is
 //! reaped while robots are being spawned, so every robot can join it even if the first
@@ -54,7 +56,12 @@ pub(crate) struct Children {
     ids: std::collections::HashMap<u32, usize>,
     /// The robots' process group (the first robot's pid).
     group: Option<u32>,
+    /// When `exited` last looked.
+    checked_at: Option<Instant>,
 }
+
+/// Shortest time between two looks for exited robots: a death is noticed within it.
+const CHECK_EVERY: Duration = Duration::from_millis(5);
 
 impl Children {
     pub(crate) fn new() -> Self {
@@ -62,6 +69,7 @@ impl Children {
             running: Vec::new(),
             ids: std::collections::HashMap::new(),
             group: None,
+            checked_at: None,
         }
     }
 
@@ -94,12 +102,17 @@ impl Children {
         }
     }
 
-    /// Robots whose process has exited since the last call, with how it ended.
+    /// Robots whose process has exited since the last look, with how it ended; nothing if
+    /// the last look was less than `CHECK_EVERY` ago.
     pub(crate) fn exited(&mut self) -> Vec<(u32, ExitStatus)> {
         use std::os::unix::process::ExitStatusExt;
         let Some(group) = self.group else {
             return Vec::new();
         };
+        if self.checked_at.is_some_and(|t| t.elapsed() < CHECK_EVERY) {
+            return Vec::new();
+        }
+        self.checked_at = Some(Instant::now());
         let mut out = Vec::new();
         loop {
             let mut status = 0;
