@@ -201,6 +201,27 @@ fn a_gateway_frozen_past_its_lease_is_lost_and_one_thawed_in_time_is_not() {
 
 #[test]
 #[ignore = "needs root: network and mount namespaces"]
+fn two_swarms_over_hosts_at_once_each_end_in_their_own_truth() {
+    let _one = HOSTS.lock().unwrap_or_else(|e| e.into_inner());
+    // Each its own namespaces, bridge and run: one loses a gateway, the other nothing.
+    let (plain, faulted) = std::thread::scope(|s| {
+        let plain = s.spawn(|| over_hosts(3, &[], &[]));
+        let faulted =
+            s.spawn(|| over_hosts(3, &["--kill-gateway", "1@1200"], &["--bid-delay-ms", "50"]));
+        (plain.join().unwrap(), faulted.join().unwrap())
+    });
+    let plain = success_json(&plain, "hosts.sh --hosts 3");
+    let faulted = success_json(&faulted, "hosts.sh --kill-gateway 1@1200");
+    assert_eq!(plain["verdict"], "complete");
+    assert_eq!(plain["hosts"]["lost"], json!([]));
+    assert_eq!(plain["dropped"], json!([]));
+    assert_eq!(faulted["hosts"]["lost"][0]["host"], 1);
+    hosts_robots(&faulted, 1);
+    assert_nothing_left();
+}
+
+#[test]
+#[ignore = "needs root: network and mount namespaces"]
 fn a_host_short_of_shared_memory_is_refused_with_its_numbers() {
     let _one = HOSTS.lock().unwrap_or_else(|e| e.into_inner());
     let out = over_hosts(3, &["--small-shm", "2"], &[]);
