@@ -291,9 +291,6 @@ pub struct Auctioneer {
     reopen: bool,
     /// A mission repair's stage: its warm search, or the restarts after it.
     repair_stage: Option<mission::RepairStage>,
-    /// The certificate of the situation being repaired: None until the driver gives it
-    /// (`steer_repair`); Some(None) when none comes.
-    repair_certificate: Option<Option<Certificate>>,
     /// The repair's warm search is followed by restarts (an event's, with restarts in the
     /// stages), not left alone (a robot lost between events).
     repair_restarts: bool,
@@ -391,7 +388,6 @@ impl Auctioneer {
             final_lost_member: false,
             reopen: false,
             repair_stage: None,
-            repair_certificate: None,
             repair_restarts: false,
             certificate_due: false,
             improving_held: false,
@@ -1114,7 +1110,6 @@ impl Auctioneer {
             State::Holding => {
                 // The certificate due (if one was) is of a swarm that is no more.
                 self.certificate_due = false;
-                self.repair_certificate = Some(None);
                 self.repair_restarts = false;
                 self.mission_repair(now)
             }

@@ -81,8 +81,9 @@ impl Auctioneer {
             return;
         }
         self.certificate_due = false;
-        self.repair_certificate = Some(certificate.clone());
-        if !self.restarts_can_gain(certificate.as_ref()) {
+        let roster = self.roster.as_ref().expect("a repair after the start");
+        let held = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
+        if certificate.as_ref().is_some_and(|c| c.certifies(held)) {
             return;
         }
         // Restarts from the allocation the robots hold: every robot hears of them (they
@@ -95,15 +96,10 @@ impl Auctioneer {
         self.restart_repair(now, certificate);
     }
 
-    /// An event is taken: its repair's certificate is still to come, if repairs are
-    /// steered, and restarts follow its warm search if the stages have them.
-    fn await_certificate(&mut self) {
+    /// An event is taken: restarts follow its repair's warm search if the stages have them
+    /// (steered by its certificate, where repairs are).
+    fn prepare_event_repair(&mut self) {
         self.repair_restarts = self.config.stages.restarts;
-        self.repair_certificate = if self.steers_repairs() {
-            None
-        } else {
-            Some(None)
-        };
     }
 
     /// A mission repair's allocation, relabeled within classes to move the fewest robots
@@ -145,25 +141,25 @@ impl Auctioneer {
         if self.repair_stage != Some(RepairStage::Warm) {
             return false;
         }
-        if self.steers_repairs() && self.repair_restarts {
+        if !self.repair_restarts {
+            return false; // The warm search alone (a robot lost between events).
+        }
+        if self.steers_repairs() {
             // The robots confirm the warm allocation first, and the swarm holds it while
             // the certificate decides; it comes when it comes, so only then is looked at.
             self.certificate_due = true;
             return false;
         }
-        let unsteered = self.repair_certificate.clone().flatten();
-        self.restart_repair(now, unsteered)
+        // Robots of their own beliefs: no certificate, the budgets and the kick limit stop
+        // the restarts.
+        self.restart_repair(now, None);
+        true
     }
 
-    /// Restarts from the warm search's allocation, steered by `certificate` where there is
-    /// one (none for robots of their own beliefs: then the budgets and the kick limit stop
-    /// them), unless it certifies that allocation already or the repair is the warm search
-    /// alone: whether they run.
-    fn restart_repair(&mut self, now: Instant, certificate: Option<Certificate>) -> bool {
+    /// Restarts from the allocation as it stands, steered by `certificate` where there is
+    /// one.
+    fn restart_repair(&mut self, now: Instant, certificate: Option<Certificate>) {
         self.repair_stage = Some(RepairStage::Restarts);
-        if !self.restarts_can_gain(certificate.as_ref()) {
-            return false;
-        }
         let roster = self.roster.as_ref().expect("a repair after the start");
         // Kicks of the warm search's allocation, the best so far: a repair never starts a
         // search from scratch, and ends once certified or at the restarts' stops. The
@@ -179,15 +175,6 @@ impl Auctioneer {
         self.repair_warm = Some(self.slots.clone());
         self.lanes = Some(lanes);
         self.start_round(now);
-        true
-    }
-
-    /// Whether restarts from the allocation as it stands may gain: the repair has them,
-    /// and `certificate` (if any) does not certify the allocation already.
-    fn restarts_can_gain(&self, certificate: Option<&Certificate>) -> bool {
-        let roster = self.roster.as_ref().expect("a repair after the start");
-        let now = min_log(&Board::compute(roster, self.slots.clone()).task_log_success);
-        self.repair_restarts && !certificate.is_some_and(|c| c.certifies(now))
     }
 
     /// Robots known gone (killed: their processes will never answer), all at once: they
@@ -200,7 +187,7 @@ impl Auctioneer {
         for &r in robots.iter().filter(|&&r| (r as usize) < n) {
             self.drop_robot(r as usize, reason.to_string());
         }
-        self.await_certificate();
+        self.prepare_event_repair();
         self.mission_repair(now);
         true
     }
@@ -218,7 +205,7 @@ impl Auctioneer {
             .collect();
         waiting.sort_unstable();
         waiting.dedup();
-        self.await_certificate();
+        self.prepare_event_repair();
         if waiting.is_empty() {
             self.mission_repair(now);
             return true;
@@ -246,7 +233,7 @@ impl Auctioneer {
             self.scenario.num_species(),
             "species"
         );
-        self.await_certificate();
+        self.prepare_event_repair();
         let old = self.roster.as_ref().expect("settled after the start");
         let beliefs = (0..self.num_robots()).map(|i| old.belief(i).clone());
         let roster = Roster::new(&scenario, beliefs.collect());
@@ -322,7 +309,7 @@ impl Auctioneer {
         if !self.settled() {
             return Err(false);
         }
-        self.await_certificate();
+        self.prepare_event_repair();
         let n = self.num_robots();
         let waiting: Vec<u32> = robots
             .iter()
